@@ -312,7 +312,11 @@ def check_consistency(obs, qpos, qvel, clip_qvel, what="observations"):
 def simulate(env_key, seed, steps, max_episode_steps=MAX_EPISODE_STEPS, log=True):
     """Simulate whole episodes until >= steps transitions; returns (arrays, episodes, env)."""
     import gymnasium as gym
+    import mujoco
 
+    # MuJoCo's default warning handler appends to MUJOCO_LOG.TXT in the current
+    # directory (e.g. the 'settotalmass' deprecation of the v5 XMLs); print to stderr.
+    mujoco.set_mju_user_warning(lambda msg: print(f"mujoco warning: {msg}", file=sys.stderr))
     cfg = ENVS[env_key]
     env = gym.make(cfg["env_id"], max_episode_steps=max_episode_steps, **cfg["kwargs"])
     u = env.unwrapped

@@ -1,0 +1,117 @@
+//! The MuJoCo systems the project knows: their dimensions, time step and variable names
+//! (SPEC §1 table), so files can be recognised and variables labelled.
+
+use serde::{Deserialize, Serialize};
+
+/// A known MuJoCo locomotion system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum EnvKind {
+    Hopper,
+    Walker2d,
+    HalfCheetah,
+}
+
+impl EnvKind {
+    /// Every known env, in a fixed order.
+    pub const ALL: [EnvKind; 3] = [EnvKind::Hopper, EnvKind::Walker2d, EnvKind::HalfCheetah];
+
+    /// The canonical name ("Hopper", "Walker2d", "HalfCheetah").
+    pub fn name(self) -> &'static str {
+        match self {
+            EnvKind::Hopper => "Hopper",
+            EnvKind::Walker2d => "Walker2d",
+            EnvKind::HalfCheetah => "HalfCheetah",
+        }
+    }
+
+    /// Parses a name case-insensitively, also D4RL-style ids such as `hopper-medium-v2`.
+    pub fn parse(s: &str) -> Option<EnvKind> {
+        let l = s.to_ascii_lowercase();
+        let l = l.trim();
+        if l.starts_with("hopper") {
+            Some(EnvKind::Hopper)
+        } else if l.starts_with("walker") {
+            Some(EnvKind::Walker2d)
+        } else if l.starts_with("halfcheetah") || l.starts_with("half_cheetah") || l.starts_with("cheetah") {
+            Some(EnvKind::HalfCheetah)
+        } else {
+            None
+        }
+    }
+
+    /// Number of positions (nq) and velocities (nv); equal for these systems.
+    pub fn nq(self) -> usize {
+        match self {
+            EnvKind::Hopper => 6,
+            _ => 9,
+        }
+    }
+
+    /// Number of action dimensions.
+    pub fn act_dim(self) -> usize {
+        match self {
+            EnvKind::Hopper => 3,
+            _ => 6,
+        }
+    }
+
+    /// Observation size in D4RL files: qpos[1:] ‖ qvel.
+    pub fn obs_dim(self) -> usize {
+        2 * self.nq() - 1
+    }
+
+    /// Control time step in seconds (frame_skip × timestep).
+    pub fn dt(self) -> f64 {
+        match self {
+            EnvKind::HalfCheetah => 0.05,
+            _ => 0.008,
+        }
+    }
+
+    /// Whether D4RL/Gymnasium clip the velocities of the observation to ±10.
+    pub fn obs_velocity_clip(self) -> Option<f64> {
+        match self {
+            EnvKind::HalfCheetah => None,
+            _ => Some(10.0),
+        }
+    }
+
+    /// Names of the position variables (the prediction targets), in qpos order.
+    pub fn qpos_names(self) -> Vec<String> {
+        let v: &[&str] = match self {
+            EnvKind::Hopper => &["rootx", "rootz", "rooty", "thigh", "leg", "foot"],
+            EnvKind::Walker2d => &[
+                "rootx", "rootz", "rooty", "thigh", "leg", "foot", "thigh_left", "leg_left", "foot_left",
+            ],
+            EnvKind::HalfCheetah => &[
+                "rootx", "rootz", "rooty", "bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot",
+            ],
+        };
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    /// Names of the velocity variables: `<position>_vel`.
+    pub fn qvel_names(self) -> Vec<String> {
+        self.qpos_names().into_iter().map(|n| format!("{n}_vel")).collect()
+    }
+
+    /// Names of the action dimensions: `a0`, `a1`, ...
+    pub fn action_names(self) -> Vec<String> {
+        (0..self.act_dim()).map(|i| format!("a{i}")).collect()
+    }
+
+    /// The env whose (obs, act) dimensions these are, if exactly one matches. Walker2d and
+    /// HalfCheetah share (17, 6): then `None`, and the caller must look at dt or ask.
+    pub fn from_dims(obs: usize, act: usize) -> Vec<EnvKind> {
+        EnvKind::ALL
+            .into_iter()
+            .filter(|e| e.obs_dim() == obs && e.act_dim() == act)
+            .collect()
+    }
+}
+
+impl std::fmt::Display for EnvKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

@@ -1,0 +1,39 @@
+//! The core crate's one error type: every failure names what was wrong and where.
+
+use thiserror::Error;
+
+/// Errors of the core crate. Messages are one line and say what to do where they can.
+#[derive(Debug, Error)]
+pub enum CoreError {
+    /// The bytes are not a safetensors file at all (bad header, truncated, not JSON).
+    #[error("not a safetensors file ({what}): {detail}")]
+    NotSafetensors { what: String, detail: String },
+    /// A safetensors file without the `rlsysid` metadata entry, or with unreadable metadata.
+    #[error("{what}: {detail}")]
+    Metadata { what: String, detail: String },
+    /// A tensor is missing, has the wrong dtype, or its shape disagrees with the metadata.
+    #[error("{what}: tensor `{tensor}` {detail}")]
+    Tensor {
+        what: String,
+        tensor: String,
+        detail: String,
+    },
+    /// Two things that must agree (a model and an episode, two arrays) do not.
+    #[error("mismatch: {0}")]
+    Mismatch(String),
+    /// An argument outside its allowed range (a horizon of 0, a window of 0, ...).
+    #[error("invalid argument: {0}")]
+    Invalid(String),
+    /// A NaN or infinite value where finite numbers are required.
+    #[error("non-finite value: {0}")]
+    NonFinite(String),
+    /// An error from candle (tensor maths).
+    #[error("tensor maths: {0}")]
+    Candle(#[from] candle_core::Error),
+    /// An error from the JSON (de)serialiser.
+    #[error("json: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// The core crate's result type.
+pub type Result<T> = std::result::Result<T, CoreError>;

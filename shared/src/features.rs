@@ -1,0 +1,233 @@
+//! What the network sees and what it outputs: the scalers, the map from the policy's
+//! [−1, 1] output to Δqpos, the per-step feature row and the FIFO window (SPEC §2).
+
+use serde::{Deserialize, Serialize};
+
+use crate::episode::EpisodeSet;
+use crate::error::{CoreError, Result};
+use crate::scaler::{MinMaxScaler, ScaleRange};
+
+/// The three scalers of a model, fitted on its training data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scalers {
+    pub qpos: MinMaxScaler,
+    pub qvel: MinMaxScaler,
+    pub action: MinMaxScaler,
+}
+
+impl Scalers {
+    /// Fits all three on every row of every episode of `set`.
+    pub fn fit(set: &EpisodeSet, range: ScaleRange) -> Result<Self> {
+        let cat = |f: fn(&crate::episode::Episode) -> &Vec<f32>| -> Vec<f32> {
+            set.episodes.iter().flat_map(|e| f(e).iter().copied()).collect()
+        };
+        Ok(Scalers {
+            qpos: MinMaxScaler::fit(&cat(|e| &e.qpos), set.qpos_names.len(), range)?,
+            qvel: MinMaxScaler::fit(&cat(|e| &e.qvel), set.qvel_names.len(), range)?,
+            action: MinMaxScaler::fit(&cat(|e| &e.actions), set.action_names.len(), range)?,
+        })
+    }
+}
+
+/// The affine map between the policy's output u ∈ [−1, 1]^nq and Δqpos:
+/// Δ = lo + (u + 1)/2 · (hi − lo), where [lo, hi] is the dataset's per-dimension range of
+/// one-step position changes widened by `margin` × its span on each side, so that the
+/// extremes stay reachable by a tanh output that never quite reaches ±1.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeltaRange {
+    pub lo: Vec<f32>,
+    pub hi: Vec<f32>,
+    pub margin: f32,
+}
+
+impl DeltaRange {
+    /// Measures the Δqpos range over all transitions of `set`.
+    pub fn fit(set: &EpisodeSet, margin: f32) -> Result<Self> {
+        let nq = set.qpos_names.len();
+        let mut lo = vec![f32::INFINITY; nq];
+        let mut hi = vec![f32::NEG_INFINITY; nq];
+        for e in &set.episodes {
+            for t in 0..e.len() - 1 {
+                let (a, b) = (e.qpos_row(t), e.qpos_row(t + 1));
+                for j in 0..nq {
+                    let d = b[j] - a[j];
+                    lo[j] = lo[j].min(d);
+                    hi[j] = hi[j].max(d);
+                }
+            }
+        }
+        if lo.iter().any(|x| !x.is_finite()) {
+            return Err(CoreError::Invalid("no transitions to measure the Δqpos range on".into()));
+        }
+        for j in 0..nq {
+            let span = (hi[j] - lo[j]).max(1e-6);
+            lo[j] -= margin * span;
+            hi[j] += margin * span;
+        }
+        Ok(DeltaRange { lo, hi, margin })
+    }
+
+    /// Δqpos for a policy output `u` (written into `out`).
+    #[inline]
+    pub fn to_delta(&self, u: &[f32], out: &mut [f32]) {
+        for j in 0..out.len() {
+            out[j] = self.lo[j] + 0.5 * (u[j] + 1.0) * (self.hi[j] - self.lo[j]);
+        }
+    }
+
+    /// The policy output that gives `delta` (inverse of [`to_delta`](Self::to_delta)).
+    pub fn to_unit(&self, delta: &[f32], out: &mut [f32]) {
+        for j in 0..out.len() {
+            out[j] = 2.0 * (delta[j] - self.lo[j]) / (self.hi[j] - self.lo[j]) - 1.0;
+        }
+    }
+}
+
+/// How one step becomes a row of the network's input: scaled qpos (without rootx unless
+/// `include_rootx`: the absolute forward position grows without bound, so, as D4RL's
+/// observations do, it is left out by default), then scaled qvel, then the scaled dataset
+/// action.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RowLayout {
+    pub include_rootx: bool,
+    pub nq: usize,
+    pub nv: usize,
+    pub na: usize,
+}
+
+impl RowLayout {
+    /// Number of features per step.
+    pub fn dim(&self) -> usize {
+        self.nq - self.skip() + self.nv + self.na
+    }
+
+    fn skip(&self) -> usize {
+        usize::from(!self.include_rootx)
+    }
+
+    /// Names of the row's features, for the model file's metadata.
+    pub fn names(&self, qpos: &[String], qvel: &[String], act: &[String]) -> Vec<String> {
+        qpos[self.skip()..].iter().chain(qvel).chain(act).cloned().collect()
+    }
+
+    /// Writes the scaled row of one step into `out` (length [`dim`](Self::dim)).
+    #[inline]
+    pub fn write(&self, s: &Scalers, qpos: &[f32], qvel: &[f32], action: &[f32], out: &mut [f32]) {
+        let mut k = 0;
+        for (j, &x) in qpos.iter().enumerate().skip(self.skip()) {
+            out[k] = s.qpos.scale(j, x);
+            k += 1;
+        }
+        for (j, &x) in qvel.iter().enumerate() {
+            out[k] = s.qvel.scale(j, x);
+            k += 1;
+        }
+        for (j, &x) in action.iter().enumerate() {
+            out[k] = s.action.scale(j, x);
+            k += 1;
+        }
+    }
+}
+
+/// FIFO window of the last `w` feature rows; flattened oldest first into the network input.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Window {
+    w: usize,
+    d: usize,
+    buf: Vec<f32>,
+    /// Index of the oldest row in `buf`.
+    head: usize,
+}
+
+impl Window {
+    /// A window of `w` rows of `d` features, every row set to `first` (the paper's
+    /// "first row repeated where history is short").
+    pub fn filled(w: usize, first: &[f32]) -> Self {
+        let d = first.len();
+        let mut buf = Vec::with_capacity(w * d);
+        for _ in 0..w {
+            buf.extend_from_slice(first);
+        }
+        Window { w, d, buf, head: 0 }
+    }
+
+    /// Appends the newest row, dropping the oldest.
+    #[inline]
+    pub fn push(&mut self, row: &[f32]) {
+        let h = self.head;
+        self.buf[h * self.d..(h + 1) * self.d].copy_from_slice(row);
+        self.head = (h + 1) % self.w;
+    }
+
+    /// Writes the rows oldest first into `out` (length w·d).
+    #[inline]
+    pub fn write_flat(&self, out: &mut [f32]) {
+        let split = self.head * self.d;
+        let tail = self.buf.len() - split;
+        out[..tail].copy_from_slice(&self.buf[split..]);
+        out[tail..].copy_from_slice(&self.buf[..split]);
+    }
+
+    /// The newest row.
+    pub fn newest(&self) -> &[f32] {
+        let i = (self.head + self.w - 1) % self.w;
+        &self.buf[i * self.d..(i + 1) * self.d]
+    }
+
+    /// Rows × features.
+    pub fn dims(&self) -> (usize, usize) {
+        (self.w, self.d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wasm_bindgen_test::wasm_bindgen_test;
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn window_order_after_k_steps() {
+        let mut w = Window::filled(3, &[0.0, 0.5]);
+        let mut out = vec![0.0; 6];
+        w.write_flat(&mut out);
+        assert_eq!(out, vec![0.0, 0.5, 0.0, 0.5, 0.0, 0.5]);
+        for k in 1..=4 {
+            w.push(&[k as f32, k as f32 + 0.5]);
+        }
+        w.write_flat(&mut out);
+        // after 4 pushes into 3 rows: rows 2, 3, 4 oldest first
+        assert_eq!(out, vec![2.0, 2.5, 3.0, 3.5, 4.0, 4.5]);
+        assert_eq!(w.newest(), &[4.0, 4.5]);
+        w.push(&[9.0, 9.5]);
+        w.write_flat(&mut out);
+        assert_eq!(out, vec![3.0, 3.5, 4.0, 4.5, 9.0, 9.5]);
+    }
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn delta_map_round_trip_and_ends() {
+        let r = DeltaRange { lo: vec![-1.0, 0.0], hi: vec![1.0, 4.0], margin: 0.0 };
+        let mut d = [0.0; 2];
+        r.to_delta(&[-1.0, 1.0], &mut d);
+        assert_eq!(d, [-1.0, 4.0]);
+        r.to_delta(&[0.0, 0.0], &mut d);
+        assert_eq!(d, [0.0, 2.0]);
+        let mut u = [0.0; 2];
+        r.to_unit(&[0.5, 1.0], &mut u);
+        assert_eq!(u, [0.5, -0.5]);
+    }
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn row_layout_skips_rootx() {
+        let id = |n: usize| MinMaxScaler { min: vec![-1.0; n], max: vec![1.0; n], range: ScaleRange::MinusOneOne };
+        let s = Scalers { qpos: id(3), qvel: id(3), action: id(1) };
+        let l = RowLayout { include_rootx: false, nq: 3, nv: 3, na: 1 };
+        assert_eq!(l.dim(), 6);
+        let mut out = vec![0.0; 6];
+        l.write(&s, &[9.0, 0.1, 0.2], &[0.3, 0.4, 0.5], &[0.6], &mut out);
+        for (o, w) in out.iter().zip([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]) {
+            assert!((o - w).abs() < 1e-6, "{out:?}");
+        }
+        let names: Vec<String> = ["x", "z", "y"].iter().map(|s| s.to_string()).collect();
+        assert_eq!(l.names(&names, &names, &names[..1]), vec!["z", "y", "x", "z", "y", "x"]);
+    }
+}

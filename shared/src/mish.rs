@@ -1,0 +1,118 @@
+//! Mish activation, mish(x) = x · tanh(softplus(x)) (Misra 2019), as one fused candle op.
+//!
+//! Why not candle's built-in: it evaluates x·tanh(ln(1+eˣ)) in five allocating passes and
+//! its gradient is NaN above x ≈ 88 in f32. Here one exponential serves value and
+//! gradient: with e = eˣ and n = e(e + 2), tanh(softplus(x)) = n/(n + 2) exactly, and
+//! mish'(x) = t + x(1 − t²)σ(x) with t = n/(n + 2), σ(x) = e/(1 + e). Above x = 20 mish(x)
+//! equals x in f32 (and the gradient 1), which also avoids overflow.
+
+use candle_core::{CpuStorage, CustomOp1, Layout, Shape, Tensor};
+
+/// Above this input mish(x) = x to f32 precision.
+const LINEAR_ABOVE: f32 = 20.0;
+
+/// mish(x) for one value.
+#[inline]
+pub fn mish(x: f32) -> f32 {
+    if x > LINEAR_ABOVE {
+        return x;
+    }
+    let e = x.exp();
+    let n = e * (e + 2.0);
+    x * n / (n + 2.0)
+}
+
+/// mish'(x) for one value.
+#[inline]
+pub fn mish_grad(x: f32) -> f32 {
+    if x > LINEAR_ABOVE {
+        return 1.0;
+    }
+    let e = x.exp();
+    let n = e * (e + 2.0);
+    let t = n / (n + 2.0);
+    let sig = e / (1.0 + e);
+    t + x * (1.0 - t * t) * sig
+}
+
+fn map_f32(storage: &CpuStorage, layout: &Layout, f: fn(f32) -> f32, name: &str) -> candle_core::Result<(CpuStorage, Shape)> {
+    let (start, end) = layout
+        .contiguous_offsets()
+        .ok_or_else(|| candle_core::Error::Msg(format!("{name}: input must be contiguous")))?;
+    match storage {
+        CpuStorage::F32(v) => {
+            let out: Vec<f32> = v[start..end].iter().map(|&x| f(x)).collect();
+            Ok((CpuStorage::F32(out), layout.shape().clone()))
+        }
+        _ => Err(candle_core::Error::Msg(format!("{name}: only f32 is supported"))),
+    }
+}
+
+struct MishOp;
+struct MishGradOp;
+
+impl CustomOp1 for MishOp {
+    fn name(&self) -> &'static str {
+        "mish-fused"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        map_f32(s, l, mish, self.name())
+    }
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        let d = arg.contiguous()?.apply_op1_no_bwd(&MishGradOp)?;
+        Ok(Some(d.mul(grad_res)?))
+    }
+}
+
+impl CustomOp1 for MishGradOp {
+    fn name(&self) -> &'static str {
+        "mish-fused-grad"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        map_f32(s, l, mish_grad, self.name())
+    }
+}
+
+/// Applies Mish to a tensor (differentiable).
+pub fn mish_tensor(x: &Tensor) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op1(MishOp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{Device, Var};
+    use wasm_bindgen_test::wasm_bindgen_test;
+
+    fn reference(x: f64) -> f64 {
+        // softplus computed stably in f64
+        let sp = if x > 30.0 { x } else { x.exp().ln_1p() };
+        x * sp.tanh()
+    }
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn mish_matches_definition_and_is_stable() {
+        for &x in &[-100.0f32, -20.0, -5.0, -1.0, -0.3, 0.0, 0.4, 1.0, 3.0, 19.9, 20.1, 89.0, 1e4] {
+            let r = reference(x as f64) as f32;
+            assert!((mish(x) - r).abs() <= 1e-6 * (1.0 + r.abs()), "mish({x}) = {} vs {r}", mish(x));
+            // numerical derivative in f64 of the reference
+            let h = 1e-4;
+            let nd = ((reference(x as f64 + h) - reference(x as f64 - h)) / (2.0 * h)) as f32;
+            assert!((mish_grad(x) - nd).abs() < 1e-4, "mish'({x}) = {} vs {nd}", mish_grad(x));
+            assert!(mish(x).is_finite() && mish_grad(x).is_finite());
+        }
+        assert_eq!(mish(0.0), 0.0);
+        assert!((mish(1.0) - 0.865_098_4).abs() < 1e-6);
+    }
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn tensor_op_gradient() {
+        let v = Var::new(&[-2.0f32, 0.5, 100.0], &Device::Cpu).unwrap();
+        let y = mish_tensor(v.as_tensor()).unwrap().sum_all().unwrap();
+        let g = y.backward().unwrap();
+        let gv = g.get(v.as_tensor()).unwrap().to_vec1::<f32>().unwrap();
+        for (x, d) in [-2.0f32, 0.5, 100.0].iter().zip(gv) {
+            assert!((d - mish_grad(*x)).abs() < 1e-6);
+        }
+    }
+}

@@ -1,0 +1,231 @@
+//! A forward model: the actor network plus everything needed to use it on data (scalers,
+//! window, Δ range, variable names), saved as one self-describing safetensors file (SPEC §5).
+
+use candle_core::Device;
+use serde::{Deserialize, Serialize};
+
+use crate::envs::EnvKind;
+use crate::episode::EpisodeSet;
+use crate::error::{CoreError, Result};
+use crate::features::{DeltaRange, RowLayout, Scalers};
+use crate::network::{Actor, NetworkSpec};
+use crate::scaler::ScaleRange;
+use crate::st::{self, OwnedTensor};
+
+/// Version of the model file layout written by [`ForwardModel::to_bytes`].
+pub const MODEL_FORMAT_VERSION: u32 = 1;
+
+/// The JSON metadata of a model file: enough to rebuild and use the model without any
+/// other file. Stored under `__metadata__["rlsysid"]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelMeta {
+    pub format_version: u32,
+    /// Always "model".
+    pub kind: String,
+    pub env: EnvKind,
+    /// "sac", "sl" or "untrained".
+    pub algorithm: String,
+    pub network: NetworkSpec,
+    /// Number of past steps in the input window (paper: 20).
+    pub window: usize,
+    /// Control time step: q̂vel = Δqpos / dt.
+    pub dt: f64,
+    pub layout: RowLayout,
+    /// Prediction targets: all nq positions.
+    pub target_names: Vec<String>,
+    pub qvel_names: Vec<String>,
+    pub action_names: Vec<String>,
+    /// Names of one window row's features, in input order.
+    pub input_names: Vec<String>,
+    pub scalers: Scalers,
+    pub delta: DeltaRange,
+    /// Free-form training summary (hyperparameters, steps, losses, data files).
+    #[serde(default)]
+    pub training: serde_json::Value,
+}
+
+/// Choices that shape a new model (the rest is measured on the data).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelConfig {
+    pub window: usize,
+    pub hidden: Vec<usize>,
+    pub include_rootx: bool,
+    pub scale_range: ScaleRange,
+    /// Widening of the Δqpos range on each side, as a fraction of its span.
+    pub delta_margin: f32,
+}
+
+impl Default for ModelConfig {
+    /// The paper's network: w = 20, 6 × 512 Mish; rootx out of the input; [−1, 1] scaling.
+    fn default() -> Self {
+        ModelConfig { window: 20, hidden: vec![512; 6], include_rootx: false, scale_range: ScaleRange::MinusOneOne, delta_margin: 0.05 }
+    }
+}
+
+impl ModelMeta {
+    /// Metadata for a new model of `set`'s system, with scalers and Δ range fitted on `set`.
+    pub fn fit(set: &EpisodeSet, cfg: &ModelConfig, algorithm: &str) -> Result<Self> {
+        if cfg.window == 0 {
+            return Err(CoreError::Invalid("window must be at least 1".into()));
+        }
+        if set.episodes.is_empty() {
+            return Err(CoreError::Invalid("no episodes to fit a model's scalers on".into()));
+        }
+        let layout = RowLayout {
+            include_rootx: cfg.include_rootx,
+            nq: set.qpos_names.len(),
+            nv: set.qvel_names.len(),
+            na: set.action_names.len(),
+        };
+        let network = NetworkSpec::new(cfg.window * layout.dim(), cfg.hidden.clone(), layout.nq);
+        Ok(ModelMeta {
+            format_version: MODEL_FORMAT_VERSION,
+            kind: "model".into(),
+            env: set.env,
+            algorithm: algorithm.into(),
+            network,
+            window: cfg.window,
+            dt: set.dt,
+            input_names: layout.names(&set.qpos_names, &set.qvel_names, &set.action_names),
+            layout,
+            target_names: set.qpos_names.clone(),
+            qvel_names: set.qvel_names.clone(),
+            action_names: set.action_names.clone(),
+            scalers: Scalers::fit(set, cfg.scale_range)?,
+            delta: DeltaRange::fit(set, cfg.delta_margin)?,
+            training: serde_json::Value::Null,
+        })
+    }
+
+    /// Checks that `set` is data this model can run on: same system, variables and dt.
+    pub fn check_matches(&self, set: &EpisodeSet) -> Result<()> {
+        let m = |what: &str, a: &dyn std::fmt::Debug, b: &dyn std::fmt::Debug| {
+            Err(CoreError::Mismatch(format!("the model's {what} are {a:?} but the episodes' are {b:?}")))
+        };
+        if self.env != set.env {
+            return Err(CoreError::Mismatch(format!("the model is for {} but the episodes are {}", self.env, set.env)));
+        }
+        if self.target_names != set.qpos_names {
+            return m("positions", &self.target_names, &set.qpos_names);
+        }
+        if self.qvel_names != set.qvel_names {
+            return m("velocities", &self.qvel_names, &set.qvel_names);
+        }
+        if self.action_names != set.action_names {
+            return m("actions", &self.action_names, &set.action_names);
+        }
+        if (self.dt - set.dt).abs() > 1e-9 * self.dt.max(1.0) {
+            return Err(CoreError::Mismatch(format!("the model's dt is {} s but the episodes' is {} s", self.dt, set.dt)));
+        }
+        Ok(())
+    }
+
+    /// Validates internal consistency (after reading a file).
+    fn validate(&self, what: &str) -> Result<()> {
+        let bad = |detail: String| Err(CoreError::Metadata { what: what.into(), detail });
+        let l = &self.layout;
+        if self.target_names.len() != l.nq || self.qvel_names.len() != l.nv || self.action_names.len() != l.na {
+            return bad("variable names disagree with the layout's dimensions".into());
+        }
+        if self.input_names.len() != l.dim() {
+            return bad(format!("{} input names for rows of {}", self.input_names.len(), l.dim()));
+        }
+        if self.network.input_dim != self.window * l.dim() {
+            return bad(format!(
+                "network input {} is not window {} × row {}",
+                self.network.input_dim,
+                self.window,
+                l.dim()
+            ));
+        }
+        if self.network.output_dim != l.nq {
+            return bad(format!("network output {} is not nq = {}", self.network.output_dim, l.nq));
+        }
+        if self.scalers.qpos.dim() != l.nq || self.scalers.qvel.dim() != l.nv || self.scalers.action.dim() != l.na {
+            return bad("scaler sizes disagree with the variables".into());
+        }
+        if self.delta.lo.len() != l.nq || self.delta.hi.len() != l.nq {
+            return bad("Δ range size disagrees with nq".into());
+        }
+        if !(self.dt > 0.0) {
+            return bad(format!("dt must be positive, is {}", self.dt));
+        }
+        Ok(())
+    }
+}
+
+/// A forward model ready to run: the actor and its metadata.
+#[derive(Clone, Debug)]
+pub struct ForwardModel {
+    pub meta: ModelMeta,
+    pub actor: Actor,
+}
+
+impl ForwardModel {
+    /// A new, untrained model (PyTorch-style initialisation from `seed`).
+    pub fn init(meta: ModelMeta, seed: u64) -> Result<Self> {
+        let actor = Actor::init(&meta.network, seed, &Device::Cpu)?;
+        Ok(ForwardModel { meta, actor })
+    }
+
+    /// The model file: safetensors with the actor's tensors (PyTorch layout) and the JSON
+    /// metadata.
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        let data = self.actor.to_vecs()?;
+        let tensors: Vec<OwnedTensor> = Actor::expected_shapes(&self.meta.network)
+            .into_iter()
+            .zip(data)
+            .map(|((name, shape), data)| OwnedTensor { name, shape, data })
+            .collect();
+        st::write(&tensors, serde_json::to_string(&self.meta)?)
+    }
+
+    /// Loads a model file. Rejects, with a message saying which: bytes that are not
+    /// safetensors, a file without rlsysid metadata or with metadata that is not a model's,
+    /// and tensors missing or of a shape other than the metadata's network implies.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        let what = "model file";
+        let p = st::parse(bytes, what)?;
+        let meta: ModelMeta = serde_json::from_str(&p.meta_json).map_err(|e| CoreError::Metadata {
+            what: what.into(),
+            detail: format!("metadata is not a model description: {e}"),
+        })?;
+        if meta.kind != "model" {
+            return Err(CoreError::Metadata { what: what.into(), detail: format!("this is a `{}` file, not a model", meta.kind) });
+        }
+        if meta.format_version > MODEL_FORMAT_VERSION {
+            return Err(CoreError::Metadata {
+                what: what.into(),
+                detail: format!(
+                    "format version {} is newer than this build reads ({MODEL_FORMAT_VERSION}): update rlsysid",
+                    meta.format_version
+                ),
+            });
+        }
+        meta.validate(what)?;
+        let shapes = Actor::expected_shapes(&meta.network);
+        let mut data = Vec::with_capacity(shapes.len());
+        for (name, shape) in &shapes {
+            data.push(p.f32(name, shape)?);
+        }
+        for name in p.names() {
+            if !shapes.iter().any(|(n, _)| *n == name) {
+                return Err(CoreError::Tensor {
+                    what: what.into(),
+                    tensor: name,
+                    detail: "is not part of the network the metadata describes".into(),
+                });
+            }
+        }
+        if let Some((k, _)) = data.iter().enumerate().find(|(_, v)| v.iter().any(|x| !x.is_finite())) {
+            return Err(CoreError::NonFinite(format!("{what}: tensor `{}` holds NaN or infinity", shapes[k].0)));
+        }
+        let actor = Actor::from_tensors(&meta.network, data, &Device::Cpu)?;
+        Ok(ForwardModel { meta, actor })
+    }
+
+    /// Row layout of the input.
+    pub fn layout(&self) -> &RowLayout {
+        &self.meta.layout
+    }
+}

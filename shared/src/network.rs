@@ -1,0 +1,267 @@
+//! The networks: an MLP of configurable depth and width with Mish, and the squashed
+//! Gaussian actor on top of it (SAC's policy, which is the forward model).
+//!
+//! Layout follows PyTorch's `nn.Linear`: weight (out, in), bias (out), y = x Wᵀ + b; so the
+//! tensors of a model file load into PyTorch unchanged. Parameters are candle [`Var`]s so a
+//! trainer can differentiate through them.
+
+use candle_core::{DType, Device, Tensor, Var};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoreError, Result};
+use crate::mish::mish_tensor;
+use crate::rng::Rng;
+
+/// Hidden-layer activation. Only Mish is implemented: it is what the paper used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    #[default]
+    Mish,
+}
+
+/// The shape of a squashed-Gaussian actor: input → hidden layers (Mish) → μ and log σ heads.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetworkSpec {
+    pub input_dim: usize,
+    pub hidden: Vec<usize>,
+    pub output_dim: usize,
+    pub activation: Activation,
+    /// log σ is clamped to [log_std_min, log_std_max] (SAC: [−20, 2]).
+    pub log_std_min: f32,
+    pub log_std_max: f32,
+}
+
+impl NetworkSpec {
+    /// A spec with SAC's log σ bounds.
+    pub fn new(input_dim: usize, hidden: Vec<usize>, output_dim: usize) -> Self {
+        NetworkSpec { input_dim, hidden, output_dim, activation: Activation::Mish, log_std_min: -20.0, log_std_max: 2.0 }
+    }
+
+    /// Number of scalar parameters.
+    pub fn num_params(&self) -> usize {
+        let mut n = 0;
+        let mut d = self.input_dim;
+        for &h in &self.hidden {
+            n += d * h + h;
+            d = h;
+        }
+        n + 2 * (d * self.output_dim + self.output_dim)
+    }
+}
+
+/// A fully connected layer y = x Wᵀ + b.
+#[derive(Clone, Debug)]
+pub struct Linear {
+    pub weight: Var,
+    pub bias: Var,
+}
+
+impl Linear {
+    /// PyTorch's default initialisation: W and b uniform in ±1/√in.
+    pub fn init(input: usize, output: usize, rng: &mut Rng, device: &Device) -> Result<Self> {
+        let bound = 1.0 / (input as f64).sqrt();
+        let w: Vec<f32> = (0..input * output).map(|_| rng.uniform_range(-bound, bound) as f32).collect();
+        let b: Vec<f32> = (0..output).map(|_| rng.uniform_range(-bound, bound) as f32).collect();
+        Self::from_vecs(w, b, input, output, device)
+    }
+
+    /// A layer with the given row-major weight (out × in) and bias.
+    pub fn from_vecs(w: Vec<f32>, b: Vec<f32>, input: usize, output: usize, device: &Device) -> Result<Self> {
+        Ok(Linear {
+            weight: Var::from_tensor(&Tensor::from_vec(w, (output, input), device)?)?,
+            bias: Var::from_tensor(&Tensor::from_vec(b, output, device)?)?,
+        })
+    }
+
+    /// Applies the layer to a batch (B, in).
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        Ok(x.matmul(&self.weight.as_tensor().t()?)?.broadcast_add(self.bias.as_tensor())?)
+    }
+
+    /// (input, output) sizes.
+    pub fn dims(&self) -> (usize, usize) {
+        let d = self.weight.as_tensor().dims();
+        (d[1], d[0])
+    }
+}
+
+/// An MLP: each layer followed by Mish.
+#[derive(Clone, Debug)]
+pub struct Mlp {
+    pub layers: Vec<Linear>,
+}
+
+impl Mlp {
+    /// Initialises layers input → hidden[0] → … → hidden[last].
+    pub fn init(input: usize, hidden: &[usize], rng: &mut Rng, device: &Device) -> Result<Self> {
+        let mut layers = Vec::with_capacity(hidden.len());
+        let mut d = input;
+        for &h in hidden {
+            layers.push(Linear::init(d, h, rng, device)?);
+            d = h;
+        }
+        Ok(Mlp { layers })
+    }
+
+    /// The hidden features of a batch.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        for l in &self.layers {
+            h = mish_tensor(&l.forward(&h)?)?;
+        }
+        Ok(h)
+    }
+}
+
+/// SAC's squashed Gaussian policy (Haarnoja et al. 2018): a = tanh(u), u ~ N(μ(x), σ(x)²).
+/// Its deterministic output tanh(μ) is the forward model's prediction in [−1, 1]^nq.
+#[derive(Clone, Debug)]
+pub struct Actor {
+    pub spec: NetworkSpec,
+    pub trunk: Mlp,
+    pub mu: Linear,
+    pub log_std: Linear,
+}
+
+impl Actor {
+    /// A freshly initialised actor (PyTorch-style init from `seed`).
+    pub fn init(spec: &NetworkSpec, seed: u64, device: &Device) -> Result<Self> {
+        if spec.input_dim == 0 || spec.output_dim == 0 || spec.hidden.iter().any(|&h| h == 0) {
+            return Err(CoreError::Invalid(format!("network of zero width: {spec:?}")));
+        }
+        let mut rng = Rng::new(seed);
+        let trunk = Mlp::init(spec.input_dim, &spec.hidden, &mut rng, device)?;
+        let last = spec.hidden.last().copied().unwrap_or(spec.input_dim);
+        let mu = Linear::init(last, spec.output_dim, &mut rng, device)?;
+        let log_std = Linear::init(last, spec.output_dim, &mut rng, device)?;
+        Ok(Actor { spec: spec.clone(), trunk, mu, log_std })
+    }
+
+    /// μ and the clamped log σ for a batch (B, input_dim).
+    pub fn forward(&self, x: &Tensor) -> Result<(Tensor, Tensor)> {
+        let h = self.trunk.forward(x)?;
+        let mu = self.mu.forward(&h)?;
+        let log_std = self.log_std.forward(&h)?.clamp(self.spec.log_std_min, self.spec.log_std_max)?;
+        Ok((mu, log_std))
+    }
+
+    /// The deterministic action tanh(μ) for a batch: the model's prediction in [−1, 1].
+    pub fn deterministic(&self, x: &Tensor) -> Result<Tensor> {
+        let h = self.trunk.forward(x)?;
+        Ok(self.mu.forward(&h)?.tanh()?)
+    }
+
+    /// [`deterministic`](Self::deterministic) on a row-major batch of plain floats.
+    pub fn deterministic_rows(&self, x: &[f32], batch: usize) -> Result<Vec<f32>> {
+        let device = self.mu.weight.device().clone();
+        let t = Tensor::from_slice(x, (batch, self.spec.input_dim), &device)?;
+        Ok(self.deterministic(&t)?.to_dtype(DType::F32)?.flatten_all()?.to_vec1()?)
+    }
+
+    /// Every parameter with its file name, in a fixed order (trunk, μ head, log σ head).
+    pub fn named_vars(&self) -> Vec<(String, &Var)> {
+        let mut v = Vec::new();
+        for (i, l) in self.trunk.layers.iter().enumerate() {
+            v.push((format!("actor.trunk.{i}.weight"), &l.weight));
+            v.push((format!("actor.trunk.{i}.bias"), &l.bias));
+        }
+        v.push(("actor.mu.weight".into(), &self.mu.weight));
+        v.push(("actor.mu.bias".into(), &self.mu.bias));
+        v.push(("actor.log_std.weight".into(), &self.log_std.weight));
+        v.push(("actor.log_std.bias".into(), &self.log_std.bias));
+        v
+    }
+
+    /// The trainable variables (for an optimiser).
+    pub fn vars(&self) -> Vec<Var> {
+        self.named_vars().into_iter().map(|(_, v)| v.clone()).collect()
+    }
+
+    /// Expected (name, shape) of every tensor for `spec`, in [`named_vars`](Self::named_vars) order.
+    pub fn expected_shapes(spec: &NetworkSpec) -> Vec<(String, Vec<usize>)> {
+        let mut v = Vec::new();
+        let mut d = spec.input_dim;
+        for (i, &h) in spec.hidden.iter().enumerate() {
+            v.push((format!("actor.trunk.{i}.weight"), vec![h, d]));
+            v.push((format!("actor.trunk.{i}.bias"), vec![h]));
+            d = h;
+        }
+        for head in ["mu", "log_std"] {
+            v.push((format!("actor.{head}.weight"), vec![spec.output_dim, d]));
+            v.push((format!("actor.{head}.bias"), vec![spec.output_dim]));
+        }
+        v
+    }
+
+    /// Builds an actor from tensors in [`expected_shapes`](Self::expected_shapes) order.
+    pub fn from_tensors(spec: &NetworkSpec, mut data: Vec<Vec<f32>>, device: &Device) -> Result<Self> {
+        let shapes = Self::expected_shapes(spec);
+        if data.len() != shapes.len() {
+            return Err(CoreError::Mismatch(format!("{} tensors for {} parameters", data.len(), shapes.len())));
+        }
+        let mut layers = Vec::new();
+        let mut it = data.drain(..).zip(shapes);
+        let mut next = || -> Result<Linear> {
+            let (w, (_, ws)) = it.next().ok_or_else(|| CoreError::Invalid("missing tensor".into()))?;
+            let (b, _) = it.next().ok_or_else(|| CoreError::Invalid("missing tensor".into()))?;
+            Linear::from_vecs(w, b, ws[1], ws[0], device)
+        };
+        for _ in 0..spec.hidden.len() {
+            layers.push(next()?);
+        }
+        let mu = next()?;
+        let log_std = next()?;
+        Ok(Actor { spec: spec.clone(), trunk: Mlp { layers }, mu, log_std })
+    }
+
+    /// Copies every parameter out as plain floats, in [`named_vars`](Self::named_vars) order.
+    pub fn to_vecs(&self) -> Result<Vec<Vec<f32>>> {
+        self.named_vars()
+            .into_iter()
+            .map(|(_, v)| Ok(v.as_tensor().flatten_all()?.to_vec1::<f32>()?))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mish::mish;
+    use wasm_bindgen_test::wasm_bindgen_test;
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn forward_matches_hand_computation() {
+        let spec = NetworkSpec::new(3, vec![4, 2], 2);
+        let actor = Actor::init(&spec, 3, &Device::Cpu).unwrap();
+        assert_eq!(spec.num_params(), 3 * 4 + 4 + 4 * 2 + 2 + 2 * (2 * 2 + 2));
+        let vecs = actor.to_vecs().unwrap();
+        let x = [0.3f32, -0.7, 1.1];
+        // plain-loop forward
+        let lin = |w: &[f32], b: &[f32], x: &[f32]| -> Vec<f32> {
+            b.iter().enumerate().map(|(o, bo)| bo + (0..x.len()).map(|i| w[o * x.len() + i] * x[i]).sum::<f32>()).collect()
+        };
+        let h1: Vec<f32> = lin(&vecs[0], &vecs[1], &x).into_iter().map(mish).collect();
+        let h2: Vec<f32> = lin(&vecs[2], &vecs[3], &h1).into_iter().map(mish).collect();
+        let mu = lin(&vecs[4], &vecs[5], &h2);
+        let want: Vec<f32> = mu.iter().map(|m| m.tanh()).collect();
+        let got = actor.deterministic_rows(&x, 1).unwrap();
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() < 1e-6, "{got:?} vs {want:?}");
+        }
+    }
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn log_std_is_clamped() {
+        let spec = NetworkSpec::new(1, vec![1], 1);
+        let mut data = vec![vec![1.0], vec![0.0], vec![1.0], vec![0.0], vec![1000.0], vec![0.0]];
+        let actor = Actor::from_tensors(&spec, data.clone(), &Device::Cpu).unwrap();
+        let x = Tensor::new(&[[5.0f32]], &Device::Cpu).unwrap();
+        let (_, ls) = actor.forward(&x).unwrap();
+        assert_eq!(ls.to_vec2::<f32>().unwrap()[0][0], 2.0);
+        data[4] = vec![-1000.0];
+        let actor = Actor::from_tensors(&spec, data, &Device::Cpu).unwrap();
+        let (_, ls) = actor.forward(&x).unwrap();
+        assert_eq!(ls.to_vec2::<f32>().unwrap()[0][0], -20.0);
+    }
+}

@@ -1,0 +1,198 @@
+//! The rollout engine: bootstrapped predictions of horizon h over a whole episode
+//! (paper eq. 7), reset to the truth every h steps.
+//!
+//! The segments [0, h], [h, 2h], … are independent once each starts from the true window,
+//! so all of them advance together: one batched forward pass per step of the horizon,
+//! h passes per episode instead of T. [`RolloutRun`] advances a few steps at a time so a
+//! user interface can interleave the work with drawing; [`rollout`] runs it to the end.
+
+use serde::{Deserialize, Serialize};
+
+use crate::episode::Episode;
+use crate::error::{CoreError, Result};
+use crate::features::Window;
+use crate::metrics::{rmse, rmse_per_var, sparse_similarity, z_e, SimilarityConfig};
+use crate::mdp::{scaled_targets, true_window};
+use crate::model::ForwardModel;
+
+/// A finished rollout of one episode and its metrics (over the scaled targets).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rollout {
+    pub horizon: usize,
+    /// Rows T.
+    pub len: usize,
+    pub nq: usize,
+    /// Predicted positions, T × nq, unscaled. Row 0 is the truth; every other row is a
+    /// model prediction (at a reset row, the prediction that ended the previous segment).
+    pub qpos: Vec<f32>,
+    /// Predicted velocities Δqpos/dt, T × nv (row 0 the truth).
+    pub qvel: Vec<f32>,
+    /// Rows where the prediction restarts from the truth: 0, h, 2h, … < T − 1.
+    pub resets: Vec<usize>,
+    /// RMSE of each target over rows 1..T (scaled).
+    pub rmse_per_var: Vec<f64>,
+    /// RMSE over all targets and rows 1..T (scaled).
+    pub rmse: f64,
+    /// Per segment, the rollout-end reward 1 − Z_E(y, ŷ) (y, ŷ including the true start).
+    pub rollout_rewards: Vec<f64>,
+    /// Mean of `rollout_rewards`.
+    pub mean_rollout_reward: f64,
+    /// Mean over segments of the sparse similarity score.
+    pub mean_sparse_similarity: f64,
+}
+
+struct Segment {
+    t0: usize,
+    end: usize,
+    qpos: Vec<f32>,
+    window: Window,
+}
+
+/// A rollout in progress: call [`advance`](Self::advance) until it returns true, then
+/// [`finish`](Self::finish).
+pub struct RolloutRun<'a> {
+    model: &'a ForwardModel,
+    ep: &'a Episode,
+    horizon: usize,
+    similarity: SimilarityConfig,
+    segments: Vec<Segment>,
+    k: usize,
+    steps: usize,
+    qpos: Vec<f32>,
+    qvel: Vec<f32>,
+    input: Vec<f32>,
+    row: Vec<f32>,
+}
+
+impl<'a> RolloutRun<'a> {
+    /// Prepares a rollout of `ep` with horizon `h`.
+    pub fn new(model: &'a ForwardModel, ep: &'a Episode, horizon: usize, similarity: SimilarityConfig) -> Result<Self> {
+        let l = model.layout();
+        if horizon == 0 {
+            return Err(CoreError::Invalid("the rollout length h must be at least 1".into()));
+        }
+        if (ep.nq, ep.nv, ep.na) != (l.nq, l.nv, l.na) {
+            return Err(CoreError::Mismatch(format!(
+                "episode {} has (nq, nv, na) = {:?} but the model expects {:?}",
+                ep.name,
+                (ep.nq, ep.nv, ep.na),
+                (l.nq, l.nv, l.na)
+            )));
+        }
+        let t = ep.len();
+        let segments: Vec<Segment> = (0..t - 1)
+            .step_by(horizon)
+            .map(|t0| Segment {
+                t0,
+                end: (t0 + horizon).min(t - 1),
+                qpos: ep.qpos_row(t0).to_vec(),
+                window: true_window(&model.meta, ep, t0),
+            })
+            .collect();
+        let mut qpos = vec![0.0; t * ep.nq];
+        let mut qvel = vec![0.0; t * ep.nv];
+        qpos[..ep.nq].copy_from_slice(ep.qpos_row(0));
+        qvel[..ep.nv].copy_from_slice(ep.qvel_row(0));
+        let steps = horizon.min(t - 1);
+        Ok(RolloutRun {
+            model,
+            ep,
+            horizon,
+            similarity,
+            segments,
+            k: 0,
+            steps,
+            qpos,
+            qvel,
+            input: Vec::new(),
+            row: vec![0.0; l.dim()],
+        })
+    }
+
+    /// Fraction of the forward passes done, in [0, 1].
+    pub fn progress(&self) -> f64 {
+        self.k as f64 / self.steps.max(1) as f64
+    }
+
+    /// Runs up to `max_steps` batched forward passes; true when all predictions are made.
+    pub fn advance(&mut self, max_steps: usize) -> Result<bool> {
+        let meta = &self.model.meta;
+        let (nq, nv) = (self.ep.nq, self.ep.nv);
+        let in_dim = meta.network.input_dim;
+        let mut delta = vec![0.0; nq];
+        for _ in 0..max_steps {
+            if self.k >= self.steps {
+                break;
+            }
+            let k = self.k;
+            let active: Vec<usize> = (0..self.segments.len()).filter(|&i| self.segments[i].t0 + k < self.segments[i].end).collect();
+            self.input.resize(active.len() * in_dim, 0.0);
+            for (b, &i) in active.iter().enumerate() {
+                self.segments[i].window.write_flat(&mut self.input[b * in_dim..(b + 1) * in_dim]);
+            }
+            let u = self.model.actor.deterministic_rows(&self.input, active.len())?;
+            for (b, &i) in active.iter().enumerate() {
+                let s = &mut self.segments[i];
+                let t = s.t0 + k + 1;
+                meta.delta.to_delta(&u[b * nq..(b + 1) * nq], &mut delta);
+                for j in 0..nq {
+                    s.qpos[j] += delta[j];
+                }
+                let qvel = &mut self.qvel[t * nv..(t + 1) * nv];
+                for j in 0..nv {
+                    qvel[j] = (delta[j] as f64 / meta.dt) as f32;
+                }
+                self.qpos[t * nq..(t + 1) * nq].copy_from_slice(&s.qpos);
+                if t < s.end {
+                    meta.layout.write(&meta.scalers, &s.qpos, qvel, self.ep.action_row(t), &mut self.row);
+                    s.window.push(&self.row);
+                }
+            }
+            self.k += 1;
+        }
+        Ok(self.k >= self.steps)
+    }
+
+    /// Computes the metrics of the finished rollout.
+    pub fn finish(mut self) -> Result<Rollout> {
+        while !self.advance(usize::MAX)? {}
+        let meta = &self.model.meta;
+        let (t, nq) = (self.ep.len(), self.ep.nq);
+        let (mut ys, mut ps) = (Vec::with_capacity(t * nq), Vec::with_capacity(t * nq));
+        for r in 0..t {
+            scaled_targets(meta, self.ep.qpos_row(r), &mut ys);
+            scaled_targets(meta, &self.qpos[r * nq..(r + 1) * nq], &mut ps);
+        }
+        let rmse_per_var = rmse_per_var(&ys[nq..], &ps[nq..], nq);
+        let overall = rmse(&ys[nq..], &ps[nq..], nq);
+        let mut rewards = Vec::with_capacity(self.segments.len());
+        let mut sparse = 0.0;
+        for s in &self.segments {
+            let y = &ys[s.t0 * nq..(s.end + 1) * nq];
+            let mut yh = y[..nq].to_vec();
+            yh.extend_from_slice(&ps[(s.t0 + 1) * nq..(s.end + 1) * nq]);
+            rewards.push(1.0 - z_e(y, &yh, nq, &self.similarity).value);
+            sparse += sparse_similarity(y, &yh, nq).value;
+        }
+        let n = rewards.len().max(1) as f64;
+        Ok(Rollout {
+            horizon: self.horizon,
+            len: t,
+            nq,
+            resets: self.segments.iter().map(|s| s.t0).collect(),
+            mean_rollout_reward: rewards.iter().sum::<f64>() / n,
+            mean_sparse_similarity: sparse / n,
+            rollout_rewards: rewards,
+            rmse_per_var,
+            rmse: overall,
+            qpos: self.qpos,
+            qvel: self.qvel,
+        })
+    }
+}
+
+/// Rolls `model` out over the whole episode `ep` with horizon `h` (reset to the truth every
+/// h steps) and measures it.
+pub fn rollout(model: &ForwardModel, ep: &Episode, horizon: usize, similarity: &SimilarityConfig) -> Result<Rollout> {
+    RolloutRun::new(model, ep, horizon, *similarity)?.finish()
+}

@@ -1,0 +1,6 @@
+//! One module per subcommand: its arguments and its `run`.
+
+pub mod demo;
+pub mod export;
+pub mod info;
+pub mod train;

@@ -1,0 +1,1 @@
+//! Reading datasets (D4RL and Minari HDF5) into the core crate's episodes.

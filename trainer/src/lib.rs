@@ -1,0 +1,5 @@
+//! The trainer's library: dataset reading (HDF5), the learners and their loop, evaluation.
+//! The `rlsysid` binary is a thin command line over it.
+
+pub mod data;
+pub mod learn;

@@ -1,0 +1,41 @@
+//! `rlsysid`: learn forward models of physical systems by reinforcement learning.
+
+mod cmd;
+
+use clap::{Parser, Subcommand};
+
+/// Learn forward models (system identification) of MuJoCo systems from recorded
+/// trajectories, by Soft Actor-Critic over bootstrapped rollouts or by a supervised
+/// baseline, and measure how they hold up over long rollouts.
+#[derive(Parser, Debug)]
+#[command(name = "rlsysid", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Describe datasets: episodes, lengths, dimensions, dt, env, ranges, consistency.
+    Info(cmd::info::Args),
+    /// Export chosen episodes of a dataset into the browser's episode file.
+    Export(cmd::export::Args),
+    /// Train a forward model (SAC or supervised) on datasets.
+    Train(cmd::train::Args),
+    /// Roll a model out over episodes for a horizon and print the metrics.
+    Demo(cmd::demo::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Info(a) => cmd::info::run(a),
+        Command::Export(a) => cmd::export::run(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,2 +1,22 @@
-//! The learners: Soft Actor-Critic with quantile critics, the supervised baseline, the
-//! replay buffer, and the training loop with checkpoints.
+//! The learners: Soft Actor-Critic with quantile critics, the replay buffer, and the
+//! training loop with checkpoints (SPEC §3, paper Algorithms 1–2).
+//!
+//! - [`sac`]: the agent and one update; [`nets`]: the networks' passes and the critic;
+//! - [`ops`]: fused candle ops (quantile Huber loss, tanh log-determinant);
+//! - [`adam`]: a lean Adam and Polyak averaging;
+//! - [`replay`]: the replay buffer (one row per step, windows rebuilt at sampling);
+//! - [`trainer`]: the loop, metrics, checkpoints, results; [`config`]: hyperparameters.
+
+pub mod adam;
+pub mod checkpoint;
+pub mod config;
+pub mod nets;
+pub mod ops;
+pub mod replay;
+pub mod sac;
+pub mod trainer;
+
+pub use config::TrainConfig;
+pub use replay::{Batch, ReplayBuffer};
+pub use sac::{Sac, SacConfig, UpdateStats};
+pub use trainer::{evaluate, Counters, Eval, EpisodeLog, RunOptions, Trainer};

@@ -1,0 +1,197 @@
+//! A lean Adam (Kingma & Ba 2015, PyTorch's form, no weight decay) over candle [`Var`]s.
+//!
+//! Why not candle-nn's AdamW: it spends ≈ 12 allocating tensor ops per parameter per step
+//! (6.3 ms vs PyTorch's 1.6 ms for the paper's actor). Here the moments are plain vectors
+//! and one in-place pass per parameter updates moments and weights:
+//! m ← β₁m + (1−β₁)g, v ← β₂v + (1−β₂)g², θ ← θ − lr/(1−β₁ᵗ) · m / (√v/√(1−β₂ᵗ) + ε).
+
+use std::cell::RefCell;
+
+use candle_core::backprop::GradStore;
+use candle_core::{CpuStorage, InplaceOp2, Layout, Var};
+use serde::{Deserialize, Serialize};
+
+use super::ops::{f32_data, f32_data_mut};
+
+/// Adam's hyperparameters (d3rlpy/PyTorch defaults except the learning rate).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdamConfig {
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+}
+
+impl AdamConfig {
+    /// PyTorch's defaults (β = (0.9, 0.999), ε = 1e-8) with learning rate `lr`.
+    pub fn with_lr(lr: f64) -> Self {
+        AdamConfig { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+    }
+}
+
+/// The moments of one optimiser (for checkpoints).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct AdamState {
+    pub step: u64,
+    pub m: Vec<Vec<f32>>,
+    pub v: Vec<Vec<f32>>,
+}
+
+/// Adam over a fixed list of variables.
+pub struct Adam {
+    pub cfg: AdamConfig,
+    vars: Vec<Var>,
+    pub state: AdamState,
+}
+
+struct AdamKernel {
+    m: RefCell<Vec<f32>>,
+    v: RefCell<Vec<f32>>,
+    b1: f32,
+    b2: f32,
+    step_size: f32,
+    inv_sqrt_c2: f32,
+    eps: f32,
+}
+
+impl InplaceOp2 for AdamKernel {
+    fn name(&self) -> &'static str {
+        "adam-step"
+    }
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
+        let p = f32_data_mut(s1, l1, "adam-step")?;
+        let g = f32_data(s2, l2, "adam-step")?;
+        let mut m = self.m.borrow_mut();
+        let mut v = self.v.borrow_mut();
+        if p.len() != g.len() || p.len() != m.len() {
+            candle_core::bail!("adam-step: {} parameters, {} gradients, {} moments", p.len(), g.len(), m.len());
+        }
+        let (b1, b2) = (self.b1, self.b2);
+        for i in 0..p.len() {
+            let gi = g[i];
+            let mi = b1 * m[i] + (1.0 - b1) * gi;
+            let vi = b2 * v[i] + (1.0 - b2) * gi * gi;
+            m[i] = mi;
+            v[i] = vi;
+            p[i] -= self.step_size * mi / (vi.sqrt() * self.inv_sqrt_c2 + self.eps);
+        }
+        Ok(())
+    }
+}
+
+impl Adam {
+    /// An optimiser for `vars` with zero moments.
+    pub fn new(vars: Vec<Var>, cfg: AdamConfig) -> Self {
+        let m: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        let state = AdamState { step: 0, v: m.clone(), m };
+        Adam { cfg, vars, state }
+    }
+
+    /// Restores saved moments (shapes must match).
+    pub fn set_state(&mut self, state: AdamState) -> anyhow::Result<()> {
+        let ok = state.m.len() == self.vars.len()
+            && state.v.len() == self.vars.len()
+            && self.vars.iter().zip(&state.m).zip(&state.v).all(|((p, m), v)| m.len() == p.elem_count() && v.len() == p.elem_count());
+        anyhow::ensure!(ok, "the saved optimiser state does not fit the network");
+        self.state = state;
+        Ok(())
+    }
+
+    /// One step with the gradients in `grads`; variables without a gradient are left alone
+    /// (their moments too, like PyTorch's `p.grad is None`).
+    pub fn step(&mut self, grads: &GradStore) -> candle_core::Result<()> {
+        self.state.step += 1;
+        let t = self.state.step as i32;
+        let c1 = 1.0 - self.cfg.beta1.powi(t);
+        let c2 = 1.0 - self.cfg.beta2.powi(t);
+        for (k, var) in self.vars.iter().enumerate() {
+            let Some(g) = grads.get(var.as_tensor()) else { continue };
+            let g = g.contiguous()?;
+            let kernel = AdamKernel {
+                m: RefCell::new(std::mem::take(&mut self.state.m[k])),
+                v: RefCell::new(std::mem::take(&mut self.state.v[k])),
+                b1: self.cfg.beta1 as f32,
+                b2: self.cfg.beta2 as f32,
+                step_size: (self.cfg.lr / c1) as f32,
+                inv_sqrt_c2: (1.0 / c2.sqrt()) as f32,
+                eps: self.cfg.eps as f32,
+            };
+            let r = var.as_tensor().inplace_op2(&g, &kernel);
+            self.state.m[k] = kernel.m.into_inner();
+            self.state.v[k] = kernel.v.into_inner();
+            r?;
+        }
+        Ok(())
+    }
+}
+
+/// Adam on one scalar (the log temperature), same formula.
+pub fn adam_scalar(x: &mut f64, g: f64, m: &mut f64, v: &mut f64, step: &mut u64, cfg: &AdamConfig) {
+    *step += 1;
+    let t = *step as i32;
+    *m = cfg.beta1 * *m + (1.0 - cfg.beta1) * g;
+    *v = cfg.beta2 * *v + (1.0 - cfg.beta2) * g * g;
+    let c1 = 1.0 - cfg.beta1.powi(t);
+    let c2 = 1.0 - cfg.beta2.powi(t);
+    *x -= cfg.lr / c1 * *m / (v.sqrt() / c2.sqrt() + cfg.eps);
+}
+
+struct Polyak(f32);
+
+impl InplaceOp2 for Polyak {
+    fn name(&self) -> &'static str {
+        "polyak"
+    }
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
+        let t = f32_data_mut(s1, l1, "polyak")?;
+        let s = f32_data(s2, l2, "polyak")?;
+        let tau = self.0;
+        for (t, &s) in t.iter_mut().zip(s) {
+            *t = (1.0 - tau) * *t + tau * s;
+        }
+        Ok(())
+    }
+}
+
+/// Soft target update θ' ← (1 − τ)θ' + τθ, in place.
+pub fn polyak(target: &[Var], source: &[Var], tau: f64) -> candle_core::Result<()> {
+    for (t, s) in target.iter().zip(source) {
+        t.as_tensor().inplace_op2(s.as_tensor(), &Polyak(tau as f32))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{Device, Tensor};
+
+    #[test]
+    fn matches_pytorch_formula_on_a_quadratic() {
+        // minimise Σ (x − 3)² from x = 0 with the vector and the scalar versions in lockstep
+        let x = Var::new(&[0.0f32, 1.0], &Device::Cpu).unwrap();
+        let cfg = AdamConfig::with_lr(0.1);
+        let mut opt = Adam::new(vec![x.clone()], cfg);
+        let (mut s, mut m, mut v, mut step) = (0.0f64, 0.0, 0.0, 0u64);
+        for _ in 0..200 {
+            let loss = (x.as_tensor() - 3.0).unwrap().sqr().unwrap().sum_all().unwrap();
+            opt.step(&loss.backward().unwrap()).unwrap();
+            let g = 2.0 * (s - 3.0);
+            adam_scalar(&mut s, g, &mut m, &mut v, &mut step, &cfg);
+        }
+        let xv = x.as_tensor().to_vec1::<f32>().unwrap();
+        assert!((xv[0] as f64 - s).abs() < 1e-3, "{xv:?} vs {s}");
+        assert!((xv[0] - 3.0).abs() < 0.05 && (xv[1] - 3.0).abs() < 0.05, "{xv:?}");
+        // first step of Adam moves every coordinate by exactly lr (bias correction)
+        let y = Var::new(&[5.0f32], &Device::Cpu).unwrap();
+        let mut o = Adam::new(vec![y.clone()], cfg);
+        let l = y.as_tensor().sqr().unwrap().sum_all().unwrap();
+        o.step(&l.backward().unwrap()).unwrap();
+        assert!((y.as_tensor().to_vec1::<f32>().unwrap()[0] - 4.9).abs() < 1e-5);
+        // Polyak
+        let t = Var::new(&[1.0f32], &Device::Cpu).unwrap();
+        let src = Var::from_tensor(&Tensor::new(&[3.0f32], &Device::Cpu).unwrap()).unwrap();
+        polyak(&[t.clone()], &[src], 0.25).unwrap();
+        assert!((t.as_tensor().to_vec1::<f32>().unwrap()[0] - 1.5).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,99 @@
+//! Training hyperparameters and the two presets. Every field is a command-line flag and is
+//! saved with the run (`DIR/config.json`, and inside every checkpoint).
+
+use rlsysid_core::{EnvConfig, ModelConfig};
+use serde::{Deserialize, Serialize};
+
+use super::sac::SacConfig;
+
+/// Everything that defines a training run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// The preset the run started from ("paper", "quick"), for people.
+    pub preset: String,
+    /// The learner: "sac".
+    pub algo: String,
+    pub seed: u64,
+    /// Training episodes of the forward-model MDP (paper: 12 000).
+    pub episodes: usize,
+    /// Gradient updates after each collected episode (paper Algorithm 1: 10).
+    pub updates_per_episode: usize,
+    /// Network and features (window w, actor hidden layers, rootx option, scaling).
+    pub model: ModelConfig,
+    pub sac: SacConfig,
+    /// The forward-model environment (rollout length h, start range, reward).
+    pub env: EnvConfig,
+    /// Replay buffer capacity in transitions (FIFO).
+    pub buffer_capacity: usize,
+    /// Write a checkpoint every this many episodes (paper: 100).
+    pub checkpoint_every: usize,
+    /// Evaluate the deterministic model's rollout RMSE every this many episodes (0: never).
+    pub eval_every: usize,
+    /// Rollout length of that evaluation.
+    pub eval_horizon: usize,
+    /// At most this many evaluation episodes (the first ones of the evaluation set).
+    pub eval_episodes: usize,
+    /// Compute threads (1 makes a run bit-reproducible from its seed).
+    pub threads: usize,
+    /// Training data files and the minimum episode length kept.
+    pub data: Vec<String>,
+    pub min_len: usize,
+    /// Evaluation data files (empty: the training episodes).
+    pub eval_data: Vec<String>,
+}
+
+impl TrainConfig {
+    /// The paper's configuration (SPEC §3): w = 20, actor and critics 6 × 512 Mish, batch
+    /// 1024, 64 quantiles, 12 000 episodes × 10 updates, checkpoints every 100 episodes,
+    /// minimum episode length 500. ≈ 0.4 s per update on 2 cores: about half a day.
+    pub fn paper() -> Self {
+        TrainConfig {
+            preset: "paper".into(),
+            algo: "sac".into(),
+            seed: 0,
+            episodes: 12_000,
+            updates_per_episode: 10,
+            model: ModelConfig::default(),
+            sac: SacConfig::default(),
+            env: EnvConfig::default(),
+            buffer_capacity: 1_000_000,
+            checkpoint_every: 100,
+            eval_every: 100,
+            eval_horizon: 50,
+            eval_episodes: 10,
+            threads: 2,
+            data: Vec::new(),
+            min_len: 500,
+            eval_data: Vec::new(),
+        }
+    }
+
+    /// A run that finishes in minutes on 2 cores (see `cmd::train` for the measured time and
+    /// result): w = 10, actor and critics 2 × 64, batch 256, 32 quantiles, min length 100.
+    pub fn quick() -> Self {
+        let mut c = Self::paper();
+        c.preset = "quick".into();
+        c.episodes = 300;
+        c.updates_per_episode = 10;
+        c.model.window = 10;
+        c.model.hidden = vec![64, 64];
+        c.sac.critic_hidden = vec![64, 64];
+        c.sac.n_quantiles = 32;
+        c.sac.batch_size = 256;
+        c.buffer_capacity = 200_000;
+        c.checkpoint_every = 25;
+        c.eval_every = 25;
+        c.eval_episodes = 8;
+        c.min_len = 100;
+        c
+    }
+
+    /// A preset by name.
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Self::paper()),
+            "quick" => Some(Self::quick()),
+            _ => None,
+        }
+    }
+}

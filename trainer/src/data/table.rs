@@ -1,0 +1,127 @@
+//! The in-memory form both readers produce: whole arrays of one file plus where its
+//! episodes lie. Keeping positions in f64 until the end lets the consistency check use the
+//! exact simulator values; conversion to f32 happens once, per episode, when the core
+//! crate's [`Episode`](rlsysid_core::Episode)s are built.
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+/// The file layouts the loader understands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Format {
+    /// One flat HDF5 file with `observations`, `infos/qpos`, ... (SPEC §1).
+    #[serde(rename = "D4RL v2")]
+    D4rlV2,
+    /// `main_data.hdf5` with one `episode_K` group per episode.
+    Minari,
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Format::D4rlV2 => "D4RL v2",
+            Format::Minari => "Minari",
+        })
+    }
+}
+
+/// One episode's rows inside a [`Table`]: rows `start..start + len` of every array.
+#[derive(Clone, Debug)]
+pub(crate) struct Segment {
+    /// The Minari group (`episode_3`), or `None` for a flat D4RL file.
+    pub group: Option<String>,
+    pub start: usize,
+    pub len: usize,
+}
+
+/// What a file says about its env, in the order it is trusted.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct EnvHints {
+    /// (where it came from, the text), e.g. ("attribute `env_name`", "Hopper").
+    pub names: Vec<(String, String)>,
+    /// The root `dt` attribute, if any.
+    pub dt: Option<f64>,
+}
+
+/// All rows of one file, row-major, and its episodes.
+pub(crate) struct Table {
+    pub path: PathBuf,
+    pub format: Format,
+    pub qpos: Vec<f64>,
+    pub qvel: Vec<f64>,
+    pub actions: Vec<f32>,
+    /// Observations of the same rows (for the consistency check).
+    pub obs: Vec<f32>,
+    pub nq: usize,
+    pub nv: usize,
+    pub na: usize,
+    pub obs_dim: usize,
+    pub segments: Vec<Segment>,
+    pub hints: EnvHints,
+}
+
+impl Table {
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.qpos.len().checked_div(self.nq).unwrap_or(0)
+    }
+
+    /// Names a row for people: `row 1234` (D4RL) or `episode_3 row 12` (Minari).
+    pub fn locate(&self, row: usize) -> String {
+        let i = self
+            .segments
+            .partition_point(|s| s.start <= row)
+            .saturating_sub(1);
+        match self.segments.get(i) {
+            Some(Segment {
+                group: Some(g),
+                start,
+                ..
+            }) => format!("`{g}` row {}", row - start),
+            _ => format!("row {row}"),
+        }
+    }
+}
+
+/// Adds the env names found in a file's root attributes and its path to `hints`.
+pub(crate) fn collect_hints(
+    file: &hdf5::File,
+    path: &std::path::Path,
+    hints: &mut EnvHints,
+    ancestors: usize,
+) {
+    use super::h5::{attr_f64, attr_string};
+    for key in ["env_name", "env_id", "env"] {
+        if let Some(s) = attr_string(file, key) {
+            hints.names.push((format!("attribute `{key}`"), s));
+        }
+    }
+    if let Some(spec) = attr_string(file, "env_spec") {
+        let id = serde_json::from_str::<serde_json::Value>(&spec)
+            .ok()
+            .and_then(|v| v.get("id").and_then(|i| i.as_str()).map(str::to_string));
+        if let Some(id) = id {
+            hints.names.push(("attribute `env_spec`".into(), id));
+        }
+    }
+    if let Some(id) = attr_string(file, "dataset_id") {
+        // Minari ids look like "mujoco/hopper/expert-v0": try each component.
+        for part in id.split('/') {
+            hints
+                .names
+                .push(("attribute `dataset_id`".into(), part.to_string()));
+        }
+    }
+    if let Some(stem) = path.file_stem().and_then(|s| s.to_str()) {
+        hints.names.push(("the file name".into(), stem.to_string()));
+    }
+    for dir in path.ancestors().skip(1).take(ancestors) {
+        if let Some(name) = dir.file_name().and_then(|s| s.to_str()) {
+            hints
+                .names
+                .push(("the directory name".into(), name.to_string()));
+        }
+    }
+    hints.dt = attr_f64(file, "dt").filter(|d| d.is_finite() && *d > 0.0);
+}

@@ -120,7 +120,8 @@ fn default_data() -> PathBuf {
 }
 
 fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
-    let mut c = TrainConfig::preset(&a.preset).with_context(|| format!("unknown preset `{}` (quick or paper)", a.preset))?;
+    let mut c = TrainConfig::preset(&a.preset)
+        .with_context(|| format!("unknown preset `{}` (quick or paper)", a.preset))?;
     c.algo = a.algo.clone();
     macro_rules! set {
         ($field:expr, $v:expr) => {
@@ -165,9 +166,17 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
             other => bail!("unknown reward `{other}` (dense or sparse)"),
         };
     }
-    let data = if a.data.is_empty() { vec![default_data()] } else { a.data.clone() };
+    let data = if a.data.is_empty() {
+        vec![default_data()]
+    } else {
+        a.data.clone()
+    };
     c.data = data.iter().map(|p| p.display().to_string()).collect();
-    c.eval_data = a.eval_data.iter().map(|p| p.display().to_string()).collect();
+    c.eval_data = a
+        .eval_data
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     for (what, ok) in [
         ("--episodes", c.episodes > 0),
         ("--window", c.model.window > 0),
@@ -188,8 +197,20 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
 
 fn load(paths: &[String], min_len: usize) -> anyhow::Result<EpisodeSet> {
     let paths: Vec<PathBuf> = paths.iter().map(PathBuf::from).collect();
-    let opts = LoadOptions { min_len, ..LoadOptions::default() };
-    load_datasets(&paths, &opts).with_context(|| format!("loading {}", paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")))
+    let opts = LoadOptions {
+        min_len,
+        ..LoadOptions::default()
+    };
+    load_datasets(&paths, &opts).with_context(|| {
+        format!(
+            "loading {}",
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })
 }
 
 /// Sets the compute threads: candle's matmul reads `RAYON_NUM_THREADS`, our fused ops use
@@ -197,7 +218,9 @@ fn load(paths: &[String], min_len: usize) -> anyhow::Result<EpisodeSet> {
 fn set_threads(n: usize) {
     std::env::set_var("RAYON_NUM_THREADS", n.to_string());
     // fails only if the pool already exists (then it keeps its size)
-    let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global();
 }
 
 /// Runs the command.
@@ -211,13 +234,23 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     };
     set_threads(a.threads.unwrap_or(cfg.threads));
     let train = load(&cfg.data, cfg.min_len)?;
-    let eval = if cfg.eval_data.is_empty() { None } else { Some(load(&cfg.eval_data, cfg.min_len.min(100))?) };
+    let eval = if cfg.eval_data.is_empty() {
+        None
+    } else {
+        Some(load(&cfg.eval_data, cfg.min_len.min(100))?)
+    };
     let mut trainer = match trainer.take() {
         Some(t) => t,
         None => {
-            let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
+            let out = a
+                .out
+                .clone()
+                .context("--out DIR is required (or --resume DIR)")?;
             if out.join(rlsysid::learn::trainer::CHECKPOINT_FILE).exists() {
-                bail!("{} already holds a run; continue it with --resume {0}", out.display());
+                bail!(
+                    "{} already holds a run; continue it with --resume {0}",
+                    out.display()
+                );
             }
             Trainer::new(cfg, &train, &out)?
         }
@@ -230,7 +263,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         trainer.meta.network.num_params(),
         trainer.buffer.bytes_per_transition()
     );
-    let opts = RunOptions { stop_after: a.stop_after, progress: !a.no_progress, interrupt: None };
+    let opts = RunOptions {
+        stop_after: a.stop_after,
+        progress: !a.no_progress,
+        interrupt: None,
+    };
     let done = trainer.train(&train, eval.as_ref(), &opts)?;
     let c = &trainer.counters;
     if done {
@@ -240,13 +277,23 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             c.grad_steps,
             c.env_steps,
             c.elapsed_s,
-            trainer.dir.join(rlsysid::learn::trainer::MODEL_FILE).display()
+            trainer
+                .dir
+                .join(rlsysid::learn::trainer::MODEL_FILE)
+                .display()
         );
     } else {
-        eprintln!("stopped after episode {} (checkpoint written); continue with --resume {}", c.episode, trainer.dir.display());
+        eprintln!(
+            "stopped after episode {} (checkpoint written); continue with --resume {}",
+            c.episode,
+            trainer.dir.display()
+        );
     }
     if let (Some(u), Some(e)) = (trainer.untrained, trainer.last_eval) {
-        eprintln!("rollout RMSE (h = {}): untrained {:.4} → now {:.4}", trainer.cfg.eval_horizon, u.rmse, e.rmse);
+        eprintln!(
+            "rollout RMSE (h = {}): untrained {:.4} → now {:.4}",
+            trainer.cfg.eval_horizon, u.rmse, e.rmse
+        );
     }
     Ok(())
 }

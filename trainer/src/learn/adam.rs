@@ -25,7 +25,12 @@ pub struct AdamConfig {
 impl AdamConfig {
     /// PyTorch's defaults (β = (0.9, 0.999), ε = 1e-8) with learning rate `lr`.
     pub fn with_lr(lr: f64) -> Self {
-        AdamConfig { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+        AdamConfig {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
     }
 }
 
@@ -58,13 +63,24 @@ impl InplaceOp2 for AdamKernel {
     fn name(&self) -> &'static str {
         "adam-step"
     }
-    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
+    fn cpu_fwd(
+        &self,
+        s1: &mut CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<()> {
         let p = f32_data_mut(s1, l1, "adam-step")?;
         let g = f32_data(s2, l2, "adam-step")?;
         let mut m = self.m.borrow_mut();
         let mut v = self.v.borrow_mut();
         if p.len() != g.len() || p.len() != m.len() {
-            candle_core::bail!("adam-step: {} parameters, {} gradients, {} moments", p.len(), g.len(), m.len());
+            candle_core::bail!(
+                "adam-step: {} parameters, {} gradients, {} moments",
+                p.len(),
+                g.len(),
+                m.len()
+            );
         }
         let (b1, b2) = (self.b1, self.b2);
         for i in 0..p.len() {
@@ -83,7 +99,11 @@ impl Adam {
     /// An optimiser for `vars` with zero moments.
     pub fn new(vars: Vec<Var>, cfg: AdamConfig) -> Self {
         let m: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
-        let state = AdamState { step: 0, v: m.clone(), m };
+        let state = AdamState {
+            step: 0,
+            v: m.clone(),
+            m,
+        };
         Adam { cfg, vars, state }
     }
 
@@ -91,7 +111,12 @@ impl Adam {
     pub fn set_state(&mut self, state: AdamState) -> anyhow::Result<()> {
         let ok = state.m.len() == self.vars.len()
             && state.v.len() == self.vars.len()
-            && self.vars.iter().zip(&state.m).zip(&state.v).all(|((p, m), v)| m.len() == p.elem_count() && v.len() == p.elem_count());
+            && self
+                .vars
+                .iter()
+                .zip(&state.m)
+                .zip(&state.v)
+                .all(|((p, m), v)| m.len() == p.elem_count() && v.len() == p.elem_count());
         anyhow::ensure!(ok, "the saved optimiser state does not fit the network");
         self.state = state;
         Ok(())
@@ -105,7 +130,9 @@ impl Adam {
         let c1 = 1.0 - self.cfg.beta1.powi(t);
         let c2 = 1.0 - self.cfg.beta2.powi(t);
         for (k, var) in self.vars.iter().enumerate() {
-            let Some(g) = grads.get(var.as_tensor()) else { continue };
+            let Some(g) = grads.get(var.as_tensor()) else {
+                continue;
+            };
             let g = g.contiguous()?;
             let kernel = AdamKernel {
                 m: RefCell::new(std::mem::take(&mut self.state.m[k])),
@@ -126,7 +153,14 @@ impl Adam {
 }
 
 /// Adam on one scalar (the log temperature), same formula.
-pub fn adam_scalar(x: &mut f64, g: f64, m: &mut f64, v: &mut f64, step: &mut u64, cfg: &AdamConfig) {
+pub fn adam_scalar(
+    x: &mut f64,
+    g: f64,
+    m: &mut f64,
+    v: &mut f64,
+    step: &mut u64,
+    cfg: &AdamConfig,
+) {
     *step += 1;
     let t = *step as i32;
     *m = cfg.beta1 * *m + (1.0 - cfg.beta1) * g;
@@ -142,7 +176,13 @@ impl InplaceOp2 for Polyak {
     fn name(&self) -> &'static str {
         "polyak"
     }
-    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
+    fn cpu_fwd(
+        &self,
+        s1: &mut CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<()> {
         let t = f32_data_mut(s1, l1, "polyak")?;
         let s = f32_data(s2, l2, "polyak")?;
         let tau = self.0;
@@ -156,7 +196,8 @@ impl InplaceOp2 for Polyak {
 /// Soft target update θ' ← (1 − τ)θ' + τθ, in place.
 pub fn polyak(target: &[Var], source: &[Var], tau: f64) -> candle_core::Result<()> {
     for (t, s) in target.iter().zip(source) {
-        t.as_tensor().inplace_op2(s.as_tensor(), &Polyak(tau as f32))?;
+        t.as_tensor()
+            .inplace_op2(s.as_tensor(), &Polyak(tau as f32))?;
     }
     Ok(())
 }
@@ -174,14 +215,22 @@ mod tests {
         let mut opt = Adam::new(vec![x.clone()], cfg);
         let (mut s, mut m, mut v, mut step) = (0.0f64, 0.0, 0.0, 0u64);
         for _ in 0..200 {
-            let loss = (x.as_tensor() - 3.0).unwrap().sqr().unwrap().sum_all().unwrap();
+            let loss = (x.as_tensor() - 3.0)
+                .unwrap()
+                .sqr()
+                .unwrap()
+                .sum_all()
+                .unwrap();
             opt.step(&loss.backward().unwrap()).unwrap();
             let g = 2.0 * (s - 3.0);
             adam_scalar(&mut s, g, &mut m, &mut v, &mut step, &cfg);
         }
         let xv = x.as_tensor().to_vec1::<f32>().unwrap();
         assert!((xv[0] as f64 - s).abs() < 1e-3, "{xv:?} vs {s}");
-        assert!((xv[0] - 3.0).abs() < 0.05 && (xv[1] - 3.0).abs() < 0.05, "{xv:?}");
+        assert!(
+            (xv[0] - 3.0).abs() < 0.05 && (xv[1] - 3.0).abs() < 0.05,
+            "{xv:?}"
+        );
         // first step of Adam moves every coordinate by exactly lr (bias correction)
         let y = Var::new(&[5.0f32], &Device::Cpu).unwrap();
         let mut o = Adam::new(vec![y.clone()], cfg);

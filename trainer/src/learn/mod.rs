@@ -19,4 +19,4 @@ pub mod trainer;
 pub use config::TrainConfig;
 pub use replay::{Batch, ReplayBuffer};
 pub use sac::{Sac, SacConfig, UpdateStats};
-pub use trainer::{evaluate, Counters, Eval, EpisodeLog, RunOptions, Trainer};
+pub use trainer::{evaluate, Counters, EpisodeLog, Eval, RunOptions, Trainer};

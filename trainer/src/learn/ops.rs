@@ -12,30 +12,44 @@ use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
 /// The contiguous f32 data of a CPU storage.
-pub(crate) fn f32_data<'a>(s: &'a CpuStorage, l: &Layout, name: &str) -> candle_core::Result<&'a [f32]> {
+pub(crate) fn f32_data<'a>(
+    s: &'a CpuStorage,
+    l: &Layout,
+    name: &str,
+) -> candle_core::Result<&'a [f32]> {
     let (a, b) = l
         .contiguous_offsets()
         .ok_or_else(|| candle_core::Error::Msg(format!("{name}: input must be contiguous")))?;
     match s {
         CpuStorage::F32(v) => Ok(&v[a..b]),
-        _ => Err(candle_core::Error::Msg(format!("{name}: only f32 is supported"))),
+        _ => Err(candle_core::Error::Msg(format!(
+            "{name}: only f32 is supported"
+        ))),
     }
 }
 
 /// The mutable contiguous f32 data of a CPU storage.
-pub(crate) fn f32_data_mut<'a>(s: &'a mut CpuStorage, l: &Layout, name: &str) -> candle_core::Result<&'a mut [f32]> {
+pub(crate) fn f32_data_mut<'a>(
+    s: &'a mut CpuStorage,
+    l: &Layout,
+    name: &str,
+) -> candle_core::Result<&'a mut [f32]> {
     let (a, b) = l
         .contiguous_offsets()
         .ok_or_else(|| candle_core::Error::Msg(format!("{name}: target must be contiguous")))?;
     match s {
         CpuStorage::F32(v) => Ok(&mut v[a..b]),
-        _ => Err(candle_core::Error::Msg(format!("{name}: only f32 is supported"))),
+        _ => Err(candle_core::Error::Msg(format!(
+            "{name}: only f32 is supported"
+        ))),
     }
 }
 
 /// The quantile midpoints τ_i = (2i + 1) / (2n), i = 0 … n − 1 (d3rlpy's QR-DQN taus).
 pub fn taus(n: usize) -> Vec<f32> {
-    (0..n).map(|i| (2 * i + 1) as f32 / (2 * n) as f32).collect()
+    (0..n)
+        .map(|i| (2 * i + 1) as f32 / (2 * n) as f32)
+        .collect()
 }
 
 /// Huber loss with κ = 1: ½d² for |d| < 1, |d| − ½ otherwise.
@@ -81,7 +95,15 @@ pub fn quantile_huber(theta: &[f32], y: &[f32], n: usize, taus: &[f32]) -> (f32,
     let total: f64 = grad
         .par_chunks_mut(n)
         .enumerate()
-        .map(|(r, g)| row_loss(&theta[r * n..(r + 1) * n], &y[r * m..(r + 1) * m], taus, scale, g))
+        .map(|(r, g)| {
+            row_loss(
+                &theta[r * n..(r + 1) * n],
+                &y[r * m..(r + 1) * m],
+                taus,
+                scale,
+                g,
+            )
+        })
         .collect::<Vec<f64>>()
         .into_iter()
         .sum();
@@ -98,20 +120,40 @@ impl CustomOp2 for QuantileHuberOp {
         "quantile-huber"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (b, n) = l1.shape().dims2()?;
         let (b2, _) = l2.shape().dims2()?;
         if b != b2 || n != self.taus.len() {
-            candle_core::bail!("quantile-huber: θ {:?}, y {:?}, {} taus", l1.shape(), l2.shape(), self.taus.len());
+            candle_core::bail!(
+                "quantile-huber: θ {:?}, y {:?}, {} taus",
+                l1.shape(),
+                l2.shape(),
+                self.taus.len()
+            );
         }
         let theta = f32_data(s1, l1, self.name())?;
         let y = f32_data(s2, l2, self.name())?;
         let (loss, grad) = quantile_huber(theta, y, n, &self.taus);
-        *self.grad.lock().map_err(|_| candle_core::Error::Msg("poisoned".into()))? = Some(grad);
+        *self
+            .grad
+            .lock()
+            .map_err(|_| candle_core::Error::Msg("poisoned".into()))? = Some(grad);
         Ok((CpuStorage::F32(vec![loss]), Shape::from(())))
     }
 
-    fn bwd(&self, arg1: &Tensor, _arg2: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        arg1: &Tensor,
+        _arg2: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let g = self
             .grad
             .lock()
@@ -125,10 +167,18 @@ impl CustomOp2 for QuantileHuberOp {
 
 /// The quantile Huber loss as a differentiable scalar tensor: gradient flows to `theta`
 /// (B × n) only; `y` (B × m) is the fixed TD target.
-pub fn quantile_huber_loss(theta: &Tensor, y: &Tensor, taus: &Arc<Vec<f32>>) -> candle_core::Result<Tensor> {
-    theta
-        .contiguous()?
-        .apply_op2(&y.detach().contiguous()?, QuantileHuberOp { taus: taus.clone(), grad: Arc::new(Mutex::new(None)) })
+pub fn quantile_huber_loss(
+    theta: &Tensor,
+    y: &Tensor,
+    taus: &Arc<Vec<f32>>,
+) -> candle_core::Result<Tensor> {
+    theta.contiguous()?.apply_op2(
+        &y.detach().contiguous()?,
+        QuantileHuberOp {
+            taus: taus.clone(),
+            grad: Arc::new(Mutex::new(None)),
+        },
+    )
 }
 
 /// log|d tanh(u)/du| = log(1 − tanh²u) = 2(log 2 − u − softplus(−2u)), the numerically stable
@@ -143,9 +193,17 @@ pub fn tanh_log_det(u: f32) -> f32 {
 struct TanhLogDetOp;
 struct TanhLogDetGradOp;
 
-fn map(s: &CpuStorage, l: &Layout, f: fn(f32) -> f32, name: &str) -> candle_core::Result<(CpuStorage, Shape)> {
+fn map(
+    s: &CpuStorage,
+    l: &Layout,
+    f: fn(f32) -> f32,
+    name: &str,
+) -> candle_core::Result<(CpuStorage, Shape)> {
     let v = f32_data(s, l, name)?;
-    Ok((CpuStorage::F32(v.iter().map(|&x| f(x)).collect()), l.shape().clone()))
+    Ok((
+        CpuStorage::F32(v.iter().map(|&x| f(x)).collect()),
+        l.shape().clone(),
+    ))
 }
 
 impl CustomOp1 for TanhLogDetOp {
@@ -155,7 +213,12 @@ impl CustomOp1 for TanhLogDetOp {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         map(s, l, tanh_log_det, self.name())
     }
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
+    fn bwd(
+        &self,
+        arg: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
         // d/du log(1 − tanh²u) = −2 tanh u
         let d = arg.contiguous()?.apply_op1_no_bwd(&TanhLogDetGradOp)?;
         Ok(Some(d.mul(grad_res)?))
@@ -191,7 +254,11 @@ mod tests {
                 for j in 0..m {
                     let d = y[r * m + j] - theta[r * n + i];
                     let ind = if d < 0.0 { 1.0 } else { 0.0 };
-                    let h = if d.abs() < 1.0 { 0.5 * d * d } else { d.abs() - 0.5 };
+                    let h = if d.abs() < 1.0 {
+                        0.5 * d * d
+                    } else {
+                        d.abs() - 0.5
+                    };
                     total += (tau - ind).abs() * h / m as f64;
                 }
             }
@@ -210,7 +277,10 @@ mod tests {
         assert!((l - 1.140625).abs() < 1e-6, "{l}");
         // ∂/∂θ_0 = mean_j −w·clamp(d) = (−.75·−1 − .25·1)/2 = .25
         // ∂/∂θ_1 = (−.25·−.5 − .75·1)/2 = −.3125
-        assert!((g[0] - 0.25).abs() < 1e-6 && (g[1] + 0.3125).abs() < 1e-6, "{g:?}");
+        assert!(
+            (g[0] - 0.25).abs() < 1e-6 && (g[1] + 0.3125).abs() < 1e-6,
+            "{g:?}"
+        );
     }
 
     #[test]
@@ -230,7 +300,13 @@ mod tests {
         let want = naive(&t64, &y64, n, n);
         assert!((lv - want).abs() < 1e-5 * want.max(1.0), "{lv} vs {want}");
         let grads = loss.backward().unwrap();
-        let g = grads.get(tv.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let g = grads
+            .get(tv.as_tensor())
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         for k in 0..b * n {
             let h = 1e-4;
             let mut p = t64.clone();
@@ -238,7 +314,11 @@ mod tests {
             let mut q = t64.clone();
             q[k] -= h;
             let nd = 2.0 * (naive(&p, &y64, n, n) - naive(&q, &y64, n, n)) / (2.0 * h);
-            assert!((g[k] as f64 - nd).abs() < 1e-3, "grad {k}: {} vs {nd}", g[k]);
+            assert!(
+                (g[k] as f64 - nd).abs() < 1e-3,
+                "grad {k}: {} vs {nd}",
+                g[k]
+            );
         }
     }
 
@@ -248,12 +328,20 @@ mod tests {
             let direct = (1.0 - (u as f64).tanh().powi(2)).ln();
             let got = tanh_log_det(u) as f64;
             if direct.is_finite() {
-                assert!((got - direct).abs() < 1e-4 * (1.0 + direct.abs()), "u={u}: {got} vs {direct}");
+                assert!(
+                    (got - direct).abs() < 1e-4 * (1.0 + direct.abs()),
+                    "u={u}: {got} vs {direct}"
+                );
             }
             assert!(got.is_finite(), "u = {u}");
         }
         let v = Var::new(&[-1.5f32, 0.2, 3.0], &Device::Cpu).unwrap();
-        let g = tanh_log_det_tensor(v.as_tensor()).unwrap().sum_all().unwrap().backward().unwrap();
+        let g = tanh_log_det_tensor(v.as_tensor())
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .backward()
+            .unwrap();
         let gv = g.get(v.as_tensor()).unwrap().to_vec1::<f32>().unwrap();
         for (u, d) in [-1.5f32, 0.2, 3.0].iter().zip(gv) {
             assert!((d + 2.0 * u.tanh()).abs() < 1e-6);

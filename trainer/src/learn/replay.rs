@@ -62,7 +62,13 @@ impl ReplayBuffer {
     /// A buffer for `capacity` transitions of windows of `window` rows × `row_dim`
     /// features and actions of `act_dim`. Rows are sized for a rollout length `horizon`
     /// (one reset window per h steps); with less room the oldest transitions go sooner.
-    pub fn new(capacity: usize, window: usize, row_dim: usize, act_dim: usize, horizon: usize) -> Self {
+    pub fn new(
+        capacity: usize,
+        window: usize,
+        row_dim: usize,
+        act_dim: usize,
+        horizon: usize,
+    ) -> Self {
         let capacity = capacity.max(1);
         let row_capacity = capacity + capacity.div_ceil(horizon.max(1)) * window + 2 * window + 1;
         ReplayBuffer {
@@ -103,7 +109,11 @@ impl ReplayBuffer {
 
     /// Bytes now allocated for the data held.
     pub fn bytes_used(&self) -> usize {
-        self.rows.len() * 4 + self.actions.len() * 4 + self.rewards.len() * 4 + self.dones.len() + 16 * self.obs_end.len()
+        self.rows.len() * 4
+            + self.actions.len() * 4
+            + self.rewards.len() * 4
+            + self.dones.len()
+            + 16 * self.obs_end.len()
     }
 
     fn push_row(&mut self, row: &[f32]) -> u64 {
@@ -138,13 +148,19 @@ impl ReplayBuffer {
 
     /// Starts an episode whose first observation is `obs` (a fresh window of w rows).
     pub fn begin_episode(&mut self, obs: &[f32]) {
-        assert_eq!(obs.len(), self.window * self.row_dim, "observation is not a window");
+        assert_eq!(
+            obs.len(),
+            self.window * self.row_dim,
+            "observation is not a window"
+        );
         self.current = Some(self.push_window(obs));
     }
 
     /// Records the transition (current observation, policy output `u`, `step`).
     pub fn push(&mut self, u: &[f32], step: &Step) {
-        let Some(s) = self.current else { panic!("push before begin_episode") };
+        let Some(s) = self.current else {
+            panic!("push before begin_episode")
+        };
         assert_eq!(u.len(), self.act_dim, "action size");
         let next = if step.rollout_end && !step.done {
             self.push_window(&step.obs)
@@ -204,7 +220,8 @@ impl ReplayBuffer {
         for _ in 0..n {
             let k = ((oldest + rng.below(self.len) as u64) % self.capacity as u64) as usize;
             self.write_window(self.obs_end[k], &mut b.obs_act);
-            b.obs_act.extend_from_slice(&self.actions[k * self.act_dim..(k + 1) * self.act_dim]);
+            b.obs_act
+                .extend_from_slice(&self.actions[k * self.act_dim..(k + 1) * self.act_dim]);
             self.write_window(self.next_end[k], &mut b.next_obs);
             b.reward.push(self.rewards[k]);
             b.done.push(f32::from(self.dones[k]));

@@ -103,16 +103,32 @@ impl Sac {
         let act_dim = actor.spec.output_dim;
         anyhow::ensure!(cfg.n_quantiles > 0, "n_quantiles must be positive");
         anyhow::ensure!(cfg.batch_size > 0, "batch size must be positive");
-        anyhow::ensure!(cfg.initial_temperature > 0.0, "initial temperature must be positive");
+        anyhow::ensure!(
+            cfg.initial_temperature > 0.0,
+            "initial temperature must be positive"
+        );
         let mut rng = Rng::new(seed);
-        let c1 = QuantileCritic::init(obs_dim + act_dim, &cfg.critic_hidden, cfg.n_quantiles, &mut rng)?;
-        let c2 = QuantileCritic::init(obs_dim + act_dim, &cfg.critic_hidden, cfg.n_quantiles, &mut rng)?;
+        let c1 = QuantileCritic::init(
+            obs_dim + act_dim,
+            &cfg.critic_hidden,
+            cfg.n_quantiles,
+            &mut rng,
+        )?;
+        let c2 = QuantileCritic::init(
+            obs_dim + act_dim,
+            &cfg.critic_hidden,
+            cfg.n_quantiles,
+            &mut rng,
+        )?;
         let targets = [c1.deep_clone()?, c2.deep_clone()?];
         let actor_opt = Adam::new(actor.vars(), AdamConfig::with_lr(cfg.actor_lr));
         let mut cv = c1.vars();
         cv.extend(c2.vars());
         let critic_opt = Adam::new(cv, AdamConfig::with_lr(cfg.critic_lr));
-        let temp = TempState { log_alpha: cfg.initial_temperature.ln(), ..Default::default() };
+        let temp = TempState {
+            log_alpha: cfg.initial_temperature.ln(),
+            ..Default::default()
+        };
         Ok(Sac {
             taus: Arc::new(taus(cfg.n_quantiles)),
             cfg,
@@ -139,13 +155,19 @@ impl Sac {
     }
 
     fn noise(&mut self, b: usize) -> candle_core::Result<Tensor> {
-        let e: Vec<f32> = (0..b * self.act_dim).map(|_| self.rng.normal() as f32).collect();
+        let e: Vec<f32> = (0..b * self.act_dim)
+            .map(|_| self.rng.normal() as f32)
+            .collect();
         Tensor::from_vec(e, (b, self.act_dim), &Device::Cpu)
     }
 
     /// Reparameterised sample a = tanh(μ + σε) and log π(a) (B × 1), differentiable
     /// through μ and log σ.
-    pub fn sample(&mut self, mu: &Tensor, log_std: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+    pub fn sample(
+        &mut self,
+        mu: &Tensor,
+        log_std: &Tensor,
+    ) -> candle_core::Result<(Tensor, Tensor)> {
         let b = mu.dims()[0];
         let eps = self.noise(b)?;
         let u = (mu + (log_std.exp()? * &eps)?)?;
@@ -160,7 +182,11 @@ impl Sac {
     pub fn act(&mut self, obs: &[f32], stochastic: bool) -> anyhow::Result<Vec<f32>> {
         let x = Tensor::from_slice(obs, (1, self.obs_dim), &Device::Cpu)?;
         let (mu, ls) = actor_heads(&self.actor, &x, true)?;
-        let a = if stochastic { self.sample(&mu, &ls)?.0 } else { mu.tanh()? };
+        let a = if stochastic {
+            self.sample(&mu, &ls)?.0
+        } else {
+            mu.tanh()?
+        };
         Ok(a.flatten_all()?.to_vec1()?)
     }
 
@@ -172,7 +198,14 @@ impl Sac {
         let grad = -alpha * target;
         let cfg = AdamConfig::with_lr(self.cfg.temp_lr);
         let t = &mut self.temp;
-        adam_scalar(&mut t.log_alpha, grad, &mut t.m, &mut t.v, &mut t.step, &cfg);
+        adam_scalar(
+            &mut t.log_alpha,
+            grad,
+            &mut t.m,
+            &mut t.v,
+            &mut t.step,
+            &cfg,
+        );
         -alpha * target
     }
 
@@ -183,8 +216,14 @@ impl Sac {
         let (mu, ls) = actor_heads(&self.actor, &next, true)?;
         let (a2, logp2) = self.sample(&mu, &ls)?;
         let x2 = Tensor::cat(&[&next, &a2], 1)?;
-        let q1 = self.targets[0].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
-        let q2 = self.targets[1].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
+        let q1 = self.targets[0]
+            .forward(&x2, true)?
+            .flatten_all()?
+            .to_vec1::<f32>()?;
+        let q2 = self.targets[1]
+            .forward(&x2, true)?
+            .flatten_all()?
+            .to_vec1::<f32>()?;
         let logp2 = logp2.flatten_all()?.to_vec1::<f32>()?;
         let alpha = self.alpha() as f32;
         let gamma = self.cfg.gamma as f32;
@@ -235,7 +274,11 @@ impl Sac {
         drop(grads);
         // 4. targets
         for k in 0..2 {
-            polyak(&self.targets[k].vars(), &self.critics[k].vars(), self.cfg.tau)?;
+            polyak(
+                &self.targets[k].vars(),
+                &self.critics[k].vars(),
+                self.cfg.tau,
+            )?;
         }
         Ok(st)
     }
@@ -248,7 +291,12 @@ mod tests {
 
     fn agent() -> Sac {
         let actor = Actor::init(&NetworkSpec::new(4, vec![8], 2), 1, &Device::Cpu).unwrap();
-        let cfg = SacConfig { critic_hidden: vec![8], n_quantiles: 4, batch_size: 4, ..Default::default() };
+        let cfg = SacConfig {
+            critic_hidden: vec![8],
+            n_quantiles: 4,
+            batch_size: 4,
+            ..Default::default()
+        };
         Sac::new(actor, cfg, 2).unwrap()
     }
 
@@ -258,11 +306,19 @@ mod tests {
         let mut s = agent();
         let a0 = s.alpha();
         s.temperature_step(-5.0);
-        assert!(s.alpha() < a0, "α rose from {a0} to {} with entropy above target", s.alpha());
+        assert!(
+            s.alpha() < a0,
+            "α rose from {a0} to {} with entropy above target",
+            s.alpha()
+        );
         // Entropy below target: log π = 3 → −log π = −3 < −2 → α must rise.
         let mut s = agent();
         s.temperature_step(3.0);
-        assert!(s.alpha() > a0, "α fell from {a0} to {} with entropy below target", s.alpha());
+        assert!(
+            s.alpha() > a0,
+            "α fell from {a0} to {} with entropy below target",
+            s.alpha()
+        );
         // first Adam step moves log α by exactly the learning rate
         assert!((s.temp.log_alpha - 3e-4).abs() < 1e-9);
     }
@@ -279,7 +335,8 @@ mod tests {
         let sigma = ls.exp();
         let density = |a: f64| -> f64 {
             let u = a.atanh();
-            let g = (-(u - mu).powi(2) / (2.0 * sigma * sigma)).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+            let g = (-(u - mu).powi(2) / (2.0 * sigma * sigma)).exp()
+                / (sigma * (2.0 * std::f64::consts::PI).sqrt());
             g / (1.0 - a * a) // |du/da| = 1/(1 − a²)
         };
         for _ in 0..20 {
@@ -304,7 +361,9 @@ mod tests {
             .map(|k| {
                 let a = -1.0 + (k as f64 + 0.5) * h;
                 let u = a.atanh();
-                let log_n = -(u - mu).powi(2) / (2.0 * sigma * sigma) - ls - 0.5 * (2.0 * std::f64::consts::PI).ln();
+                let log_n = -(u - mu).powi(2) / (2.0 * sigma * sigma)
+                    - ls
+                    - 0.5 * (2.0 * std::f64::consts::PI).ln();
                 (log_n - crate::learn::ops::tanh_log_det(u as f32) as f64).exp() * h
             })
             .sum();

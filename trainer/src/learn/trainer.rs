@@ -109,7 +109,10 @@ impl Trainer {
     /// A new run in `dir` with scalers fitted on `train`; writes `config.json`.
     pub fn new(cfg: TrainConfig, train: &EpisodeSet, dir: &Path) -> anyhow::Result<Self> {
         if cfg.algo != "sac" {
-            bail!("unknown algorithm `{}` (this trainer implements `sac`)", cfg.algo);
+            bail!(
+                "unknown algorithm `{}` (this trainer implements `sac`)",
+                cfg.algo
+            );
         }
         let meta = ModelMeta::fit(train, &cfg.model, "sac")?;
         let model = ForwardModel::init(meta.clone(), cfg.seed)?;
@@ -122,7 +125,10 @@ impl Trainer {
             cfg.env.horizon,
         );
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        write_atomic(&dir.join(CONFIG_FILE), serde_json::to_string_pretty(&cfg)?.as_bytes())?;
+        write_atomic(
+            &dir.join(CONFIG_FILE),
+            serde_json::to_string_pretty(&cfg)?.as_bytes(),
+        )?;
         // a fresh run starts a fresh log
         std::fs::write(dir.join(METRICS_FILE), b"")?;
         Ok(Trainer {
@@ -141,7 +147,12 @@ impl Trainer {
 
     /// Runs episodes until `cfg.episodes` (or the stop condition), then writes the results.
     /// Returns true when the run is complete.
-    pub fn train(&mut self, train: &EpisodeSet, eval: Option<&EpisodeSet>, opts: &RunOptions) -> anyhow::Result<bool> {
+    pub fn train(
+        &mut self,
+        train: &EpisodeSet,
+        eval: Option<&EpisodeSet>,
+        opts: &RunOptions,
+    ) -> anyhow::Result<bool> {
         self.meta.check_matches(train)?;
         let eval_set = eval.unwrap_or(train);
         if self.counters.episode == 0 && self.cfg.eval_every > 0 && self.untrained.is_none() {
@@ -150,9 +161,11 @@ impl Trainer {
         let pb = if opts.progress {
             let pb = indicatif::ProgressBar::new(self.cfg.episodes as u64);
             pb.set_style(
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} ep  {msg}")
-                    .map_err(|e| anyhow::anyhow!("{e}"))?
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {pos}/{len} ep  {msg}",
+                )
+                .map_err(|e| anyhow::anyhow!("{e}"))?
+                .progress_chars("=> "),
             );
             pb.set_position(self.counters.episode as u64);
             Some(pb)
@@ -167,7 +180,8 @@ impl Trainer {
         while self.counters.episode < self.cfg.episodes {
             let mut log = self.episode(train)?;
             let ep = self.counters.episode;
-            let eval_now = self.cfg.eval_every > 0 && (ep % self.cfg.eval_every == 0 || ep == self.cfg.episodes);
+            let eval_now = self.cfg.eval_every > 0
+                && (ep % self.cfg.eval_every == 0 || ep == self.cfg.episodes);
             if eval_now {
                 let e = self.evaluate(eval_set)?;
                 log.eval_rmse = Some(e.rmse);
@@ -177,7 +191,10 @@ impl Trainer {
             writeln!(metrics, "{}", serde_json::to_string(&log)?)?;
             if let Some(pb) = &pb {
                 pb.set_position(ep as u64);
-                let rmse = self.last_eval.map(|e| format!("{:.4}", e.rmse)).unwrap_or_else(|| "-".into());
+                let rmse = self
+                    .last_eval
+                    .map(|e| format!("{:.4}", e.rmse))
+                    .unwrap_or_else(|| "-".into());
                 pb.set_message(format!(
                     "grad {}  {:.1} upd/s  {:.0} steps/s  reward {:.3}  rmse {rmse}  α {:.3}",
                     self.counters.grad_steps,
@@ -187,7 +204,10 @@ impl Trainer {
                     log.alpha
                 ));
             }
-            let interrupted = opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
+            let interrupted = opts
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::SeqCst));
             let stop = opts.stop_after.is_some_and(|n| ep >= n) || interrupted;
             if ep % self.cfg.checkpoint_every.max(1) == 0 || ep == self.cfg.episodes || stop {
                 metrics.flush()?;
@@ -236,7 +256,9 @@ impl Trainer {
         let mut acc = UpdateStats::default();
         let n = self.cfg.updates_per_episode;
         for _ in 0..n {
-            let batch = self.buffer.sample(self.cfg.sac.batch_size, &mut self.sample_rng);
+            let batch = self
+                .buffer
+                .sample(self.cfg.sac.batch_size, &mut self.sample_rng);
             let s = self.sac.update(&batch)?;
             acc.critic_loss += s.critic_loss / n as f64;
             acc.actor_loss += s.actor_loss / n as f64;
@@ -251,7 +273,12 @@ impl Trainer {
         self.counters.env_steps += steps as u64;
         self.counters.elapsed_s += collect_s + update_s;
         if !acc.critic_loss.is_finite() || !acc.actor_loss.is_finite() {
-            bail!("training diverged at episode {} (losses {} / {})", self.counters.episode, acc.critic_loss, acc.actor_loss);
+            bail!(
+                "training diverged at episode {} (losses {} / {})",
+                self.counters.episode,
+                acc.critic_loss,
+                acc.actor_loss
+            );
         }
         Ok(EpisodeLog {
             episode: self.counters.episode,
@@ -278,13 +305,22 @@ impl Trainer {
 
     /// The current deterministic model (shares the actor's weights).
     pub fn model(&self) -> ForwardModel {
-        ForwardModel { meta: self.meta.clone(), actor: self.sac.actor.clone() }
+        ForwardModel {
+            meta: self.meta.clone(),
+            actor: self.sac.actor.clone(),
+        }
     }
 
     /// Rollout RMSE and rollout-end reward of the deterministic model on the first
     /// `eval_episodes` episodes of `set`, horizon `eval_horizon`.
     pub fn evaluate(&self, set: &EpisodeSet) -> anyhow::Result<Eval> {
-        evaluate(&self.model(), set, self.cfg.eval_horizon, self.cfg.eval_episodes, &self.cfg.env.similarity)
+        evaluate(
+            &self.model(),
+            set,
+            self.cfg.eval_horizon,
+            self.cfg.eval_episodes,
+            &self.cfg.env.similarity,
+        )
     }
 
     fn summary(&self) -> serde_json::Value {
@@ -315,7 +351,10 @@ impl Trainer {
             "activation": "mish",
             "layout": "PyTorch nn.Linear: weight (out, in), y = x Wᵀ + b; input = observation ‖ action",
         });
-        write_atomic(&self.dir.join(CRITICS_FILE), &serialize(&t, meta.to_string())?)?;
+        write_atomic(
+            &self.dir.join(CRITICS_FILE),
+            &serialize(&t, meta.to_string())?,
+        )?;
         Ok(())
     }
 
@@ -338,7 +377,10 @@ impl Trainer {
             t.push(Raw::var(n, v)?);
         }
         self.push_critics(&mut t)?;
-        for (name, st) in [("actor", &self.sac.actor_opt.state), ("critic", &self.sac.critic_opt.state)] {
+        for (name, st) in [
+            ("actor", &self.sac.actor_opt.state),
+            ("critic", &self.sac.critic_opt.state),
+        ] {
             for (k, (m, v)) in st.m.iter().zip(&st.v).enumerate() {
                 t.push(Raw::f32(format!("adam.{name}.m.{k}"), vec![m.len()], m));
                 t.push(Raw::f32(format!("adam.{name}.v.{k}"), vec![v.len()], v));
@@ -346,8 +388,16 @@ impl Trainer {
         }
         let b = &self.buffer;
         t.push(Raw::f32("replay.rows", vec![b.rows.len()], &b.rows));
-        t.push(Raw::f32("replay.actions", vec![b.actions.len()], &b.actions));
-        t.push(Raw::f32("replay.rewards", vec![b.rewards.len()], &b.rewards));
+        t.push(Raw::f32(
+            "replay.actions",
+            vec![b.actions.len()],
+            &b.actions,
+        ));
+        t.push(Raw::f32(
+            "replay.rewards",
+            vec![b.rewards.len()],
+            &b.rewards,
+        ));
         t.push(Raw::u8("replay.dones", &b.dones));
         t.push(Raw::u64("replay.obs_end", &b.obs_end));
         t.push(Raw::u64("replay.next_end", &b.next_end));
@@ -372,18 +422,27 @@ impl Trainer {
             untrained: self.untrained,
             last_eval: self.last_eval,
         };
-        write_atomic(&self.dir.join(CHECKPOINT_FILE), &serialize(&t, serde_json::to_string(&meta)?)?)
+        write_atomic(
+            &self.dir.join(CHECKPOINT_FILE),
+            &serialize(&t, serde_json::to_string(&meta)?)?,
+        )
     }
 
     /// Continues the run in `dir` from its checkpoint. `metrics.jsonl` is cut back to the
     /// checkpoint's episode, so the episodes redone after a crash are not logged twice.
     pub fn resume(dir: &Path) -> anyhow::Result<Self> {
         let path = dir.join(CHECKPOINT_FILE);
-        let bytes = std::fs::read(&path).with_context(|| format!("reading {} (is this a run directory?)", path.display()))?;
+        let bytes = std::fs::read(&path)
+            .with_context(|| format!("reading {} (is this a run directory?)", path.display()))?;
         let r = Reader::new(&bytes).with_context(|| format!("reading {}", path.display()))?;
-        let m: CheckpointMeta = serde_json::from_str(&r.meta_json).context("checkpoint metadata")?;
+        let m: CheckpointMeta =
+            serde_json::from_str(&r.meta_json).context("checkpoint metadata")?;
         if m.kind != "sac-checkpoint" {
-            bail!("{} is a `{}` file, not a SAC checkpoint", path.display(), m.kind);
+            bail!(
+                "{} is a `{}` file, not a SAC checkpoint",
+                path.display(),
+                m.kind
+            );
         }
         let model = ForwardModel::init(m.model.clone(), 0)?;
         let mut sac = Sac::new(model.actor, m.config.sac.clone(), 0)?;
@@ -398,9 +457,16 @@ impl Trainer {
                 r.load_var(&n, v)?;
             }
         }
-        for (name, opt, step) in [("actor", &mut sac.actor_opt, m.actor_opt_step), ("critic", &mut sac.critic_opt, m.critic_opt_step)] {
+        for (name, opt, step) in [
+            ("actor", &mut sac.actor_opt, m.actor_opt_step),
+            ("critic", &mut sac.critic_opt, m.critic_opt_step),
+        ] {
             let n = opt.state.m.len();
-            let mut st = super::adam::AdamState { step, m: Vec::with_capacity(n), v: Vec::with_capacity(n) };
+            let mut st = super::adam::AdamState {
+                step,
+                m: Vec::with_capacity(n),
+                v: Vec::with_capacity(n),
+            };
             for k in 0..n {
                 st.m.push(r.f32(&format!("adam.{name}.m.{k}"))?.1);
                 st.v.push(r.f32(&format!("adam.{name}.v.{k}"))?.1);
@@ -410,7 +476,13 @@ impl Trainer {
         sac.temp = m.temp.clone();
         sac.rng = m.sac_rng.clone();
         let l = &m.model.layout;
-        let mut buffer = ReplayBuffer::new(m.replay.capacity, m.config.model.window, l.dim(), l.nq, m.config.env.horizon);
+        let mut buffer = ReplayBuffer::new(
+            m.replay.capacity,
+            m.config.model.window,
+            l.dim(),
+            l.nq,
+            m.config.env.horizon,
+        );
         buffer.row_capacity = m.replay.row_capacity;
         buffer.rows = r.f32("replay.rows")?.1;
         buffer.actions = r.f32("replay.actions")?.1;
@@ -505,5 +577,8 @@ pub fn evaluate(
         rew += r.mean_rollout_reward;
     }
     let n = eps.len() as f64;
-    Ok(Eval { rmse: rmse / n, rollout_reward: rew / n })
+    Ok(Eval {
+        rmse: rmse / n,
+        rollout_reward: rew / n,
+    })
 }

@@ -1,0 +1,81 @@
+//! A tiny SAC run on the bundled Hopper data must beat the untrained network's rollout
+//! RMSE on the bundled test file, and write a model file the core reads back.
+
+use std::path::PathBuf;
+
+use rlsysid::data::{load_datasets, LoadOptions};
+use rlsysid::learn::{evaluate, RunOptions, TrainConfig, Trainer};
+use rlsysid_core::ForwardModel;
+
+fn load(name: &str) -> rlsysid_core::EpisodeSet {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../data")
+        .join(name);
+    load_datasets(
+        &[p],
+        &LoadOptions {
+            min_len: 100,
+            ..LoadOptions::default()
+        },
+    )
+    .expect("bundled data loads")
+}
+
+/// A configuration small enough for a test (a few seconds).
+pub fn tiny() -> TrainConfig {
+    let mut c = TrainConfig::quick();
+    c.episodes = 60;
+    c.model.window = 4;
+    c.model.hidden = vec![32, 32];
+    c.sac.critic_hidden = vec![32, 32];
+    c.sac.n_quantiles = 16;
+    c.sac.batch_size = 128;
+    c.eval_every = 60;
+    c.eval_episodes = 4;
+    c.checkpoint_every = 1000;
+    c
+}
+
+#[test]
+fn tiny_run_beats_untrained_rollout_rmse() {
+    let train = load("hopper-train-v2.hdf5");
+    let test = load("hopper-test-v2.hdf5");
+    let dir = std::env::temp_dir().join(format!("rlsysid-tiny-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut t = Trainer::new(tiny(), &train, &dir).unwrap();
+    let done = t
+        .train(&train, Some(&test), &RunOptions::default())
+        .unwrap();
+    assert!(done);
+    let (u, e) = (t.untrained.unwrap(), t.last_eval.unwrap());
+    eprintln!(
+        "rollout RMSE on the test file: untrained {:.4}, trained {:.4}",
+        u.rmse, e.rmse
+    );
+    assert!(
+        e.rmse < 0.8 * u.rmse,
+        "trained {} vs untrained {}",
+        e.rmse,
+        u.rmse
+    );
+    // the written model is the trained actor, and says so
+    let m =
+        ForwardModel::from_bytes(&std::fs::read(dir.join("model.safetensors")).unwrap()).unwrap();
+    assert_eq!(m.meta.algorithm, "sac");
+    assert_eq!(m.meta.training["counters"]["episode"], 60);
+    let again = evaluate(
+        &m,
+        &test,
+        t.cfg.eval_horizon,
+        t.cfg.eval_episodes,
+        &t.cfg.env.similarity,
+    )
+    .unwrap();
+    assert!((again.rmse - e.rmse).abs() < 1e-9);
+    let lines = std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!(lines, 60);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -36,6 +36,8 @@ pub(crate) fn open(path: &Path) -> Result<hdf5::File, DataError> {
             path: path.to_path_buf(),
         });
     }
+    // Default (weak) close degree: a stricter one would make HDF5 refuse to open a file that
+    // other code in the process holds open with the default.
     hdf5::File::open(path).map_err(|e| {
         let msg = one_line(&e.to_string());
         if msg.to_ascii_lowercase().contains("truncated") || msg.contains("eof") {

@@ -81,7 +81,7 @@ fn text(i: &FileInfo) -> String {
         s.push_str(&l);
         s.push('\n');
     };
-    line(format!("{}", i.path));
+    line(i.path.clone());
     line(format!("  format       {}", i.format));
     match (&i.env, &i.env_problem) {
         (Some(e), _) => line(format!("  env          {e}")),

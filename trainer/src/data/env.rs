@@ -19,17 +19,20 @@ pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64)
         e.obs_dim() == t.obs_dim && e.act_dim() == t.na && e.nq() == t.nq && e.nq() == t.nv
     };
     let candidates: Vec<EnvKind> = EnvKind::ALL.into_iter().filter(|e| fits(*e)).collect();
-    let mismatch = |source_desc: String, e: EnvKind, fix: &str| DataError::EnvMismatch {
+    let mismatch = |source_desc: String, e: EnvKind, fix: &str| {
+        DataError::EnvMismatch {
         path: t.path.clone(),
-        source_desc,
-        named: e.name().into(),
-        want_obs: e.obs_dim(),
-        want_act: e.act_dim(),
-        want_nq: e.nq(),
-        obs: t.obs_dim,
-        act: t.na,
-        nq: t.nq,
-        fix: fix.into(),
+        detail: format!(
+            "{source_desc} says {} (obs {}, act {}, nq {}) but the file has obs {}, act {}, nq {}{fix}",
+            e.name(),
+            e.obs_dim(),
+            e.act_dim(),
+            e.nq(),
+            t.obs_dim,
+            t.na,
+            t.nq
+        ),
+    }
     };
     let env = if let Some(e) = user {
         if !fits(e) {

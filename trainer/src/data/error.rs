@@ -103,19 +103,9 @@ pub enum DataError {
         candidates: String,
     },
     /// The env named by the user or the file does not fit the file's dimensions.
-    #[error("{}: {source_desc} says {named} (obs {want_obs}, act {want_act}, nq {want_nq}) but the file has obs {obs}, act {act}, nq {nq}{fix}", .path.display())]
-    EnvMismatch {
-        path: PathBuf,
-        source_desc: String,
-        named: String,
-        want_obs: usize,
-        want_act: usize,
-        want_nq: usize,
-        obs: usize,
-        act: usize,
-        nq: usize,
-        fix: String,
-    },
+    /// (`detail` is pre-formatted: the variant stays small.)
+    #[error("{}: {detail}", .path.display())]
+    EnvMismatch { path: PathBuf, detail: String },
     /// Files of different envs (or time steps) given together.
     #[error("{}: is {this} but {} is {first}; one training set needs files of one env", .path.display(), .first_path.display())]
     MixedEnvs {

@@ -315,7 +315,7 @@ pub fn inspect(path: &Path, env: Option<EnvKind>) -> Result<FileInfo, DataError>
             .filter(|k| k.len() == n)
             .unwrap_or_else(|| (0..n).map(|i| format!("{group}[{i}]")).collect())
     };
-    let groups: [(&str, Vec<String>, Vec<(f64, f64)>); 3] = [
+    let groups: [VarGroup; 3] = [
         (
             "qpos",
             names("qpos", t.nq, env.map(|e| e.qpos_names())),
@@ -394,6 +394,9 @@ pub fn inspect(path: &Path, env: Option<EnvKind>) -> Result<FileInfo, DataError>
         consistency,
     })
 }
+
+/// A variable group for [`inspect`]'s ranges: (group, names, per-column (min, max)).
+type VarGroup = (&'static str, Vec<String>, Vec<(f64, f64)>);
 
 /// Per-column (min, max) of a row-major array with `d` columns (NaN ignored).
 fn col_ranges(v: impl Iterator<Item = f64>, d: usize) -> Vec<(f64, f64)> {

@@ -3,7 +3,7 @@
 //! `model.safetensors` (the actor with its metadata) and `critics.safetensors`.
 //!
 //! Presets: `paper` (the paper's network and counts, ≈ half a day on 2 cores) and `quick`
-//! (small networks, w = 10, 300 episodes, episodes ≥ 100 rows: a few minutes on 2 cores).
+//! (3 × 128 networks, w = 10, 600 episodes, episodes ≥ 100 rows: ≈ 2.5 minutes on 2 cores).
 //! Every hyperparameter is a flag that overrides the preset.
 
 use std::path::{Path, PathBuf};

@@ -240,7 +240,7 @@ mod tests {
         // Polyak
         let t = Var::new(&[1.0f32], &Device::Cpu).unwrap();
         let src = Var::from_tensor(&Tensor::new(&[3.0f32], &Device::Cpu).unwrap()).unwrap();
-        polyak(&[t.clone()], &[src], 0.25).unwrap();
+        polyak(std::slice::from_ref(&t), &[src], 0.25).unwrap();
         assert!((t.as_tensor().to_vec1::<f32>().unwrap()[0] - 1.5).abs() < 1e-6);
     }
 }

@@ -68,21 +68,23 @@ impl TrainConfig {
         }
     }
 
-    /// A run that finishes in minutes on 2 cores (see `cmd::train` for the measured time and
-    /// result): w = 10, actor and critics 2 × 64, batch 256, 32 quantiles, min length 100.
+    /// A run that finishes in minutes on 2 cores: w = 10, actor and critics 3 × 128, batch 256,
+    /// 32 quantiles, 600 episodes × 10 updates, episodes ≥ 100 rows. Measured on the bundled
+    /// Hopper files (2 busy cores): ≈ 2.5 min, test rollout RMSE (h = 50) 0.36 untrained →
+    /// ≈ 0.22 trained.
     pub fn quick() -> Self {
         let mut c = Self::paper();
         c.preset = "quick".into();
-        c.episodes = 300;
+        c.episodes = 600;
         c.updates_per_episode = 10;
         c.model.window = 10;
-        c.model.hidden = vec![64, 64];
-        c.sac.critic_hidden = vec![64, 64];
+        c.model.hidden = vec![128, 128, 128];
+        c.sac.critic_hidden = vec![128, 128, 128];
         c.sac.n_quantiles = 32;
         c.sac.batch_size = 256;
         c.buffer_capacity = 200_000;
-        c.checkpoint_every = 25;
-        c.eval_every = 25;
+        c.checkpoint_every = 50;
+        c.eval_every = 50;
         c.eval_episodes = 8;
         c.min_len = 100;
         c

@@ -181,7 +181,7 @@ impl Trainer {
             let mut log = self.episode(train)?;
             let ep = self.counters.episode;
             let eval_now = self.cfg.eval_every > 0
-                && (ep % self.cfg.eval_every == 0 || ep == self.cfg.episodes);
+                && (ep.is_multiple_of(self.cfg.eval_every) || ep == self.cfg.episodes);
             if eval_now {
                 let e = self.evaluate(eval_set)?;
                 log.eval_rmse = Some(e.rmse);
@@ -209,7 +209,10 @@ impl Trainer {
                 .as_ref()
                 .is_some_and(|f| f.load(Ordering::SeqCst));
             let stop = opts.stop_after.is_some_and(|n| ep >= n) || interrupted;
-            if ep % self.cfg.checkpoint_every.max(1) == 0 || ep == self.cfg.episodes || stop {
+            if ep.is_multiple_of(self.cfg.checkpoint_every.max(1))
+                || ep == self.cfg.episodes
+                || stop
+            {
                 metrics.flush()?;
                 self.save_checkpoint()?;
             }

@@ -32,6 +32,7 @@ fn check(p: &Path, opts: &LoadOptions, extra: &[&str], needles: &[&str]) {
 
 #[test]
 fn path_does_not_exist() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-missing");
     check(
         &dir.join("nope-v2.hdf5"),
@@ -44,6 +45,7 @@ fn path_does_not_exist() {
 
 #[test]
 fn not_an_hdf5_file() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-nothdf5");
     let p = dir.join("text.hdf5");
     std::fs::write(&p, "observations,actions\n1,2\n").unwrap();
@@ -58,6 +60,7 @@ fn not_an_hdf5_file() {
 
 #[test]
 fn truncated_hdf5_file() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-trunc");
     let p = dir.join("cut.hdf5");
     let bytes = std::fs::read(support::data_dir().join("hopper-test-v2.hdf5")).unwrap();
@@ -73,6 +76,7 @@ fn truncated_hdf5_file() {
 
 #[test]
 fn v1_file_without_positions() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-v1");
     let p = dir.join("hopper-medium-v1.hdf5");
     let mut r = Raw::hopper(20);
@@ -94,6 +98,7 @@ fn v1_file_without_positions() {
 
 #[test]
 fn keys_whose_lengths_disagree() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-len");
     let p = dir.join("short.hdf5");
     let mut r = Raw::hopper(20);
@@ -114,6 +119,7 @@ fn keys_whose_lengths_disagree() {
 
 #[test]
 fn nan_and_infinite_values() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-nan");
     let p = dir.join("nan.hdf5");
     let mut r = Raw::hopper(20);
@@ -152,6 +158,7 @@ fn nan_and_infinite_values() {
 
 #[test]
 fn no_episode_left_after_the_length_filter() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-minlen");
     let p = dir.join("short-eps.hdf5");
     let mut r = Raw::hopper(30);
@@ -177,6 +184,7 @@ fn no_episode_left_after_the_length_filter() {
 
 #[test]
 fn dimensions_of_no_known_env() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-dims");
     let p = dir.join("odd.hdf5");
     Raw::synthetic(20, 4, 2, None, None).write(&p);
@@ -191,6 +199,7 @@ fn dimensions_of_no_known_env() {
 
 #[test]
 fn ambiguous_dimensions_ask_for_env() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-ambig");
     let p = dir.join("unnamed.hdf5");
     Raw::synthetic(20, 9, 6, None, None).write(&p);
@@ -205,6 +214,7 @@ fn ambiguous_dimensions_ask_for_env() {
 
 #[test]
 fn hdf5_file_of_another_layout() {
+    let _serial = support::serial();
     let dir = support::temp_dir("bad-layout");
     let p = dir.join("other.hdf5");
     let f = hdf5::File::create(&p).unwrap();

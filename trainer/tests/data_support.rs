@@ -11,6 +11,15 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use hdf5::types::VarLenUnicode;
 
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Serialises tests that write HDF5 files *and* spawn the binary. A child process
+/// inherits the descriptors open at fork time (HDF5 does not open with O_CLOEXEC), and
+/// with them the exclusive flock of a file another test thread is writing; that thread's
+/// next open of its own file then fails with "unable to lock file" until the child exits.
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 /// A fresh, empty directory under the system temp dir, unique per process and call.
 pub fn temp_dir(tag: &str) -> PathBuf {

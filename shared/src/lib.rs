@@ -34,7 +34,7 @@ pub use features::{DeltaRange, RowLayout, Scalers, Window};
 pub use mdp::{EnvConfig, ForwardEnv, RewardKind, Step};
 pub use metrics::SimilarityConfig;
 pub use model::{ForwardModel, ModelConfig, ModelMeta};
-pub use network::{Actor, NetworkSpec};
+pub use network::{Actor, FrozenActor, NetworkSpec};
 pub use rng::Rng;
 pub use rollout::{rollout, Rollout, RolloutRun};
 pub use scaler::{MinMaxScaler, ScaleRange};

@@ -14,6 +14,7 @@ use crate::features::Window;
 use crate::metrics::{rmse, rmse_per_var, sparse_similarity, z_e, SimilarityConfig};
 use crate::mdp::{scaled_targets, true_window};
 use crate::model::ForwardModel;
+use crate::network::FrozenActor;
 
 /// A finished rollout of one episode and its metrics (over the scaled targets).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,6 +53,7 @@ struct Segment {
 /// [`finish`](Self::finish).
 pub struct RolloutRun<'a> {
     model: &'a ForwardModel,
+    policy: FrozenActor,
     ep: &'a Episode,
     horizon: usize,
     similarity: SimilarityConfig,
@@ -96,6 +98,7 @@ impl<'a> RolloutRun<'a> {
         let steps = horizon.min(t - 1);
         Ok(RolloutRun {
             model,
+            policy: FrozenActor::new(&model.actor)?,
             ep,
             horizon,
             similarity,
@@ -130,7 +133,7 @@ impl<'a> RolloutRun<'a> {
             for (b, &i) in active.iter().enumerate() {
                 self.segments[i].window.write_flat(&mut self.input[b * in_dim..(b + 1) * in_dim]);
             }
-            let u = self.model.actor.deterministic_rows(&self.input, active.len())?;
+            let u = self.policy.deterministic_rows(&self.input, active.len())?;
             for (b, &i) in active.iter().enumerate() {
                 let s = &mut self.segments[i];
                 let t = s.t0 + k + 1;

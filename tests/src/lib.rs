@@ -14,39 +14,40 @@ pub fn fixtures_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures")
 }
 
-/// Deterministic Hopper-shaped episodes: smooth multi-frequency joint motions, a drifting
-/// root, velocities that are the positions' finite differences, and actions that lead them.
-pub fn fixture_episodes() -> EpisodeSet {
+/// A deterministic Hopper-shaped episode of `t` rows: smooth multi-frequency joint motions,
+/// a drifting root, velocities that are the positions' finite differences, and actions
+/// that lead them.
+pub fn synthetic_episode(k: usize, t: usize) -> Episode {
     let env = EnvKind::Hopper;
-    let mut set = EpisodeSet::for_env(env);
-    set.source = "synthetic fixture (rlsysid-tests make-fixtures)".into();
-    for (k, t) in [120usize, 97].into_iter().enumerate() {
-        let (nq, na) = (env.nq(), env.act_dim());
-        let pos = |r: usize, j: usize| -> f32 {
-            let x = r as f32 * env.dt() as f32 * 8.0 + k as f32;
-            if j == 0 {
-                0.4 * x
-            } else {
-                1.2 * (j == 1) as u8 as f32 + 0.3 * (x * (1.0 + 0.37 * j as f32)).sin() + 0.1 * (2.3 * x + j as f32).cos()
-            }
-        };
-        let mut qpos = Vec::new();
-        let mut qvel = Vec::new();
-        let mut act = Vec::new();
-        for r in 0..t {
-            for j in 0..nq {
-                qpos.push(pos(r, j));
-                qvel.push((pos(r + 1, j) - pos(r, j)) / env.dt() as f32);
-            }
-            for j in 0..na {
-                act.push((pos(r + 2, j + 3) - pos(r + 1, j + 3)).clamp(-1.0, 1.0) * 20.0);
-            }
+    let (nq, na) = (env.nq(), env.act_dim());
+    let pos = |r: usize, j: usize| -> f32 {
+        let x = r as f32 * env.dt() as f32 * 8.0 + k as f32;
+        if j == 0 {
+            0.4 * x
+        } else {
+            1.2 * (j == 1) as u8 as f32 + 0.3 * (x * (1.0 + 0.37 * j as f32)).sin() + 0.1 * (2.3 * x + j as f32).cos()
         }
-        for a in act.iter_mut() {
-            *a = a.clamp(-1.0, 1.0);
+    };
+    let mut qpos = Vec::new();
+    let mut qvel = Vec::new();
+    let mut act = Vec::new();
+    for r in 0..t {
+        for j in 0..nq {
+            qpos.push(pos(r, j));
+            qvel.push((pos(r + 1, j) - pos(r, j)) / env.dt() as f32);
         }
-        set.episodes.push(Episode::new(format!("fixture-{k}"), qpos, qvel, act, (nq, nq, na)).expect("valid fixture"));
+        for j in 0..na {
+            act.push(((pos(r + 2, j + 3) - pos(r + 1, j + 3)) * 20.0).clamp(-1.0, 1.0));
+        }
     }
+    Episode::new(format!("synthetic-{k}"), qpos, qvel, act, (nq, nq, na)).expect("valid synthetic episode")
+}
+
+/// The fixture's episodes: two synthetic Hopper episodes of 120 and 97 rows.
+pub fn fixture_episodes() -> EpisodeSet {
+    let mut set = EpisodeSet::for_env(EnvKind::Hopper);
+    set.source = "synthetic fixture (rlsysid-tests make-fixtures)".into();
+    set.episodes = vec![synthetic_episode(0, 120), synthetic_episode(1, 97)];
     set
 }
 

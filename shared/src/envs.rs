@@ -81,7 +81,15 @@ impl EnvKind {
         let v: &[&str] = match self {
             EnvKind::Hopper => &["rootx", "rootz", "rooty", "thigh", "leg", "foot"],
             EnvKind::Walker2d => &[
-                "rootx", "rootz", "rooty", "thigh", "leg", "foot", "thigh_left", "leg_left", "foot_left",
+                "rootx",
+                "rootz",
+                "rooty",
+                "thigh",
+                "leg",
+                "foot",
+                "thigh_left",
+                "leg_left",
+                "foot_left",
             ],
             EnvKind::HalfCheetah => &[
                 "rootx", "rootz", "rooty", "bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot",

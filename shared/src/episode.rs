@@ -33,7 +33,7 @@ impl Episode {
         (nq, nv, na): (usize, usize, usize),
     ) -> Result<Self> {
         let name = name.into();
-        if nq == 0 || nv == 0 || na == 0 || qpos.len() % nq != 0 {
+        if nq == 0 || nv == 0 || na == 0 || !qpos.len().is_multiple_of(nq) {
             return Err(CoreError::Invalid(format!(
                 "episode {name}: {} positions do not make rows of {nq}",
                 qpos.len()
@@ -48,14 +48,24 @@ impl Episode {
             )));
         }
         if t < 2 {
-            return Err(CoreError::Invalid(format!("episode {name} has {t} rows; at least 2 are needed")));
+            return Err(CoreError::Invalid(format!(
+                "episode {name} has {t} rows; at least 2 are needed"
+            )));
         }
         for (key, v, d) in [("qpos", &qpos, nq), ("qvel", &qvel, nv), ("actions", &actions, na)] {
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
                 return Err(CoreError::NonFinite(format!("episode {name}: {key} row {}", i / d)));
             }
         }
-        Ok(Episode { qpos, qvel, actions, nq, nv, na, name })
+        Ok(Episode {
+            qpos,
+            qvel,
+            actions,
+            nq,
+            nv,
+            na,
+            name,
+        })
     }
 
     /// Number of rows T.
@@ -145,8 +155,16 @@ impl EpisodeSet {
         let mut tensors = Vec::new();
         for (k, e) in self.episodes.iter().enumerate() {
             let t = e.len();
-            for (key, data, d) in [("qpos", &e.qpos, e.nq), ("qvel", &e.qvel, e.nv), ("actions", &e.actions, e.na)] {
-                tensors.push(OwnedTensor { name: format!("episodes.{k}.{key}"), shape: vec![t, d], data: data.clone() });
+            for (key, data, d) in [
+                ("qpos", &e.qpos, e.nq),
+                ("qvel", &e.qvel, e.nv),
+                ("actions", &e.actions, e.na),
+            ] {
+                tensors.push(OwnedTensor {
+                    name: format!("episodes.{k}.{key}"),
+                    shape: vec![t, d],
+                    data: data.clone(),
+                });
             }
         }
         let meta = EpisodeSetMeta {
@@ -157,7 +175,14 @@ impl EpisodeSet {
             qpos_names: self.qpos_names.clone(),
             qvel_names: self.qvel_names.clone(),
             action_names: self.action_names.clone(),
-            episodes: self.episodes.iter().map(|e| EpisodeEntry { name: e.name.clone(), len: e.len() }).collect(),
+            episodes: self
+                .episodes
+                .iter()
+                .map(|e| EpisodeEntry {
+                    name: e.name.clone(),
+                    len: e.len(),
+                })
+                .collect(),
             source: self.source.clone(),
         };
         st::write(&tensors, serde_json::to_string(&meta)?)

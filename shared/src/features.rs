@@ -57,7 +57,9 @@ impl DeltaRange {
             }
         }
         if lo.iter().any(|x| !x.is_finite()) {
-            return Err(CoreError::Invalid("no transitions to measure the Δqpos range on".into()));
+            return Err(CoreError::Invalid(
+                "no transitions to measure the Δqpos range on".into(),
+            ));
         }
         for j in 0..nq {
             let span = (hi[j] - lo[j]).max(1e-6);
@@ -205,7 +207,11 @@ mod tests {
 
     #[wasm_bindgen_test(unsupported = test)]
     fn delta_map_round_trip_and_ends() {
-        let r = DeltaRange { lo: vec![-1.0, 0.0], hi: vec![1.0, 4.0], margin: 0.0 };
+        let r = DeltaRange {
+            lo: vec![-1.0, 0.0],
+            hi: vec![1.0, 4.0],
+            margin: 0.0,
+        };
         let mut d = [0.0; 2];
         r.to_delta(&[-1.0, 1.0], &mut d);
         assert_eq!(d, [-1.0, 4.0]);
@@ -218,9 +224,22 @@ mod tests {
 
     #[wasm_bindgen_test(unsupported = test)]
     fn row_layout_skips_rootx() {
-        let id = |n: usize| MinMaxScaler { min: vec![-1.0; n], max: vec![1.0; n], range: ScaleRange::MinusOneOne };
-        let s = Scalers { qpos: id(3), qvel: id(3), action: id(1) };
-        let l = RowLayout { include_rootx: false, nq: 3, nv: 3, na: 1 };
+        let id = |n: usize| MinMaxScaler {
+            min: vec![-1.0; n],
+            max: vec![1.0; n],
+            range: ScaleRange::MinusOneOne,
+        };
+        let s = Scalers {
+            qpos: id(3),
+            qvel: id(3),
+            action: id(1),
+        };
+        let l = RowLayout {
+            include_rootx: false,
+            nq: 3,
+            nv: 3,
+            na: 1,
+        };
         assert_eq!(l.dim(), 6);
         let mut out = vec![0.0; 6];
         l.write(&s, &[9.0, 0.1, 0.2], &[0.3, 0.4, 0.5], &[0.6], &mut out);

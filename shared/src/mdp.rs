@@ -48,7 +48,12 @@ pub struct EnvConfig {
 
 impl Default for EnvConfig {
     fn default() -> Self {
-        EnvConfig { horizon: 50, max_start: 30, reward: RewardKind::Dense, similarity: SimilarityConfig::default() }
+        EnvConfig {
+            horizon: 50,
+            max_start: 30,
+            reward: RewardKind::Dense,
+            similarity: SimilarityConfig::default(),
+        }
     }
 }
 
@@ -97,10 +102,22 @@ pub fn true_window(meta: &ModelMeta, ep: &Episode, t: usize) -> Window {
     let l = &meta.layout;
     let mut row = vec![0.0; l.dim()];
     let first = t.saturating_sub(meta.window - 1);
-    l.write(&meta.scalers, ep.qpos_row(first), ep.qvel_row(first), ep.action_row(first), &mut row);
+    l.write(
+        &meta.scalers,
+        ep.qpos_row(first),
+        ep.qvel_row(first),
+        ep.action_row(first),
+        &mut row,
+    );
     let mut w = Window::filled(meta.window, &row);
     for k in first + 1..=t {
-        l.write(&meta.scalers, ep.qpos_row(k), ep.qvel_row(k), ep.action_row(k), &mut row);
+        l.write(
+            &meta.scalers,
+            ep.qpos_row(k),
+            ep.qvel_row(k),
+            ep.action_row(k),
+            &mut row,
+        );
         w.push(&row);
     }
     w
@@ -131,7 +148,14 @@ impl<'a> ForwardEnv<'a> {
                 )));
             }
         }
-        Ok(ForwardEnv { meta, episodes, cfg, rng: Rng::new(seed), cur: None, row: vec![0.0; meta.layout.dim()] })
+        Ok(ForwardEnv {
+            meta,
+            episodes,
+            cfg,
+            rng: Rng::new(seed),
+            cur: None,
+            row: vec![0.0; meta.layout.dim()],
+        })
     }
 
     /// Starts a new episode: a uniformly random dataset episode, from a uniformly random
@@ -146,9 +170,15 @@ impl<'a> ForwardEnv<'a> {
 
     /// Starts episode `ep` at row `start` (for tests and evaluation).
     pub fn reset_to(&mut self, ep: usize, start: usize) -> Result<Vec<f32>> {
-        let e = self.episodes.get(ep).ok_or_else(|| CoreError::Invalid(format!("no episode {ep}")))?;
+        let e = self
+            .episodes
+            .get(ep)
+            .ok_or_else(|| CoreError::Invalid(format!("no episode {ep}")))?;
         if start + 1 >= e.len() {
-            return Err(CoreError::Invalid(format!("start {start} leaves no step in an episode of {} rows", e.len())));
+            return Err(CoreError::Invalid(format!(
+                "start {start} leaves no step in an episode of {} rows",
+                e.len()
+            )));
         }
         let window = true_window(self.meta, e, start);
         let mut roll = Vec::new();
@@ -184,9 +214,15 @@ impl<'a> ForwardEnv<'a> {
         let meta = self.meta;
         let nq = meta.layout.nq;
         if u.len() != nq {
-            return Err(CoreError::Mismatch(format!("action of {} values for {nq} positions", u.len())));
+            return Err(CoreError::Mismatch(format!(
+                "action of {} values for {nq} positions",
+                u.len()
+            )));
         }
-        let c = self.cur.as_mut().ok_or_else(|| CoreError::Invalid("step before reset".into()))?;
+        let c = self
+            .cur
+            .as_mut()
+            .ok_or_else(|| CoreError::Invalid("step before reset".into()))?;
         let e = &self.episodes[c.ep];
         let u: Vec<f32> = u.iter().map(|x| x.clamp(-1.0, 1.0)).collect();
         let mut delta = vec![0.0; nq];
@@ -216,10 +252,18 @@ impl<'a> ForwardEnv<'a> {
             c.roll_true = ts.clone();
             c.roll_pred = ts;
         } else {
-            meta.layout.write(&meta.scalers, &qpos, &qvel, e.action_row(t), &mut self.row);
+            meta.layout
+                .write(&meta.scalers, &qpos, &qvel, e.action_row(t), &mut self.row);
             c.window.push(&self.row);
             c.qpos = qpos.clone();
         }
-        Ok(Step { obs: self.observation(), reward, done, rollout_end, t, qpos })
+        Ok(Step {
+            obs: self.observation(),
+            reward,
+            done,
+            rollout_end,
+            t,
+            qpos,
+        })
     }
 }

@@ -18,7 +18,10 @@ pub struct SimilarityConfig {
 
 impl Default for SimilarityConfig {
     fn default() -> Self {
-        SimilarityConfig { kl_bins: 10, kl_pseudocount: 0.5 }
+        SimilarityConfig {
+            kl_bins: 10,
+            kl_pseudocount: 0.5,
+        }
     }
 }
 
@@ -26,7 +29,12 @@ impl Default for SimilarityConfig {
 const FLAT: f64 = 1e-14;
 
 fn check(y: &[f32], yh: &[f32], d: usize) -> usize {
-    assert!(d > 0 && y.len() == yh.len() && y.len() % d == 0, "trajectories of {} and {} values in rows of {d}", y.len(), yh.len());
+    assert!(
+        d > 0 && y.len() == yh.len() && y.len().is_multiple_of(d),
+        "trajectories of {} and {} values in rows of {d}",
+        y.len(),
+        yh.len()
+    );
     y.len() / d
 }
 
@@ -57,7 +65,11 @@ pub fn rmse(y: &[f32], yh: &[f32], d: usize) -> f64 {
 /// variables: (1/d) Σ_j Σ_t (y_tj − ŷ_tj)².
 pub fn l2(y: &[f32], yh: &[f32], d: usize) -> f64 {
     check(y, yh, d);
-    y.iter().zip(yh).map(|(&a, &b)| (a as f64 - b as f64).powi(2)).sum::<f64>() / d as f64
+    y.iter()
+        .zip(yh)
+        .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
+        .sum::<f64>()
+        / d as f64
 }
 
 /// Pearson correlation distance 1 − r of two series, in [0, 2]. A constant series has no
@@ -90,7 +102,10 @@ pub fn pearson_distance(a: &[f64], b: &[f64]) -> f64 {
 pub fn corr_distance(y: &[f32], yh: &[f32], d: usize) -> f64 {
     check(y, yh, d);
     let diff = |v: Vec<f64>| -> Vec<f64> { v.windows(2).map(|w| w[1] - w[0]).collect() };
-    (0..d).map(|j| pearson_distance(&diff(column(y, d, j)), &diff(column(yh, d, j)))).sum::<f64>() / d as f64
+    (0..d)
+        .map(|j| pearson_distance(&diff(column(y, d, j)), &diff(column(yh, d, j))))
+        .sum::<f64>()
+        / d as f64
 }
 
 /// KL(P ‖ Q) between the value distributions of one variable's true (P) and predicted (Q)
@@ -100,7 +115,7 @@ pub fn corr_distance(y: &[f32], yh: &[f32], d: usize) -> f64 {
 pub fn kl_series(a: &[f64], b: &[f64], cfg: &SimilarityConfig) -> f64 {
     let lo = a.iter().chain(b).copied().fold(f64::INFINITY, f64::min);
     let hi = a.iter().chain(b).copied().fold(f64::NEG_INFINITY, f64::max);
-    if !(hi - lo > 1e-12) || cfg.kl_bins == 0 {
+    if hi - lo <= 1e-12 || hi.is_nan() || lo.is_nan() || cfg.kl_bins == 0 {
         return 0.0;
     }
     let bins = cfg.kl_bins;
@@ -114,13 +129,20 @@ pub fn kl_series(a: &[f64], b: &[f64], cfg: &SimilarityConfig) -> f64 {
         c.into_iter().map(|v| (v + cfg.kl_pseudocount) / tot).collect()
     };
     let (p, q) = (hist(a), hist(b));
-    p.iter().zip(&q).filter(|(pk, _)| **pk > 0.0).map(|(pk, qk)| pk * (pk / qk).ln()).sum()
+    p.iter()
+        .zip(&q)
+        .filter(|(pk, _)| **pk > 0.0)
+        .map(|(pk, qk)| pk * (pk / qk).ln())
+        .sum()
 }
 
 /// KL term of Z_E: [`kl_series`] per variable, averaged over variables.
 pub fn kl(y: &[f32], yh: &[f32], d: usize, cfg: &SimilarityConfig) -> f64 {
     check(y, yh, d);
-    (0..d).map(|j| kl_series(&column(y, d, j), &column(yh, d, j), cfg)).sum::<f64>() / d as f64
+    (0..d)
+        .map(|j| kl_series(&column(y, d, j), &column(yh, d, j), cfg))
+        .sum::<f64>()
+        / d as f64
 }
 
 /// The three factors of Z_E and their product.
@@ -136,7 +158,12 @@ pub struct ZE {
 /// The paper's signal similarity function Z_E(y, ŷ) = (1 + L2)(1 + corr)(1 + KL) (eq. 10).
 pub fn z_e(y: &[f32], yh: &[f32], d: usize, cfg: &SimilarityConfig) -> ZE {
     let (l, c, k) = (l2(y, yh, d), corr_distance(y, yh, d), kl(y, yh, d, cfg));
-    ZE { l2: l, corr: c, kl: k, value: (1.0 + l) * (1.0 + c) * (1.0 + k) }
+    ZE {
+        l2: l,
+        corr: c,
+        kl: k,
+        value: (1.0 + l) * (1.0 + c) * (1.0 + k),
+    }
 }
 
 /// Magnitudes |X_k| of the DFT of the mean-removed series for k = 1..⌊n/2⌋ (direct sum:
@@ -191,12 +218,25 @@ pub fn sparse_similarity(y: &[f32], yh: &[f32], d: usize) -> SparseSimilarity {
         let na = fa.iter().map(|v| v * v).sum::<f64>().sqrt();
         let nb = fb.iter().map(|v| v * v).sum::<f64>().sqrt();
         let diff = fa.iter().zip(&fb).map(|(x, z)| (x - z).powi(2)).sum::<f64>().sqrt();
-        sf += if na + nb <= 1e-12 { 1.0 } else { (1.0 - diff / (na + nb)).clamp(0.0, 1.0) };
+        sf += if na + nb <= 1e-12 {
+            1.0
+        } else {
+            (1.0 - diff / (na + nb)).clamp(0.0, 1.0)
+        };
         let (pa, pb) = (variance(&a), variance(&b));
-        sp += if pa.max(pb) <= FLAT { 1.0 } else { pa.min(pb) / pa.max(pb) };
+        sp += if pa.max(pb) <= FLAT {
+            1.0
+        } else {
+            pa.min(pb) / pa.max(pb)
+        };
     }
     let (time, frequency, power) = (st / d as f64, sf / d as f64, sp / d as f64);
-    SparseSimilarity { time, frequency, power, value: (time + frequency + power) / 3.0 }
+    SparseSimilarity {
+        time,
+        frequency,
+        power,
+        value: (time + frequency + power) / 3.0,
+    }
 }
 
 #[cfg(test)]
@@ -238,9 +278,15 @@ mod tests {
     fn kl_by_hand() {
         let y = [0.0, 0.0, 0.0, 1.0];
         let yh = [0.0, 1.0, 1.0, 1.0];
-        let raw = SimilarityConfig { kl_bins: 2, kl_pseudocount: 0.0 };
+        let raw = SimilarityConfig {
+            kl_bins: 2,
+            kl_pseudocount: 0.0,
+        };
         close(kl(&y, &yh, 1, &raw), 0.5 * 3.0f64.ln());
-        let smooth = SimilarityConfig { kl_bins: 2, kl_pseudocount: 0.5 };
+        let smooth = SimilarityConfig {
+            kl_bins: 2,
+            kl_pseudocount: 0.5,
+        };
         close(kl(&y, &yh, 1, &smooth), 0.4 * (7.0f64 / 3.0).ln());
         close(kl(&[2.0; 5], &[2.0; 5], 1, &SimilarityConfig::default()), 0.0);
         close(kl(&y, &y, 1, &SimilarityConfig::default()), 0.0);
@@ -250,7 +296,10 @@ mod tests {
     fn z_e_is_the_product() {
         let y = [0.0, 1.0, 3.0, 6.0];
         let yh = [0.0, 1.0, 4.0, 6.0];
-        let cfg = SimilarityConfig { kl_bins: 2, kl_pseudocount: 0.0 };
+        let cfg = SimilarityConfig {
+            kl_bins: 2,
+            kl_pseudocount: 0.0,
+        };
         let z = z_e(&y, &yh, 1, &cfg);
         close(z.l2, 1.0);
         close(z.corr, 0.5);

@@ -35,7 +35,12 @@ pub fn mish_grad(x: f32) -> f32 {
     t + x * (1.0 - t * t) * sig
 }
 
-fn map_f32(storage: &CpuStorage, layout: &Layout, f: fn(f32) -> f32, name: &str) -> candle_core::Result<(CpuStorage, Shape)> {
+fn map_f32(
+    storage: &CpuStorage,
+    layout: &Layout,
+    f: fn(f32) -> f32,
+    name: &str,
+) -> candle_core::Result<(CpuStorage, Shape)> {
     let (start, end) = layout
         .contiguous_offsets()
         .ok_or_else(|| candle_core::Error::Msg(format!("{name}: input must be contiguous")))?;
@@ -92,13 +97,23 @@ mod tests {
 
     #[wasm_bindgen_test(unsupported = test)]
     fn mish_matches_definition_and_is_stable() {
-        for &x in &[-100.0f32, -20.0, -5.0, -1.0, -0.3, 0.0, 0.4, 1.0, 3.0, 19.9, 20.1, 89.0, 1e4] {
+        for &x in &[
+            -100.0f32, -20.0, -5.0, -1.0, -0.3, 0.0, 0.4, 1.0, 3.0, 19.9, 20.1, 89.0, 1e4,
+        ] {
             let r = reference(x as f64) as f32;
-            assert!((mish(x) - r).abs() <= 1e-6 * (1.0 + r.abs()), "mish({x}) = {} vs {r}", mish(x));
+            assert!(
+                (mish(x) - r).abs() <= 1e-6 * (1.0 + r.abs()),
+                "mish({x}) = {} vs {r}",
+                mish(x)
+            );
             // numerical derivative in f64 of the reference
             let h = 1e-4;
             let nd = ((reference(x as f64 + h) - reference(x as f64 - h)) / (2.0 * h)) as f32;
-            assert!((mish_grad(x) - nd).abs() < 1e-4, "mish'({x}) = {} vs {nd}", mish_grad(x));
+            assert!(
+                (mish_grad(x) - nd).abs() < 1e-4,
+                "mish'({x}) = {} vs {nd}",
+                mish_grad(x)
+            );
             assert!(mish(x).is_finite() && mish_grad(x).is_finite());
         }
         assert_eq!(mish(0.0), 0.0);

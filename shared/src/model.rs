@@ -58,7 +58,13 @@ pub struct ModelConfig {
 impl Default for ModelConfig {
     /// The paper's network: w = 20, 6 × 512 Mish; rootx out of the input; [−1, 1] scaling.
     fn default() -> Self {
-        ModelConfig { window: 20, hidden: vec![512; 6], include_rootx: false, scale_range: ScaleRange::MinusOneOne, delta_margin: 0.05 }
+        ModelConfig {
+            window: 20,
+            hidden: vec![512; 6],
+            include_rootx: false,
+            scale_range: ScaleRange::MinusOneOne,
+            delta_margin: 0.05,
+        }
     }
 }
 
@@ -100,10 +106,15 @@ impl ModelMeta {
     /// Checks that `set` is data this model can run on: same system, variables and dt.
     pub fn check_matches(&self, set: &EpisodeSet) -> Result<()> {
         let m = |what: &str, a: &dyn std::fmt::Debug, b: &dyn std::fmt::Debug| {
-            Err(CoreError::Mismatch(format!("the model's {what} are {a:?} but the episodes' are {b:?}")))
+            Err(CoreError::Mismatch(format!(
+                "the model's {what} are {a:?} but the episodes' are {b:?}"
+            )))
         };
         if self.env != set.env {
-            return Err(CoreError::Mismatch(format!("the model is for {} but the episodes are {}", self.env, set.env)));
+            return Err(CoreError::Mismatch(format!(
+                "the model is for {} but the episodes are {}",
+                self.env, set.env
+            )));
         }
         if self.target_names != set.qpos_names {
             return m("positions", &self.target_names, &set.qpos_names);
@@ -115,20 +126,32 @@ impl ModelMeta {
             return m("actions", &self.action_names, &set.action_names);
         }
         if (self.dt - set.dt).abs() > 1e-9 * self.dt.max(1.0) {
-            return Err(CoreError::Mismatch(format!("the model's dt is {} s but the episodes' is {} s", self.dt, set.dt)));
+            return Err(CoreError::Mismatch(format!(
+                "the model's dt is {} s but the episodes' is {} s",
+                self.dt, set.dt
+            )));
         }
         Ok(())
     }
 
     /// Validates internal consistency (after reading a file).
     fn validate(&self, what: &str) -> Result<()> {
-        let bad = |detail: String| Err(CoreError::Metadata { what: what.into(), detail });
+        let bad = |detail: String| {
+            Err(CoreError::Metadata {
+                what: what.into(),
+                detail,
+            })
+        };
         let l = &self.layout;
         if self.target_names.len() != l.nq || self.qvel_names.len() != l.nv || self.action_names.len() != l.na {
             return bad("variable names disagree with the layout's dimensions".into());
         }
         if self.input_names.len() != l.dim() {
-            return bad(format!("{} input names for rows of {}", self.input_names.len(), l.dim()));
+            return bad(format!(
+                "{} input names for rows of {}",
+                self.input_names.len(),
+                l.dim()
+            ));
         }
         if self.network.input_dim != self.window * l.dim() {
             return bad(format!(
@@ -139,7 +162,10 @@ impl ModelMeta {
             ));
         }
         if self.network.output_dim != l.nq {
-            return bad(format!("network output {} is not nq = {}", self.network.output_dim, l.nq));
+            return bad(format!(
+                "network output {} is not nq = {}",
+                self.network.output_dim, l.nq
+            ));
         }
         if self.scalers.qpos.dim() != l.nq || self.scalers.qvel.dim() != l.nv || self.scalers.action.dim() != l.na {
             return bad("scaler sizes disagree with the variables".into());
@@ -147,7 +173,7 @@ impl ModelMeta {
         if self.delta.lo.len() != l.nq || self.delta.hi.len() != l.nq {
             return bad("Δ range size disagrees with nq".into());
         }
-        if !(self.dt > 0.0) {
+        if self.dt.is_nan() || self.dt <= 0.0 {
             return bad(format!("dt must be positive, is {}", self.dt));
         }
         Ok(())
@@ -191,7 +217,10 @@ impl ForwardModel {
             detail: format!("metadata is not a model description: {e}"),
         })?;
         if meta.kind != "model" {
-            return Err(CoreError::Metadata { what: what.into(), detail: format!("this is a `{}` file, not a model", meta.kind) });
+            return Err(CoreError::Metadata {
+                what: what.into(),
+                detail: format!("this is a `{}` file, not a model", meta.kind),
+            });
         }
         if meta.format_version > MODEL_FORMAT_VERSION {
             return Err(CoreError::Metadata {
@@ -218,7 +247,10 @@ impl ForwardModel {
             }
         }
         if let Some((k, _)) = data.iter().enumerate().find(|(_, v)| v.iter().any(|x| !x.is_finite())) {
-            return Err(CoreError::NonFinite(format!("{what}: tensor `{}` holds NaN or infinity", shapes[k].0)));
+            return Err(CoreError::NonFinite(format!(
+                "{what}: tensor `{}` holds NaN or infinity",
+                shapes[k].0
+            )));
         }
         let actor = Actor::from_tensors(&meta.network, data, &Device::Cpu)?;
         Ok(ForwardModel { meta, actor })

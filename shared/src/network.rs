@@ -35,7 +35,14 @@ pub struct NetworkSpec {
 impl NetworkSpec {
     /// A spec with SAC's log σ bounds.
     pub fn new(input_dim: usize, hidden: Vec<usize>, output_dim: usize) -> Self {
-        NetworkSpec { input_dim, hidden, output_dim, activation: Activation::Mish, log_std_min: -20.0, log_std_max: 2.0 }
+        NetworkSpec {
+            input_dim,
+            hidden,
+            output_dim,
+            activation: Activation::Mish,
+            log_std_min: -20.0,
+            log_std_max: 2.0,
+        }
     }
 
     /// Number of scalar parameters.
@@ -61,7 +68,9 @@ impl Linear {
     /// PyTorch's default initialisation: W and b uniform in ±1/√in.
     pub fn init(input: usize, output: usize, rng: &mut Rng, device: &Device) -> Result<Self> {
         let bound = 1.0 / (input as f64).sqrt();
-        let w: Vec<f32> = (0..input * output).map(|_| rng.uniform_range(-bound, bound) as f32).collect();
+        let w: Vec<f32> = (0..input * output)
+            .map(|_| rng.uniform_range(-bound, bound) as f32)
+            .collect();
         let b: Vec<f32> = (0..output).map(|_| rng.uniform_range(-bound, bound) as f32).collect();
         Self::from_vecs(w, b, input, output, device)
     }
@@ -76,7 +85,8 @@ impl Linear {
 
     /// Applies the layer to a batch (B, in).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        Ok(x.matmul(&self.weight.as_tensor().t()?)?.broadcast_add(self.bias.as_tensor())?)
+        Ok(x.matmul(&self.weight.as_tensor().t()?)?
+            .broadcast_add(self.bias.as_tensor())?)
     }
 
     /// (input, output) sizes.
@@ -127,7 +137,7 @@ pub struct Actor {
 impl Actor {
     /// A freshly initialised actor (PyTorch-style init from `seed`).
     pub fn init(spec: &NetworkSpec, seed: u64, device: &Device) -> Result<Self> {
-        if spec.input_dim == 0 || spec.output_dim == 0 || spec.hidden.iter().any(|&h| h == 0) {
+        if spec.input_dim == 0 || spec.output_dim == 0 || spec.hidden.contains(&0) {
             return Err(CoreError::Invalid(format!("network of zero width: {spec:?}")));
         }
         let mut rng = Rng::new(seed);
@@ -135,14 +145,22 @@ impl Actor {
         let last = spec.hidden.last().copied().unwrap_or(spec.input_dim);
         let mu = Linear::init(last, spec.output_dim, &mut rng, device)?;
         let log_std = Linear::init(last, spec.output_dim, &mut rng, device)?;
-        Ok(Actor { spec: spec.clone(), trunk, mu, log_std })
+        Ok(Actor {
+            spec: spec.clone(),
+            trunk,
+            mu,
+            log_std,
+        })
     }
 
     /// μ and the clamped log σ for a batch (B, input_dim).
     pub fn forward(&self, x: &Tensor) -> Result<(Tensor, Tensor)> {
         let h = self.trunk.forward(x)?;
         let mu = self.mu.forward(&h)?;
-        let log_std = self.log_std.forward(&h)?.clamp(self.spec.log_std_min, self.spec.log_std_max)?;
+        let log_std = self
+            .log_std
+            .forward(&h)?
+            .clamp(self.spec.log_std_min, self.spec.log_std_max)?;
         Ok((mu, log_std))
     }
 
@@ -198,7 +216,11 @@ impl Actor {
     pub fn from_tensors(spec: &NetworkSpec, mut data: Vec<Vec<f32>>, device: &Device) -> Result<Self> {
         let shapes = Self::expected_shapes(spec);
         if data.len() != shapes.len() {
-            return Err(CoreError::Mismatch(format!("{} tensors for {} parameters", data.len(), shapes.len())));
+            return Err(CoreError::Mismatch(format!(
+                "{} tensors for {} parameters",
+                data.len(),
+                shapes.len()
+            )));
         }
         let mut layers = Vec::new();
         let mut it = data.drain(..).zip(shapes);
@@ -212,7 +234,12 @@ impl Actor {
         }
         let mu = next()?;
         let log_std = next()?;
-        Ok(Actor { spec: spec.clone(), trunk: Mlp { layers }, mu, log_std })
+        Ok(Actor {
+            spec: spec.clone(),
+            trunk: Mlp { layers },
+            mu,
+            log_std,
+        })
     }
 
     /// Copies every parameter out as plain floats, in [`named_vars`](Self::named_vars) order.
@@ -240,7 +267,10 @@ impl FrozenActor {
     /// Copies the actor's current weights.
     pub fn new(actor: &Actor) -> Result<Self> {
         let t = |l: &Linear| -> Result<(Tensor, Tensor)> {
-            Ok((l.weight.as_tensor().t()?.contiguous()?.detach(), l.bias.as_tensor().detach()))
+            Ok((
+                l.weight.as_tensor().t()?.contiguous()?.detach(),
+                l.bias.as_tensor().detach(),
+            ))
         };
         Ok(FrozenActor {
             layers: actor.trunk.layers.iter().map(t).collect::<Result<_>>()?,
@@ -275,7 +305,10 @@ mod tests {
         let x = [0.3f32, -0.7, 1.1];
         // plain-loop forward
         let lin = |w: &[f32], b: &[f32], x: &[f32]| -> Vec<f32> {
-            b.iter().enumerate().map(|(o, bo)| bo + (0..x.len()).map(|i| w[o * x.len() + i] * x[i]).sum::<f32>()).collect()
+            b.iter()
+                .enumerate()
+                .map(|(o, bo)| bo + (0..x.len()).map(|i| w[o * x.len() + i] * x[i]).sum::<f32>())
+                .collect()
         };
         let h1: Vec<f32> = lin(&vecs[0], &vecs[1], &x).into_iter().map(mish).collect();
         let h2: Vec<f32> = lin(&vecs[2], &vecs[3], &h1).into_iter().map(mish).collect();

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 use crate::episode::Episode;
 use crate::error::{CoreError, Result};
 use crate::features::Window;
-use crate::metrics::{rmse, rmse_per_var, sparse_similarity, z_e, SimilarityConfig};
 use crate::mdp::{scaled_targets, true_window};
+use crate::metrics::{rmse, rmse_per_var, sparse_similarity, z_e, SimilarityConfig};
 use crate::model::ForwardModel;
 use crate::network::FrozenActor;
 
@@ -128,18 +128,22 @@ impl<'a> RolloutRun<'a> {
                 break;
             }
             let k = self.k;
-            let active: Vec<usize> = (0..self.segments.len()).filter(|&i| self.segments[i].t0 + k < self.segments[i].end).collect();
+            let active: Vec<usize> = (0..self.segments.len())
+                .filter(|&i| self.segments[i].t0 + k < self.segments[i].end)
+                .collect();
             self.input.resize(active.len() * in_dim, 0.0);
             for (b, &i) in active.iter().enumerate() {
-                self.segments[i].window.write_flat(&mut self.input[b * in_dim..(b + 1) * in_dim]);
+                self.segments[i]
+                    .window
+                    .write_flat(&mut self.input[b * in_dim..(b + 1) * in_dim]);
             }
             let u = self.policy.deterministic_rows(&self.input, active.len())?;
             for (b, &i) in active.iter().enumerate() {
                 let s = &mut self.segments[i];
                 let t = s.t0 + k + 1;
                 meta.delta.to_delta(&u[b * nq..(b + 1) * nq], &mut delta);
-                for j in 0..nq {
-                    s.qpos[j] += delta[j];
+                for (q, d) in s.qpos.iter_mut().zip(&delta) {
+                    *q += d;
                 }
                 let qvel = &mut self.qvel[t * nv..(t + 1) * nv];
                 for j in 0..nv {
@@ -147,7 +151,8 @@ impl<'a> RolloutRun<'a> {
                 }
                 self.qpos[t * nq..(t + 1) * nq].copy_from_slice(&s.qpos);
                 if t < s.end {
-                    meta.layout.write(&meta.scalers, &s.qpos, qvel, self.ep.action_row(t), &mut self.row);
+                    meta.layout
+                        .write(&meta.scalers, &s.qpos, qvel, self.ep.action_row(t), &mut self.row);
                     s.window.push(&self.row);
                 }
             }

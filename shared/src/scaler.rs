@@ -27,7 +27,7 @@ pub struct MinMaxScaler {
 impl MinMaxScaler {
     /// Fits min and max per column over `rows` (row-major, `dim` columns).
     pub fn fit(rows: &[f32], dim: usize, range: ScaleRange) -> Result<Self> {
-        if dim == 0 || rows.is_empty() || rows.len() % dim != 0 {
+        if dim == 0 || rows.is_empty() || !rows.len().is_multiple_of(dim) {
             return Err(CoreError::Invalid(format!(
                 "cannot fit a scaler on {} values in rows of {dim}",
                 rows.len()
@@ -123,7 +123,10 @@ mod tests {
         assert_eq!(s.scale(1, 10.0), -1.0);
         assert_eq!(s.scale(1, 11.5), 2.0); // gain (1 − (−1))/1
         assert!((s.unscale(0, s.scale(0, 3.3)) - 3.3).abs() < 1e-6);
-        let z = MinMaxScaler { range: ScaleRange::ZeroOne, ..s.clone() };
+        let z = MinMaxScaler {
+            range: ScaleRange::ZeroOne,
+            ..s.clone()
+        };
         assert_eq!(z.scale(0, 2.0), 0.5);
         assert!(MinMaxScaler::fit(&[1.0, f32::NAN], 2, ScaleRange::ZeroOne).is_err());
     }

@@ -60,15 +60,17 @@ pub fn parse<'a>(bytes: &'a [u8], what: &'a str) -> Result<Parsed<'a>> {
         .and_then(|m| m.get(META_KEY).cloned())
         .ok_or_else(|| CoreError::Metadata {
             what: what.to_string(),
-            detail: format!(
-                "no `{META_KEY}` metadata entry: this safetensors file was not written by rlsysid"
-            ),
+            detail: format!("no `{META_KEY}` metadata entry: this safetensors file was not written by rlsysid"),
         })?;
     let tensors = SafeTensors::deserialize(bytes).map_err(|e| CoreError::NotSafetensors {
         what: what.to_string(),
         detail: e.to_string(),
     })?;
-    Ok(Parsed { tensors, meta_json, what })
+    Ok(Parsed {
+        tensors,
+        meta_json,
+        what,
+    })
 }
 
 impl Parsed<'_> {

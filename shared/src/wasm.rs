@@ -24,7 +24,9 @@ impl Model {
     /// Loads a `.safetensors` model file.
     #[wasm_bindgen(constructor)]
     pub fn new(bytes: &[u8]) -> Result<Model, JsError> {
-        Ok(Model { inner: ForwardModel::from_bytes(bytes).map_err(js)? })
+        Ok(Model {
+            inner: ForwardModel::from_bytes(bytes).map_err(js)?,
+        })
     }
 
     /// The model's metadata as JSON (env, algorithm, network, window, names, scalers...).
@@ -63,7 +65,9 @@ impl Episodes {
     /// Loads an episode file (written by `rlsysid export`).
     #[wasm_bindgen(constructor)]
     pub fn new(bytes: &[u8]) -> Result<Episodes, JsError> {
-        Ok(Episodes { inner: EpisodeSet::from_bytes(bytes).map_err(js)? })
+        Ok(Episodes {
+            inner: EpisodeSet::from_bytes(bytes).map_err(js)?,
+        })
     }
 
     /// Number of episodes.
@@ -146,11 +150,12 @@ impl RolloutResult {
 #[wasm_bindgen(js_name = rollout)]
 pub fn rollout_js(model: &Model, episodes: &Episodes, index: usize, horizon: usize) -> Result<RolloutResult, JsError> {
     model.inner.meta.check_matches(&episodes.inner).map_err(js)?;
-    let ep = episodes
-        .inner
-        .episodes
-        .get(index)
-        .ok_or_else(|| JsError::new(&format!("no episode {index}: the file holds {}", episodes.inner.episodes.len())))?;
+    let ep = episodes.inner.episodes.get(index).ok_or_else(|| {
+        JsError::new(&format!(
+            "no episode {index}: the file holds {}",
+            episodes.inner.episodes.len()
+        ))
+    })?;
     let r = rollout(&model.inner, ep, horizon, &SimilarityConfig::default()).map_err(js)?;
     Ok(RolloutResult { inner: r })
 }

@@ -1,5 +1,6 @@
 //! The core crate's behaviour with known answers; run natively (`cargo test`) and in
 //! wasm (`wasm-pack test --node shared`).
+#![allow(clippy::needless_range_loop)] // index loops mirror the hand computations
 
 mod common;
 
@@ -42,7 +43,10 @@ fn env_agrees_with_rollout_engine_and_resets_every_h() {
     let ep = &set.episodes[0];
     let h = 7;
     let r = rollout(&model, ep, h, &SimilarityConfig::default()).unwrap();
-    let cfg = EnvConfig { horizon: h, ..EnvConfig::default() };
+    let cfg = EnvConfig {
+        horizon: h,
+        ..EnvConfig::default()
+    };
     let mut env = ForwardEnv::new(&model.meta, &set.episodes, cfg, 1).unwrap();
     let mut obs = env.reset_to(0, 0).unwrap();
     let mut ends = Vec::new();
@@ -79,13 +83,22 @@ fn window_holds_predictions_in_fifo_order() {
     let m = &model.meta;
     let d = m.layout.dim();
     let ep = &set.episodes[0];
-    let cfg = EnvConfig { horizon: 100, ..EnvConfig::default() };
+    let cfg = EnvConfig {
+        horizon: 100,
+        ..EnvConfig::default()
+    };
     let mut env = ForwardEnv::new(m, &set.episodes, cfg, 1).unwrap();
     let obs0 = env.reset_to(0, 10).unwrap();
     // true rows 8, 9, 10 oldest first
     for (k, t) in [8usize, 9, 10].iter().enumerate() {
         let mut row = vec![0.0; d];
-        m.layout.write(&m.scalers, ep.qpos_row(*t), ep.qvel_row(*t), ep.action_row(*t), &mut row);
+        m.layout.write(
+            &m.scalers,
+            ep.qpos_row(*t),
+            ep.qvel_row(*t),
+            ep.action_row(*t),
+            &mut row,
+        );
         assert_eq!(&obs0[k * d..(k + 1) * d], &row[..]);
     }
     let mut delta = vec![0.0; 6];
@@ -119,7 +132,11 @@ fn reward_signs_and_magnitudes() {
     let meta = common::meta(&set, 2, vec![4]);
     let ep = &set.episodes[0];
     for kind in [RewardKind::Dense, RewardKind::Sparse] {
-        let cfg = EnvConfig { horizon: 6, reward: kind, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            horizon: 6,
+            reward: kind,
+            ..EnvConfig::default()
+        };
         // perfect predictions: the true Δ at every step
         let mut env = ForwardEnv::new(&meta, &set.episodes, cfg.clone(), 1).unwrap();
         env.reset_to(0, 0).unwrap();
@@ -151,7 +168,12 @@ fn reward_signs_and_magnitudes() {
             err += off;
             let scaled = err * meta.scalers.qpos.gain(1);
             match (kind, s.rollout_end) {
-                (RewardKind::Dense, false) => assert!((s.reward + scaled).abs() < 1e-3 * (1.0 + scaled), "{} vs {}", s.reward, -scaled),
+                (RewardKind::Dense, false) => assert!(
+                    (s.reward + scaled).abs() < 1e-3 * (1.0 + scaled),
+                    "{} vs {}",
+                    s.reward,
+                    -scaled
+                ),
                 (RewardKind::Dense, true) => assert!(s.reward < 0.0),
                 (RewardKind::Sparse, false) => assert_eq!(s.reward, 0.0),
                 (RewardKind::Sparse, true) => assert!(s.reward < 1.0 && s.reward > 0.0),

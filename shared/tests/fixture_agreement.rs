@@ -14,8 +14,18 @@ fn expected() -> Vec<(usize, usize, Vec<f32>, f64)> {
         .unwrap()
         .iter()
         .map(|r| {
-            let q = r["qpos"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect();
-            (r["episode"].as_u64().unwrap() as usize, r["horizon"].as_u64().unwrap() as usize, q, r["rmse"].as_f64().unwrap())
+            let q = r["qpos"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap() as f32)
+                .collect();
+            (
+                r["episode"].as_u64().unwrap() as usize,
+                r["horizon"].as_u64().unwrap() as usize,
+                q,
+                r["rmse"].as_f64().unwrap(),
+            )
         })
         .collect()
 }

@@ -20,7 +20,11 @@ fn err(bytes: &[u8]) -> String {
 }
 
 /// Rewrites a model file with a changed metadata JSON and/or tensors.
-fn rewrite(m: &ForwardModel, edit_meta: impl Fn(&mut serde_json::Value), edit: impl Fn(&mut Vec<OwnedTensor>)) -> Vec<u8> {
+fn rewrite(
+    m: &ForwardModel,
+    edit_meta: impl Fn(&mut serde_json::Value),
+    edit: impl Fn(&mut Vec<OwnedTensor>),
+) -> Vec<u8> {
     let mut meta = serde_json::to_value(&m.meta).unwrap();
     edit_meta(&mut meta);
     let mut tensors: Vec<OwnedTensor> = rlsysid_core::Actor::expected_shapes(&m.meta.network)
@@ -38,8 +42,13 @@ fn save_load_gives_identical_outputs() {
     let bytes = m.to_bytes().unwrap();
     let back = ForwardModel::from_bytes(&bytes).unwrap();
     assert_eq!(back.meta, m.meta);
-    let x: Vec<f32> = (0..2 * m.meta.network.input_dim).map(|i| ((i * 37 % 101) as f32 / 50.0) - 1.0).collect();
-    assert_eq!(m.actor.deterministic_rows(&x, 2).unwrap(), back.actor.deterministic_rows(&x, 2).unwrap());
+    let x: Vec<f32> = (0..2 * m.meta.network.input_dim)
+        .map(|i| ((i * 37 % 101) as f32 / 50.0) - 1.0)
+        .collect();
+    assert_eq!(
+        m.actor.deterministic_rows(&x, 2).unwrap(),
+        back.actor.deterministic_rows(&x, 2).unwrap()
+    );
     // the bytes are stable: saving the loaded model gives the same file
     assert_eq!(back.to_bytes().unwrap(), bytes);
 }
@@ -66,7 +75,10 @@ fn missing_metadata_is_refused() {
     let mut set = rlsysid_core::EpisodeSet::for_env(rlsysid_core::EnvKind::Hopper);
     set.episodes.push(common::episode(5, 0.0));
     let e = err(&set.to_bytes().unwrap());
-    assert!(e.contains("metadata is not a model description") || e.contains("not a model"), "{e}");
+    assert!(
+        e.contains("metadata is not a model description") || e.contains("not a model"),
+        "{e}"
+    );
 }
 
 #[wasm_bindgen_test(unsupported = test)]
@@ -75,13 +87,26 @@ fn tensors_that_disagree_with_metadata_are_refused() {
     // metadata says 32 units in the first hidden layer, tensors have 16
     let b = rewrite(&m, |v| v["network"]["hidden"][0] = 32.into(), |_| {});
     let e = err(&b);
-    assert!(e.contains("tensor `actor.trunk.0.weight` has shape [16, 42] but the metadata implies [32, 42]"), "{e}");
+    assert!(
+        e.contains("tensor `actor.trunk.0.weight` has shape [16, 42] but the metadata implies [32, 42]"),
+        "{e}"
+    );
     // a tensor missing
     let b = rewrite(&m, |_| {}, |t| t.retain(|x| x.name != "actor.mu.bias"));
     let e = err(&b);
     assert!(e.contains("tensor `actor.mu.bias` is missing"), "{e}");
     // an extra tensor
-    let b = rewrite(&m, |_| {}, |t| t.push(OwnedTensor { name: "critic.q".into(), shape: vec![1], data: vec![0.0] }));
+    let b = rewrite(
+        &m,
+        |_| {},
+        |t| {
+            t.push(OwnedTensor {
+                name: "critic.q".into(),
+                shape: vec![1],
+                data: vec![0.0],
+            })
+        },
+    );
     let e = err(&b);
     assert!(e.contains("`critic.q` is not part of the network"), "{e}");
     // NaN weights
@@ -99,7 +124,10 @@ fn model_checks_that_data_matches() {
     let m = model();
     let mut other = rlsysid_core::EpisodeSet::for_env(rlsysid_core::EnvKind::Walker2d);
     let e = m.meta.check_matches(&other).unwrap_err().to_string();
-    assert!(e.contains("the model is for Hopper but the episodes are Walker2d"), "{e}");
+    assert!(
+        e.contains("the model is for Hopper but the episodes are Walker2d"),
+        "{e}"
+    );
     other = rlsysid_core::EpisodeSet::for_env(rlsysid_core::EnvKind::Hopper);
     other.dt = 0.002;
     let e = m.meta.check_matches(&other).unwrap_err().to_string();

@@ -53,7 +53,11 @@ pub fn fixture_episodes() -> EpisodeSet {
 
 /// The fixture model: the paper's window (w = 20) on a small 2 × 64 network, seeded.
 pub fn fixture_model(set: &EpisodeSet) -> ForwardModel {
-    let cfg = ModelConfig { window: 20, hidden: vec![64, 64], ..ModelConfig::default() };
+    let cfg = ModelConfig {
+        window: 20,
+        hidden: vec![64, 64],
+        ..ModelConfig::default()
+    };
     let mut meta = ModelMeta::fit(set, &cfg, "untrained").expect("fit");
     meta.training = serde_json::json!({"note": "untrained fixture for native-vs-wasm tests", "seed": 2024});
     ForwardModel::init(meta, 2024).expect("init")
@@ -75,7 +79,13 @@ pub fn expected_rollouts(model: &ForwardModel, set: &EpisodeSet) -> Vec<Expected
     for (i, ep) in set.episodes.iter().enumerate() {
         for h in FIXTURE_HORIZONS {
             let r = rollout(model, ep, h, &SimilarityConfig::default()).expect("rollout");
-            out.push(ExpectedRollout { episode: i, horizon: h, qpos: r.qpos, rmse: r.rmse, mean_rollout_reward: r.mean_rollout_reward });
+            out.push(ExpectedRollout {
+                episode: i,
+                horizon: h,
+                qpos: r.qpos,
+                rmse: r.rmse,
+                mean_rollout_reward: r.mean_rollout_reward,
+            });
         }
     }
     out

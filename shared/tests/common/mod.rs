@@ -34,7 +34,13 @@ pub fn set(lens: &[usize]) -> EpisodeSet {
 
 /// Metadata fitted on `set` for a small network.
 pub fn meta(set: &EpisodeSet, window: usize, hidden: Vec<usize>) -> ModelMeta {
-    let cfg = ModelConfig { window, hidden, include_rootx: false, scale_range: ScaleRange::MinusOneOne, delta_margin: 0.05 };
+    let cfg = ModelConfig {
+        window,
+        hidden,
+        include_rootx: false,
+        scale_range: ScaleRange::MinusOneOne,
+        delta_margin: 0.05,
+    };
     ModelMeta::fit(set, &cfg, "untrained").unwrap()
 }
 

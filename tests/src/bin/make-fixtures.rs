@@ -8,8 +8,14 @@ fn main() -> std::io::Result<()> {
     let set = rlsysid_tests::fixture_episodes();
     let model = rlsysid_tests::fixture_model(&set);
     let expected = rlsysid_tests::expected_rollouts(&model, &set);
-    std::fs::write(dir.join("fixture-model.safetensors"), model.to_bytes().expect("model bytes"))?;
-    std::fs::write(dir.join("fixture-episodes.safetensors"), set.to_bytes().expect("episode bytes"))?;
+    std::fs::write(
+        dir.join("fixture-model.safetensors"),
+        model.to_bytes().expect("model bytes"),
+    )?;
+    std::fs::write(
+        dir.join("fixture-episodes.safetensors"),
+        set.to_bytes().expect("episode bytes"),
+    )?;
     std::fs::write(dir.join("fixture-expected.json"), serde_json::to_string(&expected)?)?;
     println!("wrote {}", dir.display());
     Ok(())

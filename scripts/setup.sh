@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# Installs what rlsysid's builds and tests need, each piece only where it is missing,
+# saying what it installs. Idempotent: a second run installs nothing.
+#
+#   bash scripts/setup.sh native    # HDF5 (Debian libhdf5-dev), pkg-config, Python safetensors+numpy
+#   bash scripts/setup.sh wasm      # + rustup wasm32 target, wasm-bindgen-cli (Cargo.lock's version), wasm-pack
+#   bash scripts/setup.sh browser   # + trunk, Debian chromium, the browser test's npm packages
+#   bash scripts/setup.sh all       # everything (what the test command uses)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+what="${1:-all}"
+export PATH="$HOME/.cargo/bin:$PATH"
+
+say() { printf 'setup: %s\n' "$*"; }
+
+SUDO=""
+if [ "$(id -u)" != 0 ] && command -v sudo >/dev/null; then SUDO="sudo"; fi
+apt_updated=0
+apt_install() { # apt_install PACKAGE... (only the missing ones)
+  local missing=()
+  for p in "$@"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  say "installing Debian packages: ${missing[*]}"
+  if [ $apt_updated = 0 ]; then $SUDO apt-get update -qq >/dev/null || true; apt_updated=1; fi
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+}
+
+lock_version() { # the version of crate $1 in Cargo.lock
+  awk -v n="$1" '$0 == "name = \"" n "\"" { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock
+}
+
+cargo_tool() { # cargo_tool BINARY CRATE VERSION [install flags...]
+  local bin="$1" crate="$2" version="$3"; shift 3
+  if command -v "$bin" >/dev/null && "$bin" --version 2>/dev/null | grep -q "$version"; then return 0; fi
+  say "installing $crate $version with cargo (several minutes on 2 cores)"
+  cargo install -q "$crate" --version "$version" "$@"
+}
+
+native() {
+  apt_install libhdf5-dev pkg-config
+  if ! python3 -c 'import safetensors, numpy' 2>/dev/null; then
+    say "installing Python packages safetensors numpy (pip)"
+    python3 -m pip install -q safetensors numpy 2>/dev/null || python3 -m pip install -q --break-system-packages safetensors numpy
+  fi
+}
+
+wasm() {
+  if ! rustup target list --installed | grep -q wasm32-unknown-unknown; then
+    say "adding the rustup target wasm32-unknown-unknown"
+    rustup target add wasm32-unknown-unknown
+  fi
+  # the CLI must be the same version as the wasm-bindgen crate in Cargo.lock; not --locked
+  # (the locked build asks for a webpki-roots version the registry mirror lacks)
+  cargo_tool wasm-bindgen wasm-bindgen-cli "$(lock_version wasm-bindgen)"
+  cargo_tool wasm-pack wasm-pack 0.15.1 --locked
+  command -v node >/dev/null || apt_install nodejs npm
+}
+
+browser() {
+  cargo_tool trunk trunk 0.21.14 --locked
+  apt_install chromium chromium-driver
+  if [ -f tests/browser/package.json ] && [ ! -d tests/browser/node_modules ]; then
+    say "installing the browser test's npm packages (tests/browser)"
+    (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error 2>/dev/null || npm install --no-audit --no-fund --loglevel=error)
+  fi
+}
+
+case "$what" in
+  native) native ;;
+  wasm) native; wasm ;;
+  browser|all) native; wasm; browser ;;
+  *) echo "usage: $0 native|wasm|browser|all" >&2; exit 2 ;;
+esac
+say "ready ($what)"

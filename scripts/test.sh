@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Every test of the project: native (all crates), the core crate in wasm under Node, the
+# npm package (pkg/) from Node, and the playground in a real headless Chromium. Installs
+# what is missing first (scripts/setup.sh), so it runs on a fresh clone.
+#   bash scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export PATH="$HOME/.cargo/bin:$PATH"
+step() { printf '\n=== %s\n' "$*"; }
+start=$(date +%s)
+
+step "setup (installs only what is missing)"
+bash scripts/setup.sh all
+
+step "format"
+cargo fmt --all -- --check
+
+step "native tests (cargo test --workspace)"
+cargo test --workspace --quiet
+
+step "core crate in wasm32 under Node (wasm-pack test --node shared)"
+wasm-pack test --node shared
+
+step "npm package: wasm-pack build of shared/ into pkg/, then Node tests"
+wasm-pack build shared --release --target web --out-dir ../pkg --out-name rlsysid_core
+(cd tests/node && node --test rollout.test.mjs)
+
+if [ -f tests/browser/run.mjs ]; then
+  step "playground in headless Chromium"
+  bash scripts/web-test.sh
+fi
+
+step "all tests passed in $(( $(date +%s) - start )) s"

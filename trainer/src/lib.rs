@@ -2,4 +2,5 @@
 //! The `rlsysid` binary is a thin command line over it.
 
 pub mod data;
+pub mod eval;
 pub mod learn;

@@ -24,6 +24,8 @@ enum Command {
     Train(cmd::train::Args),
     /// Roll a model out over episodes for a horizon and print the metrics.
     Demo(cmd::demo::Args),
+    /// Evaluate models over rollout lengths h: tables (JSON, CSV, Markdown) and plots.
+    Eval(cmd::eval::Args),
 }
 
 fn main() {
@@ -33,6 +35,7 @@ fn main() {
         Command::Export(a) => cmd::export::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -1,6 +1,7 @@
 //! One module per subcommand: its arguments and its `run`.
 
 pub mod demo;
+pub mod eval;
 pub mod export;
 pub mod info;
 pub mod train;

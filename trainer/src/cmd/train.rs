@@ -1,6 +1,12 @@
-//! `rlsysid train`: fit a forward model with SAC (SPEC §3) and write the run directory:
-//! `config.json`, `metrics.jsonl`, `checkpoint.safetensors`, and at the end
-//! `model.safetensors` (the actor with its metadata) and `critics.safetensors`.
+//! `rlsysid train`: fit a forward model with SAC (SPEC §3) or the supervised baseline
+//! (`--algo sl`, paper §4.1) and write the run directory: `config.json`, `metrics.jsonl`,
+//! `checkpoint.safetensors`, and at the end `model.safetensors` (the actor with its
+//! metadata) and, for SAC, `critics.safetensors`.
+//!
+//! For `sl`, `--rounds` and `--batches-per-round` set the schedule, `--batch-size` and
+//! `--actor-lr` set the SL batch and learning rate (defaults 1024 and 3e-4 in both
+//! presets, the paper's), `--checkpoint-every`/`--eval-every`/`--stop-after` count rounds,
+//! and the SAC-only flags are ignored.
 //!
 //! Presets: `paper` (the paper's network and counts, ≈ half a day on 2 cores) and `quick`
 //! (3 × 128 networks, w = 10, 600 episodes, episodes ≥ 100 rows: ≈ 2.5 minutes on 2 cores).
@@ -10,7 +16,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::{RunOptions, TrainConfig, Trainer};
+use rlsysid::learn::sl::{checkpoint_kind, SL_CHECKPOINT_KIND};
+use rlsysid::learn::{RunOptions, SlTrainer, TrainConfig, Trainer};
 use rlsysid_core::{EpisodeSet, RewardKind};
 
 /// Arguments of `rlsysid train`.
@@ -32,9 +39,15 @@ pub struct Args {
     /// `quick` or `paper`.
     #[arg(long, default_value = "quick")]
     pub preset: String,
-    /// Learner (only `sac`).
+    /// Learner: `sac` or `sl` (supervised baseline).
     #[arg(long, default_value = "sac")]
     pub algo: String,
+    /// SL: training rounds (quick preset 60, paper 25 000).
+    #[arg(long)]
+    pub rounds: Option<usize>,
+    /// SL: mini-batches per round (100).
+    #[arg(long)]
+    pub batches_per_round: Option<usize>,
     #[arg(long)]
     pub seed: Option<u64>,
     /// Training episodes.
@@ -120,8 +133,8 @@ fn default_data() -> PathBuf {
 }
 
 fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
-    let mut c = TrainConfig::preset(&a.preset)
-        .with_context(|| format!("unknown preset `{}` (quick or paper)", a.preset))?;
+    let mut c =
+        TrainConfig::preset(&a.preset).with_context(|| format!("unknown preset `{}` (quick or paper)", a.preset))?;
     c.algo = a.algo.clone();
     macro_rules! set {
         ($field:expr, $v:expr) => {
@@ -153,6 +166,16 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
     set!(c.eval_episodes, a.eval_episodes);
     set!(c.min_len, a.min_len);
     set!(c.threads, a.threads);
+    match c.algo.as_str() {
+        "sac" => {}
+        "sl" => {
+            set!(c.sl.rounds, a.rounds);
+            set!(c.sl.batches_per_round, a.batches_per_round);
+            set!(c.sl.batch_size, a.batch_size);
+            set!(c.sl.lr, a.actor_lr);
+        }
+        other => bail!("unknown algorithm `{other}` (sac or sl)"),
+    }
     if a.target_entropy.is_some() {
         c.sac.target_entropy = a.target_entropy;
     }
@@ -172,11 +195,7 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
         a.data.clone()
     };
     c.data = data.iter().map(|p| p.display().to_string()).collect();
-    c.eval_data = a
-        .eval_data
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect();
+    c.eval_data = a.eval_data.iter().map(|p| p.display().to_string()).collect();
     for (what, ok) in [
         ("--episodes", c.episodes > 0),
         ("--window", c.model.window > 0),
@@ -187,6 +206,9 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
         ("--threads", c.threads > 0),
         ("--buffer-capacity", c.buffer_capacity > 0),
         ("--initial-temperature", c.sac.initial_temperature > 0.0),
+        ("--rounds", c.sl.rounds > 0),
+        ("--batches-per-round", c.sl.batches_per_round > 0),
+        ("--batch-size", c.sl.batch_size > 0),
     ] {
         if !ok {
             bail!("{what} must be positive");
@@ -218,13 +240,18 @@ fn load(paths: &[String], min_len: usize) -> anyhow::Result<EpisodeSet> {
 fn set_threads(n: usize) {
     std::env::set_var("RAYON_NUM_THREADS", n.to_string());
     // fails only if the pool already exists (then it keeps its size)
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .build_global();
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
 }
 
 /// Runs the command.
 pub fn run(a: &Args) -> anyhow::Result<()> {
+    let sl = match &a.resume {
+        Some(dir) => checkpoint_kind(dir)? == SL_CHECKPOINT_KIND,
+        None => a.algo == "sl",
+    };
+    if sl {
+        return run_sl(a);
+    }
     let (mut trainer, cfg) = if let Some(dir) = &a.resume {
         let t = Trainer::resume(dir)?;
         let c = t.cfg.clone();
@@ -242,15 +269,9 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let mut trainer = match trainer.take() {
         Some(t) => t,
         None => {
-            let out = a
-                .out
-                .clone()
-                .context("--out DIR is required (or --resume DIR)")?;
+            let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
             if out.join(rlsysid::learn::trainer::CHECKPOINT_FILE).exists() {
-                bail!(
-                    "{} already holds a run; continue it with --resume {0}",
-                    out.display()
-                );
+                bail!("{} already holds a run; continue it with --resume {0}", out.display());
             }
             Trainer::new(cfg, &train, &out)?
         }
@@ -277,15 +298,80 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             c.grad_steps,
             c.env_steps,
             c.elapsed_s,
-            trainer
-                .dir
-                .join(rlsysid::learn::trainer::MODEL_FILE)
-                .display()
+            trainer.dir.join(rlsysid::learn::trainer::MODEL_FILE).display()
         );
     } else {
         eprintln!(
             "stopped after episode {} (checkpoint written); continue with --resume {}",
             c.episode,
+            trainer.dir.display()
+        );
+    }
+    if let (Some(u), Some(e)) = (trainer.untrained, trainer.last_eval) {
+        eprintln!(
+            "rollout RMSE (h = {}): untrained {:.4} → now {:.4}",
+            trainer.cfg.eval_horizon, u.rmse, e.rmse
+        );
+    }
+    Ok(())
+}
+
+/// `--algo sl` (or resuming an SL run): the supervised baseline's loop.
+fn run_sl(a: &Args) -> anyhow::Result<()> {
+    let (mut trainer, cfg) = if let Some(dir) = &a.resume {
+        let t = SlTrainer::resume(dir)?;
+        let c = t.cfg.clone();
+        (Some(t), c)
+    } else {
+        (None, build_config(a)?)
+    };
+    set_threads(a.threads.unwrap_or(cfg.threads));
+    let train = load(&cfg.data, cfg.min_len)?;
+    let eval = if cfg.eval_data.is_empty() {
+        None
+    } else {
+        Some(load(&cfg.eval_data, cfg.min_len.min(100))?)
+    };
+    let mut trainer = match trainer.take() {
+        Some(t) => t,
+        None => {
+            let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
+            if out.join(rlsysid::learn::trainer::CHECKPOINT_FILE).exists() {
+                bail!("{} already holds a run; continue it with --resume {0}", out.display());
+            }
+            SlTrainer::new(cfg, &train, &out)?
+        }
+    };
+    let s = &trainer.cfg.sl;
+    eprintln!(
+        "supervised training on {} episodes ({} pairs) from {}; actor {} parameters; {} rounds × {} batches of {}",
+        train.episodes.len(),
+        trainer.n_pairs,
+        trainer.cfg.data.join(", "),
+        trainer.meta.network.num_params(),
+        s.rounds,
+        s.batches_per_round,
+        s.batch_size
+    );
+    let opts = RunOptions {
+        stop_after: a.stop_after,
+        progress: !a.no_progress,
+        interrupt: None,
+    };
+    let done = trainer.train(&train, eval.as_ref(), &opts)?;
+    let c = &trainer.counters;
+    if done {
+        eprintln!(
+            "done: {} rounds, {} updates in {:.0} s; wrote {}",
+            c.round,
+            c.grad_steps,
+            c.elapsed_s,
+            trainer.dir.join(rlsysid::learn::trainer::MODEL_FILE).display()
+        );
+    } else {
+        eprintln!(
+            "stopped after round {} (checkpoint written); continue with --resume {}",
+            c.round,
             trainer.dir.display()
         );
     }

@@ -5,13 +5,19 @@ use rlsysid_core::{EnvConfig, ModelConfig};
 use serde::{Deserialize, Serialize};
 
 use super::sac::SacConfig;
+use super::sl::SlConfig;
+
+/// Rounds of the quick preset's supervised baseline: as many gradient steps as the
+/// quick SAC run makes (600 episodes × 10), at the paper's SL batch of 1024, i.e. 60 rounds
+/// of 100 mini-batches, ≈ 1 min on 2 cores for 3 × 128.
+pub const QUICK_SL_ROUNDS: usize = 60;
 
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
     /// The preset the run started from ("paper", "quick"), for people.
     pub preset: String,
-    /// The learner: "sac".
+    /// The learner: "sac" or "sl" (the supervised baseline of paper §4.1).
     pub algo: String,
     pub seed: u64,
     /// Training episodes of the forward-model MDP (paper: 12 000).
@@ -21,6 +27,11 @@ pub struct TrainConfig {
     /// Network and features (window w, actor hidden layers, rootx option, scaling).
     pub model: ModelConfig,
     pub sac: SacConfig,
+    /// The supervised baseline's settings (used when `algo` is "sl"; with it, `episodes`
+    /// is ignored and `checkpoint_every`/`eval_every` count rounds). Absent in runs saved
+    /// before it existed, hence the default.
+    #[serde(default)]
+    pub sl: SlConfig,
     /// The forward-model environment (rollout length h, start range, reward).
     pub env: EnvConfig,
     /// Replay buffer capacity in transitions (FIFO).
@@ -55,6 +66,7 @@ impl TrainConfig {
             updates_per_episode: 10,
             model: ModelConfig::default(),
             sac: SacConfig::default(),
+            sl: SlConfig::default(),
             env: EnvConfig::default(),
             buffer_capacity: 1_000_000,
             checkpoint_every: 100,
@@ -87,6 +99,7 @@ impl TrainConfig {
         c.eval_every = 50;
         c.eval_episodes = 8;
         c.min_len = 100;
+        c.sl.rounds = QUICK_SL_ROUNDS;
         c
     }
 

@@ -5,6 +5,7 @@
 //! - [`ops`]: fused candle ops (quantile Huber loss, tanh log-determinant);
 //! - [`adam`]: a lean Adam and Polyak averaging;
 //! - [`replay`]: the replay buffer (one row per step, windows rebuilt at sampling);
+//! - [`sl`]: the supervised baseline (paper §4.1) and its loop;
 //! - [`trainer`]: the loop, metrics, checkpoints, results; [`config`]: hyperparameters.
 
 pub mod adam;
@@ -14,9 +15,11 @@ pub mod nets;
 pub mod ops;
 pub mod replay;
 pub mod sac;
+pub mod sl;
 pub mod trainer;
 
 pub use config::TrainConfig;
 pub use replay::{Batch, ReplayBuffer};
 pub use sac::{Sac, SacConfig, UpdateStats};
+pub use sl::{Pairs, Sl, SlConfig, SlTrainer};
 pub use trainer::{evaluate, Counters, EpisodeLog, Eval, RunOptions, Trainer};

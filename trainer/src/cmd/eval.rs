@@ -1,0 +1,169 @@
+//! `rlsysid eval`: roll models out over whole episodes for each rollout length h and write
+//! `DIR/eval.json`, `eval.csv`, `eval.md`, `error_vs_h.png`, `trajectories_h50.png` and
+//! `trajectories_h500.png` (see [`rlsysid::eval`] for the definitions).
+//!
+//! All models are read and checked against the data before anything is computed, and all
+//! outputs are rendered in memory before the first is written: a mismatched model, bad
+//! data or a failed plot exits non-zero with nothing written.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use rlsysid::data::{load_datasets, LoadOptions};
+use rlsysid::eval::{
+    check_model, default_labels, evaluate, paper_horizons, render, write_files, EvalOptions, NamedModel,
+};
+use rlsysid_core::{EnvKind, EpisodeSet, ForwardModel};
+
+use super::info::parse_env;
+
+/// Arguments of `rlsysid eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Model files (`model.safetensors` of a run, or a shipped model).
+    #[arg(long, required = true, num_args = 1..)]
+    pub model: Vec<PathBuf>,
+    /// Names for the models in tables and plots, comma-separated (default: file stems, or
+    /// the run directory's name for `model.safetensors`).
+    #[arg(long, value_delimiter = ',')]
+    pub label: Vec<String>,
+    /// Data: D4RL v2 / Minari files of one env, or one episode file (`.safetensors`, as
+    /// written by `rlsysid export`).
+    #[arg(long, required = true, num_args = 1..)]
+    pub data: Vec<PathBuf>,
+    /// Rollout lengths, comma-separated (default: 50,100,200,300,…,1000).
+    #[arg(long, value_delimiter = ',')]
+    pub horizons: Vec<usize>,
+    /// Use only the first K episodes (after the length filter).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Drop episodes shorter than this many rows.
+    #[arg(long, default_value_t = 100)]
+    pub min_len: usize,
+    /// The env, for files that do not say which.
+    #[arg(long, value_parser = parse_env)]
+    pub env: Option<EnvKind>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+fn load_data(a: &Args) -> anyhow::Result<EpisodeSet> {
+    let episode_file = |p: &PathBuf| p.extension().is_some_and(|e| e == "safetensors");
+    let mut set = if a.data.iter().any(episode_file) {
+        if a.data.len() != 1 {
+            bail!("an episode file (.safetensors) must be the only --data");
+        }
+        let p = &a.data[0];
+        let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+        let mut set = EpisodeSet::from_bytes(&bytes).with_context(|| format!("reading {}", p.display()))?;
+        set.episodes.retain(|e| e.len() >= a.min_len.max(2));
+        if set.source.is_empty() {
+            set.source = p.display().to_string();
+        }
+        set
+    } else {
+        let opts = LoadOptions {
+            min_len: a.min_len,
+            env: a.env,
+            check: true,
+        };
+        let mut set = load_datasets(&a.data, &opts)?;
+        set.source = a
+            .data
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        set
+    };
+    if let Some(k) = a.episodes {
+        if k == 0 {
+            bail!("--episodes must be positive");
+        }
+        set.episodes.truncate(k);
+    }
+    if set.episodes.is_empty() {
+        bail!("no episodes of at least {} rows in {}", a.min_len, set.source);
+    }
+    Ok(set)
+}
+
+/// Runs the command.
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    let horizons = if a.horizons.is_empty() {
+        paper_horizons()
+    } else {
+        a.horizons.clone()
+    };
+    if horizons.contains(&0) {
+        bail!("--horizons must be positive");
+    }
+    let labels = if a.label.is_empty() {
+        default_labels(&a.model)
+    } else if a.label.len() == a.model.len() {
+        a.label.clone()
+    } else {
+        bail!("{} labels for {} models", a.label.len(), a.model.len());
+    };
+    let set = load_data(a)?;
+    let mut models = Vec::with_capacity(a.model.len());
+    for (p, label) in a.model.iter().zip(labels) {
+        let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+        let model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading {}", p.display()))?;
+        check_model(&label, &model, &set).with_context(|| format!("{}", p.display()))?;
+        models.push(NamedModel {
+            label,
+            source: p.display().to_string(),
+            model,
+        });
+    }
+    let opts = EvalOptions {
+        horizons,
+        ..EvalOptions::default()
+    };
+    let total = (models.len() * opts.horizons.len() * set.episodes.len()) as u64;
+    let pb = if a.no_progress {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let pb = indicatif::ProgressBar::new(total);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} rollouts (model × h × episode)",
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .progress_chars("=> "),
+        );
+        pb
+    };
+    let report = evaluate(&models, &set, &opts, || pb.inc(1))?;
+    pb.finish_and_clear();
+    let files = render(&report, &models, &set, &opts)?;
+    write_files(&a.out, &files)?;
+    println!(
+        "evaluated {} models × {} horizons × {} episodes; wrote {}",
+        models.len(),
+        opts.horizons.len(),
+        set.episodes.len(),
+        files
+            .iter()
+            .map(|(n, _)| a.out.join(n).display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for &h in &opts.horizons {
+        let row: Vec<String> = models
+            .iter()
+            .filter_map(|m| {
+                report
+                    .entry(&m.label, h)
+                    .map(|e| format!("{} {:.4}", m.label, e.rmse.mean))
+            })
+            .collect();
+        println!("h = {h:>4}: RMSE {}", row.join(", "));
+    }
+    Ok(())
+}

@@ -1,0 +1,393 @@
+//! Rollout-horizon evaluation of forward models (SPEC §4, paper §4.1 "Rollout size
+//! evaluation"): every model is rolled out over whole episodes with the core's
+//! [`rollout`] (the same engine and metrics as the browser playground, so the numbers
+//! agree), for each rollout length h, and the per-episode results are summarised.
+//!
+//! Definitions (all over the model's scaled targets, rows 1..T of each episode):
+//! - **RMSE** of an episode: [`Rollout::rmse`](rlsysid_core::Rollout); the table's RMSE is
+//!   its spread over episodes ([`Stats`]: mean, population std, min, quartiles, max), and
+//!   `rmse_pooled` is the RMSE over all rows of all episodes together (long episodes weigh
+//!   more). Per variable likewise (`rmse_per_var`: mean over episodes and pooled).
+//! - **Rollout-end similarity**: an episode's mean over its rollouts of 1 − Z_E; **sparse
+//!   similarity**: its mean sparse similarity score; both summarised over episodes.
+//! - **Short episodes still count**: an episode of T < h + 1 rows is one partial rollout of
+//!   T − 1 steps (the engine's rule, and the last rollout of any episode is cut the same
+//!   way), so for large h a short episode measures a shorter horizon than h.
+//!   `partial_episodes` says how many episodes that applies to; use `--min-len` to keep
+//!   only episodes long enough for the horizons of interest.
+//!
+//! [`check_model`] refuses a model that cannot run on the data (different system,
+//! variables, dt, dimensions or input features) with a message naming the mismatch.
+
+pub mod plot;
+pub mod report;
+
+use anyhow::bail;
+use rlsysid_core::{rollout, Episode, EpisodeSet, ForwardModel, Rollout, SimilarityConfig};
+use serde::{Deserialize, Serialize};
+
+/// The paper's rollout lengths: 50, 100, 200, 300, …, 1000.
+pub fn paper_horizons() -> Vec<usize> {
+    let mut h = vec![50];
+    h.extend((1..=10).map(|k| k * 100));
+    h
+}
+
+/// Summary of one quantity over episodes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Stats {
+    pub mean: f64,
+    /// Population standard deviation (ddof = 0).
+    pub std: f64,
+    pub min: f64,
+    /// Quartiles by linear interpolation between order statistics (NumPy's default).
+    pub q1: f64,
+    pub median: f64,
+    pub q3: f64,
+    pub max: f64,
+}
+
+impl Stats {
+    /// The summary of `v` (all zeros when empty).
+    pub fn of(v: &[f64]) -> Self {
+        if v.is_empty() {
+            return Stats::default();
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            let pos = p * (s.len() - 1) as f64;
+            let (i, f) = (pos.floor() as usize, pos - pos.floor());
+            if i + 1 < s.len() {
+                s[i] + f * (s[i + 1] - s[i])
+            } else {
+                s[i]
+            }
+        };
+        Stats {
+            mean,
+            std,
+            min: s[0],
+            q1: q(0.25),
+            median: q(0.5),
+            q3: q(0.75),
+            max: s[s.len() - 1],
+        }
+    }
+}
+
+/// A model to evaluate and the name it goes by in tables and plots.
+#[derive(Clone, Debug)]
+pub struct NamedModel {
+    pub label: String,
+    /// Where it was read from (free text).
+    pub source: String,
+    pub model: ForwardModel,
+}
+
+/// What to evaluate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalOptions {
+    pub horizons: Vec<usize>,
+    pub similarity: SimilarityConfig,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            horizons: paper_horizons(),
+            similarity: SimilarityConfig::default(),
+        }
+    }
+}
+
+/// One episode's result at one horizon.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    pub episode: String,
+    pub len: usize,
+    pub rmse: f64,
+    pub rmse_per_var: Vec<f64>,
+    pub rollouts: usize,
+    pub mean_rollout_reward: f64,
+    pub mean_sparse_similarity: f64,
+}
+
+/// The RMSE of one target variable at one horizon.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VarRmse {
+    pub name: String,
+    /// Mean over episodes of the episode's RMSE of this variable.
+    pub mean: f64,
+    /// Over all rows of all episodes.
+    pub pooled: f64,
+}
+
+/// One model at one horizon.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalEntry {
+    pub model: String,
+    pub algorithm: String,
+    pub horizon: usize,
+    pub episodes: usize,
+    /// Episodes shorter than h + 1 rows (evaluated as one partial rollout).
+    pub partial_episodes: usize,
+    /// Predicted rows (Σ T − 1).
+    pub rows: usize,
+    pub rmse: Stats,
+    pub rmse_pooled: f64,
+    pub rmse_per_var: Vec<VarRmse>,
+    /// Mean rollout-end similarity 1 − Z_E per episode, over episodes.
+    pub rollout_reward: Stats,
+    pub sparse_similarity: Stats,
+    pub per_episode: Vec<EpisodeResult>,
+}
+
+/// A model's description in the report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelInfo {
+    pub label: String,
+    pub source: String,
+    pub algorithm: String,
+    pub window: usize,
+    pub hidden: Vec<usize>,
+    pub parameters: usize,
+}
+
+/// Everything `eval.json` holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalReport {
+    pub env: String,
+    pub data: String,
+    pub episodes: Vec<(String, usize)>,
+    pub target_names: Vec<String>,
+    pub horizons: Vec<usize>,
+    pub models: Vec<ModelInfo>,
+    /// One per model × horizon, models outer.
+    pub entries: Vec<EvalEntry>,
+}
+
+impl EvalReport {
+    /// The entry of `model` at horizon `h`.
+    pub fn entry(&self, model: &str, h: usize) -> Option<&EvalEntry> {
+        self.entries.iter().find(|e| e.model == model && e.horizon == h)
+    }
+}
+
+/// Refuses a model that cannot run on `set`, naming the mismatch: the core's
+/// [`check_matches`](rlsysid_core::ModelMeta::check_matches) (system, variable names, dt),
+/// then the dimensions of every episode and the input features the model was trained on.
+pub fn check_model(label: &str, model: &ForwardModel, set: &EpisodeSet) -> anyhow::Result<()> {
+    let m = &model.meta;
+    if let Err(e) = m.check_matches(set) {
+        bail!("model {label} does not fit the data: {e}");
+    }
+    let l = &m.layout;
+    for e in &set.episodes {
+        if (e.nq, e.nv, e.na) != (l.nq, l.nv, l.na) {
+            bail!(
+                "model {label} does not fit the data: episode {} has (nq, nv, na) = {:?} but the model expects {:?}",
+                e.name,
+                (e.nq, e.nv, e.na),
+                (l.nq, l.nv, l.na)
+            );
+        }
+    }
+    let names = l.names(&set.qpos_names, &set.qvel_names, &set.action_names);
+    if names != m.input_names {
+        bail!(
+            "model {label} does not fit the data: its input features are {:?} but the data give {:?}",
+            m.input_names,
+            names
+        );
+    }
+    if m.network.input_dim != m.window * l.dim() {
+        bail!(
+            "model {label} does not fit the data: its network takes {} inputs but a window of {} rows of {} features is {}",
+            m.network.input_dim,
+            m.window,
+            l.dim(),
+            m.window * l.dim()
+        );
+    }
+    Ok(())
+}
+
+/// Unique labels for model files: the file stem, or the folder's name for a run
+/// directory's `model.safetensors`; repeats get `-2`, `-3`, ….
+pub fn default_labels(paths: &[std::path::PathBuf]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for p in paths {
+        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("model").to_string();
+        let base = if stem == "model" {
+            p.parent()
+                .and_then(|d| d.file_name())
+                .and_then(|s| s.to_str())
+                .map(str::to_string)
+                .unwrap_or(stem)
+        } else {
+            stem
+        };
+        let mut label = base.clone();
+        let mut k = 2;
+        while out.contains(&label) {
+            label = format!("{base}-{k}");
+            k += 1;
+        }
+        out.push(label);
+    }
+    out
+}
+
+/// Evaluates every model at every horizon on every episode of `set`. `tick` is called
+/// after each rollout (for a progress bar). Models must have passed [`check_model`].
+pub fn evaluate(
+    models: &[NamedModel],
+    set: &EpisodeSet,
+    opts: &EvalOptions,
+    mut tick: impl FnMut(),
+) -> anyhow::Result<EvalReport> {
+    if models.is_empty() {
+        bail!("no model to evaluate");
+    }
+    if set.episodes.is_empty() {
+        bail!("no episodes to evaluate on (is --min-len above every episode's length?)");
+    }
+    if opts.horizons.is_empty() || opts.horizons.contains(&0) {
+        bail!("the horizons must be a non-empty list of positive lengths");
+    }
+    for m in models {
+        check_model(&m.label, &m.model, set)?;
+    }
+    let mut entries = Vec::new();
+    for m in models {
+        for &h in &opts.horizons {
+            let mut per = Vec::with_capacity(set.episodes.len());
+            for e in &set.episodes {
+                let r = rollout(&m.model, e, h, &opts.similarity)?;
+                per.push(EpisodeResult {
+                    episode: e.name.clone(),
+                    len: e.len(),
+                    rmse: r.rmse,
+                    rmse_per_var: r.rmse_per_var.clone(),
+                    rollouts: r.resets.len(),
+                    mean_rollout_reward: r.mean_rollout_reward,
+                    mean_sparse_similarity: r.mean_sparse_similarity,
+                });
+                tick();
+            }
+            entries.push(summarise(m, h, &set.qpos_names, per));
+        }
+    }
+    Ok(EvalReport {
+        env: set.env.to_string(),
+        data: set.source.clone(),
+        episodes: set.episodes.iter().map(|e| (e.name.clone(), e.len())).collect(),
+        target_names: set.qpos_names.clone(),
+        horizons: opts.horizons.clone(),
+        models: models
+            .iter()
+            .map(|m| ModelInfo {
+                label: m.label.clone(),
+                source: m.source.clone(),
+                algorithm: m.model.meta.algorithm.clone(),
+                window: m.model.meta.window,
+                hidden: m.model.meta.network.hidden.clone(),
+                parameters: m.model.meta.network.num_params(),
+            })
+            .collect(),
+        entries,
+    })
+}
+
+fn summarise(m: &NamedModel, h: usize, names: &[String], per: Vec<EpisodeResult>) -> EvalEntry {
+    let rows: usize = per.iter().map(|p| p.len - 1).sum();
+    let nq = names.len();
+    let pooled = |f: &dyn Fn(&EpisodeResult) -> f64, per_row_vars: f64| {
+        let w: f64 = per.iter().map(|p| (p.len - 1) as f64 * per_row_vars).sum();
+        (per.iter()
+            .map(|p| (p.len - 1) as f64 * per_row_vars * f(p).powi(2))
+            .sum::<f64>()
+            / w)
+            .sqrt()
+    };
+    let col = |f: &dyn Fn(&EpisodeResult) -> f64| per.iter().map(f).collect::<Vec<_>>();
+    let rmse_per_var = (0..nq)
+        .map(|j| VarRmse {
+            name: names[j].clone(),
+            mean: Stats::of(&col(&|p| p.rmse_per_var[j])).mean,
+            pooled: pooled(&|p| p.rmse_per_var[j], 1.0),
+        })
+        .collect();
+    EvalEntry {
+        model: m.label.clone(),
+        algorithm: m.model.meta.algorithm.clone(),
+        horizon: h,
+        episodes: per.len(),
+        partial_episodes: per.iter().filter(|p| p.len < h + 1).count(),
+        rows,
+        rmse: Stats::of(&col(&|p| p.rmse)),
+        rmse_pooled: pooled(&|p| p.rmse, nq as f64),
+        rmse_per_var,
+        rollout_reward: Stats::of(&col(&|p| p.mean_rollout_reward)),
+        sparse_similarity: Stats::of(&col(&|p| p.mean_sparse_similarity)),
+        per_episode: per,
+    }
+}
+
+/// The episode the trajectory plots show: the longest (the first of the longest).
+pub fn plot_episode(set: &EpisodeSet) -> Option<&Episode> {
+    set.episodes.iter().rev().max_by_key(|e| e.len())
+}
+
+/// The rollouts of every model on `ep` at horizon `h`, for the trajectory plots.
+pub fn trajectories(
+    models: &[NamedModel],
+    ep: &Episode,
+    h: usize,
+    sim: &SimilarityConfig,
+) -> anyhow::Result<Vec<Rollout>> {
+    models.iter().map(|m| Ok(rollout(&m.model, ep, h, sim)?)).collect()
+}
+
+/// Horizons of the two trajectory plots (paper figures "rollouts of 50 and 500 steps").
+pub const TRAJECTORY_HORIZONS: [usize; 2] = [50, 500];
+
+/// Every output file of an evaluation, rendered in memory: `eval.json`, `eval.csv`,
+/// `eval.md`, `error_vs_h.png`, `trajectories_h50.png`, `trajectories_h500.png`.
+pub fn render(
+    report: &EvalReport,
+    models: &[NamedModel],
+    set: &EpisodeSet,
+    opts: &EvalOptions,
+) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
+    let mut files = vec![
+        ("eval.json".to_string(), serde_json::to_vec_pretty(report)?),
+        ("eval.csv".to_string(), report::csv(report).into_bytes()),
+        ("eval.md".to_string(), report::markdown(report).into_bytes()),
+        ("error_vs_h.png".to_string(), plot::error_vs_h(report)?),
+    ];
+    let ep = plot_episode(set).ok_or_else(|| anyhow::anyhow!("no episode to plot"))?;
+    for h in TRAJECTORY_HORIZONS {
+        let rs = trajectories(models, ep, h, &opts.similarity)?;
+        files.push((
+            format!("trajectories_h{h}.png"),
+            plot::trajectories(models, ep, &rs, &set.qpos_names, h)?,
+        ));
+    }
+    Ok(files)
+}
+
+/// Writes rendered files into `dir` (created if needed), each atomically (temporary file
+/// + rename).
+pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
+    use anyhow::Context;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (name, bytes) in files {
+        crate::learn::checkpoint::write_atomic(&dir.join(name), bytes)?;
+    }
+    Ok(())
+}

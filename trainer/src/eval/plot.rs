@@ -1,0 +1,276 @@
+//! PNG plots of an evaluation, drawn with plotters into memory and encoded with `png`, so
+//! the caller can write them atomically and nothing is left half-written on error.
+//!
+//! Text is rendered with ab_glyph from a DejaVu Sans Mono font compiled into the binary
+//! (`fonts/`, Bitstream Vera licence): no system fonts or fontconfig are needed, on CI or
+//! anywhere else.
+
+use std::sync::Once;
+
+use anyhow::anyhow;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use rlsysid_core::{Episode, Rollout};
+
+use super::{EvalReport, NamedModel};
+
+static FONT: &[u8] = include_bytes!("fonts/DejaVuSansMono.ttf");
+static REGISTER: Once = Once::new();
+const FONT_NAME: &str = "sans-serif";
+
+fn font() {
+    REGISTER.call_once(|| {
+        // the bytes are a valid TrueType font compiled in; a failure would only leave
+        // text undrawn, which the PNG tests would not catch, so panic loudly instead
+        plotters::style::register_font(FONT_NAME, FontStyle::Normal, FONT)
+            .unwrap_or_else(|_| panic!("the bundled font does not parse"));
+    });
+}
+
+/// Line colours, one per model (colour-blind-safe Okabe–Ito palette).
+pub const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(240, 228, 66),
+];
+
+fn colour(k: usize) -> RGBColor {
+    PALETTE[k % PALETTE.len()]
+}
+
+fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow!("drawing the plot: {e}")
+}
+
+/// Encodes an RGB8 buffer as PNG.
+pub fn encode_png(rgb: &[u8], w: u32, h: u32) -> anyhow::Result<Vec<u8>> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header()?;
+        wr.write_image_data(rgb)?;
+        wr.finish()?;
+    }
+    Ok(out)
+}
+
+/// RMSE (mean over episodes) against h on a log x axis, one line per model with a band of
+/// ± one standard deviation over episodes (clipped at 0).
+pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
+    font();
+    let (w, h) = (960u32, 600u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let hmin = *r.horizons.iter().min().unwrap_or(&1) as f64;
+        let hmax = *r.horizons.iter().max().unwrap_or(&1) as f64;
+        let (x0, x1) = if hmax > hmin {
+            (hmin / 1.1, hmax * 1.1)
+        } else {
+            (hmin / 2.0, hmin * 2.0)
+        };
+        let ymax = r
+            .entries
+            .iter()
+            .map(|e| e.rmse.mean + e.rmse.std)
+            .fold(0.0f64, f64::max)
+            .max(1e-6)
+            * 1.08;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{}: rollout RMSE vs rollout length h", r.env), (FONT_NAME, 22))
+            .margin(14)
+            .x_label_area_size(46)
+            .y_label_area_size(70)
+            .build_cartesian_2d((x0..x1).log_scale(), 0f64..ymax)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("rollout length h (log scale)")
+            .y_desc("RMSE (scaled targets)")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .label_style((FONT_NAME, 15))
+            .draw()
+            .map_err(err)?;
+        for (k, m) in r.models.iter().enumerate() {
+            let c = colour(k);
+            let pts: Vec<_> = r
+                .horizons
+                .iter()
+                .filter_map(|&h| r.entry(&m.label, h).map(|e| (h as f64, e.rmse)))
+                .collect();
+            let mut band: Vec<(f64, f64)> = pts.iter().map(|(h, s)| (*h, s.mean + s.std)).collect();
+            band.extend(pts.iter().rev().map(|(h, s)| (*h, (s.mean - s.std).max(0.0))));
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18))))
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|(h, s)| (*h, s.mean)),
+                    c.stroke_width(3),
+                ))
+                .map_err(err)?
+                .label(format!("{} ({})", m.label, m.algorithm))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+            chart
+                .draw_series(pts.iter().map(|(h, s)| Circle::new((*h, s.mean), 4, c.filled())))
+                .map_err(err)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT_NAME, 16))
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    encode_png(&buf, w, h)
+}
+
+/// True (black) and predicted (one colour per model) positions of every target variable
+/// of `ep` at horizon `h`; grey vertical lines and dots on the truth mark the rows where
+/// each rollout restarts from the truth.
+pub fn trajectories(
+    models: &[NamedModel],
+    ep: &Episode,
+    rollouts: &[Rollout],
+    names: &[String],
+    h: usize,
+) -> anyhow::Result<Vec<u8>> {
+    font();
+    let nq = ep.nq;
+    let panel = 190u32;
+    let (w, ht) = (1280u32, 60 + panel * nq as u32);
+    let mut buf = vec![0u8; (w * ht * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, ht)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let title = format!(
+            "episode {} ({} rows), rollouts of h = {h}: true (black) vs {}",
+            ep.name,
+            ep.len(),
+            models.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", ")
+        );
+        let root = root.titled(&title, (FONT_NAME, 20)).map_err(err)?;
+        let panels = root.split_evenly((nq, 1));
+        let t = ep.len();
+        let resets: &[usize] = rollouts.first().map(|r| r.resets.as_slice()).unwrap_or(&[]);
+        for (j, area) in panels.iter().enumerate() {
+            let truth: Vec<f64> = (0..t).map(|r| ep.qpos_row(r)[j] as f64).collect();
+            let mut lo = truth.iter().copied().fold(f64::INFINITY, f64::min);
+            let mut hi = truth.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            for r in rollouts {
+                for row in 0..t {
+                    let v = r.qpos[row * nq + j] as f64;
+                    if v.is_finite() {
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+            }
+            let pad = ((hi - lo) * 0.05).max(1e-3);
+            let (lo, hi) = (lo - pad, hi + pad);
+            let name = names.get(j).map(String::as_str).unwrap_or("?");
+            let mut chart = ChartBuilder::on(area)
+                .margin(6)
+                .x_label_area_size(if j + 1 == nq { 34 } else { 18 })
+                .y_label_area_size(70)
+                .build_cartesian_2d(0f64..(t - 1).max(1) as f64, lo..hi)
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .y_desc(name)
+                .x_desc(if j + 1 == nq { "row t" } else { "" })
+                .label_style((FONT_NAME, 13))
+                .y_labels(4)
+                .draw()
+                .map_err(err)?;
+            chart
+                .draw_series(resets.iter().map(|&r| {
+                    PathElement::new(
+                        vec![(r as f64, lo), (r as f64, hi)],
+                        RGBColor(190, 190, 190).stroke_width(1),
+                    )
+                }))
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    truth.iter().enumerate().map(|(r, &v)| (r as f64, v)),
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(err)?;
+            for (k, r) in rollouts.iter().enumerate() {
+                let c = colour(k);
+                // one line per rollout segment, so the jump back to the truth is not drawn
+                let mut starts = r.resets.clone();
+                starts.push(t - 1);
+                for s in starts.windows(2) {
+                    let (a, b) = (s[0], s[1]);
+                    let seg: Vec<(f64, f64)> = (a..=b)
+                        .map(|row| {
+                            (
+                                row as f64,
+                                if row == a {
+                                    truth[a]
+                                } else {
+                                    r.qpos[row * nq + j] as f64
+                                },
+                            )
+                        })
+                        .collect();
+                    chart
+                        .draw_series(LineSeries::new(seg, c.stroke_width(2)))
+                        .map_err(err)?;
+                }
+            }
+            chart
+                .draw_series(
+                    resets
+                        .iter()
+                        .map(|&r| Circle::new((r as f64, truth[r]), 3, BLACK.filled())),
+                )
+                .map_err(err)?;
+            if j == 0 {
+                // legend: the truth and the models
+                let mut chart = chart;
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(0.0, lo), (0.0, lo)],
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(err)?
+                    .label("true")
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
+                for (k, m) in models.iter().enumerate() {
+                    let c = colour(k);
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(0.0, lo), (0.0, lo)],
+                            c.stroke_width(2),
+                        )))
+                        .map_err(err)?
+                        .label(format!("{} ({})", m.label, m.model.meta.algorithm))
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+                }
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font((FONT_NAME, 13))
+                    .draw()
+                    .map_err(err)?;
+            }
+        }
+        root.present().map_err(err)?;
+    }
+    encode_png(&buf, w, ht)
+}

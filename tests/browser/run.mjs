@@ -1,0 +1,212 @@
+// The playground in a real browser: builds web/ with `trunk build --release`, serves
+// web/dist on 127.0.0.1, opens it in headless Chromium (WebGL2 on SwiftShader), waits for
+// the app to say its rollouts are done, screenshots it to target/browser/playground.png and
+// checks that both panels' plots are drawn (pixels of the true and predicted series'
+// colours inside each panel's plot area) and that the console shows no error.
+//
+//   node tests/browser/run.mjs [--no-build] [--keep-open]
+//
+// Exits non-zero on any failure. Writes target/browser/result.json with the timings.
+
+import { spawnSync } from 'node:child_process';
+import fs from 'node:fs';
+import http from 'node:http';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+import { chromium } from 'playwright-core';
+import pngjs from 'pngjs';
+
+const { PNG } = pngjs;
+const here = path.dirname(fileURLToPath(import.meta.url));
+const root = path.resolve(here, '../..');
+const web = path.join(root, 'web');
+const dist = path.join(web, 'dist');
+const outDir = path.join(root, 'target', 'browser');
+const args = new Set(process.argv.slice(2));
+const chromiumPath = process.env.CHROMIUM ?? '/usr/bin/chromium';
+const VIEWPORT = { width: 1600, height: 1000 };
+const READY_TIMEOUT_MS = 120_000;
+// Pixels of a series' colour a panel must show to count as drawn.
+const MIN_PIXELS = 40;
+
+const failures = [];
+const fail = (m) => {
+  failures.push(m);
+  console.error(`FAIL: ${m}`);
+};
+
+// 1. Build.
+if (!args.has('--no-build')) {
+  const t = Date.now();
+  console.log('browser test: trunk build --release (web/)');
+  const r = spawnSync('trunk', ['build', '--release'], { cwd: web, stdio: 'inherit' });
+  if (r.status !== 0) {
+    console.error(`trunk build failed (${r.error ?? `exit ${r.status}`})`);
+    process.exit(1);
+  }
+  console.log(`browser test: built in ${((Date.now() - t) / 1000).toFixed(1)} s`);
+}
+const wasmFiles = fs.existsSync(dist) ? fs.readdirSync(dist).filter((f) => f.endsWith('.wasm')) : [];
+if (wasmFiles.length !== 1) {
+  console.error(`expected one .wasm in ${dist}, found ${wasmFiles.length}: run without --no-build`);
+  process.exit(1);
+}
+const wasmBytes = fs.statSync(path.join(dist, wasmFiles[0])).size;
+
+// 2. Serve web/dist at /.
+const types = {
+  '.html': 'text/html; charset=utf-8',
+  '.js': 'text/javascript; charset=utf-8',
+  '.wasm': 'application/wasm',
+  '.css': 'text/css',
+  '.png': 'image/png',
+  '.json': 'application/json',
+};
+const server = http.createServer((req, res) => {
+  const url = new URL(req.url, 'http://127.0.0.1');
+  let p = path.normalize(decodeURIComponent(url.pathname)).replace(/^(\.\.[/\\])+/, '');
+  if (p === '/' || p === '') p = '/index.html';
+  const file = path.join(dist, p);
+  if (!file.startsWith(dist) || !fs.existsSync(file) || !fs.statSync(file).isFile()) {
+    res.writeHead(404).end('not found');
+    return;
+  }
+  res.writeHead(200, { 'content-type': types[path.extname(file)] ?? 'application/octet-stream', 'cache-control': 'no-store' });
+  fs.createReadStream(file).pipe(res);
+});
+await new Promise((ok) => server.listen(0, '127.0.0.1', ok));
+const base = `http://127.0.0.1:${server.address().port}/`;
+
+// 3. Chromium (no WebGPU flags: wgpu then takes WebGL2, which renders here).
+const userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'rlsysid-chromium-'));
+const context = await chromium.launchPersistentContext(userDataDir, {
+  executablePath: chromiumPath,
+  headless: true,
+  viewport: VIEWPORT,
+  deviceScaleFactor: 1,
+  args: [
+    '--no-sandbox',
+    '--disable-gpu',
+    '--enable-unsafe-swiftshader',
+    '--disable-quic',
+    '--no-first-run',
+    '--disable-background-networking',
+    '--disable-component-update',
+    '--disable-sync',
+  ],
+});
+let exitCode = 0;
+try {
+  const page = context.pages()[0] ?? (await context.newPage());
+  const consoleLines = [];
+  const errors = [];
+  page.on('console', (m) => {
+    const line = `[${m.type()}] ${m.text()}`;
+    consoleLines.push(line);
+    if (m.type() === 'error') errors.push(line);
+  });
+  page.on('pageerror', (e) => errors.push(`[pageerror] ${e.message}`));
+  page.on('requestfailed', (r) => errors.push(`[requestfailed] ${r.url()} ${r.failure()?.errorText}`));
+
+  // 4. Load and wait for the app's signal.
+  const t0 = Date.now();
+  await page.goto(base, { waitUntil: 'load' });
+  const loadMs = Date.now() - t0;
+  let status;
+  try {
+    await page.waitForFunction(() => window.rlsysidStatus && JSON.parse(window.rlsysidStatus).ready, null, {
+      timeout: READY_TIMEOUT_MS,
+      polling: 100,
+    });
+    status = JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+  } catch (e) {
+    fail(`the app did not signal "ready" within ${READY_TIMEOUT_MS / 1000} s (${e.message.split('\n')[0]})`);
+  }
+  const wallReadyMs = Date.now() - t0;
+  const timing = await page.evaluate(() => ({
+    firstPlotPageMs: window.rlsysidFirstPlotAt ?? null,
+    readyPageMs: window.rlsysidReadyAt ?? null,
+    title: document.title,
+  }));
+  // Let a few more frames draw the finished plots.
+  await page.waitForTimeout(800);
+  if (status) status = JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+
+  // 5. Screenshot.
+  fs.mkdirSync(outDir, { recursive: true });
+  const shotPath = path.join(outDir, 'playground.png');
+  await page.screenshot({ path: shotPath });
+
+  // 6. Plots drawn? Count pixels near each series' colour inside each panel's plot area.
+  const png = PNG.sync.read(fs.readFileSync(shotPath));
+  const near = (x, y, c, tol) => {
+    const i = (y * png.width + x) * 4;
+    return Math.abs(png.data[i] - c[0]) <= tol && Math.abs(png.data[i + 1] - c[1]) <= tol && Math.abs(png.data[i + 2] - c[2]) <= tol;
+  };
+  const count = (rect, c, tol = 30) => {
+    const [x0, y0, x1, y1] = rect.map(Math.round);
+    let n = 0;
+    for (let y = Math.max(0, y0); y < Math.min(png.height, y1); y++)
+      for (let x = Math.max(0, x0); x < Math.min(png.width, x1); x++) if (near(x, y, c, tol)) n++;
+    return n;
+  };
+  const pixels = [];
+  if (status) {
+    if (!timing.title.includes('ready')) fail(`page title is "${timing.title}", expected it to say ready`);
+    status.panels.forEach((p, i) => {
+      const where = `panel ${i + 1} (h = ${p.horizon})`;
+      if (!p.rect) return fail(`${where}: no plot area reported`);
+      const series = [{ label: 'true', colour: status.true_colour.slice(0, 3) }, ...p.runs.map((r) => ({ label: r.label, colour: r.colour.slice(0, 3) }))];
+      if (p.runs.length === 0) fail(`${where}: no model rollouts`);
+      for (const r of p.runs) if (!r.done) fail(`${where}: ${r.label} not done`);
+      for (const s of series) {
+        const n = count(p.rect, s.colour);
+        pixels.push({ panel: i + 1, horizon: p.horizon, series: s.label, pixels: n });
+        if (n < MIN_PIXELS) fail(`${where}: only ${n} pixels of the ${s.label} colour ${s.colour} in its plot area`);
+      }
+    });
+  }
+
+  // 7. Console.
+  for (const e of errors) fail(`console: ${e}`);
+
+  const result = {
+    ok: failures.length === 0,
+    wasm: wasmFiles[0],
+    wasm_bytes: wasmBytes,
+    page_load_ms: loadMs,
+    first_plot_ms_since_navigation: timing.firstPlotPageMs && Math.round(timing.firstPlotPageMs),
+    ready_ms_since_navigation: timing.readyPageMs && Math.round(timing.readyPageMs),
+    ready_ms_wall_from_goto: wallReadyMs,
+    first_plot_ms_since_app_start: status?.first_plot_ms,
+    episode: status?.episode,
+    panels: status?.panels.map((p) => ({ horizon: p.horizon, runs: p.runs.map(({ label, rmse, similarity, work_ms }) => ({ label, rmse, similarity, work_ms })) })),
+    pixels,
+    console: consoleLines,
+    failures,
+    screenshot: path.relative(root, shotPath),
+  };
+  fs.writeFileSync(path.join(outDir, 'result.json'), JSON.stringify(result, null, 2));
+  console.log(consoleLines.map((l) => `console ${l}`).join('\n'));
+  console.log(
+    `browser test: .wasm ${(wasmBytes / 1e6).toFixed(2)} MB; first plot ${result.first_plot_ms_since_navigation} ms after navigation ` +
+      `(${result.first_plot_ms_since_app_start} ms after the app started); all rollouts done ${result.ready_ms_since_navigation} ms after navigation`,
+  );
+  for (const p of result.panels ?? []) {
+    console.log(`  h = ${p.horizon}: ` + p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '));
+  }
+  console.log(`  screenshot: ${result.screenshot}`);
+  if (args.has('--keep-open')) await new Promise(() => {});
+  exitCode = failures.length === 0 ? 0 : 1;
+  console.log(exitCode === 0 ? 'browser test: PASS' : `browser test: FAIL (${failures.length})`);
+} catch (e) {
+  console.error(`browser test: ${e.stack ?? e}`);
+  exitCode = 1;
+} finally {
+  await context.close();
+  server.close();
+  fs.rmSync(userDataDir, { recursive: true, force: true });
+}
+process.exit(exitCode);

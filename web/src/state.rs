@@ -1,0 +1,598 @@
+//! The playground's state, with no user interface in it: what is loaded (models,
+//! episodes), what the user chose ([`Settings`], persisted), and the rollouts of the two
+//! panels ([`Panel`], recomputed whenever what they depend on changes and advanced a few
+//! forward passes at a time by [`Playground::step`]).
+//!
+//! Every way in (bundled content, a file dialog, a dropped file) goes through
+//! [`Playground::load_bytes`], which either loads the file or leaves everything as it was
+//! and says why in [`Playground::message`].
+
+use std::collections::BTreeSet;
+use std::sync::Arc;
+
+use rlsysid_core::{Episode, EpisodeSet, ForwardModel, Rollout, RolloutRun, SimilarityConfig};
+use serde::{Deserialize, Serialize};
+use web_time::{Duration, Instant};
+
+use crate::bundled;
+
+/// The horizons the two panels open with (SPEC §4: h = 50 and h = 500).
+pub const DEFAULT_HORIZONS: [usize; 2] = [50, 500];
+/// The largest horizon a panel accepts.
+pub const MAX_HORIZON: usize = 100_000;
+/// Forward passes per call of [`RolloutRun::advance`] inside [`Playground::step`].
+const CHUNK: usize = 2;
+
+/// What the user chose; persisted between sessions (eframe storage), apart from what is
+/// loaded and computed.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Settings {
+    /// Index of the episode shown (clamped to the loaded episodes).
+    pub episode: Option<usize>,
+    /// The two panels' horizons.
+    pub horizons: [usize; 2],
+    /// Variables the user switched off (by name; all others are plotted).
+    pub hidden: BTreeSet<String>,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            episode: None,
+            horizons: DEFAULT_HORIZONS,
+            hidden: BTreeSet::new(),
+        }
+    }
+}
+
+impl Settings {
+    /// Brings stored settings into range (a stored file may be old or edited by hand).
+    pub fn sanitized(mut self) -> Self {
+        for h in &mut self.horizons {
+            *h = (*h).clamp(1, MAX_HORIZON);
+        }
+        self
+    }
+}
+
+/// Which learner made a model; decides its slot (one model per algorithm) and colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ModelKind {
+    Sac,
+    Sl,
+    Other,
+}
+
+impl ModelKind {
+    fn of(algorithm: &str) -> Self {
+        match algorithm.to_ascii_lowercase().as_str() {
+            "sac" => ModelKind::Sac,
+            "sl" => ModelKind::Sl,
+            _ => ModelKind::Other,
+        }
+    }
+}
+
+/// A loaded model.
+#[derive(Clone, Debug)]
+pub struct LoadedModel {
+    /// "SAC", "SL" or the model's algorithm in capitals.
+    pub label: String,
+    /// Where it came from (file name, "bundled: …").
+    pub source: String,
+    pub kind: ModelKind,
+    pub model: Arc<ForwardModel>,
+}
+
+/// The loaded episode file.
+#[derive(Clone, Debug)]
+pub struct LoadedEpisodes {
+    pub source: String,
+    pub set: Arc<EpisodeSet>,
+}
+
+/// A line for the user: the outcome of the last load.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Message {
+    pub error: bool,
+    pub text: String,
+}
+
+/// What a successful [`Playground::load_bytes`] loaded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Loaded {
+    /// A model, under this label.
+    Model(String),
+    /// An episode file with this many episodes.
+    Episodes(usize),
+}
+
+/// What owns the data a [`RolloutRun`] borrows.
+pub struct RunOwner {
+    model: Arc<ForwardModel>,
+    set: Arc<EpisodeSet>,
+    episode: usize,
+}
+
+type MaybeRun<'a> = Option<RolloutRun<'a>>;
+
+self_cell::self_cell!(
+    /// A rollout in progress together with the model and episodes it borrows.
+    pub struct RunCell {
+        owner: RunOwner,
+        #[covariant]
+        dependent: MaybeRun,
+    }
+);
+
+/// Where one model's rollout in a panel stands.
+pub enum RunState {
+    Running(Box<RunCell>, f64),
+    Done(Box<Rollout>),
+    Failed(String),
+}
+
+impl std::fmt::Debug for RunState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunState::Running(_, p) => write!(f, "Running({p:.2})"),
+            RunState::Done(r) => write!(f, "Done(rmse {:.4})", r.rmse),
+            RunState::Failed(e) => write!(f, "Failed({e})"),
+        }
+    }
+}
+
+/// One model's rollout in a panel.
+#[derive(Debug)]
+pub struct ModelRun {
+    pub label: String,
+    pub kind: ModelKind,
+    pub state: RunState,
+    /// Time spent computing (inside `advance`/`finish`), the rollout's own cost.
+    pub work: Duration,
+}
+
+impl ModelRun {
+    /// The finished rollout, if done.
+    pub fn rollout(&self) -> Option<&Rollout> {
+        match &self.state {
+            RunState::Done(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    /// Fraction done, in [0, 1].
+    pub fn progress(&self) -> f64 {
+        match &self.state {
+            RunState::Running(_, p) => *p,
+            _ => 1.0,
+        }
+    }
+
+    fn is_running(&self) -> bool {
+        matches!(self.state, RunState::Running(..))
+    }
+}
+
+/// One of the two panels: a horizon and a rollout per loaded model.
+#[derive(Debug)]
+pub struct Panel {
+    pub horizon: usize,
+    pub runs: Vec<ModelRun>,
+}
+
+impl Panel {
+    /// True when every rollout of the panel is finished (or failed).
+    pub fn is_done(&self) -> bool {
+        self.runs.iter().all(|r| !r.is_running())
+    }
+
+    /// Mean progress over the panel's rollouts.
+    pub fn progress(&self) -> f64 {
+        if self.runs.is_empty() {
+            return 1.0;
+        }
+        self.runs.iter().map(ModelRun::progress).sum::<f64>() / self.runs.len() as f64
+    }
+}
+
+/// Reported once when all rollouts of a recomputation are finished.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DoneEvent {
+    /// From the recomputation's start to the last rollout finished.
+    pub batch: Duration,
+    /// From the playground's creation to the first panel complete (the first plot).
+    pub first_plot: Option<Duration>,
+}
+
+/// The whole state of the playground.
+pub struct Playground {
+    pub settings: Settings,
+    pub models: Vec<LoadedModel>,
+    pub episodes: Option<LoadedEpisodes>,
+    pub panels: [Panel; 2],
+    pub message: Option<Message>,
+    /// Increases with every recomputation of a panel.
+    pub generation: u64,
+    /// From creation to the first panel complete.
+    pub first_plot: Option<Duration>,
+    created: Instant,
+    batch_started: Instant,
+    batch_reported: bool,
+    similarity: SimilarityConfig,
+}
+
+impl Playground {
+    /// An empty playground (nothing loaded) with these settings.
+    pub fn new(settings: Settings) -> Self {
+        let settings = settings.sanitized();
+        let now = Instant::now();
+        Playground {
+            panels: settings.horizons.map(|horizon| Panel {
+                horizon,
+                runs: Vec::new(),
+            }),
+            settings,
+            models: Vec::new(),
+            episodes: None,
+            message: None,
+            generation: 0,
+            first_plot: None,
+            created: now,
+            batch_started: now,
+            batch_reported: true,
+            similarity: SimilarityConfig::default(),
+        }
+    }
+
+    /// A playground opened on the bundled models and episodes.
+    pub fn with_bundled(settings: Settings) -> Self {
+        let mut p = Playground::new(settings);
+        p.load_bundled();
+        p
+    }
+
+    /// Replaces what is loaded by the bundled content.
+    pub fn load_bundled(&mut self) {
+        self.models.clear();
+        self.episodes = None;
+        let mut errors = Vec::new();
+        let mut names = Vec::new();
+        for f in bundled::EPISODES.into_iter().chain(bundled::models()) {
+            match self.load_file(&format!("bundled {}", f.file), f.bytes) {
+                Ok(_) => names.push(if f.real {
+                    f.file.to_string()
+                } else {
+                    format!("{} (test fixture)", f.file)
+                }),
+                Err(e) => errors.push(e),
+            }
+        }
+        self.message = Some(if errors.is_empty() {
+            Message {
+                error: false,
+                text: format!("opened the bundled {}", names.join(", ")),
+            }
+        } else {
+            Message {
+                error: true,
+                text: errors.join("; "),
+            }
+        });
+        self.recompute();
+    }
+
+    /// Loads a model or episode file given as bytes (from a dialog, a drop, or bundled).
+    /// On failure nothing changes and [`message`](Self::message) says why.
+    pub fn load_bytes(&mut self, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
+        let r = self.load_file(name, bytes);
+        self.message = Some(match &r {
+            Ok(Loaded::Model(label)) => Message {
+                error: false,
+                text: format!("loaded `{name}` as the {label} model"),
+            },
+            Ok(Loaded::Episodes(n)) => Message {
+                error: false,
+                text: format!("loaded `{name}`: {n} episodes"),
+            },
+            Err(e) => Message {
+                error: true,
+                text: e.clone(),
+            },
+        });
+        if r.is_ok() {
+            self.recompute();
+        }
+        r
+    }
+
+    /// Loads without touching the message or recomputing.
+    fn load_file(&mut self, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
+        let as_model = match ForwardModel::from_bytes(bytes) {
+            Ok(m) => return self.add_model(name, m).map(Loaded::Model),
+            Err(e) => e.to_string(),
+        };
+        let as_episodes = match EpisodeSet::from_bytes(bytes) {
+            Ok(set) => return self.set_episodes(name, set).map(Loaded::Episodes),
+            Err(e) => e.to_string(),
+        };
+        if as_model.starts_with("not a safetensors file") && as_episodes.starts_with("not a safetensors file") {
+            return Err(format!(
+                "`{name}` is not a model or episode file: {as_model}; nothing changed"
+            ));
+        }
+        Err(format!("`{name}` is not a model or episode file (as a model: {as_model}; as episodes: {as_episodes}); nothing changed"))
+    }
+
+    fn add_model(&mut self, name: &str, model: ForwardModel) -> Result<String, String> {
+        let refuse = |why: String| Err(format!("refused the model `{name}`: {why}; nothing changed"));
+        if let Some(eps) = &self.episodes {
+            if let Err(e) = model.meta.check_matches(&eps.set) {
+                return refuse(format!("it does not match the loaded episodes `{}` ({e})", eps.source));
+            }
+        } else if let Some(other) = self.models.first() {
+            if let Some(why) = models_differ(&other.model, &model) {
+                return refuse(format!("it does not match the loaded {} model ({why})", other.label));
+            }
+        }
+        let kind = ModelKind::of(&model.meta.algorithm);
+        let label = match kind {
+            ModelKind::Sac => "SAC".to_string(),
+            ModelKind::Sl => "SL".to_string(),
+            ModelKind::Other => model.meta.algorithm.to_uppercase(),
+        };
+        let loaded = LoadedModel {
+            label: label.clone(),
+            source: name.to_string(),
+            kind,
+            model: Arc::new(model),
+        };
+        match self.models.iter_mut().find(|m| m.label == label) {
+            Some(slot) => *slot = loaded,
+            None => {
+                self.models.push(loaded);
+                self.models
+                    .sort_by_key(|m| (m.kind != ModelKind::Sac, m.kind != ModelKind::Sl, m.label.clone()));
+            }
+        }
+        Ok(label)
+    }
+
+    fn set_episodes(&mut self, name: &str, set: EpisodeSet) -> Result<usize, String> {
+        let refuse = |why: String| Err(format!("refused the episodes `{name}`: {why}; nothing changed"));
+        if set.episodes.is_empty() {
+            return refuse("the file holds no episodes".into());
+        }
+        if let Some(m) = self
+            .models
+            .iter()
+            .find_map(|m| m.model.meta.check_matches(&set).err().map(|e| (m, e)))
+        {
+            return refuse(format!(
+                "they do not match the loaded {} model ({}); clear the models first to switch systems",
+                m.0.label, m.1
+            ));
+        }
+        let n = set.episodes.len();
+        let keep = self.settings.episode.filter(|&i| i < n && self.episodes.is_none());
+        self.settings.episode = Some(keep.unwrap_or_else(|| longest(&set)));
+        self.episodes = Some(LoadedEpisodes {
+            source: name.to_string(),
+            set: Arc::new(set),
+        });
+        Ok(n)
+    }
+
+    /// Unloads all models (to switch to another system).
+    pub fn clear_models(&mut self) {
+        self.models.clear();
+        self.message = Some(Message {
+            error: false,
+            text: "cleared the models".into(),
+        });
+        self.recompute();
+    }
+
+    /// Shows episode `i`; recomputes both panels.
+    pub fn set_episode(&mut self, i: usize) {
+        let n = self.episodes.as_ref().map_or(0, |e| e.set.episodes.len());
+        if i < n && self.settings.episode != Some(i) {
+            self.settings.episode = Some(i);
+            self.recompute();
+        }
+    }
+
+    /// Sets panel `panel`'s horizon (clamped to 1..=MAX_HORIZON); recomputes that panel.
+    pub fn set_horizon(&mut self, panel: usize, h: usize) {
+        let h = h.clamp(1, MAX_HORIZON);
+        if panel < 2 && self.settings.horizons[panel] != h {
+            self.settings.horizons[panel] = h;
+            self.recompute_panel(panel);
+        }
+    }
+
+    /// Shows or hides a variable's plot (no recomputation needed).
+    pub fn set_shown(&mut self, var: &str, shown: bool) {
+        if shown {
+            self.settings.hidden.remove(var);
+        } else {
+            self.settings.hidden.insert(var.to_string());
+        }
+    }
+
+    /// The episode shown.
+    pub fn episode(&self) -> Option<&Episode> {
+        let eps = self.episodes.as_ref()?;
+        eps.set.episodes.get(self.settings.episode?)
+    }
+
+    /// Names of the target variables (the episodes' positions).
+    pub fn variables(&self) -> &[String] {
+        self.episodes.as_ref().map_or(&[], |e| &e.set.qpos_names)
+    }
+
+    /// Indices of the variables to plot (all when the user hid every one of them).
+    pub fn shown_variables(&self) -> Vec<usize> {
+        let vars = self.variables();
+        let shown: Vec<usize> = (0..vars.len())
+            .filter(|&j| !self.settings.hidden.contains(&vars[j]))
+            .collect();
+        if shown.is_empty() {
+            (0..vars.len()).collect()
+        } else {
+            shown
+        }
+    }
+
+    /// Restarts every panel's rollouts.
+    pub fn recompute(&mut self) {
+        for i in 0..2 {
+            self.recompute_panel(i);
+        }
+    }
+
+    /// Restarts panel `i`'s rollouts (one per loaded model) for the current episode.
+    pub fn recompute_panel(&mut self, i: usize) {
+        let h = self.settings.horizons[i];
+        let mut runs = Vec::new();
+        if let (Some(eps), Some(e)) = (&self.episodes, self.settings.episode) {
+            for m in &self.models {
+                let state = start_run(&m.model, &eps.set, e, h, self.similarity);
+                runs.push(ModelRun {
+                    label: m.label.clone(),
+                    kind: m.kind,
+                    state,
+                    work: Duration::ZERO,
+                });
+            }
+        }
+        self.panels[i] = Panel { horizon: h, runs };
+        self.generation += 1;
+        if self.batch_reported {
+            self.batch_started = Instant::now();
+        }
+        self.batch_reported = false;
+    }
+
+    /// True while some rollout is unfinished.
+    pub fn is_running(&self) -> bool {
+        self.panels.iter().any(|p| !p.is_done())
+    }
+
+    /// Advances the rollouts, panel by panel, for about `budget` of time (at least one
+    /// chunk of forward passes); true while work is left. The first panel finishes first, so its plots appear first.
+    pub fn step(&mut self, budget: Duration) -> bool {
+        let start = Instant::now();
+        let mut out_of_time = false;
+        for pi in 0..2 {
+            for ri in 0..self.panels[pi].runs.len() {
+                while !out_of_time && self.panels[pi].runs[ri].is_running() {
+                    advance(&mut self.panels[pi].runs[ri]);
+                    out_of_time = start.elapsed() >= budget;
+                }
+            }
+            if self.first_plot.is_none() && !self.panels[pi].runs.is_empty() && self.panels[pi].is_done() {
+                self.first_plot = Some(self.created.elapsed());
+            }
+        }
+        self.is_running()
+    }
+
+    /// Runs every rollout to the end (tests, benchmarks).
+    pub fn run_to_end(&mut self) {
+        while self.step(Duration::from_secs(3600)) {}
+    }
+
+    /// Once per recomputation, when all its rollouts are finished: the timings.
+    pub fn take_done_event(&mut self) -> Option<DoneEvent> {
+        if self.batch_reported || self.is_running() {
+            return None;
+        }
+        self.batch_reported = true;
+        Some(DoneEvent {
+            batch: self.batch_started.elapsed(),
+            first_plot: self.first_plot,
+        })
+    }
+}
+
+fn start_run(
+    model: &Arc<ForwardModel>,
+    set: &Arc<EpisodeSet>,
+    episode: usize,
+    h: usize,
+    sim: SimilarityConfig,
+) -> RunState {
+    let ep = &set.episodes[episode];
+    if ep.len() < 2 {
+        return RunState::Failed(format!(
+            "episode {} has {} rows; a rollout needs at least 2",
+            ep.name,
+            ep.len()
+        ));
+    }
+    let owner = RunOwner {
+        model: model.clone(),
+        set: set.clone(),
+        episode,
+    };
+    match RunCell::try_new(owner, |o| {
+        RolloutRun::new(&o.model, &o.set.episodes[o.episode], h, sim).map(Some)
+    }) {
+        Ok(cell) => RunState::Running(Box::new(cell), 0.0),
+        Err(e) => RunState::Failed(e.to_string()),
+    }
+}
+
+fn advance(run: &mut ModelRun) {
+    let t0 = Instant::now();
+    let RunState::Running(cell, progress) = &mut run.state else {
+        return;
+    };
+    let step = cell.with_dependent_mut(|_, r| {
+        let r = r.as_mut().expect("a running cell holds its run");
+        r.advance(CHUNK).map(|done| (done, r.progress()))
+    });
+    let next = match step {
+        Ok((false, p)) => {
+            *progress = p;
+            None
+        }
+        Ok((true, _)) => {
+            Some(
+                cell.with_dependent_mut(|_, r| match r.take().expect("a running cell holds its run").finish() {
+                    Ok(rollout) => RunState::Done(Box::new(rollout)),
+                    Err(e) => RunState::Failed(e.to_string()),
+                }),
+            )
+        }
+        Err(e) => Some(RunState::Failed(e.to_string())),
+    };
+    if let Some(s) = next {
+        run.state = s;
+    }
+    run.work += t0.elapsed();
+}
+
+/// Index of the longest episode (the default shown: the most to compare).
+fn longest(set: &EpisodeSet) -> usize {
+    (0..set.episodes.len())
+        .max_by_key(|&i| (set.episodes[i].len(), usize::MAX - i))
+        .unwrap_or(0)
+}
+
+/// Why two models cannot be shown side by side, if they cannot.
+fn models_differ(a: &ForwardModel, b: &ForwardModel) -> Option<String> {
+    let (a, b) = (&a.meta, &b.meta);
+    if a.env != b.env {
+        return Some(format!("{} vs {}", a.env, b.env));
+    }
+    if a.target_names != b.target_names || a.qvel_names != b.qvel_names || a.action_names != b.action_names {
+        return Some("their variables differ".into());
+    }
+    if (a.dt - b.dt).abs() > 1e-9 * a.dt.max(1.0) {
+        return Some(format!("dt {} s vs {} s", a.dt, b.dt));
+    }
+    None
+}

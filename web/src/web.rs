@@ -1,0 +1,82 @@
+//! Browser-only pieces: the file input, reading dropped files, and the signals for the
+//! browser test (page title, console, a status global).
+
+use eframe::egui;
+use eframe::wasm_bindgen::{closure::Closure, JsCast, JsValue};
+
+use crate::app::Inbox;
+
+/// Opens the browser's file dialog; chosen files arrive in `inbox`.
+pub fn open_file_dialog(inbox: Inbox, ctx: egui::Context) {
+    let Some(doc) = web_sys::window().and_then(|w| w.document()) else {
+        return;
+    };
+    let Ok(input) = doc
+        .create_element("input")
+        .map(|e| e.unchecked_into::<web_sys::HtmlInputElement>())
+    else {
+        return;
+    };
+    input.set_type("file");
+    input.set_multiple(true);
+    input.set_accept(".safetensors");
+    let el = input.clone();
+    let on_change = Closure::<dyn FnMut()>::new(move || {
+        let Some(files) = el.files() else { return };
+        for i in 0..files.length() {
+            let Some(file) = files.get(i) else { continue };
+            let (inbox, ctx) = (inbox.clone(), ctx.clone());
+            wasm_bindgen_futures::spawn_local(async move {
+                let r = wasm_bindgen_futures::JsFuture::from(file.array_buffer())
+                    .await
+                    .map(|buf| js_sys::Uint8Array::new(&buf).to_vec())
+                    .map_err(|e| format!("{e:?}"));
+                inbox.lock().unwrap().push((file.name(), r));
+                ctx.request_repaint();
+            });
+        }
+    });
+    input.set_onchange(Some(on_change.as_ref().unchecked_ref()));
+    on_change.forget();
+    input.click();
+}
+
+/// Reads a file dropped on the page; its bytes arrive in `inbox`.
+pub fn read_dropped(file: egui::DroppedFileHandle, name: String, inbox: Inbox, ctx: egui::Context) {
+    wasm_bindgen_futures::spawn_local(async move {
+        let r = file.bytes_async().await;
+        inbox.lock().unwrap().push((name, r));
+        ctx.request_repaint();
+    });
+}
+
+pub fn console_log(line: &str) {
+    web_sys::console::log_1(&JsValue::from_str(line));
+}
+
+/// Sets `window.rlsysidStatus` (JSON) and the page title ("… ready" once all rollouts
+/// are done); records `performance.now()` (ms since navigation) at the first complete plot
+/// (`window.rlsysidFirstPlotAt`) and when all rollouts are first done
+/// (`window.rlsysidReadyAt`).
+pub fn publish_status(json: &str, first_plot: bool, ready: bool) {
+    let Some(w) = web_sys::window() else { return };
+    let now = w.performance().map_or(f64::NAN, |p| p.now());
+    let set = |key: &str, v: &JsValue| {
+        let _ = js_sys::Reflect::set(&w, &JsValue::from_str(key), v);
+    };
+    let unset = |key: &str| js_sys::Reflect::get(&w, &JsValue::from_str(key)).map_or(true, |v| v.is_undefined());
+    set("rlsysidStatus", &JsValue::from_str(json));
+    if first_plot && unset("rlsysidFirstPlotAt") {
+        set("rlsysidFirstPlotAt", &JsValue::from_f64(now));
+    }
+    if ready && unset("rlsysidReadyAt") {
+        set("rlsysidReadyAt", &JsValue::from_f64(now));
+    }
+    if let Some(doc) = w.document() {
+        doc.set_title(if ready {
+            "rlsysid playground — ready"
+        } else {
+            "rlsysid playground — computing"
+        });
+    }
+}

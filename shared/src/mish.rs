@@ -11,13 +11,37 @@ use candle_core::{CpuStorage, CustomOp1, Layout, Shape, Tensor};
 /// Above this input mish(x) = x to f32 precision.
 const LINEAR_ABOVE: f32 = 20.0;
 
+/// eˣ in f32 to about 1 ulp (Cephes `expf`: e^x = 2^k · e^r, |r| ≤ ln2/2, degree-6
+/// polynomial). Why not `f32::exp`: that calls the platform's libm, a software routine in
+/// wasm and a different one natively; this is branch-free straight-line arithmetic that
+/// the compiler vectorises (SSE2 natively, simd128 in wasm) and that gives bit-identical
+/// results on both, which keeps native and wasm rollouts in step.
+#[inline(always)]
+pub fn fast_exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const ROUND: f32 = 12_582_912.0; // 1.5 · 2^23: adding and subtracting it rounds to an integer
+    let x = x.clamp(-87.0, 88.0);
+    let k = (x * LOG2E + ROUND) - ROUND;
+    let r = x - k * LN2_HI - k * LN2_LO;
+    let mut p = 1.987_569_1e-4f32;
+    p = p * r + 1.398_199_9e-3;
+    p = p * r + 8.333_452e-3;
+    p = p * r + 4.166_579_6e-2;
+    p = p * r + 1.666_666_5e-1;
+    p = p * r + 5.000_000_1e-1;
+    let e = p * r * r + r + 1.0;
+    e * f32::from_bits(((k as i32 + 127) as u32) << 23)
+}
+
 /// mish(x) for one value.
 #[inline]
 pub fn mish(x: f32) -> f32 {
     if x > LINEAR_ABOVE {
         return x;
     }
-    let e = x.exp();
+    let e = fast_exp(x);
     let n = e * (e + 2.0);
     x * n / (n + 2.0)
 }
@@ -28,7 +52,7 @@ pub fn mish_grad(x: f32) -> f32 {
     if x > LINEAR_ABOVE {
         return 1.0;
     }
-    let e = x.exp();
+    let e = fast_exp(x);
     let n = e * (e + 2.0);
     let t = n / (n + 2.0);
     let sig = e / (1.0 + e);
@@ -118,6 +142,21 @@ mod tests {
         }
         assert_eq!(mish(0.0), 0.0);
         assert!((mish(1.0) - 0.865_098_4).abs() < 1e-6);
+    }
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn fast_exp_is_accurate() {
+        let mut worst = 0.0f64;
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let want = (x as f64).exp();
+            worst = worst.max(((fast_exp(x) as f64 - want) / want).abs());
+            x += 0.0137;
+        }
+        assert!(worst < 3e-7, "max relative error {worst}");
+        assert_eq!(fast_exp(0.0), 1.0);
+        assert!(fast_exp(-1000.0) >= 0.0 && fast_exp(-1000.0) < 1e-37);
+        assert!(fast_exp(1000.0).is_finite());
     }
 
     #[wasm_bindgen_test(unsupported = test)]

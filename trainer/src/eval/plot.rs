@@ -61,7 +61,8 @@ pub fn encode_png(rgb: &[u8], w: u32, h: u32) -> anyhow::Result<Vec<u8>> {
 }
 
 /// RMSE (mean over episodes) against h on a log x axis, one line per model with a band of
-/// ± one standard deviation over episodes (clipped at 0).
+/// ± one standard deviation over episodes (clipped at 0); the y axis turns logarithmic when
+/// the models' means spread over more than a factor of 20.
 pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
     font();
     let (w, h) = (960u32, 600u32);
@@ -76,25 +77,54 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
         } else {
             (hmin / 2.0, hmin * 2.0)
         };
-        let ymax = r
+        let means = || {
+            r.entries
+                .iter()
+                .map(|e| e.rmse.mean)
+                .filter(|v| *v > 0.0 && v.is_finite())
+        };
+        let top = r
             .entries
             .iter()
             .map(|e| e.rmse.mean + e.rmse.std)
             .fold(0.0f64, f64::max)
-            .max(1e-6)
-            * 1.08;
+            .max(1e-6);
+        let bottom = means().fold(f64::INFINITY, f64::min).min(top);
+        // a model that diverges would flatten every other curve on a linear axis: past a
+        // 20-fold spread of the means the y axis is logarithmic (log10 plotted, labels in
+        // RMSE), with the band's lower edge floored at half the smallest mean
+        let log_y = means().fold(0.0f64, f64::max) / bottom > 20.0;
+        let floor = bottom / 2.0;
+        let fy = move |v: f64| if log_y { v.max(floor).log10() } else { v };
+        let (y0, y1) = if log_y {
+            (floor.log10(), top.log10() + 0.05)
+        } else {
+            (0.0, top * 1.08)
+        };
         let mut chart = ChartBuilder::on(&root)
             .caption(format!("{}: rollout RMSE vs rollout length h", r.env), (FONT_NAME, 22))
             .margin(14)
             .x_label_area_size(46)
             .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), 0f64..ymax)
+            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
             .map_err(err)?;
+        let y_label = move |v: &f64| {
+            if log_y {
+                format!("{:.3}", 10f64.powf(*v))
+            } else {
+                format!("{v:.2}")
+            }
+        };
         chart
             .configure_mesh()
             .x_desc("rollout length h (log scale)")
-            .y_desc("RMSE (scaled targets)")
+            .y_desc(if log_y {
+                "RMSE (scaled targets, log scale)"
+            } else {
+                "RMSE (scaled targets)"
+            })
             .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&y_label)
             .label_style((FONT_NAME, 15))
             .draw()
             .map_err(err)?;
@@ -105,21 +135,21 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
                 .iter()
                 .filter_map(|&h| r.entry(&m.label, h).map(|e| (h as f64, e.rmse)))
                 .collect();
-            let mut band: Vec<(f64, f64)> = pts.iter().map(|(h, s)| (*h, s.mean + s.std)).collect();
-            band.extend(pts.iter().rev().map(|(h, s)| (*h, (s.mean - s.std).max(0.0))));
+            let mut band: Vec<(f64, f64)> = pts.iter().map(|(h, s)| (*h, fy(s.mean + s.std))).collect();
+            band.extend(pts.iter().rev().map(|(h, s)| (*h, fy((s.mean - s.std).max(0.0)))));
             chart
                 .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18))))
                 .map_err(err)?;
             chart
                 .draw_series(LineSeries::new(
-                    pts.iter().map(|(h, s)| (*h, s.mean)),
+                    pts.iter().map(|(h, s)| (*h, fy(s.mean))),
                     c.stroke_width(3),
                 ))
                 .map_err(err)?
                 .label(format!("{} ({})", m.label, m.algorithm))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
             chart
-                .draw_series(pts.iter().map(|(h, s)| Circle::new((*h, s.mean), 4, c.filled())))
+                .draw_series(pts.iter().map(|(h, s)| Circle::new((*h, fy(s.mean)), 4, c.filled())))
                 .map_err(err)?;
         }
         chart
@@ -137,7 +167,8 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
 
 /// True (black) and predicted (one colour per model) positions of every target variable
 /// of `ep` at horizon `h`; grey vertical lines and dots on the truth mark the rows where
-/// each rollout restarts from the truth.
+/// each rollout restarts from the truth. The y range of each panel is the true range widened
+/// by at most one true span on each side (predictions beyond are clipped).
 pub fn trajectories(
     models: &[NamedModel],
     ep: &Episode,
@@ -154,7 +185,7 @@ pub fn trajectories(
         let root = BitMapBackend::with_buffer(&mut buf, (w, ht)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let title = format!(
-            "episode {} ({} rows), rollouts of h = {h}: true (black) vs {}",
+            "episode {} ({} rows), rollouts of h = {h}: true (black) vs {} (y clipped at ±1 true span)",
             ep.name,
             ep.len(),
             models.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", ")
@@ -165,14 +196,18 @@ pub fn trajectories(
         let resets: &[usize] = rollouts.first().map(|r| r.resets.as_slice()).unwrap_or(&[]);
         for (j, area) in panels.iter().enumerate() {
             let truth: Vec<f64> = (0..t).map(|r| ep.qpos_row(r)[j] as f64).collect();
-            let mut lo = truth.iter().copied().fold(f64::INFINITY, f64::min);
-            let mut hi = truth.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let t_lo = truth.iter().copied().fold(f64::INFINITY, f64::min);
+            let t_hi = truth.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            // predictions may leave the true range; beyond one true span above and below,
+            // they are clipped, so that a diverging model does not flatten the truth
+            let span = (t_hi - t_lo).max(1e-3);
+            let (mut lo, mut hi) = (t_lo, t_hi);
             for r in rollouts {
                 for row in 0..t {
                     let v = r.qpos[row * nq + j] as f64;
                     if v.is_finite() {
-                        lo = lo.min(v);
-                        hi = hi.max(v);
+                        lo = lo.min(v.max(t_lo - span));
+                        hi = hi.max(v.min(t_hi + span));
                     }
                 }
             }
@@ -190,6 +225,7 @@ pub fn trajectories(
                 .y_desc(name)
                 .x_desc(if j + 1 == nq { "row t" } else { "" })
                 .label_style((FONT_NAME, 13))
+                .x_label_formatter(&|v| format!("{v:.0}"))
                 .y_labels(4)
                 .draw()
                 .map_err(err)?;

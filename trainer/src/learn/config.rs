@@ -9,7 +9,7 @@ use super::sl::SlConfig;
 
 /// Rounds of the quick preset's supervised baseline: as many gradient steps as the
 /// quick SAC run makes (600 episodes × 10), at the paper's SL batch of 1024, i.e. 60 rounds
-/// of 100 mini-batches, ≈ 1 min on 2 cores for 3 × 128.
+/// of 100 mini-batches: ≈ 2 min on 2 shared cores for 3 × 128 on the bundled Hopper data.
 pub const QUICK_SL_ROUNDS: usize = 60;
 
 /// Everything that defines a training run.

@@ -21,7 +21,7 @@ enum Command {
     /// Export chosen episodes of a dataset into the browser's episode file.
     Export(cmd::export::Args),
     /// Train a forward model (SAC or supervised) on datasets.
-    Train(cmd::train::Args),
+    Train(Box<cmd::train::Args>),
     /// Roll a model out over episodes for a horizon and print the metrics.
     Demo(cmd::demo::Args),
     /// Evaluate models over rollout lengths h: tables (JSON, CSV, Markdown) and plots.

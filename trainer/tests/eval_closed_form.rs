@@ -21,8 +21,8 @@ fn set() -> EpisodeSet {
     let (nq, nv, na) = (6, 6, 3);
     let mut qpos = Vec::new();
     for t in 0..T {
-        for j in 0..nq {
-            qpos.push(0.5 * j as f32 + V[j] * t as f32);
+        for (j, v) in V.iter().enumerate() {
+            qpos.push(0.5 * j as f32 + v * t as f32);
         }
     }
     let qvel: Vec<f32> = (0..T * nv).map(|i| (i % 7) as f32 * 0.1).collect();
@@ -118,13 +118,8 @@ fn library_evaluation_matches_hand_rmse() {
             "h = {h}: pooled {} vs {overall}",
             e.rmse_pooled
         );
-        for j in 0..6 {
-            assert!(
-                close(e.rmse_per_var[j].mean, per[j]),
-                "h = {h}, var {j}: {} vs {}",
-                e.rmse_per_var[j].mean,
-                per[j]
-            );
+        for (j, (got, want)) in e.rmse_per_var.iter().zip(&per).enumerate() {
+            assert!(close(got.mean, *want), "h = {h}, var {j}: {} vs {want}", got.mean);
         }
         assert_eq!(e.episodes, 1);
         assert_eq!(e.rows, T - 1);

@@ -126,6 +126,7 @@ try {
   }
   const wallReadyMs = Date.now() - t0;
   const timing = await page.evaluate(() => ({
+    appStartPageMs: window.rlsysidAppStartAt ?? null,
     firstPlotPageMs: window.rlsysidFirstPlotAt ?? null,
     readyPageMs: window.rlsysidReadyAt ?? null,
     title: document.title,
@@ -177,10 +178,12 @@ try {
     wasm: wasmFiles[0],
     wasm_bytes: wasmBytes,
     page_load_ms: loadMs,
+    app_start_ms_since_navigation: timing.appStartPageMs && Math.round(timing.appStartPageMs),
     first_plot_ms_since_navigation: timing.firstPlotPageMs && Math.round(timing.firstPlotPageMs),
     ready_ms_since_navigation: timing.readyPageMs && Math.round(timing.readyPageMs),
     ready_ms_wall_from_goto: wallReadyMs,
     first_plot_ms_since_app_start: status?.first_plot_ms,
+    frames_drawn: status?.frames,
     episode: status?.episode,
     panels: status?.panels.map((p) => ({ horizon: p.horizon, runs: p.runs.map(({ label, rmse, similarity, work_ms }) => ({ label, rmse, similarity, work_ms })) })),
     pixels,
@@ -192,7 +195,8 @@ try {
   console.log(consoleLines.map((l) => `console ${l}`).join('\n'));
   console.log(
     `browser test: .wasm ${(wasmBytes / 1e6).toFixed(2)} MB; first plot ${result.first_plot_ms_since_navigation} ms after navigation ` +
-      `(${result.first_plot_ms_since_app_start} ms after the app started); all rollouts done ${result.ready_ms_since_navigation} ms after navigation`,
+      `(app started at ${result.app_start_ms_since_navigation} ms, first plot ${result.first_plot_ms_since_app_start} ms later, ` +
+      `${result.frames_drawn} frames); all rollouts done ${result.ready_ms_since_navigation} ms after navigation`,
   );
   for (const p of result.panels ?? []) {
     console.log(`  h = ${p.horizon}: ` + p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '));

@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex};
 
 use eframe::egui::{self, Color32, RichText};
 use egui_plot::{Line, LineStyle, Plot, PlotPoints, VLine};
-use web_time::Duration;
+use web_time::{Duration, Instant};
 
 use crate::state::{ModelKind, Playground, RunState, Settings, MAX_HORIZON};
 
@@ -18,10 +18,15 @@ pub const SL_COLOUR: Color32 = Color32::from_rgb(40, 120, 255);
 /// Any other model's colour.
 pub const OTHER_COLOUR: Color32 = Color32::from_rgb(60, 200, 90);
 /// Reset markers.
-const RESET_COLOUR: Color32 = Color32::from_rgb(110, 110, 110);
+const RESET_COLOUR: Color32 = Color32::from_rgb(150, 150, 150);
 
-/// Rollout work per frame while rollouts run: the rest of the frame draws.
-const WORK_PER_FRAME: Duration = Duration::from_millis(20);
+/// Rollout work per frame while rollouts run is about as long as the rest of the frame
+/// (drawing), within these bounds: half the time computes, and a slow renderer (software
+/// WebGL draws a frame of 12 plots in hundreds of ms) does not starve the rollouts.
+const MIN_WORK_PER_FRAME: Duration = Duration::from_millis(15);
+const MAX_WORK_PER_FRAME: Duration = Duration::from_millis(250);
+/// Rollout work before the first frame.
+const HEAD_START: Duration = Duration::from_millis(300);
 
 /// Files read asynchronously (web file input, dropped files on the web) wait here.
 pub type Inbox = Arc<Mutex<Vec<(String, Result<Vec<u8>, String>)>>>;
@@ -44,16 +49,25 @@ pub struct PlaygroundApp {
     /// The panels' plot areas (union of their plots), in points, for the browser test.
     plot_rects: [Option<egui::Rect>; 2],
     last_status: String,
+    /// Start of the previous frame and the rollout work done in it.
+    last_frame: Option<(Instant, Duration)>,
+    frames: u64,
 }
 
 impl PlaygroundApp {
     pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
         cc.egui_ctx.set_theme(egui::Theme::Dark);
+        #[cfg(target_arch = "wasm32")]
+        crate::web::mark("rlsysidAppStartAt");
         let settings: Settings = cc
             .storage
             .and_then(|s| eframe::get_value(s, eframe::APP_KEY))
             .unwrap_or_default();
-        PlaygroundApp::from_state(Playground::with_bundled(settings))
+        let mut state = Playground::with_bundled(settings);
+        // Before the first frame (which is slow to draw in a software renderer), a head
+        // start: the first panel's rollouts usually finish here.
+        state.step(HEAD_START);
+        PlaygroundApp::from_state(state)
     }
 
     pub fn from_state(state: Playground) -> Self {
@@ -63,6 +77,8 @@ impl PlaygroundApp {
             path: String::new(),
             plot_rects: [None; 2],
             last_status: String::new(),
+            last_frame: None,
+            frames: 0,
         }
     }
 
@@ -268,21 +284,34 @@ impl PlaygroundApp {
             .auto_shrink([false, false])
             .show(ui, |ui| {
                 for (n, &j) in vars.iter().enumerate() {
+                    let nq = ep.nq;
+                    let (lo, hi) = min_max((0..ep.len()).map(|t| ep.qpos[t * nq + j]));
+                    let span = (hi - lo).max(1e-3);
+                    // The view follows the truth: predictions are shown in full unless they
+                    // leave it by more than its own span (a diverging rollout), then they run
+                    // off-scale (zoom out to follow them; double-click resets).
+                    let (mut y0, mut y1) = (lo, hi);
                     let mut caption = names[j].clone();
                     for run in &panel.runs {
                         if let Some(r) = run.rollout() {
-                            caption.push_str(&format!(
-                                "   {} RMSE {:.4}",
-                                run.label,
-                                r.rmse_per_var.get(j).copied().unwrap_or(f64::NAN)
-                            ));
+                            let (plo, phi) = min_max((0..r.len).map(|t| r.qpos[t * r.nq + j]));
+                            y0 = y0.min(plo.max(lo - span));
+                            y1 = y1.max(phi.min(hi + span));
+                            let off = if plo < lo - span || phi > hi + span {
+                                " (off-scale)"
+                            } else {
+                                ""
+                            };
+                            let e = r.rmse_per_var.get(j).copied().unwrap_or(f64::NAN);
+                            caption.push_str(&format!("   {} RMSE {e:.4}{off}", run.label));
                         }
                     }
+                    let pad = 0.08 * (y1 - y0).max(1e-3);
                     ui.label(RichText::new(caption).small());
-                    let nq = ep.nq;
                     let truth: PlotPoints = (0..ep.len()).map(|t| [t as f64, ep.qpos[t * nq + j] as f64]).collect();
-                    let resp = Plot::new(("plot", pi, j))
+                    let resp = Plot::new(("plot", pi, j, self.state.settings.episode))
                         .height(per)
+                        .default_y_bounds((y0 - pad) as f64, (y1 + pad) as f64)
                         .link_axis(link, [true, false])
                         .show_axes([n + 1 == vars.len(), true])
                         .allow_scroll(false)
@@ -292,7 +321,7 @@ impl PlaygroundApp {
                                     VLine::new("reset", r as f64)
                                         .color(RESET_COLOUR)
                                         .width(1.0)
-                                        .style(LineStyle::dashed_loose())
+                                        .style(LineStyle::dashed_dense())
                                         .allow_hover(false),
                                 );
                             }
@@ -359,6 +388,7 @@ impl PlaygroundApp {
         serde_json::json!({
             "ready": !s.is_running() && s.panels.iter().all(|p| !p.runs.is_empty()),
             "first_plot_ms": s.first_plot.map(ms),
+            "frames": self.frames,
             "episode": s.episode().map(|e| serde_json::json!({"name": e.name, "len": e.len()})),
             "true_colour": TRUE_COLOUR.to_array(),
             "panels": panels,
@@ -376,10 +406,18 @@ impl eframe::App for PlaygroundApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
         self.receive_files(&ctx);
+        let now = Instant::now();
+        let mut work = Duration::ZERO;
         if self.state.is_running() {
-            self.state.step(WORK_PER_FRAME);
+            let drawing = self
+                .last_frame
+                .map_or(Duration::ZERO, |(t, w)| now.duration_since(t).saturating_sub(w));
+            self.state.step(drawing.clamp(MIN_WORK_PER_FRAME, MAX_WORK_PER_FRAME));
+            work = now.elapsed();
             ctx.request_repaint();
         }
+        self.last_frame = Some((now, work));
+        self.frames += 1;
         egui::Panel::top("controls").show(ui, |ui| {
             ui.add_space(4.0);
             self.controls(ui);
@@ -409,5 +447,17 @@ impl eframe::App for PlaygroundApp {
                 Color32::WHITE,
             );
         }
+    }
+}
+
+/// Smallest and largest finite value (0, 0 when there is none).
+fn min_max(xs: impl Iterator<Item = f32>) -> (f32, f32) {
+    let (lo, hi) = xs
+        .filter(|x| x.is_finite())
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    if lo <= hi {
+        (lo, hi)
+    } else {
+        (0.0, 0.0)
     }
 }

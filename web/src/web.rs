@@ -80,3 +80,10 @@ pub fn publish_status(json: &str, first_plot: bool, ready: bool) {
         });
     }
 }
+
+/// Sets `window[key]` to `performance.now()` (ms since navigation).
+pub fn mark(key: &str) {
+    let Some(w) = web_sys::window() else { return };
+    let now = w.performance().map_or(f64::NAN, |p| p.now());
+    let _ = js_sys::Reflect::set(&w, &JsValue::from_str(key), &JsValue::from_f64(now));
+}

@@ -4,7 +4,10 @@
 // checks that both panels' plots are drawn (pixels of the true and predicted series'
 // colours inside each panel's plot area) and that the console shows no error.
 //
-//   node tests/browser/run.mjs [--no-build] [--keep-open]
+//   node tests/browser/run.mjs [--no-build] [--no-bench] [--keep-open]
+//
+// After the checks it reloads the page with `?bench=7`, which times the core's rollout of
+// each bundled model at h = 50 and 500 in wasm (best and median of 7).
 //
 // Exits non-zero on any failure. Writes target/browser/result.json with the timings.
 
@@ -170,7 +173,20 @@ try {
     });
   }
 
-  // 7. Console.
+  // 7. The core's rollout timed in wasm (`?bench=N`, the same call as the native
+  // `cargo run --release -p rlsysid-web --no-default-features --example bench_rollout`).
+  let wasmBench = null;
+  if (!args.has('--no-bench')) {
+    await page.goto(`${base}?bench=7`, { waitUntil: 'load' });
+    try {
+      await page.waitForFunction(() => window.rlsysidBench, null, { timeout: READY_TIMEOUT_MS, polling: 200 });
+      wasmBench = JSON.parse(await page.evaluate(() => window.rlsysidBench));
+    } catch (e) {
+      fail(`the wasm benchmark did not finish (${e.message.split('\n')[0]})`);
+    }
+  }
+
+  // 8. Console.
   for (const e of errors) fail(`console: ${e}`);
 
   const result = {
@@ -187,6 +203,7 @@ try {
     episode: status?.episode,
     panels: status?.panels.map((p) => ({ horizon: p.horizon, runs: p.runs.map(({ label, rmse, similarity, work_ms }) => ({ label, rmse, similarity, work_ms })) })),
     pixels,
+    wasm_bench: wasmBench,
     console: consoleLines,
     failures,
     screenshot: path.relative(root, shotPath),
@@ -200,6 +217,9 @@ try {
   );
   for (const p of result.panels ?? []) {
     console.log(`  h = ${p.horizon}: ` + p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '));
+  }
+  for (const b of wasmBench ?? []) {
+    console.log(`  wasm rollout ${b.model} h = ${b.horizon} (${b.episode_len} steps): best ${b.best_ms.toFixed(1)} ms, median ${b.median_ms.toFixed(1)} ms`);
   }
   console.log(`  screenshot: ${result.screenshot}`);
   if (args.has('--keep-open')) await new Promise(() => {});

@@ -1,35 +1,32 @@
-//! Native timing of the playground's rollouts, to set beside the browser's (the browser
-//! test reports each rollout's `work_ms`): the bundled models on the bundled episode the
-//! playground opens on (the longest), h = 50 and h = 500, through the playground's chunked
-//! path and through the core's `rollout` directly.
+//! Native timing of the playground's rollouts, to set beside the browser's
+//! (`node tests/browser/run.mjs` runs the same [`Playground::bench`] in wasm): the bundled
+//! models on the bundled episode the playground opens on (the longest), h = 50 and h = 500,
+//! the core's whole-episode `rollout`; then the playground's chunked path.
 //!
-//!   cargo run --release -p rlsysid-web --example bench_rollout [-- REPEATS]
+//!   RAYON_NUM_THREADS=1 cargo run --release -p rlsysid-web --no-default-features --example bench_rollout [-- REPEATS]
+//!
+//! (the native app runs rollouts on one thread, as here with `RAYON_NUM_THREADS=1`; without
+//! it candle spreads each small matmul over all cores, which is slower).
 
 use std::time::Instant;
 
-use rlsysid_core::{rollout, SimilarityConfig};
 use rlsysid_web::{Playground, Settings};
 
 fn main() {
-    let repeats: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let repeats: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(7);
     let mut p = Playground::with_bundled(Settings::default());
-    let ep = p.episode().expect("bundled episodes").clone();
-    println!("episode {} ({} steps); {repeats} repeats, best time", ep.name, ep.len());
-    for m in &p.models {
-        for h in [50, 500] {
-            let mut best = f64::INFINITY;
-            let mut r = None;
-            for _ in 0..repeats {
-                let t = Instant::now();
-                r = Some(rollout(&m.model, &ep, h, &SimilarityConfig::default()).expect("rollout"));
-                best = best.min(t.elapsed().as_secs_f64() * 1e3);
-            }
-            let r = r.unwrap();
-            println!(
-                "native rollout  {:<10} h = {h:>3}: {best:8.2} ms  (RMSE {:.4}, mean rollout-end similarity {:.3})",
-                m.label, r.rmse, r.mean_rollout_reward
-            );
-        }
+    let ep = p.episode().expect("bundled episodes");
+    let threads = std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all cores".into());
+    println!(
+        "episode {} ({} steps); best and median of {repeats}; threads: {threads}",
+        ep.name,
+        ep.len()
+    );
+    for r in p.bench(&[50, 500], repeats) {
+        println!(
+            "native rollout  {:<10} h = {:>3}: best {:8.2} ms, median {:8.2} ms  (RMSE {:.4})",
+            r.model, r.horizon, r.best_ms, r.median_ms, r.rmse
+        );
     }
     let t = Instant::now();
     p.run_to_end();

@@ -52,6 +52,8 @@ pub struct PlaygroundApp {
     /// Start of the previous frame and the rollout work done in it.
     last_frame: Option<(Instant, Duration)>,
     frames: u64,
+    #[cfg_attr(not(target_arch = "wasm32"), allow(dead_code))]
+    bench_done: bool,
 }
 
 impl PlaygroundApp {
@@ -79,6 +81,7 @@ impl PlaygroundApp {
             last_status: String::new(),
             last_frame: None,
             frames: 0,
+            bench_done: false,
         }
     }
 
@@ -344,6 +347,13 @@ impl PlaygroundApp {
     /// Tells the page (title, console, a status global) how the rollouts stand.
     fn signal(&mut self) {
         if let Some(ev) = self.state.take_done_event() {
+            #[cfg(target_arch = "wasm32")]
+            if let Some(repeats) = crate::web::bench_requested().filter(|_| !self.bench_done) {
+                // `?bench=N`: time the core's rollout in wasm, as the native example does.
+                self.bench_done = true;
+                let rows = self.state.bench(&[50, 500], repeats);
+                crate::web::publish_bench(&serde_json::to_string(&rows).unwrap_or_default());
+            }
             let first = ev
                 .first_plot
                 .map_or("n/a".to_string(), |d| format!("{:.0}", d.as_secs_f64() * 1e3));

@@ -2,6 +2,11 @@
 
 #[cfg(not(target_arch = "wasm32"))]
 fn main() -> eframe::Result {
+    // Rollouts are batches of a few rows: candle's multithreaded matmul only adds overhead
+    // there (1.6× slower at h = 500 on 2 cores), so one thread unless told otherwise.
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        std::env::set_var("RAYON_NUM_THREADS", "1");
+    }
     let options = eframe::NativeOptions {
         viewport: eframe::egui::ViewportBuilder::default()
             .with_title("rlsysid playground")

@@ -87,3 +87,20 @@ pub fn mark(key: &str) {
     let now = w.performance().map_or(f64::NAN, |p| p.now());
     let _ = js_sys::Reflect::set(&w, &JsValue::from_str(key), &JsValue::from_f64(now));
 }
+
+/// `N` when the page's address asks for `?bench=N` (or `?bench`: 7).
+pub fn bench_requested() -> Option<usize> {
+    let search = web_sys::window()?.location().search().ok()?;
+    let v = search
+        .trim_start_matches('?')
+        .split('&')
+        .find_map(|kv| kv.strip_prefix("bench"))?;
+    Some(v.strip_prefix('=').and_then(|n| n.parse().ok()).unwrap_or(7))
+}
+
+/// Sets `window.rlsysidBench` (JSON rows of [`crate::state::BenchRow`]).
+pub fn publish_bench(json: &str) {
+    let Some(w) = web_sys::window() else { return };
+    let _ = js_sys::Reflect::set(&w, &JsValue::from_str("rlsysidBench"), &JsValue::from_str(json));
+    console_log(&format!("rlsysid: bench {json}"));
+}

@@ -2,9 +2,11 @@
 // web/dist on 127.0.0.1, opens it in headless Chromium (WebGL2 on SwiftShader), waits for
 // the app to say its rollouts are done, screenshots it to target/browser/playground.png and
 // checks that both panels' plots are drawn (pixels of the true and predicted series'
-// colours inside each panel's plot area) and that the console shows no error.
+// colours inside each panel's plot area) and that the console shows no error. Then it gives
+// the app files the browser's ways (file dialog, drag and drop): a non-model file must
+// change nothing and say so, a matching model must be added.
 //
-//   node tests/browser/run.mjs [--no-build] [--no-bench] [--keep-open]
+//   node tests/browser/run.mjs [--no-build] [--no-files] [--no-bench] [--keep-open]
 //
 // After the checks it reloads the page with `?bench=7`, which times the core's rollout of
 // each bundled model at h = 50 and 500 in wasm (best and median of 7).
@@ -173,7 +175,63 @@ try {
     });
   }
 
-  // 7. The core's rollout timed in wasm (`?bench=N`, the same call as the native
+  // 7. Files from the user, the browser's own ways: a file that is not a model or episode
+  // file, by the file dialog and by drag and drop, changes nothing and says so; a Hopper
+  // model dropped on the page is added as a third model.
+  const interactions = [];
+  if (status && !args.has('--no-files')) {
+    const getStatus = async () => JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+    const rmses = (st) => JSON.stringify(st.panels.map((p) => p.runs.map((r) => [r.label, r.rmse])));
+    const waitMessage = async (needle) => {
+      await page.waitForFunction((n) => (JSON.parse(window.rlsysidStatus).message ?? '').includes(n), needle, { timeout: 30_000, polling: 100 });
+      return getStatus();
+    };
+    const before = await getStatus();
+    const junk = Buffer.from('these are notes, not a model\n');
+    // (a) the file dialog
+    try {
+      const [x0, y0, x1, y1] = before.open_button;
+      const [chooser] = await Promise.all([
+        page.waitForEvent('filechooser', { timeout: 10_000 }),
+        page.mouse.click((x0 + x1) / 2, (y0 + y1) / 2),
+      ]);
+      await chooser.setFiles({ name: 'notes.txt', mimeType: 'text/plain', buffer: junk });
+      const st = await waitMessage('notes.txt');
+      const ok = st.message_is_error && st.message.includes('nothing changed') && rmses(st) === rmses(before) && st.generation === before.generation;
+      interactions.push({ what: 'file dialog: notes.txt', ok, message: st.message });
+      if (!ok) fail(`file dialog with a non-model file: expected an error and no change, got "${st.message}"`);
+    } catch (e) {
+      fail(`file dialog: ${e.message.split('\n')[0]}`);
+    }
+    // (b) drag and drop
+    const drop = async (name, bytes) => {
+      const dt = await page.evaluateHandle(({ name, data }) => {
+        const dt = new DataTransfer();
+        dt.items.add(new File([Uint8Array.from(atob(data), (c) => c.charCodeAt(0))], name));
+        return dt;
+      }, { name, data: bytes.toString('base64') });
+      await page.dispatchEvent('#the_canvas_id', 'drop', { dataTransfer: dt });
+    };
+    try {
+      await drop('junk.bin', Buffer.alloc(64, 0xff));
+      const st = await waitMessage('junk.bin');
+      const ok = st.message_is_error && rmses(st) === rmses(before) && st.generation === before.generation;
+      interactions.push({ what: 'drop: junk.bin', ok, message: st.message });
+      if (!ok) fail(`dropping a non-model file: expected an error and no change, got "${st.message}"`);
+      await drop('fixture-model.safetensors', fs.readFileSync(path.join(root, 'tests/fixtures/fixture-model.safetensors')));
+      const st2 = await waitMessage('fixture-model.safetensors');
+      await page.waitForFunction(() => JSON.parse(window.rlsysidStatus).ready, null, { timeout: READY_TIMEOUT_MS, polling: 100 });
+      const st3 = await getStatus();
+      const n = before.panels[0].runs.length + 1;
+      const ok2 = !st2.message_is_error && st3.panels.every((p) => p.runs.length === n && p.runs.every((r) => r.done));
+      interactions.push({ what: 'drop: fixture-model.safetensors', ok: ok2, message: st2.message });
+      if (!ok2) fail(`dropping a matching model: expected ${n} rollouts per panel, got "${st2.message}"`);
+    } catch (e) {
+      fail(`drag and drop: ${e.message.split('\n')[0]}`);
+    }
+  }
+
+  // 8. The core's rollout timed in wasm (`?bench=N`, the same call as the native
   // `cargo run --release -p rlsysid-web --no-default-features --example bench_rollout`).
   let wasmBench = null;
   if (!args.has('--no-bench')) {
@@ -186,7 +244,7 @@ try {
     }
   }
 
-  // 8. Console.
+  // 9. Console.
   for (const e of errors) fail(`console: ${e}`);
 
   const result = {
@@ -203,6 +261,7 @@ try {
     episode: status?.episode,
     panels: status?.panels.map((p) => ({ horizon: p.horizon, runs: p.runs.map(({ label, rmse, similarity, work_ms }) => ({ label, rmse, similarity, work_ms })) })),
     pixels,
+    interactions,
     wasm_bench: wasmBench,
     console: consoleLines,
     failures,
@@ -218,6 +277,7 @@ try {
   for (const p of result.panels ?? []) {
     console.log(`  h = ${p.horizon}: ` + p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '));
   }
+  for (const i of interactions) console.log(`  ${i.ok ? 'ok' : 'FAILED'}: ${i.what} -> ${i.message}`);
   for (const b of wasmBench ?? []) {
     console.log(`  wasm rollout ${b.model} h = ${b.horizon} (${b.episode_len} steps): best ${b.best_ms.toFixed(1)} ms, median ${b.median_ms.toFixed(1)} ms`);
   }

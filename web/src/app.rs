@@ -48,6 +48,8 @@ pub struct PlaygroundApp {
     path: String,
     /// The panels' plot areas (union of their plots), in points, for the browser test.
     plot_rects: [Option<egui::Rect>; 2],
+    /// Web: where the file-dialog button is (for the browser test).
+    open_button: Option<egui::Rect>,
     last_status: String,
     /// Start of the previous frame and the rollout work done in it.
     last_frame: Option<(Instant, Duration)>,
@@ -78,6 +80,7 @@ impl PlaygroundApp {
             inbox: Inbox::default(),
             path: String::new(),
             plot_rects: [None; 2],
+            open_button: None,
             last_status: String::new(),
             last_frame: None,
             frames: 0,
@@ -158,8 +161,12 @@ impl PlaygroundApp {
             }
             ui.separator();
             #[cfg(target_arch = "wasm32")]
-            if ui.button("Open model or episode files…").clicked() {
-                crate::web::open_file_dialog(self.inbox.clone(), ui.ctx().clone());
+            {
+                let b = ui.button("Open model or episode files…");
+                self.open_button = Some(b.rect);
+                if b.clicked() {
+                    crate::web::open_file_dialog(self.inbox.clone(), ui.ctx().clone());
+                }
             }
             #[cfg(not(target_arch = "wasm32"))]
             {
@@ -403,6 +410,9 @@ impl PlaygroundApp {
             "true_colour": TRUE_COLOUR.to_array(),
             "panels": panels,
             "message": s.message.as_ref().map(|m| m.text.clone()),
+            "message_is_error": s.message.as_ref().map(|m| m.error),
+            "open_button": self.open_button.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+            "generation": s.generation,
         })
         .to_string()
     }

@@ -318,8 +318,9 @@ impl Playground {
             Err(e) => e.to_string(),
         };
         if as_model.starts_with("not a safetensors file") && as_episodes.starts_with("not a safetensors file") {
+            let detail = as_model.split_once("): ").map_or(as_model.as_str(), |(_, d)| d);
             return Err(format!(
-                "`{name}` is not a model or episode file: {as_model}; nothing changed"
+                "`{name}` is not a model or episode file (not a safetensors file: {detail}); nothing changed"
             ));
         }
         Err(format!("`{name}` is not a model or episode file (as a model: {as_model}; as episodes: {as_episodes}); nothing changed"))

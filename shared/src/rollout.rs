@@ -82,6 +82,12 @@ impl<'a> RolloutRun<'a> {
             )));
         }
         let t = ep.len();
+        if t < 2 {
+            return Err(CoreError::Invalid(format!(
+                "episode {} has {t} rows; a rollout needs at least 2",
+                ep.name
+            )));
+        }
         let segments: Vec<Segment> = (0..t - 1)
             .step_by(horizon)
             .map(|t0| Segment {

@@ -15,12 +15,7 @@ fn main() -> anyhow::Result<()> {
         args.next()
             .ok_or_else(|| anyhow::anyhow!("usage: bench_load FILE [REPS]"))?,
     );
-    let reps: usize = args
-        .next()
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(7)
-        .max(1);
+    let reps: usize = args.next().map(|s| s.parse()).transpose()?.unwrap_or(7).max(1);
     let opts = LoadOptions {
         min_len: 1,
         ..LoadOptions::default()

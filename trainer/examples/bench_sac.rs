@@ -28,13 +28,10 @@ fn median(v: &mut [f64]) -> f64 {
 fn main() -> anyhow::Result<()> {
     let threads: usize = arg("--threads", 2);
     std::env::set_var("RAYON_NUM_THREADS", threads.to_string());
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build_global();
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global();
     let iters: usize = arg("--iters", 20);
     let warmup: usize = arg("--warmup", 3);
-    let (window, row, act): (usize, usize, usize) =
-        (arg("--window", 20), arg("--row", 14), arg("--act", 6));
+    let (window, row, act): (usize, usize, usize) = (arg("--window", 20), arg("--row", 14), arg("--act", 6));
     let hidden: Vec<usize> = arg("--hidden", "512,512,512,512,512,512".to_string())
         .split(',')
         .filter_map(|s| s.parse().ok())
@@ -51,17 +48,13 @@ fn main() -> anyhow::Result<()> {
     };
     let mut sac = Sac::new(actor, cfg, 1)?;
     let mut rng = Rng::new(9);
-    let mut u = |lo: f64, hi: f64, k: usize| -> Vec<f32> {
-        (0..k).map(|_| rng.uniform_range(lo, hi) as f32).collect()
-    };
+    let mut u = |lo: f64, hi: f64, k: usize| -> Vec<f32> { (0..k).map(|_| rng.uniform_range(lo, hi) as f32).collect() };
     let batch = Batch {
         size: b,
         obs_act: u(-1.0, 1.0, b * (obs + act)),
         next_obs: u(-1.0, 1.0, b * obs),
         reward: u(-1.0, 0.0, b),
-        done: (0..b)
-            .map(|i| if i % 100 == 0 { 1.0 } else { 0.0 })
-            .collect(),
+        done: (0..b).map(|i| if i % 100 == 0 { 1.0 } else { 0.0 }).collect(),
     };
     for _ in 0..warmup {
         sac.update(&batch)?;

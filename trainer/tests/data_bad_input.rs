@@ -15,8 +15,7 @@ fn load_err(p: &Path, opts: &LoadOptions) -> String {
         .to_string();
     assert!(!e.contains('\n'), "one line: {e}");
     assert!(
-        e.contains(&p.display().to_string())
-            || e.contains(&*p.file_name().unwrap().to_string_lossy()),
+        e.contains(&p.display().to_string()) || e.contains(&*p.file_name().unwrap().to_string_lossy()),
         "names the file: {e}"
     );
     e
@@ -49,12 +48,7 @@ fn not_an_hdf5_file() {
     let dir = support::temp_dir("bad-nothdf5");
     let p = dir.join("text.hdf5");
     std::fs::write(&p, "observations,actions\n1,2\n").unwrap();
-    check(
-        &p,
-        &LoadOptions::default(),
-        &[],
-        &["text.hdf5", "not an HDF5 file"],
-    );
+    check(&p, &LoadOptions::default(), &[], &["text.hdf5", "not an HDF5 file"]);
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -65,12 +59,7 @@ fn truncated_hdf5_file() {
     let p = dir.join("cut.hdf5");
     let bytes = std::fs::read(support::data_dir().join("hopper-test-v2.hdf5")).unwrap();
     std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
-    check(
-        &p,
-        &LoadOptions::default(),
-        &[],
-        &["cut.hdf5", "truncated HDF5 file"],
-    );
+    check(&p, &LoadOptions::default(), &[], &["cut.hdf5", "truncated HDF5 file"]);
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -108,11 +97,7 @@ fn keys_whose_lengths_disagree() {
         &p,
         &LoadOptions::default(),
         &[],
-        &[
-            "short.hdf5",
-            "`observations` has 20 rows",
-            "`actions` has 17",
-        ],
+        &["short.hdf5", "`observations` has 20 rows", "`actions` has 17"],
     );
     let _ = std::fs::remove_dir_all(dir);
 }
@@ -133,13 +118,7 @@ fn nan_and_infinite_values() {
             ..Default::default()
         },
         &["--min-len", "2", "--no-check"],
-        &[
-            "nan.hdf5",
-            "`infos/qpos`",
-            "non-finite",
-            "row 5",
-            "column 2",
-        ],
+        &["nan.hdf5", "`infos/qpos`", "non-finite", "row 5", "column 2"],
     );
     let mut r = Raw::hopper(20);
     r.actions[13 * 3] = f32::INFINITY;
@@ -172,12 +151,7 @@ fn no_episode_left_after_the_length_filter() {
             ..Default::default()
         },
         &["--min-len", "11"],
-        &[
-            "short-eps.hdf5",
-            "3 episodes",
-            "longest 10",
-            "lower --min-len",
-        ],
+        &["short-eps.hdf5", "3 episodes", "longest 10", "lower --min-len"],
     );
     let _ = std::fs::remove_dir_all(dir);
 }

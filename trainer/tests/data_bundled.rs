@@ -57,11 +57,7 @@ fn bundled_files_split_where_terminals_or_timeouts_say() {
             // first and last rows are the raw rows at the boundaries (nothing glued/shifted)
             for (row, t) in [(0, start), (len - 1, start + len - 1)] {
                 let want: Vec<f32> = qpos.row(t).iter().map(|&x| x as f32).collect();
-                assert_eq!(
-                    e.qpos_row(row),
-                    want.as_slice(),
-                    "{name} episode {k} row {row}"
-                );
+                assert_eq!(e.qpos_row(row), want.as_slice(), "{name} episode {k} row {row}");
             }
         }
         // the paper's filter (500) keeps what the raw lengths say
@@ -87,19 +83,11 @@ fn bundled_counts_match_the_data_readme() {
         let info = inspect(&support::data_dir().join(name), None).unwrap();
         assert_eq!(info.env, Some(env));
         assert_eq!(
-            (
-                info.episodes,
-                info.lengths.at_least_100,
-                info.lengths.at_least_500
-            ),
+            (info.episodes, info.lengths.at_least_100, info.lengths.at_least_500),
             (n, n100, n500),
             "{name}"
         );
-        assert!(
-            info.consistency.passed,
-            "{name}: {:?}",
-            info.consistency.problem
-        );
+        assert!(info.consistency.passed, "{name}: {:?}", info.consistency.problem);
         assert_eq!(info.ranges.len(), 2 * env.nq() + env.act_dim());
     }
 }
@@ -107,10 +95,7 @@ fn bundled_counts_match_the_data_readme() {
 #[test]
 fn two_files_combine_in_order() {
     let d = support::data_dir();
-    let paths = [
-        d.join("hopper-train-v2.hdf5"),
-        d.join("hopper-test-v2.hdf5"),
-    ];
+    let paths = [d.join("hopper-train-v2.hdf5"), d.join("hopper-test-v2.hdf5")];
     let opts = LoadOptions {
         min_len: 100,
         ..Default::default()
@@ -127,10 +112,7 @@ fn two_files_combine_in_order() {
 #[test]
 fn files_of_different_envs_are_refused() {
     let d = support::data_dir();
-    let paths = [
-        d.join("hopper-test-v2.hdf5"),
-        d.join("walker2d-test-v2.hdf5"),
-    ];
+    let paths = [d.join("hopper-test-v2.hdf5"), d.join("walker2d-test-v2.hdf5")];
     let e = load_datasets(&paths, &LoadOptions::default()).unwrap_err();
     assert!(matches!(e, DataError::MixedEnvs { .. }), "{e}");
     let m = e.to_string();
@@ -176,10 +158,7 @@ fn the_env_override_must_fit_the_dimensions() {
     )
     .unwrap_err();
     let m = e.to_string();
-    assert!(
-        m.contains("--env says Walker2d") && m.contains("obs 11"),
-        "{m}"
-    );
+    assert!(m.contains("--env says Walker2d") && m.contains("obs 11"), "{m}");
     // naming the env the file holds is fine
     let w = support::data_dir().join("walker2d-test-v2.hdf5");
     let set = load_datasets(

@@ -10,10 +10,7 @@ use rlsysid_core::EpisodeSet;
 fn export_round_trips_the_chosen_episodes_exactly() {
     let dir = support::temp_dir("export");
     let d = support::data_dir();
-    let (train, test) = (
-        d.join("hopper-train-v2.hdf5"),
-        d.join("hopper-test-v2.hdf5"),
-    );
+    let (train, test) = (d.join("hopper-train-v2.hdf5"), d.join("hopper-test-v2.hdf5"));
     let out = dir.join("eps.safetensors");
     let (ok, stdout, stderr) = support::run_bin(&[
         "export",
@@ -41,10 +38,7 @@ fn export_round_trips_the_chosen_episodes_exactly() {
     assert_eq!(back.env, all.env);
     assert_eq!(back.dt, all.dt);
     assert_eq!(back.qpos_names, all.qpos_names);
-    let want: Vec<_> = [0, 3, 20, 21, 22]
-        .iter()
-        .map(|&i| all.episodes[i].clone())
-        .collect();
+    let want: Vec<_> = [0, 3, 20, 21, 22].iter().map(|&i| all.episodes[i].clone()).collect();
     assert_eq!(back.episodes, want);
     // episodes 20, 21 are the train file's last two, 22 the test file's first
     assert!(back.episodes[4].name.starts_with("hopper-test-v2.hdf5#"));
@@ -83,9 +77,7 @@ fn an_unwritable_output_fails_with_one_line() {
     ]);
     assert!(!ok);
     assert!(
-        stderr.contains("eps.bin")
-            && stderr.contains("cannot write")
-            && stderr.lines().count() == 1,
+        stderr.contains("eps.bin") && stderr.contains("cannot write") && stderr.lines().count() == 1,
         "{stderr}"
     );
     assert!(!out.exists());

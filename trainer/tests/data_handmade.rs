@@ -42,10 +42,7 @@ fn boundaries_on_terminal_timeout_and_file_end() {
             let want: Vec<f32> = (0..6).map(|j| qpos_value(row, j) as f32).collect();
             assert_eq!(e.qpos_row(t), want.as_slice(), "episode {k} row {t}");
             assert_eq!(e.action_row(t), &r.actions[row * 3..row * 3 + 3]);
-            let v: Vec<f32> = r.qvel[row * 6..row * 6 + 6]
-                .iter()
-                .map(|&x| x as f32)
-                .collect();
+            let v: Vec<f32> = r.qvel[row * 6..row * 6 + 6].iter().map(|&x| x as f32).collect();
             assert_eq!(e.qvel_row(t), v.as_slice());
         }
     }
@@ -102,22 +99,12 @@ fn consistency_check_names_the_corrupted_row_and_column() {
         "{m}"
     );
     // without the check it loads
-    assert!(load_datasets(
-        std::slice::from_ref(&path),
-        &LoadOptions {
-            check: false,
-            ..opts
-        }
-    )
-    .is_ok());
+    assert!(load_datasets(std::slice::from_ref(&path), &LoadOptions { check: false, ..opts }).is_ok());
     // info reports it rather than failing
     let info = inspect(&path, None).unwrap();
     assert!(!info.consistency.passed);
     assert_eq!(
-        info.consistency
-            .first_mismatch
-            .as_ref()
-            .map(|m| (m.row, m.col)),
+        info.consistency.first_mismatch.as_ref().map(|m| (m.row, m.col)),
         Some((6, 2))
     );
     // a tiny f32 rounding difference is within tolerance
@@ -158,10 +145,7 @@ fn hopper_velocities_are_clipped_halfcheetah_ones_are_not() {
     )
     .unwrap_err()
     .to_string();
-    assert!(
-        e.contains("row 2") && e.contains(&format!("column {}", 8 + 4)),
-        "{e}"
-    );
+    assert!(e.contains("row 2") && e.contains(&format!("column {}", 8 + 4)), "{e}");
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -191,9 +175,7 @@ fn walker_and_cheetah_are_told_apart_by_name_or_dt_else_the_user_is_asked() {
     r.dt = Some(0.05);
     r.write(&path);
     assert_eq!(
-        load_datasets(std::slice::from_ref(&path), &opts)
-            .unwrap()
-            .env,
+        load_datasets(std::slice::from_ref(&path), &opts).unwrap().env,
         EnvKind::HalfCheetah
     );
     // a D4RL-style file name decides
@@ -249,10 +231,7 @@ fn minari_layout_with_t_or_t_plus_1_states() {
         )
         .unwrap();
         assert_eq!(set.env, EnvKind::Hopper);
-        assert_eq!(
-            set.episodes.iter().map(|e| e.len()).collect::<Vec<_>>(),
-            [7, 5, 9]
-        );
+        assert_eq!(set.episodes.iter().map(|e| e.len()).collect::<Vec<_>>(), [7, 5, 9]);
         for (k, (e, r)) in set.episodes.iter().zip(&raws).enumerate() {
             assert_eq!(e.name, format!("hopper-test-v0/main_data.hdf5#episode_{k}"));
             for t in 0..e.len() {
@@ -281,13 +260,9 @@ fn minari_without_qpos_says_positions_cannot_be_recovered() {
             with_qpos: false,
         }],
     );
-    let e = load_datasets(&[path], &LoadOptions::default())
-        .unwrap_err()
-        .to_string();
+    let e = load_datasets(&[path], &LoadOptions::default()).unwrap_err().to_string();
     assert!(
-        e.contains("main_data.hdf5")
-            && e.contains("episode_0/infos/qpos")
-            && e.contains("cannot be recovered"),
+        e.contains("main_data.hdf5") && e.contains("episode_0/infos/qpos") && e.contains("cannot be recovered"),
         "{e}"
     );
     let _ = std::fs::remove_dir_all(dir);
@@ -305,9 +280,7 @@ fn minari_episode_whose_lengths_disagree() {
             with_qpos: true,
         }],
     );
-    let e = load_datasets(&[path], &LoadOptions::default())
-        .unwrap_err()
-        .to_string();
+    let e = load_datasets(&[path], &LoadOptions::default()).unwrap_err().to_string();
     assert!(
         e.contains("episode_0/actions")
             && e.contains("7 rows")

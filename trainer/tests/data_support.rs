@@ -32,9 +32,7 @@ pub fn temp_dir(tag: &str) -> PathBuf {
 
 /// The repository's bundled data directory.
 pub fn data_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join("data")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("data")
 }
 
 /// Creates (truncates) an HDF5 file that closes all its objects when dropped.
@@ -71,21 +69,13 @@ pub fn qpos_value(row: usize, col: usize) -> f64 {
 impl Raw {
     /// `n` rows of dimensions (nq = nv, na), no episode ends, observations rebuilt from the
     /// state (velocities clipped at `clip`), env named by the `env_name` attribute.
-    pub fn synthetic(
-        n: usize,
-        nq: usize,
-        na: usize,
-        clip: Option<f64>,
-        env_name: Option<&str>,
-    ) -> Raw {
+    pub fn synthetic(n: usize, nq: usize, na: usize, clip: Option<f64>, env_name: Option<&str>) -> Raw {
         let mut r = Raw {
             nq,
             nv: nq,
             na,
             qpos: (0..n * nq).map(|i| qpos_value(i / nq, i % nq)).collect(),
-            qvel: (0..n * nq)
-                .map(|i| 3.0 * ((i as f64) * 0.37).sin())
-                .collect(),
+            qvel: (0..n * nq).map(|i| 3.0 * ((i as f64) * 0.37).sin()).collect(),
             actions: (0..n * na).map(|i| ((i % 11) as f32 - 5.0) / 5.0).collect(),
             obs: Vec::new(),
             terminals: vec![false; n],
@@ -112,11 +102,8 @@ impl Raw {
         let c = clip.unwrap_or(f64::INFINITY);
         self.obs.clear();
         for t in 0..self.rows() {
-            self.obs.extend(
-                self.qpos[t * self.nq + 1..(t + 1) * self.nq]
-                    .iter()
-                    .map(|&x| x as f32),
-            );
+            self.obs
+                .extend(self.qpos[t * self.nq + 1..(t + 1) * self.nq].iter().map(|&x| x as f32));
             self.obs.extend(
                 self.qvel[t * self.nv..(t + 1) * self.nv]
                     .iter()
@@ -183,11 +170,7 @@ impl Raw {
                 .unwrap();
         }
         if let Some(dt) = self.dt {
-            f.new_attr::<f64>()
-                .create("dt")
-                .unwrap()
-                .write_scalar(&dt)
-                .unwrap();
+            f.new_attr::<f64>().create("dt").unwrap().write_scalar(&dt).unwrap();
         }
     }
 }
@@ -206,7 +189,12 @@ pub fn write_minari(path: &Path, eps: &[MinariEpisode]) -> Vec<Raw> {
     f.new_attr::<VarLenUnicode>()
         .create("env_spec")
         .unwrap()
-        .write_scalar(&VarLenUnicode::from_str(r#"{"id": "Hopper-v5", "entry_point": "gymnasium.envs.mujoco.hopper_v5:HopperEnv"}"#).unwrap())
+        .write_scalar(
+            &VarLenUnicode::from_str(
+                r#"{"id": "Hopper-v5", "entry_point": "gymnasium.envs.mujoco.hopper_v5:HopperEnv"}"#,
+            )
+            .unwrap(),
+        )
         .unwrap();
     f.new_attr::<VarLenUnicode>()
         .create("dataset_id")
@@ -305,8 +293,5 @@ pub fn export_fails(dir: &Path, data: &[&Path], extra: &[&str], needles: &[&str]
     let error_lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(error_lines.len(), 1, "the error is one line: {stderr}");
     assert!(!out.exists(), "no output file on error");
-    assert!(
-        !dir.join("out.episodes.tmp").exists(),
-        "no temp file on error"
-    );
+    assert!(!dir.join("out.episodes.tmp").exists(), "no temp file on error");
 }

@@ -54,18 +54,13 @@ fn model_files_load_in_python_safetensors() {
         .output();
     let out = match out {
         Ok(o) => o,
-        Err(e) => panic!(
-            "python3 is not available ({e}); install Python 3 and `pip install safetensors numpy`"
-        ),
+        Err(e) => panic!("python3 is not available ({e}); install Python 3 and `pip install safetensors numpy`"),
     };
     let stderr = String::from_utf8_lossy(&out.stderr);
     if stderr.contains("ModuleNotFoundError") {
         panic!("Python lacks a package this test needs: {stderr}\ninstall with `pip install safetensors numpy`");
     }
-    assert!(
-        out.status.success(),
-        "Python could not read the files:\n{stderr}"
-    );
+    assert!(out.status.success(), "Python could not read the files:\n{stderr}");
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("ok"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -95,10 +95,7 @@ fn rebuilt_windows_equal_env_observations() {
         seen.len(),
         buf.rows_total
     );
-    assert_eq!(
-        buf.rows_total as usize,
-        seen.len() - resets + 6 * (resets + 3)
-    );
+    assert_eq!(buf.rows_total as usize, seen.len() - resets + 6 * (resets + 3));
     let bpt = buf.bytes_per_transition();
     let windows = (2 * 6 * d * 4) as f64;
     assert!(
@@ -122,11 +119,7 @@ fn ring_wrap_keeps_the_newest_transitions_exact() {
     assert!(buf.len() > 250 && buf.len() <= 300, "{}", buf.len());
     let off = seen.len() - buf.len();
     for i in 0..buf.len() {
-        assert_eq!(
-            buf.get(i),
-            seen[off + i],
-            "transition {i} after wrap-around"
-        );
+        assert_eq!(buf.get(i), seen[off + i], "transition {i} after wrap-around");
     }
     // a sampled batch is made of held transitions
     let b = buf.sample(64, &mut Rng::new(1));

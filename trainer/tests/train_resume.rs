@@ -73,18 +73,13 @@ fn resume(dir: &Path) {
 fn tensors(path: &Path) -> Vec<(String, Vec<u8>)> {
     let bytes = std::fs::read(path).unwrap();
     let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-    let mut v: Vec<(String, Vec<u8>)> = st
-        .tensors()
-        .into_iter()
-        .map(|(n, t)| (n, t.data().to_vec()))
-        .collect();
+    let mut v: Vec<(String, Vec<u8>)> = st.tensors().into_iter().map(|(n, t)| (n, t.data().to_vec())).collect();
     v.sort();
     v
 }
 
 fn counters(dir: &Path) -> serde_json::Value {
-    let m =
-        ForwardModel::from_bytes(&std::fs::read(dir.join("model.safetensors")).unwrap()).unwrap();
+    let m = ForwardModel::from_bytes(&std::fs::read(dir.join("model.safetensors")).unwrap()).unwrap();
     let mut c = m.meta.training["counters"].clone();
     c.as_object_mut().unwrap().remove("elapsed_s");
     c

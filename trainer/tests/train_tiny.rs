@@ -8,9 +8,7 @@ use rlsysid::learn::{evaluate, RunOptions, TrainConfig, Trainer};
 use rlsysid_core::ForwardModel;
 
 fn load(name: &str) -> rlsysid_core::EpisodeSet {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../data")
-        .join(name);
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data").join(name);
     load_datasets(
         &[p],
         &LoadOptions {
@@ -43,24 +41,16 @@ fn tiny_run_beats_untrained_rollout_rmse() {
     let dir = std::env::temp_dir().join(format!("rlsysid-tiny-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut t = Trainer::new(tiny(), &train, &dir).unwrap();
-    let done = t
-        .train(&train, Some(&test), &RunOptions::default())
-        .unwrap();
+    let done = t.train(&train, Some(&test), &RunOptions::default()).unwrap();
     assert!(done);
     let (u, e) = (t.untrained.unwrap(), t.last_eval.unwrap());
     eprintln!(
         "rollout RMSE on the test file: untrained {:.4}, trained {:.4}",
         u.rmse, e.rmse
     );
-    assert!(
-        e.rmse < 0.8 * u.rmse,
-        "trained {} vs untrained {}",
-        e.rmse,
-        u.rmse
-    );
+    assert!(e.rmse < 0.8 * u.rmse, "trained {} vs untrained {}", e.rmse, u.rmse);
     // the written model is the trained actor, and says so
-    let m =
-        ForwardModel::from_bytes(&std::fs::read(dir.join("model.safetensors")).unwrap()).unwrap();
+    let m = ForwardModel::from_bytes(&std::fs::read(dir.join("model.safetensors")).unwrap()).unwrap();
     assert_eq!(m.meta.algorithm, "sac");
     assert_eq!(m.meta.training["counters"]["episode"], 60);
     let again = evaluate(

@@ -23,8 +23,7 @@ pub struct Args {
 
 /// Parses `--env` (Hopper, walker2d, halfcheetah-medium-v2, ...).
 pub fn parse_env(s: &str) -> Result<EnvKind, String> {
-    EnvKind::parse(s)
-        .ok_or_else(|| format!("unknown env `{s}`; known: Hopper, Walker2d, HalfCheetah"))
+    EnvKind::parse(s).ok_or_else(|| format!("unknown env `{s}`; known: Hopper, Walker2d, HalfCheetah"))
 }
 
 /// Runs the command: every file is described; a file that cannot be read is reported and
@@ -57,10 +56,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     match failed.len() {
         0 => Ok(()),
         1 => anyhow::bail!("{}", failed[0]),
-        n => anyhow::bail!(
-            "{n} of {} files could not be read (see above)",
-            args.files.len()
-        ),
+        n => anyhow::bail!("{n} of {} files could not be read (see above)", args.files.len()),
     }
 }
 

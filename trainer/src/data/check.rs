@@ -56,11 +56,7 @@ pub(crate) fn finite(t: &Table) -> Result<(), DataError> {
             .position(|x| !x.is_finite() || x.abs() > f32::MAX as f64)
             .map(|i| (i / d, i % d))
     };
-    let bad32 = |v: &[f32], d: usize| {
-        v.iter()
-            .position(|x| !x.is_finite())
-            .map(|i| (i / d, i % d))
-    };
+    let bad32 = |v: &[f32], d: usize| v.iter().position(|x| !x.is_finite()).map(|i| (i / d, i % d));
     let found = [
         ("observations".to_string(), bad32(&t.obs, t.obs_dim.max(1))),
         ("actions".to_string(), bad32(&t.actions, t.na.max(1))),
@@ -93,9 +89,7 @@ pub(crate) fn observations(t: &Table, env: EnvKind) -> Option<Mismatch> {
         });
     }
     let clip = env.obs_velocity_clip().unwrap_or(f64::INFINITY);
-    let close = |found: f32, expected: f64| {
-        ((found as f64) - expected).abs() <= ABS_TOL + REL_TOL * expected.abs()
-    };
+    let close = |found: f32, expected: f64| ((found as f64) - expected).abs() <= ABS_TOL + REL_TOL * expected.abs();
     for r in 0..t.rows() {
         let o = &t.obs[r * od..(r + 1) * od];
         let q = &t.qpos[r * nq + 1..(r + 1) * nq];

@@ -26,18 +26,8 @@ pub(crate) fn read(path: &Path, file: &hdf5::File) -> Result<Table, DataError> {
         }
     }
     // Lengths first, from the shapes alone: a bad file fails before anything big is read.
-    let n = h5::rows(
-        path,
-        &h5::dataset(path, g, "observations", "")?,
-        "observations",
-    )?;
-    let required = [
-        "actions",
-        "terminals",
-        "timeouts",
-        "infos/qpos",
-        "infos/qvel",
-    ];
+    let n = h5::rows(path, &h5::dataset(path, g, "observations", "")?, "observations")?;
+    let required = ["actions", "terminals", "timeouts", "infos/qpos", "infos/qvel"];
     for key in required {
         let hint = if key == "timeouts" {
             " (D4RL v0 files lack it; a D4RL v2 file is needed)"

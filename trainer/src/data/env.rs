@@ -15,12 +15,9 @@ use super::table::Table;
 
 /// The env and dt of `t`: `dt` is the file's `dt` attribute if present, else the env's.
 pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64), DataError> {
-    let fits = |e: EnvKind| {
-        e.obs_dim() == t.obs_dim && e.act_dim() == t.na && e.nq() == t.nq && e.nq() == t.nv
-    };
+    let fits = |e: EnvKind| e.obs_dim() == t.obs_dim && e.act_dim() == t.na && e.nq() == t.nq && e.nq() == t.nv;
     let candidates: Vec<EnvKind> = EnvKind::ALL.into_iter().filter(|e| fits(*e)).collect();
-    let mismatch = |source_desc: String, e: EnvKind, fix: &str| {
-        DataError::EnvMismatch {
+    let mismatch = |source_desc: String, e: EnvKind, fix: &str| DataError::EnvMismatch {
         path: t.path.clone(),
         detail: format!(
             "{source_desc} says {} (obs {}, act {}, nq {}) but the file has obs {}, act {}, nq {}{fix}",
@@ -32,15 +29,10 @@ pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64)
             t.na,
             t.nq
         ),
-    }
     };
     let env = if let Some(e) = user {
         if !fits(e) {
-            return Err(mismatch(
-                "--env".into(),
-                e,
-                "; pass the env the file was recorded with",
-            ));
+            return Err(mismatch("--env".into(), e, "; pass the env the file was recorded with"));
         }
         e
     } else {
@@ -76,11 +68,7 @@ pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64)
                 [e] => *e,
                 many => {
                     let by_dt: Vec<EnvKind> = match t.hints.dt {
-                        Some(dt) => many
-                            .iter()
-                            .copied()
-                            .filter(|e| (e.dt() - dt).abs() < 1e-9)
-                            .collect(),
+                        Some(dt) => many.iter().copied().filter(|e| (e.dt() - dt).abs() < 1e-9).collect(),
                         None => Vec::new(),
                     };
                     match by_dt.as_slice() {
@@ -90,11 +78,7 @@ pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64)
                                 path: t.path.clone(),
                                 obs: t.obs_dim,
                                 act: t.na,
-                                candidates: many
-                                    .iter()
-                                    .map(|e| e.name())
-                                    .collect::<Vec<_>>()
-                                    .join(" and "),
+                                candidates: many.iter().map(|e| e.name()).collect::<Vec<_>>().join(" and "),
                             })
                         }
                     }

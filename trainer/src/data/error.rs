@@ -12,9 +12,7 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum DataError {
     /// No input files were given.
-    #[error(
-        "no dataset files given: pass at least one D4RL v2 (.hdf5) or Minari (main_data.hdf5) file"
-    )]
+    #[error("no dataset files given: pass at least one D4RL v2 (.hdf5) or Minari (main_data.hdf5) file")]
     NoInput,
     /// The path does not exist.
     #[error("{}: no such file or directory; check the path", .path.display())]
@@ -40,18 +38,10 @@ pub enum DataError {
     UnknownLayout { path: PathBuf, keys: String },
     /// A key the format requires is missing.
     #[error("{}: required key `{key}` is missing{hint}", .path.display())]
-    MissingKey {
-        path: PathBuf,
-        key: String,
-        hint: String,
-    },
+    MissingKey { path: PathBuf, key: String, hint: String },
     /// A D4RL v0/v1 file (or a Minari file) without simulator positions.
     #[error("{}: no `{key}` dataset, so the simulator positions cannot be recovered (observations lack the root x position); {need}", .path.display())]
-    PositionsMissing {
-        path: PathBuf,
-        key: String,
-        need: String,
-    },
+    PositionsMissing { path: PathBuf, key: String, need: String },
     /// A dataset of the wrong rank or width.
     #[error("{}: `{key}` has shape {shape}, expected {expected}", .path.display())]
     BadShape {
@@ -125,7 +115,9 @@ pub enum DataError {
         layout: String,
     },
     /// The length filter left nothing.
-    #[error("{files}: no episode has at least {min_len} rows ({count} episodes, longest {max_len} rows); lower --min-len")]
+    #[error(
+        "{files}: no episode has at least {min_len} rows ({count} episodes, longest {max_len} rows); lower --min-len"
+    )]
     NoEpisodes {
         files: String,
         min_len: usize,

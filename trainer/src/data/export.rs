@@ -17,9 +17,7 @@ pub fn parse_selection(spec: &str, available: usize) -> Result<Vec<usize>, DataE
     };
     let s = spec.trim();
     if s.is_empty() {
-        return Err(bad(
-            "empty selection; use e.g. `0,3,5-7` or `first:4`".into()
-        ));
+        return Err(bad("empty selection; use e.g. `0,3,5-7` or `first:4`".into()));
     }
     let mut out = Vec::new();
     if let Some(k) = s.strip_prefix("first:") {
@@ -77,10 +75,7 @@ pub fn select(set: &EpisodeSet, chosen: &[usize]) -> EpisodeSet {
         qpos_names: set.qpos_names.clone(),
         qvel_names: set.qvel_names.clone(),
         action_names: set.action_names.clone(),
-        episodes: chosen
-            .iter()
-            .filter_map(|&i| set.episodes.get(i).cloned())
-            .collect(),
+        episodes: chosen.iter().filter_map(|&i| set.episodes.get(i).cloned()).collect(),
         source: set.source.clone(),
     }
 }
@@ -107,10 +102,7 @@ pub fn write_atomic(out: &Path, bytes: &[u8]) -> Result<(), DataError> {
             detail: "is a directory; give a file name".into(),
         });
     }
-    let mut tmp_name = out
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
+    let mut tmp_name = out.file_name().map(|n| n.to_os_string()).unwrap_or_default();
     if tmp_name.is_empty() {
         return Err(DataError::Write {
             path: out.to_path_buf(),

@@ -60,10 +60,7 @@ fn has_signature(path: &Path) -> Result<bool, DataError> {
     let mut f = std::fs::File::open(path).map_err(io)?;
     let mut head = Vec::new();
     // User blocks are powers of two ≥ 512; 64 KiB covers every one seen in practice.
-    f.by_ref()
-        .take(1 << 16)
-        .read_to_end(&mut head)
-        .map_err(io)?;
+    f.by_ref().take(1 << 16).read_to_end(&mut head).map_err(io)?;
     let mut off = 0usize;
     while off + 8 <= head.len() {
         if head[off..off + 8] == SIGNATURE {
@@ -101,12 +98,7 @@ pub(crate) struct Array<T> {
 }
 
 /// Opens `key` or says it is missing (`hint` completes the message).
-pub(crate) fn dataset(
-    path: &Path,
-    g: &hdf5::Group,
-    key: &str,
-    hint: &str,
-) -> Result<hdf5::Dataset, DataError> {
+pub(crate) fn dataset(path: &Path, g: &hdf5::Group, key: &str, hint: &str) -> Result<hdf5::Dataset, DataError> {
     if !has_dataset(g, key) {
         return Err(DataError::MissingKey {
             path: path.to_path_buf(),
@@ -172,12 +164,7 @@ pub(crate) fn read_matrix<T: hdf5::H5Type + Copy>(
 }
 
 /// Reads a 1-D flag dataset (bool, integer or float; non-zero = true) whole.
-pub(crate) fn read_flags(
-    path: &Path,
-    g: &hdf5::Group,
-    key: &str,
-    hint: &str,
-) -> Result<Vec<bool>, DataError> {
+pub(crate) fn read_flags(path: &Path, g: &hdf5::Group, key: &str, hint: &str) -> Result<Vec<bool>, DataError> {
     let ds = dataset(path, g, key, hint)?;
     let shape = ds
         .get_shape()
@@ -196,9 +183,7 @@ pub(crate) fn read_flags(
         .map_err(|e| DataError::hdf5(path, format!("reading the type of `{key}`"), e))?;
     let what = || format!("reading `{key}`");
     let flags = match dtype {
-        TypeDescriptor::Boolean => ds
-            .read_raw::<bool>()
-            .map_err(|e| DataError::hdf5(path, what(), e))?,
+        TypeDescriptor::Boolean => ds.read_raw::<bool>().map_err(|e| DataError::hdf5(path, what(), e))?,
         TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_) | TypeDescriptor::Enum(_) => ds
             .read_raw::<i64>()
             .map_err(|e| DataError::hdf5(path, what(), e))?
@@ -228,14 +213,8 @@ pub(crate) fn attr_string(loc: &hdf5::Location, name: &str) -> Option<String> {
     let a = loc.attr(name).ok()?;
     let d = a.dtype().ok()?.to_descriptor().ok()?;
     match d {
-        TypeDescriptor::VarLenUnicode => a
-            .read_scalar::<VarLenUnicode>()
-            .ok()
-            .map(|s| s.as_str().to_string()),
-        TypeDescriptor::VarLenAscii => a
-            .read_scalar::<VarLenAscii>()
-            .ok()
-            .map(|s| s.as_str().to_string()),
+        TypeDescriptor::VarLenUnicode => a.read_scalar::<VarLenUnicode>().ok().map(|s| s.as_str().to_string()),
+        TypeDescriptor::VarLenAscii => a.read_scalar::<VarLenAscii>().ok().map(|s| s.as_str().to_string()),
         TypeDescriptor::FixedAscii(_) => a
             .read_scalar::<hdf5::types::FixedAscii<4096>>()
             .ok()

@@ -68,9 +68,7 @@ pub(crate) fn read(path: &Path, file: &hdf5::File) -> Result<Table, DataError> {
                 });
             }
         }
-        let rows = |k: &str| -> Result<usize, DataError> {
-            h5::rows(path, &h5::dataset(path, &g, k, "")?, &key(k))
-        };
+        let rows = |k: &str| -> Result<usize, DataError> { h5::rows(path, &h5::dataset(path, &g, k, "")?, &key(k)) };
         let steps = rows("actions")?;
         let mismatch = |k: &str, r: usize, want: &str| DataError::LengthMismatch {
             path: path.to_path_buf(),
@@ -105,10 +103,7 @@ pub(crate) fn read(path: &Path, file: &hdf5::File) -> Result<Table, DataError> {
                 path: path.to_path_buf(),
                 key: name.clone(),
                 shape: format!("(nq, nv, act, obs) = {dims:?}"),
-                expected: format!(
-                    "{:?} as in the first episode",
-                    (t.nq, t.nv, t.na, t.obs_dim)
-                ),
+                expected: format!("{:?} as in the first episode", (t.nq, t.nv, t.na, t.obs_dim)),
             });
         }
         let start = t.actions.len() / t.na.max(1);

@@ -172,10 +172,7 @@ fn file_label(path: &Path) -> String {
 /// `main_data.hdf5` / `data/main_data.hdf5`.
 fn resolve_path(path: &Path) -> Result<PathBuf, DataError> {
     if path.is_dir() {
-        for cand in [
-            path.join("main_data.hdf5"),
-            path.join("data").join("main_data.hdf5"),
-        ] {
+        for cand in [path.join("main_data.hdf5"), path.join("data").join("main_data.hdf5")] {
             if cand.is_file() {
                 return Ok(cand);
             }
@@ -342,11 +339,7 @@ pub fn inspect(path: &Path, env: Option<EnvKind>) -> Result<FileInfo, DataError>
             });
         }
     }
-    let tolerance = format!(
-        "|obs - rebuilt| <= {} + {} * |rebuilt|",
-        check::ABS_TOL,
-        check::REL_TOL
-    );
+    let tolerance = format!("|obs - rebuilt| <= {} + {} * |rebuilt|", check::ABS_TOL, check::REL_TOL);
     let consistency = match (check::finite(&t), env) {
         (Err(e), _) => Consistency {
             checked: true,

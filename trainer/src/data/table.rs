@@ -69,15 +69,10 @@ impl Table {
 
     /// Names a row for people: `row 1234` (D4RL) or `episode_3 row 12` (Minari).
     pub fn locate(&self, row: usize) -> String {
-        let i = self
-            .segments
-            .partition_point(|s| s.start <= row)
-            .saturating_sub(1);
+        let i = self.segments.partition_point(|s| s.start <= row).saturating_sub(1);
         match self.segments.get(i) {
             Some(Segment {
-                group: Some(g),
-                start,
-                ..
+                group: Some(g), start, ..
             }) => format!("`{g}` row {}", row - start),
             _ => format!("row {row}"),
         }
@@ -85,12 +80,7 @@ impl Table {
 }
 
 /// Adds the env names found in a file's root attributes and its path to `hints`.
-pub(crate) fn collect_hints(
-    file: &hdf5::File,
-    path: &std::path::Path,
-    hints: &mut EnvHints,
-    ancestors: usize,
-) {
+pub(crate) fn collect_hints(file: &hdf5::File, path: &std::path::Path, hints: &mut EnvHints, ancestors: usize) {
     use super::h5::{attr_f64, attr_string};
     for key in ["env_name", "env_id", "env"] {
         if let Some(s) = attr_string(file, key) {
@@ -108,9 +98,7 @@ pub(crate) fn collect_hints(
     if let Some(id) = attr_string(file, "dataset_id") {
         // Minari ids look like "mujoco/hopper/expert-v0": try each component.
         for part in id.split('/') {
-            hints
-                .names
-                .push(("attribute `dataset_id`".into(), part.to_string()));
+            hints.names.push(("attribute `dataset_id`".into(), part.to_string()));
         }
     }
     if let Some(stem) = path.file_stem().and_then(|s| s.to_str()) {
@@ -118,9 +106,7 @@ pub(crate) fn collect_hints(
     }
     for dir in path.ancestors().skip(1).take(ancestors) {
         if let Some(name) = dir.file_name().and_then(|s| s.to_str()) {
-            hints
-                .names
-                .push(("the directory name".into(), name.to_string()));
+            hints.names.push(("the directory name".into(), name.to_string()));
         }
     }
     hints.dt = attr_f64(file, "dt").filter(|d| d.is_finite() && *d > 0.0);

@@ -63,13 +63,7 @@ impl InplaceOp2 for AdamKernel {
     fn name(&self) -> &'static str {
         "adam-step"
     }
-    fn cpu_fwd(
-        &self,
-        s1: &mut CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-    ) -> candle_core::Result<()> {
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
         let p = f32_data_mut(s1, l1, "adam-step")?;
         let g = f32_data(s2, l2, "adam-step")?;
         let mut m = self.m.borrow_mut();
@@ -153,14 +147,7 @@ impl Adam {
 }
 
 /// Adam on one scalar (the log temperature), same formula.
-pub fn adam_scalar(
-    x: &mut f64,
-    g: f64,
-    m: &mut f64,
-    v: &mut f64,
-    step: &mut u64,
-    cfg: &AdamConfig,
-) {
+pub fn adam_scalar(x: &mut f64, g: f64, m: &mut f64, v: &mut f64, step: &mut u64, cfg: &AdamConfig) {
     *step += 1;
     let t = *step as i32;
     *m = cfg.beta1 * *m + (1.0 - cfg.beta1) * g;
@@ -176,13 +163,7 @@ impl InplaceOp2 for Polyak {
     fn name(&self) -> &'static str {
         "polyak"
     }
-    fn cpu_fwd(
-        &self,
-        s1: &mut CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-    ) -> candle_core::Result<()> {
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
         let t = f32_data_mut(s1, l1, "polyak")?;
         let s = f32_data(s2, l2, "polyak")?;
         let tau = self.0;
@@ -196,8 +177,7 @@ impl InplaceOp2 for Polyak {
 /// Soft target update θ' ← (1 − τ)θ' + τθ, in place.
 pub fn polyak(target: &[Var], source: &[Var], tau: f64) -> candle_core::Result<()> {
     for (t, s) in target.iter().zip(source) {
-        t.as_tensor()
-            .inplace_op2(s.as_tensor(), &Polyak(tau as f32))?;
+        t.as_tensor().inplace_op2(s.as_tensor(), &Polyak(tau as f32))?;
     }
     Ok(())
 }
@@ -215,22 +195,14 @@ mod tests {
         let mut opt = Adam::new(vec![x.clone()], cfg);
         let (mut s, mut m, mut v, mut step) = (0.0f64, 0.0, 0.0, 0u64);
         for _ in 0..200 {
-            let loss = (x.as_tensor() - 3.0)
-                .unwrap()
-                .sqr()
-                .unwrap()
-                .sum_all()
-                .unwrap();
+            let loss = (x.as_tensor() - 3.0).unwrap().sqr().unwrap().sum_all().unwrap();
             opt.step(&loss.backward().unwrap()).unwrap();
             let g = 2.0 * (s - 3.0);
             adam_scalar(&mut s, g, &mut m, &mut v, &mut step, &cfg);
         }
         let xv = x.as_tensor().to_vec1::<f32>().unwrap();
         assert!((xv[0] as f64 - s).abs() < 1e-3, "{xv:?} vs {s}");
-        assert!(
-            (xv[0] - 3.0).abs() < 0.05 && (xv[1] - 3.0).abs() < 0.05,
-            "{xv:?}"
-        );
+        assert!((xv[0] - 3.0).abs() < 0.05 && (xv[1] - 3.0).abs() < 0.05, "{xv:?}");
         // first step of Adam moves every coordinate by exactly lr (bias correction)
         let y = Var::new(&[5.0f32], &Device::Cpu).unwrap();
         let mut o = Adam::new(vec![y.clone()], cfg);

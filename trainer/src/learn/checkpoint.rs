@@ -45,11 +45,7 @@ impl Raw {
     /// A variable's values with its shape.
     pub fn var(name: impl Into<String>, v: &Var) -> anyhow::Result<Self> {
         let t = v.as_tensor();
-        Ok(Self::f32(
-            name,
-            t.dims().to_vec(),
-            &t.flatten_all()?.to_vec1::<f32>()?,
-        ))
+        Ok(Self::f32(name, t.dims().to_vec(), &t.flatten_all()?.to_vec1::<f32>()?))
     }
 }
 
@@ -59,8 +55,7 @@ pub fn serialize(tensors: &[Raw], meta_json: String) -> anyhow::Result<Vec<u8>> 
     for t in tensors {
         views.push((
             t.name.clone(),
-            TensorView::new(t.dtype, t.shape.clone(), &t.bytes)
-                .with_context(|| format!("tensor {}", t.name))?,
+            TensorView::new(t.dtype, t.shape.clone(), &t.bytes).with_context(|| format!("tensor {}", t.name))?,
         ));
     }
     let mut meta = HashMap::new();
@@ -76,14 +71,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
     ));
     {
-        let mut f =
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         f.write_all(bytes)
             .with_context(|| format!("writing {}", tmp.display()))?;
         f.sync_all()?;
     }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 

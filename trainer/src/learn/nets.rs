@@ -31,15 +31,10 @@ pub fn trunk(x: &Tensor, mlp: &Mlp, detach: bool) -> candle_core::Result<Tensor>
 }
 
 /// μ and clamped log σ of the actor (same as `Actor::forward`, optionally detached).
-pub fn actor_heads(
-    actor: &Actor,
-    x: &Tensor,
-    detach: bool,
-) -> candle_core::Result<(Tensor, Tensor)> {
+pub fn actor_heads(actor: &Actor, x: &Tensor, detach: bool) -> candle_core::Result<(Tensor, Tensor)> {
     let h = trunk(x, &actor.trunk, detach)?;
     let mu = linear(&h, &actor.mu, detach)?;
-    let ls = linear(&h, &actor.log_std, detach)?
-        .clamp(actor.spec.log_std_min, actor.spec.log_std_max)?;
+    let ls = linear(&h, &actor.log_std, detach)?.clamp(actor.spec.log_std_min, actor.spec.log_std_max)?;
     Ok((mu, ls))
 }
 
@@ -53,12 +48,7 @@ pub struct QuantileCritic {
 
 impl QuantileCritic {
     /// PyTorch-style initialisation (uniform ±1/√fan_in) from `rng`.
-    pub fn init(
-        input: usize,
-        hidden: &[usize],
-        n_quantiles: usize,
-        rng: &mut Rng,
-    ) -> anyhow::Result<Self> {
+    pub fn init(input: usize, hidden: &[usize], n_quantiles: usize, rng: &mut Rng) -> anyhow::Result<Self> {
         let trunk = Mlp::init(input, hidden, rng, &Device::Cpu)?;
         let last = hidden.last().copied().unwrap_or(input);
         let head = Linear::init(last, n_quantiles, rng, &Device::Cpu)?;
@@ -84,10 +74,7 @@ impl QuantileCritic {
 
     /// The trainable variables.
     pub fn vars(&self) -> Vec<Var> {
-        self.named_vars("")
-            .into_iter()
-            .map(|(_, v)| v.clone())
-            .collect()
+        self.named_vars("").into_iter().map(|(_, v)| v.clone()).collect()
     }
 
     /// A deep copy (new storage), for target networks.
@@ -100,12 +87,7 @@ impl QuantileCritic {
         };
         Ok(QuantileCritic {
             trunk: Mlp {
-                layers: self
-                    .trunk
-                    .layers
-                    .iter()
-                    .map(cp)
-                    .collect::<anyhow::Result<_>>()?,
+                layers: self.trunk.layers.iter().map(cp).collect::<anyhow::Result<_>>()?,
             },
             head: cp(&self.head)?,
         })

@@ -12,44 +12,30 @@ use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
 /// The contiguous f32 data of a CPU storage.
-pub(crate) fn f32_data<'a>(
-    s: &'a CpuStorage,
-    l: &Layout,
-    name: &str,
-) -> candle_core::Result<&'a [f32]> {
+pub(crate) fn f32_data<'a>(s: &'a CpuStorage, l: &Layout, name: &str) -> candle_core::Result<&'a [f32]> {
     let (a, b) = l
         .contiguous_offsets()
         .ok_or_else(|| candle_core::Error::Msg(format!("{name}: input must be contiguous")))?;
     match s {
         CpuStorage::F32(v) => Ok(&v[a..b]),
-        _ => Err(candle_core::Error::Msg(format!(
-            "{name}: only f32 is supported"
-        ))),
+        _ => Err(candle_core::Error::Msg(format!("{name}: only f32 is supported"))),
     }
 }
 
 /// The mutable contiguous f32 data of a CPU storage.
-pub(crate) fn f32_data_mut<'a>(
-    s: &'a mut CpuStorage,
-    l: &Layout,
-    name: &str,
-) -> candle_core::Result<&'a mut [f32]> {
+pub(crate) fn f32_data_mut<'a>(s: &'a mut CpuStorage, l: &Layout, name: &str) -> candle_core::Result<&'a mut [f32]> {
     let (a, b) = l
         .contiguous_offsets()
         .ok_or_else(|| candle_core::Error::Msg(format!("{name}: target must be contiguous")))?;
     match s {
         CpuStorage::F32(v) => Ok(&mut v[a..b]),
-        _ => Err(candle_core::Error::Msg(format!(
-            "{name}: only f32 is supported"
-        ))),
+        _ => Err(candle_core::Error::Msg(format!("{name}: only f32 is supported"))),
     }
 }
 
 /// The quantile midpoints τ_i = (2i + 1) / (2n), i = 0 … n − 1 (d3rlpy's QR-DQN taus).
 pub fn taus(n: usize) -> Vec<f32> {
-    (0..n)
-        .map(|i| (2 * i + 1) as f32 / (2 * n) as f32)
-        .collect()
+    (0..n).map(|i| (2 * i + 1) as f32 / (2 * n) as f32).collect()
 }
 
 /// Huber loss with κ = 1: ½d² for |d| < 1, |d| − ½ otherwise.
@@ -95,15 +81,7 @@ pub fn quantile_huber(theta: &[f32], y: &[f32], n: usize, taus: &[f32]) -> (f32,
     let total: f64 = grad
         .par_chunks_mut(n)
         .enumerate()
-        .map(|(r, g)| {
-            row_loss(
-                &theta[r * n..(r + 1) * n],
-                &y[r * m..(r + 1) * m],
-                taus,
-                scale,
-                g,
-            )
-        })
+        .map(|(r, g)| row_loss(&theta[r * n..(r + 1) * n], &y[r * m..(r + 1) * m], taus, scale, g))
         .collect::<Vec<f64>>()
         .into_iter()
         .sum();
@@ -167,11 +145,7 @@ impl CustomOp2 for QuantileHuberOp {
 
 /// The quantile Huber loss as a differentiable scalar tensor: gradient flows to `theta`
 /// (B × n) only; `y` (B × m) is the fixed TD target.
-pub fn quantile_huber_loss(
-    theta: &Tensor,
-    y: &Tensor,
-    taus: &Arc<Vec<f32>>,
-) -> candle_core::Result<Tensor> {
+pub fn quantile_huber_loss(theta: &Tensor, y: &Tensor, taus: &Arc<Vec<f32>>) -> candle_core::Result<Tensor> {
     theta.contiguous()?.apply_op2(
         &y.detach().contiguous()?,
         QuantileHuberOp {
@@ -193,17 +167,9 @@ pub fn tanh_log_det(u: f32) -> f32 {
 struct TanhLogDetOp;
 struct TanhLogDetGradOp;
 
-fn map(
-    s: &CpuStorage,
-    l: &Layout,
-    f: fn(f32) -> f32,
-    name: &str,
-) -> candle_core::Result<(CpuStorage, Shape)> {
+fn map(s: &CpuStorage, l: &Layout, f: fn(f32) -> f32, name: &str) -> candle_core::Result<(CpuStorage, Shape)> {
     let v = f32_data(s, l, name)?;
-    Ok((
-        CpuStorage::F32(v.iter().map(|&x| f(x)).collect()),
-        l.shape().clone(),
-    ))
+    Ok((CpuStorage::F32(v.iter().map(|&x| f(x)).collect()), l.shape().clone()))
 }
 
 impl CustomOp1 for TanhLogDetOp {
@@ -213,12 +179,7 @@ impl CustomOp1 for TanhLogDetOp {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         map(s, l, tanh_log_det, self.name())
     }
-    fn bwd(
-        &self,
-        arg: &Tensor,
-        _res: &Tensor,
-        grad_res: &Tensor,
-    ) -> candle_core::Result<Option<Tensor>> {
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
         // d/du log(1 − tanh²u) = −2 tanh u
         let d = arg.contiguous()?.apply_op1_no_bwd(&TanhLogDetGradOp)?;
         Ok(Some(d.mul(grad_res)?))
@@ -254,11 +215,7 @@ mod tests {
                 for j in 0..m {
                     let d = y[r * m + j] - theta[r * n + i];
                     let ind = if d < 0.0 { 1.0 } else { 0.0 };
-                    let h = if d.abs() < 1.0 {
-                        0.5 * d * d
-                    } else {
-                        d.abs() - 0.5
-                    };
+                    let h = if d.abs() < 1.0 { 0.5 * d * d } else { d.abs() - 0.5 };
                     total += (tau - ind).abs() * h / m as f64;
                 }
             }
@@ -277,10 +234,7 @@ mod tests {
         assert!((l - 1.140625).abs() < 1e-6, "{l}");
         // ∂/∂θ_0 = mean_j −w·clamp(d) = (−.75·−1 − .25·1)/2 = .25
         // ∂/∂θ_1 = (−.25·−.5 − .75·1)/2 = −.3125
-        assert!(
-            (g[0] - 0.25).abs() < 1e-6 && (g[1] + 0.3125).abs() < 1e-6,
-            "{g:?}"
-        );
+        assert!((g[0] - 0.25).abs() < 1e-6 && (g[1] + 0.3125).abs() < 1e-6, "{g:?}");
     }
 
     #[test]
@@ -314,11 +268,7 @@ mod tests {
             let mut q = t64.clone();
             q[k] -= h;
             let nd = 2.0 * (naive(&p, &y64, n, n) - naive(&q, &y64, n, n)) / (2.0 * h);
-            assert!(
-                (g[k] as f64 - nd).abs() < 1e-3,
-                "grad {k}: {} vs {nd}",
-                g[k]
-            );
+            assert!((g[k] as f64 - nd).abs() < 1e-3, "grad {k}: {} vs {nd}", g[k]);
         }
     }
 

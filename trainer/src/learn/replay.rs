@@ -62,13 +62,7 @@ impl ReplayBuffer {
     /// A buffer for `capacity` transitions of windows of `window` rows × `row_dim`
     /// features and actions of `act_dim`. Rows are sized for a rollout length `horizon`
     /// (one reset window per h steps); with less room the oldest transitions go sooner.
-    pub fn new(
-        capacity: usize,
-        window: usize,
-        row_dim: usize,
-        act_dim: usize,
-        horizon: usize,
-    ) -> Self {
+    pub fn new(capacity: usize, window: usize, row_dim: usize, act_dim: usize, horizon: usize) -> Self {
         let capacity = capacity.max(1);
         let row_capacity = capacity + capacity.div_ceil(horizon.max(1)) * window + 2 * window + 1;
         ReplayBuffer {
@@ -148,11 +142,7 @@ impl ReplayBuffer {
 
     /// Starts an episode whose first observation is `obs` (a fresh window of w rows).
     pub fn begin_episode(&mut self, obs: &[f32]) {
-        assert_eq!(
-            obs.len(),
-            self.window * self.row_dim,
-            "observation is not a window"
-        );
+        assert_eq!(obs.len(), self.window * self.row_dim, "observation is not a window");
         self.current = Some(self.push_window(obs));
     }
 

@@ -103,23 +103,10 @@ impl Sac {
         let act_dim = actor.spec.output_dim;
         anyhow::ensure!(cfg.n_quantiles > 0, "n_quantiles must be positive");
         anyhow::ensure!(cfg.batch_size > 0, "batch size must be positive");
-        anyhow::ensure!(
-            cfg.initial_temperature > 0.0,
-            "initial temperature must be positive"
-        );
+        anyhow::ensure!(cfg.initial_temperature > 0.0, "initial temperature must be positive");
         let mut rng = Rng::new(seed);
-        let c1 = QuantileCritic::init(
-            obs_dim + act_dim,
-            &cfg.critic_hidden,
-            cfg.n_quantiles,
-            &mut rng,
-        )?;
-        let c2 = QuantileCritic::init(
-            obs_dim + act_dim,
-            &cfg.critic_hidden,
-            cfg.n_quantiles,
-            &mut rng,
-        )?;
+        let c1 = QuantileCritic::init(obs_dim + act_dim, &cfg.critic_hidden, cfg.n_quantiles, &mut rng)?;
+        let c2 = QuantileCritic::init(obs_dim + act_dim, &cfg.critic_hidden, cfg.n_quantiles, &mut rng)?;
         let targets = [c1.deep_clone()?, c2.deep_clone()?];
         let actor_opt = Adam::new(actor.vars(), AdamConfig::with_lr(cfg.actor_lr));
         let mut cv = c1.vars();
@@ -155,19 +142,13 @@ impl Sac {
     }
 
     fn noise(&mut self, b: usize) -> candle_core::Result<Tensor> {
-        let e: Vec<f32> = (0..b * self.act_dim)
-            .map(|_| self.rng.normal() as f32)
-            .collect();
+        let e: Vec<f32> = (0..b * self.act_dim).map(|_| self.rng.normal() as f32).collect();
         Tensor::from_vec(e, (b, self.act_dim), &Device::Cpu)
     }
 
     /// Reparameterised sample a = tanh(μ + σε) and log π(a) (B × 1), differentiable
     /// through μ and log σ.
-    pub fn sample(
-        &mut self,
-        mu: &Tensor,
-        log_std: &Tensor,
-    ) -> candle_core::Result<(Tensor, Tensor)> {
+    pub fn sample(&mut self, mu: &Tensor, log_std: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
         let b = mu.dims()[0];
         let eps = self.noise(b)?;
         let u = (mu + (log_std.exp()? * &eps)?)?;
@@ -198,14 +179,7 @@ impl Sac {
         let grad = -alpha * target;
         let cfg = AdamConfig::with_lr(self.cfg.temp_lr);
         let t = &mut self.temp;
-        adam_scalar(
-            &mut t.log_alpha,
-            grad,
-            &mut t.m,
-            &mut t.v,
-            &mut t.step,
-            &cfg,
-        );
+        adam_scalar(&mut t.log_alpha, grad, &mut t.m, &mut t.v, &mut t.step, &cfg);
         -alpha * target
     }
 
@@ -216,14 +190,8 @@ impl Sac {
         let (mu, ls) = actor_heads(&self.actor, &next, true)?;
         let (a2, logp2) = self.sample(&mu, &ls)?;
         let x2 = Tensor::cat(&[&next, &a2], 1)?;
-        let q1 = self.targets[0]
-            .forward(&x2, true)?
-            .flatten_all()?
-            .to_vec1::<f32>()?;
-        let q2 = self.targets[1]
-            .forward(&x2, true)?
-            .flatten_all()?
-            .to_vec1::<f32>()?;
+        let q1 = self.targets[0].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
+        let q2 = self.targets[1].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
         let logp2 = logp2.flatten_all()?.to_vec1::<f32>()?;
         let alpha = self.alpha() as f32;
         let gamma = self.cfg.gamma as f32;
@@ -274,11 +242,7 @@ impl Sac {
         drop(grads);
         // 4. targets
         for k in 0..2 {
-            polyak(
-                &self.targets[k].vars(),
-                &self.critics[k].vars(),
-                self.cfg.tau,
-            )?;
+            polyak(&self.targets[k].vars(), &self.critics[k].vars(), self.cfg.tau)?;
         }
         Ok(st)
     }
@@ -335,8 +299,7 @@ mod tests {
         let sigma = ls.exp();
         let density = |a: f64| -> f64 {
             let u = a.atanh();
-            let g = (-(u - mu).powi(2) / (2.0 * sigma * sigma)).exp()
-                / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+            let g = (-(u - mu).powi(2) / (2.0 * sigma * sigma)).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt());
             g / (1.0 - a * a) // |du/da| = 1/(1 − a²)
         };
         for _ in 0..20 {
@@ -361,9 +324,7 @@ mod tests {
             .map(|k| {
                 let a = -1.0 + (k as f64 + 0.5) * h;
                 let u = a.atanh();
-                let log_n = -(u - mu).powi(2) / (2.0 * sigma * sigma)
-                    - ls
-                    - 0.5 * (2.0 * std::f64::consts::PI).ln();
+                let log_n = -(u - mu).powi(2) / (2.0 * sigma * sigma) - ls - 0.5 * (2.0 * std::f64::consts::PI).ln();
                 (log_n - crate::learn::ops::tanh_log_det(u as f32) as f64).exp() * h
             })
             .sum();

@@ -109,10 +109,7 @@ impl Trainer {
     /// A new run in `dir` with scalers fitted on `train`; writes `config.json`.
     pub fn new(cfg: TrainConfig, train: &EpisodeSet, dir: &Path) -> anyhow::Result<Self> {
         if cfg.algo != "sac" {
-            bail!(
-                "unknown algorithm `{}` (this trainer implements `sac`)",
-                cfg.algo
-            );
+            bail!("unknown algorithm `{}` (this trainer implements `sac`)", cfg.algo);
         }
         let meta = ModelMeta::fit(train, &cfg.model, "sac")?;
         let model = ForwardModel::init(meta.clone(), cfg.seed)?;
@@ -125,10 +122,7 @@ impl Trainer {
             cfg.env.horizon,
         );
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        write_atomic(
-            &dir.join(CONFIG_FILE),
-            serde_json::to_string_pretty(&cfg)?.as_bytes(),
-        )?;
+        write_atomic(&dir.join(CONFIG_FILE), serde_json::to_string_pretty(&cfg)?.as_bytes())?;
         // a fresh run starts a fresh log
         std::fs::write(dir.join(METRICS_FILE), b"")?;
         Ok(Trainer {
@@ -147,12 +141,7 @@ impl Trainer {
 
     /// Runs episodes until `cfg.episodes` (or the stop condition), then writes the results.
     /// Returns true when the run is complete.
-    pub fn train(
-        &mut self,
-        train: &EpisodeSet,
-        eval: Option<&EpisodeSet>,
-        opts: &RunOptions,
-    ) -> anyhow::Result<bool> {
+    pub fn train(&mut self, train: &EpisodeSet, eval: Option<&EpisodeSet>, opts: &RunOptions) -> anyhow::Result<bool> {
         self.meta.check_matches(train)?;
         let eval_set = eval.unwrap_or(train);
         if self.counters.episode == 0 && self.cfg.eval_every > 0 && self.untrained.is_none() {
@@ -161,11 +150,9 @@ impl Trainer {
         let pb = if opts.progress {
             let pb = indicatif::ProgressBar::new(self.cfg.episodes as u64);
             pb.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {pos}/{len} ep  {msg}",
-                )
-                .map_err(|e| anyhow::anyhow!("{e}"))?
-                .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} ep  {msg}")
+                    .map_err(|e| anyhow::anyhow!("{e}"))?
+                    .progress_chars("=> "),
             );
             pb.set_position(self.counters.episode as u64);
             Some(pb)
@@ -180,8 +167,8 @@ impl Trainer {
         while self.counters.episode < self.cfg.episodes {
             let mut log = self.episode(train)?;
             let ep = self.counters.episode;
-            let eval_now = self.cfg.eval_every > 0
-                && (ep.is_multiple_of(self.cfg.eval_every) || ep == self.cfg.episodes);
+            let eval_now =
+                self.cfg.eval_every > 0 && (ep.is_multiple_of(self.cfg.eval_every) || ep == self.cfg.episodes);
             if eval_now {
                 let e = self.evaluate(eval_set)?;
                 log.eval_rmse = Some(e.rmse);
@@ -204,15 +191,9 @@ impl Trainer {
                     log.alpha
                 ));
             }
-            let interrupted = opts
-                .interrupt
-                .as_ref()
-                .is_some_and(|f| f.load(Ordering::SeqCst));
+            let interrupted = opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
             let stop = opts.stop_after.is_some_and(|n| ep >= n) || interrupted;
-            if ep.is_multiple_of(self.cfg.checkpoint_every.max(1))
-                || ep == self.cfg.episodes
-                || stop
-            {
+            if ep.is_multiple_of(self.cfg.checkpoint_every.max(1)) || ep == self.cfg.episodes || stop {
                 metrics.flush()?;
                 self.save_checkpoint()?;
             }
@@ -259,9 +240,7 @@ impl Trainer {
         let mut acc = UpdateStats::default();
         let n = self.cfg.updates_per_episode;
         for _ in 0..n {
-            let batch = self
-                .buffer
-                .sample(self.cfg.sac.batch_size, &mut self.sample_rng);
+            let batch = self.buffer.sample(self.cfg.sac.batch_size, &mut self.sample_rng);
             let s = self.sac.update(&batch)?;
             acc.critic_loss += s.critic_loss / n as f64;
             acc.actor_loss += s.actor_loss / n as f64;
@@ -354,10 +333,7 @@ impl Trainer {
             "activation": "mish",
             "layout": "PyTorch nn.Linear: weight (out, in), y = x Wᵀ + b; input = observation ‖ action",
         });
-        write_atomic(
-            &self.dir.join(CRITICS_FILE),
-            &serialize(&t, meta.to_string())?,
-        )?;
+        write_atomic(&self.dir.join(CRITICS_FILE), &serialize(&t, meta.to_string())?)?;
         Ok(())
     }
 
@@ -391,16 +367,8 @@ impl Trainer {
         }
         let b = &self.buffer;
         t.push(Raw::f32("replay.rows", vec![b.rows.len()], &b.rows));
-        t.push(Raw::f32(
-            "replay.actions",
-            vec![b.actions.len()],
-            &b.actions,
-        ));
-        t.push(Raw::f32(
-            "replay.rewards",
-            vec![b.rewards.len()],
-            &b.rewards,
-        ));
+        t.push(Raw::f32("replay.actions", vec![b.actions.len()], &b.actions));
+        t.push(Raw::f32("replay.rewards", vec![b.rewards.len()], &b.rewards));
         t.push(Raw::u8("replay.dones", &b.dones));
         t.push(Raw::u64("replay.obs_end", &b.obs_end));
         t.push(Raw::u64("replay.next_end", &b.next_end));
@@ -435,17 +403,12 @@ impl Trainer {
     /// checkpoint's episode, so the episodes redone after a crash are not logged twice.
     pub fn resume(dir: &Path) -> anyhow::Result<Self> {
         let path = dir.join(CHECKPOINT_FILE);
-        let bytes = std::fs::read(&path)
-            .with_context(|| format!("reading {} (is this a run directory?)", path.display()))?;
+        let bytes =
+            std::fs::read(&path).with_context(|| format!("reading {} (is this a run directory?)", path.display()))?;
         let r = Reader::new(&bytes).with_context(|| format!("reading {}", path.display()))?;
-        let m: CheckpointMeta =
-            serde_json::from_str(&r.meta_json).context("checkpoint metadata")?;
+        let m: CheckpointMeta = serde_json::from_str(&r.meta_json).context("checkpoint metadata")?;
         if m.kind != "sac-checkpoint" {
-            bail!(
-                "{} is a `{}` file, not a SAC checkpoint",
-                path.display(),
-                m.kind
-            );
+            bail!("{} is a `{}` file, not a SAC checkpoint", path.display(), m.kind);
         }
         let model = ForwardModel::init(m.model.clone(), 0)?;
         let mut sac = Sac::new(model.actor, m.config.sac.clone(), 0)?;

@@ -57,18 +57,20 @@ wasm() {
 }
 
 browser() {
+  # trunk 0.22 needs a newer rustc than this machine's
   cargo_tool trunk trunk 0.21.14 --locked
   apt_install chromium chromium-driver
-  if [ -f tests/browser/package.json ] && [ ! -d tests/browser/node_modules ]; then
-    say "installing the browser test's npm packages (tests/browser)"
-    (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error 2>/dev/null || npm install --no-audit --no-fund --loglevel=error)
+  if [ -f tests/browser/package.json ] && { [ ! -d tests/browser/node_modules/playwright-core ] || [ ! -d tests/browser/node_modules/pngjs ]; }; then
+    say "installing the browser test's npm packages (playwright-core, pngjs; no browser download)"
+    (cd tests/browser && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --no-audit --no-fund --loglevel=error)
   fi
 }
 
 case "$what" in
   native) native ;;
   wasm) native; wasm ;;
-  browser|all) native; wasm; browser ;;
+  browser) wasm; browser ;;
+  all) native; wasm; browser ;;
   *) echo "usage: $0 native|wasm|browser|all" >&2; exit 2 ;;
 esac
 say "ready ($what)"

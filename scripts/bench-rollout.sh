@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 reps="${1:-15}"
 bash scripts/setup.sh wasm >/dev/null
 cargo build -q --release -p rlsysid-tests --bin bench-rollout
-[ -f pkg/rlsysid_core_bg.wasm ] || wasm-pack --quiet build shared --release --target web --out-dir ../pkg --out-name rlsysid_core
+wasm-pack --quiet build shared --release --target web --out-dir ../pkg --out-name rlsysid_core
 out=$(mktemp)
 # rollouts are small matrix products: one thread is fastest (and what the playground uses)
 RAYON_NUM_THREADS=1 ./target/release/bench-rollout "$reps" | tee -a "$out"

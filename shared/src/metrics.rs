@@ -166,18 +166,30 @@ pub fn z_e(y: &[f32], yh: &[f32], d: usize, cfg: &SimilarityConfig) -> ZE {
     }
 }
 
-/// Magnitudes |X_k| of the DFT of the mean-removed series for k = 1..⌊n/2⌋ (direct sum:
-/// rollouts are short, and this needs no FFT dependency).
+/// Magnitudes |X_k| of the DFT of the mean-removed series for k = 1..⌊n/2⌋ (direct sum
+/// over a table of the n twiddle factors: rollouts are short, and this needs no FFT
+/// dependency).
 fn spectrum(x: &[f64]) -> Vec<f64> {
     let n = x.len();
     let m = x.iter().sum::<f64>() / n.max(1) as f64;
+    let twiddle: Vec<(f64, f64)> = (0..n)
+        .map(|i| {
+            let ang = std::f64::consts::TAU * i as f64 / n as f64;
+            (ang.cos(), ang.sin())
+        })
+        .collect();
     (1..=n / 2)
         .map(|k| {
             let (mut re, mut im) = (0.0, 0.0);
-            for (t, &v) in x.iter().enumerate() {
-                let ang = std::f64::consts::TAU * (k * t % n) as f64 / n as f64;
-                re += (v - m) * ang.cos();
-                im -= (v - m) * ang.sin();
+            let mut idx = 0;
+            for &v in x {
+                let (c, s) = twiddle[idx];
+                re += (v - m) * c;
+                im -= (v - m) * s;
+                idx += k;
+                if idx >= n {
+                    idx -= n;
+                }
             }
             (re * re + im * im).sqrt()
         })

@@ -252,41 +252,96 @@ impl Actor {
 }
 
 /// An inference-only copy of an actor's deterministic path, with every weight stored
-/// transposed and contiguous (in × out). Why: gemm multiplies x · Wᵀ through a strided view
-/// 5–12× slower than x · W' with W' contiguous at the small batches of rollouts (measured:
-/// 16 µs vs 200 µs per 512 × 512 layer at batch 2). Built per rollout, so it never goes
-/// stale while a trainer updates the actor.
+/// transposed (in × out, row-major) as plain floats, evaluated by the gemm kernels on one
+/// thread into reused buffers. Why: at the small batches of rollouts (one row per segment)
+/// candle's per-op allocations and a strided x · Wᵀ cost more than the arithmetic (measured:
+/// 16 µs vs 200 µs per 512 × 512 layer at batch 2 for contiguous vs strided weights), and
+/// threads do not pay at this size. Built per rollout, so it never goes stale while a
+/// trainer updates the actor.
 #[derive(Clone, Debug)]
 pub struct FrozenActor {
-    layers: Vec<(Tensor, Tensor)>,
-    mu: (Tensor, Tensor),
+    /// (W' = Wᵀ as in × out row-major, bias, in, out) per layer; the last is the μ head.
+    layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
     input_dim: usize,
+}
+
+/// dst (m × n) = lhs (m × k) · rhs (k × n), all row-major, on the calling thread.
+fn matmul(m: usize, k: usize, n: usize, lhs: &[f32], rhs: &[f32], dst: &mut [f32]) {
+    assert!(lhs.len() >= m * k && rhs.len() >= k * n && dst.len() >= m * n);
+    // SAFETY: the three buffers hold at least m·k, k·n and m·n floats (checked above), the
+    // strides describe row-major layouts inside them, and dst does not alias the inputs.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            lhs.as_ptr(),
+            1,
+            k as isize,
+            rhs.as_ptr(),
+            1,
+            n as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
 }
 
 impl FrozenActor {
     /// Copies the actor's current weights.
     pub fn new(actor: &Actor) -> Result<Self> {
-        let t = |l: &Linear| -> Result<(Tensor, Tensor)> {
-            Ok((
-                l.weight.as_tensor().t()?.contiguous()?.detach(),
-                l.bias.as_tensor().detach(),
-            ))
+        let t = |l: &Linear| -> Result<(Vec<f32>, Vec<f32>, usize, usize)> {
+            let (i, o) = l.dims();
+            let wt = l
+                .weight
+                .as_tensor()
+                .t()?
+                .contiguous()?
+                .flatten_all()?
+                .to_vec1::<f32>()?;
+            Ok((wt, l.bias.as_tensor().to_vec1::<f32>()?, i, o))
         };
+        let mut layers: Vec<_> = actor.trunk.layers.iter().map(t).collect::<Result<_>>()?;
+        layers.push(t(&actor.mu)?);
         Ok(FrozenActor {
-            layers: actor.trunk.layers.iter().map(t).collect::<Result<_>>()?,
-            mu: t(&actor.mu)?,
+            layers,
             input_dim: actor.spec.input_dim,
         })
     }
 
     /// tanh(μ(x)) for a row-major batch of plain floats: the model's prediction in [−1, 1].
     pub fn deterministic_rows(&self, x: &[f32], batch: usize) -> Result<Vec<f32>> {
-        let mut h = Tensor::from_slice(x, (batch, self.input_dim), &Device::Cpu)?;
-        for (w, b) in &self.layers {
-            h = mish_tensor(&h.matmul(w)?.broadcast_add(b)?)?;
+        if x.len() != batch * self.input_dim {
+            return Err(CoreError::Mismatch(format!(
+                "{} inputs for a batch of {batch} rows of {}",
+                x.len(),
+                self.input_dim
+            )));
         }
-        let (w, b) = &self.mu;
-        Ok(h.matmul(w)?.broadcast_add(b)?.tanh()?.flatten_all()?.to_vec1()?)
+        let last = self.layers.len() - 1;
+        let mut h = x.to_vec();
+        let mut out = Vec::new();
+        for (li, (wt, b, i, o)) in self.layers.iter().enumerate() {
+            out.clear();
+            out.resize(batch * o, 0.0);
+            matmul(batch, *i, *o, &h, wt, &mut out);
+            for row in out.chunks_exact_mut(*o) {
+                for (y, bj) in row.iter_mut().zip(b) {
+                    let z = *y + bj;
+                    *y = if li == last { z.tanh() } else { crate::mish::mish(z) };
+                }
+            }
+            std::mem::swap(&mut h, &mut out);
+        }
+        Ok(h)
     }
 }
 

@@ -35,34 +35,63 @@ pub fn fast_exp(x: f32) -> f32 {
     e * f32::from_bits(((k as i32 + 127) as u32) << 23)
 }
 
-/// mish(x) for one value.
+/// mish(x) for one value. Branch-free (the linear tail is a select), so loops over it
+/// vectorise.
 #[inline]
 pub fn mish(x: f32) -> f32 {
-    if x > LINEAR_ABOVE {
-        return x;
-    }
-    let e = fast_exp(x);
+    let e = fast_exp(x.min(LINEAR_ABOVE));
     let n = e * (e + 2.0);
-    x * n / (n + 2.0)
+    let y = x * n / (n + 2.0);
+    if x > LINEAR_ABOVE {
+        x
+    } else {
+        y
+    }
 }
 
-/// mish'(x) for one value.
+/// mish'(x) for one value (branch-free like [`mish`]).
 #[inline]
 pub fn mish_grad(x: f32) -> f32 {
-    if x > LINEAR_ABOVE {
-        return 1.0;
-    }
-    let e = fast_exp(x);
+    let e = fast_exp(x.min(LINEAR_ABOVE));
     let n = e * (e + 2.0);
     let t = n / (n + 2.0);
     let sig = e / (1.0 + e);
-    t + x * (1.0 - t * t) * sig
+    let g = t + x * (1.0 - t * t) * sig;
+    if x > LINEAR_ABOVE {
+        1.0
+    } else {
+        g
+    }
 }
 
-fn map_f32(
+/// Elements per task when the map is split across threads (natively).
+#[cfg(not(target_arch = "wasm32"))]
+const PAR_CHUNK: usize = 16 * 1024;
+
+/// `f` over `v`: split across rayon's threads for large training batches natively (the op
+/// is elementwise; one thread left the other core idle for 20 % of a SAC update), one pass
+/// in wasm and for small inputs.
+fn map_slice<F: Fn(f32) -> f32 + Sync + Copy>(v: &[f32], f: F) -> Vec<f32> {
+    #[cfg(not(target_arch = "wasm32"))]
+    if v.len() >= 2 * PAR_CHUNK {
+        use rayon::prelude::*;
+        let mut out = vec![0.0f32; v.len()];
+        out.par_chunks_mut(PAR_CHUNK)
+            .zip(v.par_chunks(PAR_CHUNK))
+            .for_each(|(o, i)| {
+                for (a, &b) in o.iter_mut().zip(i) {
+                    *a = f(b);
+                }
+            });
+        return out;
+    }
+    v.iter().map(|&x| f(x)).collect()
+}
+
+fn map_f32<F: Fn(f32) -> f32 + Sync + Copy>(
     storage: &CpuStorage,
     layout: &Layout,
-    f: fn(f32) -> f32,
+    f: F,
     name: &str,
 ) -> candle_core::Result<(CpuStorage, Shape)> {
     let (start, end) = layout
@@ -70,7 +99,7 @@ fn map_f32(
         .ok_or_else(|| candle_core::Error::Msg(format!("{name}: input must be contiguous")))?;
     match storage {
         CpuStorage::F32(v) => {
-            let out: Vec<f32> = v[start..end].iter().map(|&x| f(x)).collect();
+            let out = map_slice(&v[start..end], f);
             Ok((CpuStorage::F32(out), layout.shape().clone()))
         }
         _ => Err(candle_core::Error::Msg(format!("{name}: only f32 is supported"))),

@@ -22,8 +22,6 @@ enum Command {
     Export(cmd::export::Args),
     /// Train a forward model (SAC or supervised) on datasets.
     Train(Box<cmd::train::Args>),
-    /// Roll a model out over episodes for a horizon and print the metrics.
-    Demo(cmd::demo::Args),
     /// Evaluate models over rollout lengths h: tables (JSON, CSV, Markdown) and plots.
     Eval(cmd::eval::Args),
 }
@@ -34,7 +32,6 @@ fn main() {
         Command::Info(a) => cmd::info::run(a),
         Command::Export(a) => cmd::export::run(a),
         Command::Train(a) => cmd::train::run(a),
-        Command::Demo(a) => cmd::demo::run(a),
         Command::Eval(a) => cmd::eval::run(a),
     };
     if let Err(e) = result {

@@ -1,6 +1,5 @@
 //! One module per subcommand: its arguments and its `run`.
 
-pub mod demo;
 pub mod eval;
 pub mod export;
 pub mod info;

@@ -108,8 +108,8 @@ impl EnvKind {
         (0..self.act_dim()).map(|i| format!("a{i}")).collect()
     }
 
-    /// The env whose (obs, act) dimensions these are, if exactly one matches. Walker2d and
-    /// HalfCheetah share (17, 6): then `None`, and the caller must look at dt or ask.
+    /// The envs whose (obs, act) dimensions these are. Walker2d and HalfCheetah share
+    /// (17, 6), so two come back for those: the caller must look at dt or a name, or ask.
     pub fn from_dims(obs: usize, act: usize) -> Vec<EnvKind> {
         EnvKind::ALL
             .into_iter()

@@ -38,6 +38,17 @@ pub fn open_file_dialog(inbox: Inbox, ctx: egui::Context) {
     });
     input.set_onchange(Some(on_change.as_ref().unchecked_ref()));
     on_change.forget();
+    // Attached (hidden) rather than detached: some browsers only open the chooser for an
+    // input that is in the document. It is removed at the next dialog.
+    if let Some(body) = doc.body() {
+        if let Some(old) = doc.get_element_by_id("rlsysid-file-input") {
+            old.remove();
+        }
+        input.set_id("rlsysid-file-input");
+        let _ = input.set_attribute("style", "display:none");
+        let _ = body.append_child(&input);
+    }
+    console_log("rlsysid: opening the file dialog");
     input.click();
 }
 

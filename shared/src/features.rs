@@ -107,6 +107,26 @@ impl RowLayout {
         usize::from(!self.include_rootx)
     }
 
+    /// Checks that `ep` has this layout's dimensions and at least one transition (2 rows).
+    pub fn check_episode(&self, ep: &crate::episode::Episode) -> Result<()> {
+        if (ep.nq, ep.nv, ep.na) != (self.nq, self.nv, self.na) {
+            return Err(CoreError::Mismatch(format!(
+                "episode {} has (nq, nv, na) = {:?} but the model expects {:?}",
+                ep.name,
+                (ep.nq, ep.nv, ep.na),
+                (self.nq, self.nv, self.na)
+            )));
+        }
+        if ep.len() < 2 {
+            return Err(CoreError::Invalid(format!(
+                "episode {} has {} rows; at least 2 are needed",
+                ep.name,
+                ep.len()
+            )));
+        }
+        Ok(())
+    }
+
     /// Names of the row's features, for the model file's metadata.
     pub fn names(&self, qpos: &[String], qvel: &[String], act: &[String]) -> Vec<String> {
         qpos[self.skip()..].iter().chain(qvel).chain(act).cloned().collect()

@@ -138,15 +138,7 @@ impl<'a> ForwardEnv<'a> {
             return Err(CoreError::Invalid("the environment needs at least one episode".into()));
         }
         for e in episodes {
-            let l = &meta.layout;
-            if (e.nq, e.nv, e.na) != (l.nq, l.nv, l.na) {
-                return Err(CoreError::Mismatch(format!(
-                    "episode {} has (nq, nv, na) = {:?}, the model {:?}",
-                    e.name,
-                    (e.nq, e.nv, e.na),
-                    (l.nq, l.nv, l.na)
-                )));
-            }
+            meta.layout.check_episode(e)?;
         }
         Ok(ForwardEnv {
             meta,

@@ -73,21 +73,8 @@ impl<'a> RolloutRun<'a> {
         if horizon == 0 {
             return Err(CoreError::Invalid("the rollout length h must be at least 1".into()));
         }
-        if (ep.nq, ep.nv, ep.na) != (l.nq, l.nv, l.na) {
-            return Err(CoreError::Mismatch(format!(
-                "episode {} has (nq, nv, na) = {:?} but the model expects {:?}",
-                ep.name,
-                (ep.nq, ep.nv, ep.na),
-                (l.nq, l.nv, l.na)
-            )));
-        }
+        l.check_episode(ep)?;
         let t = ep.len();
-        if t < 2 {
-            return Err(CoreError::Invalid(format!(
-                "episode {} has {t} rows; a rollout needs at least 2",
-                ep.name
-            )));
-        }
         let segments: Vec<Segment> = (0..t - 1)
             .step_by(horizon)
             .map(|t0| Segment {

@@ -187,13 +187,8 @@ pub fn check_model(label: &str, model: &ForwardModel, set: &EpisodeSet) -> anyho
     }
     let l = &m.layout;
     for e in &set.episodes {
-        if (e.nq, e.nv, e.na) != (l.nq, l.nv, l.na) {
-            bail!(
-                "model {label} does not fit the data: episode {} has (nq, nv, na) = {:?} but the model expects {:?}",
-                e.name,
-                (e.nq, e.nv, e.na),
-                (l.nq, l.nv, l.na)
-            );
+        if let Err(err) = l.check_episode(e) {
+            bail!("model {label} does not fit the data: {err}");
         }
     }
     let names = l.names(&set.qpos_names, &set.qvel_names, &set.action_names);

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::sl::{checkpoint_kind, SL_CHECKPOINT_KIND};
-use rlsysid::learn::{RunOptions, SlTrainer, TrainConfig, Trainer};
+use rlsysid::learn::{Eval, RunOptions, SlTrainer, TrainConfig, Trainer};
 use rlsysid_core::{EpisodeSet, RewardKind};
 
 /// Arguments of `rlsysid train`.
@@ -243,6 +243,43 @@ fn set_threads(n: usize) {
     let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
 }
 
+/// The training data and, where the configuration names some, the evaluation data
+/// (episodes of at least min(min_len, 100) rows, so short test files still evaluate).
+fn load_train_eval(cfg: &TrainConfig) -> anyhow::Result<(EpisodeSet, Option<EpisodeSet>)> {
+    let train = load(&cfg.data, cfg.min_len)?;
+    let eval = if cfg.eval_data.is_empty() {
+        None
+    } else {
+        Some(load(&cfg.eval_data, cfg.min_len.min(100))?)
+    };
+    Ok((train, eval))
+}
+
+/// `--out` for a new run: required, and must not hold a run already.
+fn new_run_dir(a: &Args) -> anyhow::Result<PathBuf> {
+    let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
+    if out.join(rlsysid::learn::trainer::CHECKPOINT_FILE).exists() {
+        bail!("{} already holds a run; continue it with --resume {0}", out.display());
+    }
+    Ok(out)
+}
+
+/// The loop options the flags ask for.
+fn run_options(a: &Args) -> RunOptions {
+    RunOptions {
+        stop_after: a.stop_after,
+        progress: !a.no_progress,
+        interrupt: None,
+    }
+}
+
+/// The rollout RMSE before and after training, when both were measured.
+fn report_rmse(h: usize, untrained: Option<Eval>, last: Option<Eval>) {
+    if let (Some(u), Some(e)) = (untrained, last) {
+        eprintln!("rollout RMSE (h = {h}): untrained {:.4} → now {:.4}", u.rmse, e.rmse);
+    }
+}
+
 /// Runs the command.
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let sl = match &a.resume {
@@ -260,21 +297,10 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         (None, build_config(a)?)
     };
     set_threads(a.threads.unwrap_or(cfg.threads));
-    let train = load(&cfg.data, cfg.min_len)?;
-    let eval = if cfg.eval_data.is_empty() {
-        None
-    } else {
-        Some(load(&cfg.eval_data, cfg.min_len.min(100))?)
-    };
+    let (train, eval) = load_train_eval(&cfg)?;
     let mut trainer = match trainer.take() {
         Some(t) => t,
-        None => {
-            let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
-            if out.join(rlsysid::learn::trainer::CHECKPOINT_FILE).exists() {
-                bail!("{} already holds a run; continue it with --resume {0}", out.display());
-            }
-            Trainer::new(cfg, &train, &out)?
-        }
+        None => Trainer::new(cfg, &train, &new_run_dir(a)?)?,
     };
     eprintln!(
         "training on {} episodes ({} rows) from {}; actor {} parameters; replay {:.0} bytes/transition",
@@ -284,12 +310,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         trainer.meta.network.num_params(),
         trainer.buffer.bytes_per_transition()
     );
-    let opts = RunOptions {
-        stop_after: a.stop_after,
-        progress: !a.no_progress,
-        interrupt: None,
-    };
-    let done = trainer.train(&train, eval.as_ref(), &opts)?;
+    let done = trainer.train(&train, eval.as_ref(), &run_options(a))?;
     let c = &trainer.counters;
     if done {
         eprintln!(
@@ -307,12 +328,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             trainer.dir.display()
         );
     }
-    if let (Some(u), Some(e)) = (trainer.untrained, trainer.last_eval) {
-        eprintln!(
-            "rollout RMSE (h = {}): untrained {:.4} → now {:.4}",
-            trainer.cfg.eval_horizon, u.rmse, e.rmse
-        );
-    }
+    report_rmse(trainer.cfg.eval_horizon, trainer.untrained, trainer.last_eval);
     Ok(())
 }
 
@@ -326,21 +342,10 @@ fn run_sl(a: &Args) -> anyhow::Result<()> {
         (None, build_config(a)?)
     };
     set_threads(a.threads.unwrap_or(cfg.threads));
-    let train = load(&cfg.data, cfg.min_len)?;
-    let eval = if cfg.eval_data.is_empty() {
-        None
-    } else {
-        Some(load(&cfg.eval_data, cfg.min_len.min(100))?)
-    };
+    let (train, eval) = load_train_eval(&cfg)?;
     let mut trainer = match trainer.take() {
         Some(t) => t,
-        None => {
-            let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
-            if out.join(rlsysid::learn::trainer::CHECKPOINT_FILE).exists() {
-                bail!("{} already holds a run; continue it with --resume {0}", out.display());
-            }
-            SlTrainer::new(cfg, &train, &out)?
-        }
+        None => SlTrainer::new(cfg, &train, &new_run_dir(a)?)?,
     };
     let s = &trainer.cfg.sl;
     eprintln!(
@@ -353,12 +358,7 @@ fn run_sl(a: &Args) -> anyhow::Result<()> {
         s.batches_per_round,
         s.batch_size
     );
-    let opts = RunOptions {
-        stop_after: a.stop_after,
-        progress: !a.no_progress,
-        interrupt: None,
-    };
-    let done = trainer.train(&train, eval.as_ref(), &opts)?;
+    let done = trainer.train(&train, eval.as_ref(), &run_options(a))?;
     let c = &trainer.counters;
     if done {
         eprintln!(
@@ -375,11 +375,6 @@ fn run_sl(a: &Args) -> anyhow::Result<()> {
             trainer.dir.display()
         );
     }
-    if let (Some(u), Some(e)) = (trainer.untrained, trainer.last_eval) {
-        eprintln!(
-            "rollout RMSE (h = {}): untrained {:.4} → now {:.4}",
-            trainer.cfg.eval_horizon, u.rmse, e.rmse
-        );
-    }
+    report_rmse(trainer.cfg.eval_horizon, trainer.untrained, trainer.last_eval);
     Ok(())
 }

@@ -1,0 +1,94 @@
+"""The trained behaviour policies (SB3 SAC actors) in plain numpy, for the data generator.
+
+The generator's venv has no PyTorch (and CI never installs it), so the committed policy
+files under ``data/policies/`` are safetensors files of the actor's weights, read here
+by hand (the format is an 8-byte little-endian header length, a JSON header naming each
+tensor's dtype, shape and byte range, then the raw little-endian bytes) and run as SB3
+runs its SAC actor:
+
+    h      = relu(W2 relu(W1 o + b1) + b2)          (latent_pi.0, latent_pi.2; any depth)
+    mean   = W_mu h + b_mu
+    logstd = clip(W_ls h + b_ls, -20, 2)
+    u      = mean + exp(logstd) * eps,  eps ~ N(0, I)   (deterministic: u = mean)
+    a      = tanh(u)                                   (the Hopper/Walker2d/HalfCheetah
+                                                        action boxes are [-1, 1])
+    log pi(a|o) = sum N(u; mean, std) - sum log(1 - a^2 + 1e-6)    (SB3's formula)
+
+``export_policies.py`` (PyTorch venv) checks that this gives SB3's actions to 1e-5.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+
+import numpy as np
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+_DTYPES = {"F32": np.float32, "F64": np.float64}
+
+
+def read_safetensors(path):
+    """(tensors dict name -> ndarray, metadata dict) of a safetensors file."""
+    with open(path, "rb") as f:
+        raw = f.read()
+    (n,) = struct.unpack("<Q", raw[:8])
+    header = json.loads(raw[8:8 + n])
+    meta = header.pop("__metadata__", {}) or {}
+    base = 8 + n
+    out = {}
+    for name, d in header.items():
+        b, e = d["data_offsets"]
+        arr = np.frombuffer(raw[base + b:base + e], dtype=np.dtype(_DTYPES[d["dtype"]]).newbyteorder("<"))
+        out[name] = arr.reshape(d["shape"]).astype(np.float64)
+    return out, meta
+
+
+class SACPolicy:
+    """An SB3 SAC actor loaded from a safetensors file of its state dict."""
+
+    def __init__(self, path):
+        self.path = path
+        t, self.meta = read_safetensors(path)
+        self.layers = []
+        i = 0
+        while f"latent_pi.{i}.weight" in t:
+            self.layers.append((t[f"latent_pi.{i}.weight"], t[f"latent_pi.{i}.bias"]))
+            i += 2  # SB3's Sequential: Linear, ReLU, Linear, ReLU, ...
+        self.w_mu, self.b_mu = t["mu.weight"], t["mu.bias"]
+        self.w_ls, self.b_ls = t["log_std.weight"], t["log_std.bias"]
+        self.obs_dim = self.layers[0][0].shape[1] if self.layers else self.w_mu.shape[1]
+        self.act_dim = self.w_mu.shape[0]
+
+    def dist(self, obs):
+        """(mean, log_std) of the pre-tanh Gaussian for obs (rows or one row)."""
+        h = np.asarray(obs, dtype=np.float64)
+        for w, b in self.layers:
+            h = np.maximum(h @ w.T + b, 0.0)
+        mean = h @ self.w_mu.T + self.b_mu
+        log_std = np.clip(h @ self.w_ls.T + self.b_ls, LOG_STD_MIN, LOG_STD_MAX)
+        return mean, log_std
+
+    def log_prob(self, obs, action):
+        """SB3's log-density of a squashed action (inverts tanh as SB3 does)."""
+        mean, log_std = self.dist(obs)
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0 + 1e-6, 1.0 - 1e-6)
+        u = np.arctanh(a)
+        return self._logp(u, a, mean, log_std)
+
+    @staticmethod
+    def _logp(u, a, mean, log_std):
+        z = (u - mean) / np.exp(log_std)
+        lp = np.sum(-0.5 * z * z - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
+        return lp - np.sum(np.log(1.0 - a * a + 1e-6), axis=-1)
+
+    def act(self, obs, rng=None, deterministic=False):
+        """(action, log-prob) for one observation; rng: numpy Generator for the noise."""
+        mean, log_std = self.dist(obs)
+        if deterministic:
+            u = mean
+        else:
+            u = mean + np.exp(log_std) * rng.standard_normal(mean.shape)
+        a = np.tanh(u)
+        return a, float(self._logp(u, a, mean, log_std))

@@ -14,6 +14,14 @@ runs its SAC actor:
                                                         action boxes are [-1, 1])
     log pi(a|o) = sum N(u; mean, std) - sum log(1 - a^2 + 1e-6)    (SB3's formula)
 
+PPO policies (SB3's MlpPolicy, tanh MLP, state-independent log_std, observations
+normalised by the VecNormalize statistics frozen into the file):
+
+    o'     = clip((o - obs_rms.mean) / sqrt(obs_rms.var + eps), -clip_obs, clip_obs)
+    mean   = action_net(tanh MLP(o')),  u = mean + exp(log_std) * eps
+    a      = clip(u, -1, 1)        log pi = Gaussian log-density of the UNCLIPPED u
+
+``load_policy`` picks the class from the file's ``algo`` metadata.
 ``export_policies.py`` (PyTorch venv) checks that this gives SB3's actions to 1e-5.
 """
 
@@ -73,7 +81,8 @@ class SACPolicy:
     def log_prob(self, obs, action):
         """SB3's log-density of a squashed action (inverts tanh as SB3 does)."""
         mean, log_std = self.dist(obs)
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0 + 1e-6, 1.0 - 1e-6)
+        eps = float(np.finfo(np.float32).eps)  # SB3's TanhBijector.inverse clamp
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0 + eps, 1.0 - eps)
         u = np.arctanh(a)
         return self._logp(u, a, mean, log_std)
 
@@ -92,3 +101,54 @@ class SACPolicy:
             u = mean + np.exp(log_std) * rng.standard_normal(mean.shape)
         a = np.tanh(u)
         return a, float(self._logp(u, a, mean, log_std))
+
+
+class PPOPolicy:
+    """An SB3 PPO MlpPolicy (acting part) with its frozen observation normaliser."""
+
+    def __init__(self, path):
+        self.path = path
+        t, self.meta = read_safetensors(path)
+        self.layers = []
+        i = 0
+        while f"mlp_extractor.policy_net.{i}.weight" in t:
+            self.layers.append((t[f"mlp_extractor.policy_net.{i}.weight"],
+                                t[f"mlp_extractor.policy_net.{i}.bias"]))
+            i += 2  # Linear, Tanh, Linear, Tanh, ...
+        self.w, self.b = t["action_net.weight"], t["action_net.bias"]
+        self.log_std = t["log_std"]
+        self.mean_o, self.var_o = t.get("obs_rms.mean"), t.get("obs_rms.var")
+        self.clip_obs = float(self.meta.get("clip_obs", 10.0))
+        self.eps = float(self.meta.get("obs_epsilon", 1e-8))
+        self.act_dim = self.w.shape[0]
+
+    def normalise(self, obs):
+        o = np.asarray(obs, dtype=np.float64)
+        if self.mean_o is None:
+            return o
+        return np.clip((o - self.mean_o) / np.sqrt(self.var_o + self.eps),
+                       -self.clip_obs, self.clip_obs)
+
+    def dist(self, obs):
+        h = self.normalise(obs)
+        for w, b in self.layers:
+            h = np.tanh(h @ w.T + b)
+        mean = h @ self.w.T + self.b
+        return mean, np.broadcast_to(self.log_std, mean.shape)
+
+    @staticmethod
+    def _logp(u, mean, log_std):
+        z = (u - mean) / np.exp(log_std)
+        return np.sum(-0.5 * z * z - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
+
+    def act(self, obs, rng=None, deterministic=False):
+        """(clipped action, log-density of the unclipped one) for one observation."""
+        mean, log_std = self.dist(obs)
+        u = mean if deterministic else mean + np.exp(log_std) * rng.standard_normal(mean.shape)
+        return np.clip(u, -1.0, 1.0), float(self._logp(u, mean, log_std))
+
+
+def load_policy(path):
+    """SACPolicy or PPOPolicy, from the file's ``algo`` metadata (SAC if absent)."""
+    _, meta = read_safetensors(path)
+    return PPOPolicy(path) if meta.get("algo", "sac").lower() == "ppo" else SACPolicy(path)

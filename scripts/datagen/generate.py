@@ -417,7 +417,8 @@ def library_versions():
             "h5py": h5py.__version__, "numpy": np.__version__}
 
 
-def write_h5(path, arrays, attrs, episodes, compression=True):
+def write_h5(path, arrays, attrs, episodes, compression=True,
+             codes_key="infos/episode_policy", codes=POLICY_CODES):
     import h5py
 
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
@@ -430,7 +431,7 @@ def write_h5(path, arrays, attrs, episodes, compression=True):
                 rows = max(1, min(v.shape[0], max(1, (1 << 16) // max(1, v[:1].nbytes))))
                 chunks = (rows,) + v.shape[1:]
             f.create_dataset(k, data=v, chunks=chunks, **comp)
-        f["infos/episode_policy"].attrs["codes"] = json.dumps(POLICY_CODES)
+        f[codes_key].attrs["codes"] = json.dumps(codes)
         f.create_dataset("metadata/episode_policies",
                          data=np.bytes_(json.dumps(episodes, separators=(",", ":"))))
         for k, v in attrs.items():
@@ -516,6 +517,81 @@ def generate_one(env_key, split, seed, steps, out):
     return st
 
 
+# The bundled D4RL-like files (data/<env>-mixed-<split>-v2.hdf5): random + medium +
+# expert + medium-replay in equal parts. `--all-levels` regenerates exactly these.
+BUNDLED_LEVELS = [
+    ("hopper", "train", 111, 60000),
+    ("hopper", "test", 211, 12000),
+    ("walker2d", "train", 112, 60000),
+    ("walker2d", "test", 212, 12000),
+    ("halfcheetah", "train", 113, 60000),
+    ("halfcheetah", "test", 213, 12000),
+]
+
+
+def generate_levels(env_key, split, seed, steps, levels, out, replay_src=None, policy_dir=None):
+    """One D4RL-like file from the trained policies (levels.py); prints its stats as JSON."""
+    from levels import LEVEL_CODES, load_replay, policy_file, simulate_levels, POLICY_DIR
+    from policy_np import read_safetensors
+
+    policy_dir = policy_dir or POLICY_DIR
+    replay = None
+    if "medium-replay" in levels:
+        src = replay_src or os.path.join(policy_dir, f"{env_key}-medium-replay.npz")
+        replay = load_replay(src)
+        if os.path.isdir(src):  # a training run: only what was collected until the medium step
+            _, meta = read_safetensors(policy_file(env_key, "medium", policy_dir))
+            until = int(meta["step"])
+            replay = [e for e in replay if int(e["step"][-1]) < until]
+        print(f"[{env_key}] medium-replay: {len(replay)} recorded episodes from {src}",
+              file=sys.stderr)
+    log = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    arrays, episodes, info, env = simulate_levels(env_key, ENVS[env_key], seed, steps, levels,
+                                                  split, replay, policy_dir, log=log)
+    lengths = validate(arrays, env_key)
+    cfg = ENVS[env_key]
+    u = env.unwrapped
+    pols = {}
+    for lv in levels:
+        if lv != "medium-replay":
+            _, meta = read_safetensors(policy_file(env_key, lv, policy_dir))
+            pols[lv] = {k: meta.get(k) for k in ("algo", "step", "seed", "net", "train_command",
+                                                 "versions", "eval")}
+    cmd = (f"python scripts/datagen/generate.py --env {env_key} --levels {','.join(levels)} "
+           f"--split {split} --seed {seed} --steps {steps}")
+    attrs = {
+        "generator": GENERATOR_NAME, "generator_version": GENERATOR_VERSION,
+        "generator_script": "scripts/datagen/generate.py (levels.py, policy_np.py)",
+        **{f"{k}_version": v for k, v in library_versions().items()},
+        "env_id": cfg["env_id"], "env_name": cfg["env_name"],
+        "env_kwargs": json.dumps({**cfg["kwargs"], "max_episode_steps": MAX_EPISODE_STEPS},
+                                 sort_keys=True),
+        "seed": int(seed), "split": split, "requested_steps": int(steps),
+        "n_steps": int(lengths.sum()), "n_episodes": len(episodes),
+        "levels": json.dumps(info, sort_keys=True),
+        "policies": json.dumps(pols, sort_keys=True),
+        "dt": float(u.dt), "frame_skip": int(u.frame_skip),
+        "terminate_when_unhealthy": bool(cfg["kwargs"].get("terminate_when_unhealthy", False)),
+        "max_episode_steps": MAX_EPISODE_STEPS,
+        "observation_layout": ("qpos[1:] ++ clip(qvel,-10,10)" if cfg["clip_qvel"]
+                               else "qpos[1:] ++ qvel"),
+        "note": ("D4RL-like levels (" + ", ".join(f"{k}: {v['episodes']} episodes, {v['rows']} rows, "
+                 f"return {v['return_mean']}, normalised {v['normalised']}"
+                 for k, v in info.items()) + ") simulated with MuJoCo (Gymnasium v5 env) by "
+                 "the rlsysid generator from trained SB3 policies run in numpy "
+                 "(data/policies); D4RL v2 layout; infos/qpos and infos/qvel are the "
+                 "simulator state BEFORE step t; infos/level gives each row's level. "
+                 f"Regenerate with: {cmd}."),
+    }
+    write_h5(out, arrays, attrs, episodes, codes_key="infos/level", codes=LEVEL_CODES)
+    st = length_stats(lengths)
+    st.update({"file": out, "env": env_key, "split": split, "seed": seed, "levels": info,
+               "bytes": os.path.getsize(out)})
+    print(json.dumps(st))
+    env.close()
+    return st
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--env", choices=sorted(ENVS))
@@ -527,6 +603,13 @@ def main(argv=None):
     ap.add_argument("--all", action="store_true",
                     help="regenerate every bundled file under --data-dir with the recorded seeds")
     ap.add_argument("--list", action="store_true", help="with --all: print the commands only")
+    ap.add_argument("--levels", help="comma list of D4RL-like levels (random, medium, expert, "
+                    "medium-replay): trained policies instead of the scripted ones (levels.py)")
+    ap.add_argument("--replay", help="medium-replay source: a training run dir or a replay .npz "
+                    "(default data/policies/<env>-medium-replay.npz)")
+    ap.add_argument("--policy-dir", help="policy files (default data/policies)")
+    ap.add_argument("--all-levels", action="store_true",
+                    help="regenerate every bundled D4RL-like (mixed-level) file")
     ap.add_argument("--data-dir", default=os.path.join(
         os.path.dirname(os.path.abspath(__file__)), "..", "..", "data"))
     args = ap.parse_args(argv)
@@ -540,8 +623,26 @@ def main(argv=None):
             else:
                 generate_one(env_key, split, seed, steps, out)
         return 0
+    if args.all_levels:
+        from levels import LEVELS
+        for env_key, split, seed, steps in BUNDLED_LEVELS:
+            out = os.path.normpath(os.path.join(args.data_dir, f"{env_key}-mixed-{split}-v2.hdf5"))
+            cmd = (f"python scripts/datagen/generate.py --env {env_key} --levels "
+                   f"{','.join(LEVELS)} --split {split} --seed {seed} --steps {steps} "
+                   f"--out {os.path.relpath(out)}")
+            if args.list:
+                print(cmd)
+            else:
+                generate_levels(env_key, split, seed, steps, LEVELS, out, args.replay,
+                                args.policy_dir)
+        return 0
     if not (args.env and args.seed is not None):
         ap.error("--env and --seed are required (or use --all)")
+    if args.levels:
+        out = args.out or f"data/{args.env}-{args.levels.replace(',', '-')}-{args.split}-v2.hdf5"
+        generate_levels(args.env, args.split, args.seed, args.steps, args.levels.split(","),
+                        out, args.replay, args.policy_dir)
+        return 0
     out = args.out or f"data/{args.env}-{args.split}-v2.hdf5"
     generate_one(args.env, args.split, args.seed, args.steps, out)
     return 0

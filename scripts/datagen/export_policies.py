@@ -14,6 +14,9 @@ bounds amplifies float32 rounding), or nothing is written.
         --step 200000 --level medium --out data/policies/hopper-medium.safetensors \\
         --eval '{"return_mean": ...}'
 
+``--step 0`` exports the run's untrained policy (the random level), re-made from its
+seed.
+
 The output holds the same tensors plus metadata: env, level, algo, step, seed, net,
 hyperparameters, the training command, library versions and (``--eval``) the return.
 """
@@ -31,7 +34,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from policy_np import load_policy, read_safetensors  # noqa: E402
-from train_policies import make_env  # noqa: E402
+from train_policies import actor_tensors, make_env, save_snapshot  # noqa: E402
 
 TOL = 1e-5
 
@@ -90,11 +93,35 @@ def sb3_outputs(state, tensors, obs, act):
     return det, mean, std, lp
 
 
+def untrained_snapshot(state, path):
+    """The run's initial policy (SB3 model built with the run's seed and net): random level.
+
+    PPO's observation normaliser starts at mean 0, variance 1 (what the untrained policy
+    saw on its first step).
+    """
+    import torch as th
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    th.set_num_threads(1)
+    env = make_env(state["env"])
+    if state["algo"] == "sac":
+        m = SAC("MlpPolicy", env, seed=state["seed"], device="cpu", buffer_size=1,
+                policy_kwargs={"net_arch": state["net"]})
+        vn = None
+    else:
+        vn = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=True)
+        m = PPO("MlpPolicy", vn, seed=state["seed"], device="cpu",
+                policy_kwargs={"net_arch": {"pi": state["net"], "vf": state["net"]}})
+    save_snapshot(m, path, {"env": state["env"], "algo": state["algo"], "step": 0,
+                            "seed": state["seed"]}, vn)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", required=True)
     ap.add_argument("--step", type=int, required=True)
-    ap.add_argument("--level", required=True, choices=["medium", "expert"])
+    ap.add_argument("--level", required=True, choices=["random", "medium", "expert"])
     ap.add_argument("--out", required=True)
     ap.add_argument("--eval", default="{}", help="JSON of eval_policies.py's line for it")
     ap.add_argument("--n", type=int, default=1000)
@@ -102,7 +129,11 @@ def main(argv=None):
 
     with open(os.path.join(args.run, "ckpt", "state.json")) as f:
         state = json.load(f)
+    state["algo"] = state["algo"].lower()  # the first runs wrote "SAC"
+    state.setdefault("hyperparameters", state.get("sac_hyperparameters"))
     snap = os.path.join(args.run, f"snap-{args.step:07d}.safetensors")
+    if args.step == 0 and not os.path.exists(snap):
+        untrained_snapshot(state, snap)
     tensors, meta = read_safetensors(snap)
     tensors = {k: (v if k.startswith("obs_rms") else v.astype(np.float32))
                for k, v in tensors.items()}

@@ -299,7 +299,9 @@ def main(argv=None):
     if args.resume and os.path.exists(st_path):
         with open(st_path) as f:
             state = json.load(f)
-        assert state["algo"].lower() == args.algo, (state["algo"], args.algo)
+        state["algo"] = state["algo"].lower()  # the first runs wrote "SAC"
+        assert state["algo"] == args.algo, (state["algo"], args.algo)
+        state.setdefault("hyperparameters", state.pop("sac_hyperparameters", None))
         for p in glob.glob(os.path.join(run, "*.tmp*")) + glob.glob(os.path.join(run, "ckpt", "*.tmp*")):
             os.remove(p)  # leftovers of a killed write
         for p in glob.glob(os.path.join(run, "rec-*.npz")):

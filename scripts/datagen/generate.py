@@ -608,6 +608,11 @@ def main(argv=None):
     ap.add_argument("--replay", help="medium-replay source: a training run dir or a replay .npz "
                     "(default data/policies/<env>-medium-replay.npz)")
     ap.add_argument("--policy-dir", help="policy files (default data/policies)")
+    ap.add_argument("--make-replay", metavar="RUN",
+                    help="write the committed medium-replay subsample of a training run's "
+                    "recording (until the medium policy's step) to --out; rows from --steps "
+                    "(train) and --test-steps")
+    ap.add_argument("--test-steps", type=int, default=0)
     ap.add_argument("--all-levels", action="store_true",
                     help="regenerate every bundled D4RL-like (mixed-level) file")
     ap.add_argument("--data-dir", default=os.path.join(
@@ -622,6 +627,21 @@ def main(argv=None):
                       f"--seed {seed} --steps {steps} --out {os.path.relpath(out)}")
             else:
                 generate_one(env_key, split, seed, steps, out)
+        return 0
+    if args.make_replay:
+        from levels import POLICY_DIR, load_replay, policy_file, save_replay, subsample_replay
+        from policy_np import read_safetensors
+
+        _, meta = read_safetensors(policy_file(args.env, "medium", args.policy_dir or POLICY_DIR))
+        until = int(meta["step"])
+        eps = [e for e in load_replay(args.make_replay) if int(e["step"][-1]) < until]
+        sub = subsample_replay(eps, args.steps, args.test_steps, args.seed)
+        save_replay(args.out, sub)
+        print(json.dumps({"replay": args.out, "recorded_episodes_until_medium": len(eps),
+                          "recorded_rows_until_medium": int(sum(len(e["actions"]) for e in eps)),
+                          "medium_step": until, "kept_episodes": len(sub),
+                          "kept_rows": int(sum(len(e["actions"]) for e in sub)),
+                          "bytes": os.path.getsize(args.out)}))
         return 0
     if args.all_levels:
         from levels import LEVELS

@@ -87,7 +87,28 @@ def load_replay(source):
     off = z["offsets"]
     return [{"qpos0": z["qpos0"][i], "qvel0": z["qvel0"][i],
              "actions": z["actions"][off[i]:off[i + 1]], "logp": z["logp"][off[i]:off[i + 1]],
-             "step": z["step"][off[i]:off[i + 1]]} for i in range(len(off) - 1)]
+             "step": z["step"][off[i]:off[i + 1]], "split": str(z["split"][i]),
+             "index": int(z["index"][i])} for i in range(len(off) - 1)]
+
+
+def subsample_replay(eps, train_rows, test_rows, seed):
+    """A random subset of whole recorded episodes: >= train_rows rows for train files,
+    >= test_rows for test files (taken from the test pool of the index rule), in
+    recording order. This is what data/policies/<env>-medium-replay.npz holds, so the
+    committed files can be regenerated without the (large, uncommitted) recording."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 12]))
+    out = []
+    for split, rows in (("train", train_rows), ("test", test_rows)):
+        pool = [i for i in range(len(eps))
+                if (i % REPLAY_TEST_EVERY == REPLAY_TEST_EVERY - 1) == (split == "test")]
+        got = 0
+        for i in rng.permutation(pool):
+            if got >= rows:
+                break
+            out.append((int(i), split))
+            got += len(eps[i]["actions"])
+    out.sort()
+    return [{**eps[i], "split": split, "index": i} for i, split in out]
 
 
 def save_replay(path, eps):
@@ -98,7 +119,9 @@ def save_replay(path, eps):
                         qvel0=np.stack([e["qvel0"] for e in eps]),
                         actions=np.concatenate([e["actions"] for e in eps]).astype(np.float32),
                         logp=np.concatenate([e["logp"] for e in eps]).astype(np.float64),
-                        step=np.concatenate([e["step"] for e in eps]).astype(np.int64))
+                        step=np.concatenate([e["step"] for e in eps]).astype(np.int64),
+                        split=np.array([e["split"] for e in eps]),
+                        index=np.array([e["index"] for e in eps], dtype=np.int64))
 
 
 def _episode(env, u, first_obs, act_fn, cols, code):
@@ -140,8 +163,11 @@ def simulate_levels(env_key, env_cfg, seed, steps, levels, split, replay=None,
         got, rets, dxs, n_ep = 0, [], [], 0
         if level == "medium-replay":
             assert replay is not None, "medium-replay needs --replay"
-            pool = [i for i in range(len(replay))
-                    if (i % REPLAY_TEST_EVERY == REPLAY_TEST_EVERY - 1) == (split == "test")]
+            if "split" in replay[0]:  # the committed subsample says which split
+                pool = [i for i in range(len(replay)) if replay[i]["split"] == split]
+            else:
+                pool = [i for i in range(len(replay))
+                        if (i % REPLAY_TEST_EVERY == REPLAY_TEST_EVERY - 1) == (split == "test")]
             order = master.permutation(pool)
             src = "replay"
         else:
@@ -166,7 +192,8 @@ def simulate_levels(env_key, env_cfg, seed, steps, levels, split, replay=None,
                     err = max(np.abs(np.asarray(cols["qpos"][start:]) - ep["qpos"]).max(),
                               np.abs(np.asarray(cols["qvel"][start:]) - ep["qvel"]).max())
                     assert err <= 1e-9, f"replay episode {idx} re-simulated differs by {err}"
-                meta = {"replay_episode": idx, "train_steps": [int(ep["step"][0]),
+                meta = {"replay_episode": int(ep.get("index", idx)),
+                        "train_steps": [int(ep["step"][0]),
                                                                int(ep["step"][-1])]}
             else:
                 reset_seed = int(master.integers(0, 2 ** 31 - 1))

@@ -520,12 +520,12 @@ def generate_one(env_key, split, seed, steps, out):
 # The bundled D4RL-like files (data/<env>-mixed-<split>-v2.hdf5): random + medium +
 # expert + medium-replay in equal parts. `--all-levels` regenerates exactly these.
 BUNDLED_LEVELS = [
-    ("hopper", "train", 111, 60000),
-    ("hopper", "test", 211, 12000),
-    ("walker2d", "train", 112, 60000),
-    ("walker2d", "test", 212, 12000),
-    ("halfcheetah", "train", 113, 60000),
-    ("halfcheetah", "test", 213, 12000),
+    ("hopper", "train", 111, 50000),
+    ("hopper", "test", 211, 10000),
+    ("walker2d", "train", 112, 40000),
+    ("walker2d", "test", 212, 8000),
+    ("halfcheetah", "train", 113, 40000),
+    ("halfcheetah", "test", 213, 8000),
 ]
 
 

@@ -510,6 +510,10 @@ def load_models(directory, names, log):
         m.load_state_dict(sd)
         m.eval()
         models[name], records[name] = m, dict(ck["record"], loaded_from=path)
+        prev = os.path.join(directory, "reference.json")
+        if os.path.exists(prev):
+            with open(prev) as f:
+                records[name]["trained_by"] = json.load(f)["command"]
         log(f"{name}: loaded {path}")
     return models, records
 
@@ -544,6 +548,9 @@ def markdown(rep):
         for p in res["rmse"]:
             L.append(f"| {p} | " + " | ".join(fmt(res["rmse"][p][str(h)]) for h in hs) + " |")
         L += ["", f"Scoring wall time {res['eval_wall_s']} s.", ""]
+    trained_by = sorted({m["trained_by"] for m in rep["models"].values() if "trained_by" in m})
+    if trained_by:
+        L += ["The models were loaded from an earlier run (`--load`), trained by:", "", "```", *trained_by, "```", ""]
     L += ["## Models", "", "| model | parameters | epochs | stopped by | training CPU s | training wall s | best held-out loss |",
           "|---|---|---|---|---|---|---|"]
     for name, m in rep["models"].items():
@@ -688,7 +695,8 @@ def main(argv=None):
         f.write(markdown(rep))
     with open(os.path.join(args.out, "train.log"), "w") as f:
         f.write("\n".join(log_lines) + "\n")
-    log(f"wrote {args.out}/reference.json, reference.md, train.log and the models' state dicts ({rep['wall_s']} s)")
+    log(f"wrote {args.out}/reference.json, reference.md, train.log" + ("" if args.load else " and the models' state dicts")
+        + f" ({rep['wall_s']} s)")
 
 
 if __name__ == "__main__":

@@ -45,4 +45,5 @@ for e, split, seed, n in BUNDLED_LEVELS:
         print(f"scripts/datagen/generate.py --env {e} --levels random,medium,expert,medium-replay "
               f"--split {split} --seed {seed} --steps {n} --out data/{e}-mixed-{split}-v2.hdf5")
 EOF
+chmod 644 data/policies/"$ENV"-*
 $D scripts/datagen/verify.py "data/$ENV-mixed-train-v2.hdf5" "data/$ENV-mixed-test-v2.hdf5"

@@ -29,7 +29,8 @@ def main(paths):
                          f"{L.sum()} | {L.min()} / {int(np.median(L))} / {L.max()} | "
                          f"{(L >= 100).sum()} | {(L >= 500).sum()} | "
                          f"{os.path.getsize(p) / 1e6:.1f} MB |")
-            for lv, d in info.items():
+            order = ["random", "medium", "expert", "medium-replay"]
+            for lv, d in sorted(info.items(), key=lambda kv: order.index(kv[0])):
                 ll = [e["length"] for e in eps if e["level"] == lv]
                 levels.append(f"| `{name}` | {lv} | {d['episodes']} | {d['rows']} | "
                               f"{np.mean(ll):.0f} | {d['return_mean']:.0f} ± {d['return_std']:.0f} | "

@@ -85,12 +85,24 @@ pd_gait  a_t = clip(kp (q*_t - q_t) - kd qdot_t + balance_t + sigma eps_t, -1, 1
 Clipping is ignored in the log-probs of smooth and pd_gait (the clipped action has no
 density at the bounds); 0 would be written for a policy without a density (none here).
 
+D4RL-like levels (trained policies)
+-----------------------------------
+``--levels random,medium,expert,medium-replay`` replaces the scripted policies by the
+trained behaviour policies of ``data/policies/`` (SB3 actors run in numpy by
+policy_np.py; no PyTorch needed) and the medium run's replay, in equal parts; see
+levels.py. The rows then carry ``infos/level`` instead of ``infos/episode_policy``.
+``--all-levels`` regenerates the six bundled ``data/<env>-mixed-<split>-v2.hdf5``;
+``--make-replay RUN`` writes the committed medium-replay subsample of a training run.
+
 CLI
 ---
     python scripts/datagen/generate.py --env hopper --split train --seed 101 \
         --steps 18000 --out data/hopper-train-v2.hdf5
     python scripts/datagen/generate.py --all            # every bundled file, recorded seeds
     python scripts/datagen/generate.py --all --list     # show the recorded commands
+    python scripts/datagen/generate.py --env hopper --levels random,medium,expert,medium-replay \
+        --split train --seed 111 --steps 50000 --out data/hopper-mixed-train-v2.hdf5
+    python scripts/datagen/generate.py --all-levels     # every bundled mixed-level file
 """
 
 from __future__ import annotations

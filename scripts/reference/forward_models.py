@@ -561,7 +561,10 @@ def markdown(rep):
           f"batch {a['batch']}, Adam lr {a['lr']}, {a['layers']} × {a['hidden']} SiLU, ensemble of {a['ensemble']}, "
           f"rollout loss over {a['rollout_steps']} steps (grad-norm clip {a['grad_clip']}), patience {a['patience']} epochs, "
           f"held-out fraction {a['val_frac']}. torch {rep['versions']['torch']}, numpy {rep['versions']['numpy']}, "
-          f"h5py {rep['versions']['h5py']}, Python {rep['versions']['python']}. Total wall time {rep['wall_s']} s.", ""]
+          f"h5py {rep['versions']['h5py']}, Python {rep['versions']['python']}. Wall time of this run "
+          f"({'scoring only, the models loaded' if a.get('load') else 'training and scoring'}) {rep['wall_s']} s. "
+          "Held-out loss: per member, the MSE of the one-step mean on the standardised Δ (pets-ensemble); "
+          "the 10-step rollout loss (rollout-mlp).", ""]
     return "\n".join(L)
 
 

@@ -26,7 +26,9 @@ def main(root):
          "Written by `scripts/reference/summary.py` from the `reference.json` files beside it; how they were made: "
          "[scripts/reference/README.md](../../../scripts/reference/README.md). RMSE of the scaled qpos "
          "(`rlsysid eval`'s metric: whole episodes, reset to the truth every h rows, mean over episodes), "
-         "test episodes with ≥ 500 rows.", "",
+         "test episodes with ≥ 500 rows."
+         + (" What the numbers mean and where they differ from issue 9's: [NOTES.md](NOTES.md)."
+            if os.path.exists(os.path.join(root, "NOTES.md")) else ""), "",
          "## h = 50, every env and test file", "",
          "| env | test file | episodes | " + " | ".join(preds) + " |", "|---|---|---|" + "---|" * len(preds)]
     for env, rep in reps.items():

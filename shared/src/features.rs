@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::dynamics::Dynamics;
 use crate::episode::EpisodeSet;
 use crate::error::{CoreError, Result};
 use crate::scaler::{MinMaxScaler, ScaleRange};
@@ -41,18 +42,28 @@ pub struct DeltaRange {
 }
 
 impl DeltaRange {
-    /// Measures the Δqpos range over all transitions of `set`.
-    pub fn fit(set: &EpisodeSet, margin: f32) -> Result<Self> {
+    /// Measures the range of the one-step changes the network outputs over all transitions
+    /// of `set`: Δqpos, and for [`Dynamics::StateDelta`] also Δqvel (after the nq positions).
+    pub fn fit(set: &EpisodeSet, margin: f32, dynamics: Dynamics) -> Result<Self> {
         let nq = set.qpos_names.len();
-        let mut lo = vec![f32::INFINITY; nq];
-        let mut hi = vec![f32::NEG_INFINITY; nq];
+        let n = dynamics.output_dim(nq, set.qvel_names.len());
+        let mut lo = vec![f32::INFINITY; n];
+        let mut hi = vec![f32::NEG_INFINITY; n];
+        let mut see = |j: usize, d: f32| {
+            lo[j] = lo[j].min(d);
+            hi[j] = hi[j].max(d);
+        };
         for e in &set.episodes {
             for t in 0..e.len() - 1 {
                 let (a, b) = (e.qpos_row(t), e.qpos_row(t + 1));
                 for j in 0..nq {
-                    let d = b[j] - a[j];
-                    lo[j] = lo[j].min(d);
-                    hi[j] = hi[j].max(d);
+                    see(j, b[j] - a[j]);
+                }
+                if dynamics == Dynamics::StateDelta {
+                    let (a, b) = (e.qvel_row(t), e.qvel_row(t + 1));
+                    for j in 0..a.len() {
+                        see(nq + j, b[j] - a[j]);
+                    }
                 }
             }
         }
@@ -61,7 +72,7 @@ impl DeltaRange {
                 "no transitions to measure the Δqpos range on".into(),
             ));
         }
-        for j in 0..nq {
+        for j in 0..n {
             let span = (hi[j] - lo[j]).max(1e-6);
             lo[j] -= margin * span;
             hi[j] += margin * span;

@@ -4,17 +4,19 @@
 //! WebAssembly: the [network](network) (MLP with fused [Mish](mish), squashed-Gaussian
 //! actor), the [model file](model) (safetensors with self-describing metadata), the
 //! [scalers](scaler) and [input features](features), [episodes](episode) and their file,
-//! the [forward-model MDP](mdp) M_F of the paper, the [rollout engine](rollout) and the
-//! [metrics](metrics). A [wasm-bindgen API](wasm) exposes loading and rollouts to
+//! the [forward-model MDP](mdp) M_F of the paper, the [rollout engine](rollout), the
+//! [trivial predictors](trivial) a model must beat, and the [metrics](metrics). A [wasm-bindgen API](wasm) exposes loading and rollouts to
 //! JavaScript.
 //!
 //! The method is "Reinforcement Learning in System Identification" (Martin H. et al.);
 //! what the paper leaves open is fixed in `SPEC.md` and documented where it is decided.
 
+pub mod dynamics;
 pub mod envs;
 pub mod episode;
 pub mod error;
 pub mod features;
+pub mod hedge;
 pub mod mdp;
 pub mod metrics;
 pub mod mish;
@@ -24,12 +26,15 @@ pub mod rng;
 pub mod rollout;
 pub mod scaler;
 pub mod st;
+pub mod trivial;
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
+pub use dynamics::Dynamics;
 pub use envs::EnvKind;
 pub use episode::{Episode, EpisodeSet};
 pub use error::{CoreError, Result};
+pub use hedge::Hedge;
 pub use features::{DeltaRange, RowLayout, Scalers, Window};
 pub use mdp::{EnvConfig, ForwardEnv, RewardKind, Step};
 pub use metrics::SimilarityConfig;
@@ -38,3 +43,4 @@ pub use network::{Actor, FrozenActor, NetworkSpec};
 pub use rng::Rng;
 pub use rollout::{rollout, Rollout, RolloutRun};
 pub use scaler::{MinMaxScaler, ScaleRange};
+pub use trivial::{trivial_rollout, TrivialPredictor};

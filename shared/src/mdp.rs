@@ -80,6 +80,7 @@ struct Current {
     t: usize,
     since_reset: usize,
     qpos: Vec<f32>,
+    qvel: Vec<f32>,
     window: Window,
     roll_true: Vec<f32>,
     roll_pred: Vec<f32>,
@@ -180,6 +181,7 @@ impl<'a> ForwardEnv<'a> {
             t: start,
             since_reset: 0,
             qpos: e.qpos_row(start).to_vec(),
+            qvel: e.qvel_row(start).to_vec(),
             window,
             roll_pred: roll.clone(),
             roll_true: roll,
@@ -201,14 +203,16 @@ impl<'a> ForwardEnv<'a> {
         self.cur.as_ref().map(|c| (c.ep, c.t))
     }
 
-    /// Applies the policy output `u` ∈ [−1, 1]^nq (values outside are clamped).
+    /// Applies the policy output `u` ∈ [−1, 1]^output_dim (values outside are clamped).
     pub fn step(&mut self, u: &[f32]) -> Result<Step> {
         let meta = self.meta;
         let nq = meta.layout.nq;
-        if u.len() != nq {
+        let out = meta.network.output_dim;
+        if u.len() != out {
             return Err(CoreError::Mismatch(format!(
-                "action of {} values for {nq} positions",
-                u.len()
+                "action of {} values for a model of {out} outputs ({})",
+                u.len(),
+                meta.dynamics.name()
             )));
         }
         let c = self
@@ -217,10 +221,9 @@ impl<'a> ForwardEnv<'a> {
             .ok_or_else(|| CoreError::Invalid("step before reset".into()))?;
         let e = &self.episodes[c.ep];
         let u: Vec<f32> = u.iter().map(|x| x.clamp(-1.0, 1.0)).collect();
-        let mut delta = vec![0.0; nq];
-        meta.delta.to_delta(&u, &mut delta);
-        let qpos: Vec<f32> = c.qpos.iter().zip(&delta).map(|(q, d)| q + d).collect();
-        let qvel: Vec<f32> = delta.iter().map(|d| (*d as f64 / meta.dt) as f32).collect();
+        let mut delta = vec![0.0; out];
+        let (mut qpos, mut qvel) = (c.qpos.clone(), c.qvel.clone());
+        meta.integrate(&u, &mut qpos, &mut qvel, &mut delta);
         let t = c.t + 1;
         let (mut ps, mut ts) = (Vec::with_capacity(nq), Vec::with_capacity(nq));
         scaled_targets(meta, &qpos, &mut ps);
@@ -240,6 +243,7 @@ impl<'a> ForwardEnv<'a> {
         if rollout_end && !done {
             c.window = true_window(meta, e, t);
             c.qpos = e.qpos_row(t).to_vec();
+            c.qvel = e.qvel_row(t).to_vec();
             c.since_reset = 0;
             c.roll_true = ts.clone();
             c.roll_pred = ts;
@@ -248,6 +252,7 @@ impl<'a> ForwardEnv<'a> {
                 .write(&meta.scalers, &qpos, &qvel, e.action_row(t), &mut self.row);
             c.window.push(&self.row);
             c.qpos = qpos.clone();
+            c.qvel = qvel;
         }
         Ok(Step {
             obs: self.observation(),

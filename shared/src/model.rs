@@ -4,10 +4,12 @@
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
+use crate::dynamics::Dynamics;
 use crate::envs::EnvKind;
 use crate::episode::EpisodeSet;
 use crate::error::{CoreError, Result};
 use crate::features::{DeltaRange, RowLayout, Scalers};
+use crate::hedge::Hedge;
 use crate::network::{Actor, NetworkSpec};
 use crate::scaler::ScaleRange;
 use crate::st::{self, OwnedTensor};
@@ -39,6 +41,18 @@ pub struct ModelMeta {
     pub input_names: Vec<String>,
     pub scalers: Scalers,
     pub delta: DeltaRange,
+    /// What the network's output is a change of (absent in files written before state
+    /// models existed: the paper's Δqpos).
+    #[serde(default)]
+    pub dynamics: Dynamics,
+    /// The state box: predicted variables are clamped to the training range widened by
+    /// this fraction of the span ([`dynamics`](crate::dynamics)); `None`: no box (the paper).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state_clamp: Option<f32>,
+    /// The hedge applied to the reported positions ([`hedge`](crate::hedge)); `None`: the
+    /// model's own state is reported (the paper).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hedge: Option<Hedge>,
     /// Free-form training summary (hyperparameters, steps, losses, data files).
     #[serde(default)]
     pub training: serde_json::Value,
@@ -53,6 +67,12 @@ pub struct ModelConfig {
     pub scale_range: ScaleRange,
     /// Widening of the Δqpos range on each side, as a fraction of its span.
     pub delta_margin: f32,
+    /// What the network predicts a change of (default: the paper's Δqpos).
+    #[serde(default)]
+    pub dynamics: Dynamics,
+    /// The state box's margin (None: no box, the paper).
+    #[serde(default)]
+    pub state_clamp: Option<f32>,
 }
 
 impl Default for ModelConfig {
@@ -64,6 +84,8 @@ impl Default for ModelConfig {
             include_rootx: false,
             scale_range: ScaleRange::MinusOneOne,
             delta_margin: 0.05,
+            dynamics: Dynamics::PositionDelta,
+            state_clamp: None,
         }
     }
 }
@@ -83,7 +105,15 @@ impl ModelMeta {
             nv: set.qvel_names.len(),
             na: set.action_names.len(),
         };
-        let network = NetworkSpec::new(cfg.window * layout.dim(), cfg.hidden.clone(), layout.nq);
+        if let Some(m) = cfg.state_clamp {
+            if !(m.is_finite() && m >= 0.0) {
+                return Err(CoreError::Invalid(format!(
+                    "the state box margin must be a finite fraction ≥ 0, is {m}"
+                )));
+            }
+        }
+        let out = cfg.dynamics.output_dim(layout.nq, layout.nv);
+        let network = NetworkSpec::new(cfg.window * layout.dim(), cfg.hidden.clone(), out);
         Ok(ModelMeta {
             format_version: MODEL_FORMAT_VERSION,
             kind: "model".into(),
@@ -98,7 +128,10 @@ impl ModelMeta {
             qvel_names: set.qvel_names.clone(),
             action_names: set.action_names.clone(),
             scalers: Scalers::fit(set, cfg.scale_range)?,
-            delta: DeltaRange::fit(set, cfg.delta_margin)?,
+            delta: DeltaRange::fit(set, cfg.delta_margin, cfg.dynamics)?,
+            dynamics: cfg.dynamics,
+            state_clamp: cfg.state_clamp,
+            hedge: None,
             training: serde_json::Value::Null,
         })
     }
@@ -161,17 +194,29 @@ impl ModelMeta {
                 l.dim()
             ));
         }
-        if self.network.output_dim != l.nq {
+        let out = self.dynamics.output_dim(l.nq, l.nv);
+        if self.network.output_dim != out {
             return bad(format!(
-                "network output {} is not nq = {}",
-                self.network.output_dim, l.nq
+                "network output {} is not {out} (dynamics {}, nq = {}, nv = {})",
+                self.network.output_dim,
+                self.dynamics.name(),
+                l.nq,
+                l.nv
             ));
         }
         if self.scalers.qpos.dim() != l.nq || self.scalers.qvel.dim() != l.nv || self.scalers.action.dim() != l.na {
             return bad("scaler sizes disagree with the variables".into());
         }
-        if self.delta.lo.len() != l.nq || self.delta.hi.len() != l.nq {
-            return bad("Δ range size disagrees with nq".into());
+        if self.delta.lo.len() != out || self.delta.hi.len() != out {
+            return bad(format!("Δ range size disagrees with the network output {out}"));
+        }
+        if let Some(m) = self.state_clamp {
+            if !(m.is_finite() && m >= 0.0) {
+                return bad(format!("state box margin {m} is not a finite fraction ≥ 0"));
+            }
+        }
+        if let Some(h) = &self.hedge {
+            h.validate(l.nq).or_else(bad)?;
         }
         if self.dt.is_nan() || self.dt <= 0.0 {
             return bad(format!("dt must be positive, is {}", self.dt));

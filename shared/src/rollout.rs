@@ -13,7 +13,7 @@ use crate::error::{CoreError, Result};
 use crate::features::Window;
 use crate::mdp::{scaled_targets, true_window};
 use crate::metrics::{rmse, rmse_per_var, sparse_similarity, z_e, SimilarityConfig};
-use crate::model::ForwardModel;
+use crate::model::{ForwardModel, ModelMeta};
 use crate::network::FrozenActor;
 
 /// A finished rollout of one episode and its metrics (over the scaled targets).
@@ -46,6 +46,7 @@ struct Segment {
     t0: usize,
     end: usize,
     qpos: Vec<f32>,
+    qvel: Vec<f32>,
     window: Window,
 }
 
@@ -81,6 +82,7 @@ impl<'a> RolloutRun<'a> {
                 t0,
                 end: (t0 + horizon).min(t - 1),
                 qpos: ep.qpos_row(t0).to_vec(),
+                qvel: ep.qvel_row(t0).to_vec(),
                 window: true_window(&model.meta, ep, t0),
             })
             .collect();
@@ -114,8 +116,8 @@ impl<'a> RolloutRun<'a> {
     pub fn advance(&mut self, max_steps: usize) -> Result<bool> {
         let meta = &self.model.meta;
         let (nq, nv) = (self.ep.nq, self.ep.nv);
-        let in_dim = meta.network.input_dim;
-        let mut delta = vec![0.0; nq];
+        let (in_dim, out_dim) = (meta.network.input_dim, meta.network.output_dim);
+        let mut delta = vec![0.0; out_dim];
         for _ in 0..max_steps {
             if self.k >= self.steps {
                 break;
@@ -134,18 +136,19 @@ impl<'a> RolloutRun<'a> {
             for (b, &i) in active.iter().enumerate() {
                 let s = &mut self.segments[i];
                 let t = s.t0 + k + 1;
-                meta.delta.to_delta(&u[b * nq..(b + 1) * nq], &mut delta);
-                for (q, d) in s.qpos.iter_mut().zip(&delta) {
-                    *q += d;
+                meta.integrate(&u[b * out_dim..(b + 1) * out_dim], &mut s.qpos, &mut s.qvel, &mut delta);
+                let reported = &mut self.qpos[t * nq..(t + 1) * nq];
+                match &meta.hedge {
+                    Some(h) => {
+                        let (q0, v0) = (self.ep.qpos_row(s.t0), self.ep.qvel_row(s.t0));
+                        h.apply(t - s.t0, meta.dt, &s.qpos, q0, v0, reported);
+                    }
+                    None => reported.copy_from_slice(&s.qpos),
                 }
-                let qvel = &mut self.qvel[t * nv..(t + 1) * nv];
-                for j in 0..nv {
-                    qvel[j] = (delta[j] as f64 / meta.dt) as f32;
-                }
-                self.qpos[t * nq..(t + 1) * nq].copy_from_slice(&s.qpos);
+                self.qvel[t * nv..(t + 1) * nv].copy_from_slice(&s.qvel);
                 if t < s.end {
                     meta.layout
-                        .write(&meta.scalers, &s.qpos, qvel, self.ep.action_row(t), &mut self.row);
+                        .write(&meta.scalers, &s.qpos, &s.qvel, self.ep.action_row(t), &mut self.row);
                     s.window.push(&self.row);
                 }
             }
@@ -157,37 +160,82 @@ impl<'a> RolloutRun<'a> {
     /// Computes the metrics of the finished rollout.
     pub fn finish(mut self) -> Result<Rollout> {
         while !self.advance(usize::MAX)? {}
-        let meta = &self.model.meta;
-        let (t, nq) = (self.ep.len(), self.ep.nq);
+        let resets = self.segments.iter().map(|s| s.t0).collect();
+        Rollout::from_predictions(
+            &self.model.meta,
+            self.ep,
+            self.horizon,
+            &self.similarity,
+            resets,
+            self.qpos,
+            self.qvel,
+        )
+    }
+}
+
+impl Rollout {
+    /// Measures predictions of `ep` made with horizon `h`: `qpos` (T × nq, unscaled) and
+    /// `qvel` (T × nv) as in [`Rollout`], restarting from the truth at the rows `resets`.
+    /// Segment i runs from `resets[i]` to the next reset (the last one to row T − 1).
+    ///
+    /// Why one function: the model rollout ([`RolloutRun::finish`]) and the trivial
+    /// predictors ([`crate::trivial`]) must be measured by the same code (the same scaling
+    /// of `meta`, rows, segments and metrics), or a comparison between them would measure
+    /// the code as well as the predictions.
+    pub fn from_predictions(
+        meta: &ModelMeta,
+        ep: &Episode,
+        horizon: usize,
+        similarity: &SimilarityConfig,
+        resets: Vec<usize>,
+        qpos: Vec<f32>,
+        qvel: Vec<f32>,
+    ) -> Result<Rollout> {
+        let (t, nq) = (ep.len(), ep.nq);
+        if qpos.len() != t * nq || qvel.len() != t * ep.nv {
+            return Err(CoreError::Mismatch(format!(
+                "predictions of {} positions and {} velocities for an episode of {t} rows of {nq} and {}",
+                qpos.len(),
+                qvel.len(),
+                ep.nv
+            )));
+        }
+        if resets.first() != Some(&0) || resets.windows(2).any(|w| w[0] >= w[1]) || resets.last() >= Some(&(t - 1)) {
+            return Err(CoreError::Invalid(format!(
+                "the resets must start at row 0 and increase below row {}: {resets:?}",
+                t - 1
+            )));
+        }
         let (mut ys, mut ps) = (Vec::with_capacity(t * nq), Vec::with_capacity(t * nq));
         for r in 0..t {
-            scaled_targets(meta, self.ep.qpos_row(r), &mut ys);
-            scaled_targets(meta, &self.qpos[r * nq..(r + 1) * nq], &mut ps);
+            scaled_targets(meta, ep.qpos_row(r), &mut ys);
+            scaled_targets(meta, &qpos[r * nq..(r + 1) * nq], &mut ps);
         }
         let rmse_per_var = rmse_per_var(&ys[nq..], &ps[nq..], nq);
         let overall = rmse(&ys[nq..], &ps[nq..], nq);
-        let mut rewards = Vec::with_capacity(self.segments.len());
+        let mut rewards = Vec::with_capacity(resets.len());
         let mut sparse = 0.0;
-        for s in &self.segments {
-            let y = &ys[s.t0 * nq..(s.end + 1) * nq];
+        for (i, &t0) in resets.iter().enumerate() {
+            let end = resets.get(i + 1).copied().unwrap_or(t - 1);
+            let y = &ys[t0 * nq..(end + 1) * nq];
             let mut yh = y[..nq].to_vec();
-            yh.extend_from_slice(&ps[(s.t0 + 1) * nq..(s.end + 1) * nq]);
-            rewards.push(1.0 - z_e(y, &yh, nq, &self.similarity).value);
+            yh.extend_from_slice(&ps[(t0 + 1) * nq..(end + 1) * nq]);
+            rewards.push(1.0 - z_e(y, &yh, nq, similarity).value);
             sparse += sparse_similarity(y, &yh, nq).value;
         }
         let n = rewards.len().max(1) as f64;
         Ok(Rollout {
-            horizon: self.horizon,
+            horizon,
             len: t,
             nq,
-            resets: self.segments.iter().map(|s| s.t0).collect(),
+            resets,
             mean_rollout_reward: rewards.iter().sum::<f64>() / n,
             mean_sparse_similarity: sparse / n,
             rollout_rewards: rewards,
             rmse_per_var,
             rmse: overall,
-            qpos: self.qpos,
-            qvel: self.qvel,
+            qpos,
+            qvel,
         })
     }
 }

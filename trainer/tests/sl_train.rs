@@ -35,7 +35,7 @@ fn fresh(name: &str) -> PathBuf {
 /// A run of a few seconds: w = 4, 2 × 32, 8 rounds of 10 batches of 256.
 fn tiny() -> TrainConfig {
     let mut c = TrainConfig::quick();
-    c.algo = "sl".into();
+    c.algo = rlsysid::learn::Algo::Sl;
     c.model.window = 4;
     c.model.hidden = vec![32, 32];
     c.sl.rounds = 8;

@@ -40,6 +40,7 @@ pub fn meta(set: &EpisodeSet, window: usize, hidden: Vec<usize>) -> ModelMeta {
         include_rootx: false,
         scale_range: ScaleRange::MinusOneOne,
         delta_margin: 0.05,
+        ..ModelConfig::default()
     };
     ModelMeta::fit(set, &cfg, "untrained").unwrap()
 }

@@ -17,8 +17,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::sl::{checkpoint_kind, SL_CHECKPOINT_KIND};
-use rlsysid::learn::{Eval, RunOptions, SlTrainer, TrainConfig, Trainer};
-use rlsysid_core::{EpisodeSet, RewardKind};
+use rlsysid::learn::{Algo, Eval, RunOptions, SlTrainer, TrainConfig, Trainer};
+use rlsysid_core::{Dynamics, EpisodeSet, RewardKind};
 
 /// Arguments of `rlsysid train`.
 #[derive(clap::Args, Debug)]
@@ -39,10 +39,25 @@ pub struct Args {
     /// `quick` or `paper`.
     #[arg(long, default_value = "quick")]
     pub preset: String,
-    /// Learner: `sac` or `sl` (supervised baseline).
-    #[arg(long, default_value = "sac")]
-    pub algo: String,
-    /// SL: training rounds (quick preset 60, paper 25 000).
+    /// Learner: `sac` (the paper), `sl` (the paper's supervised baseline) or `rollout`
+    /// (supervised on K-step bootstrapped rollouts of a Markov state-delta model, best
+    /// round picked and hedge fitted on held-out training episodes; its own defaults:
+    /// w = 1, 3 × 128 quick / 4 × 200 paper, K = 10, state box 10 %, batch 256, lr 1e-3,
+    /// 40 rounds quick).
+    #[arg(long, value_enum, default_value_t = Algo::Sac)]
+    pub algo: Algo,
+    /// `rollout`: steps K of the bootstrapped rollouts in the loss (1: one-step).
+    #[arg(long)]
+    pub rollout_steps: Option<usize>,
+    /// What the network predicts a change of: `position-delta` (the paper: Δqpos, velocity
+    /// Δqpos/dt) or `state-delta` (Δqpos and Δqvel; `rollout` only).
+    #[arg(long, value_enum)]
+    pub dynamics: Option<DynamicsArg>,
+    /// Clamp predicted states to the training range widened by this fraction of its span
+    /// (all but rootx); `none` turns the box off.
+    #[arg(long)]
+    pub state_clamp: Option<String>,
+    /// SL / rollout: training rounds (quick preset 60 for sl, 30 for rollout; paper 25 000).
     #[arg(long)]
     pub rounds: Option<usize>,
     /// SL: mini-batches per round (100).
@@ -123,6 +138,22 @@ pub struct Args {
     pub no_progress: bool,
 }
 
+/// `--dynamics` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DynamicsArg {
+    PositionDelta,
+    StateDelta,
+}
+
+impl From<DynamicsArg> for Dynamics {
+    fn from(d: DynamicsArg) -> Self {
+        match d {
+            DynamicsArg::PositionDelta => Dynamics::PositionDelta,
+            DynamicsArg::StateDelta => Dynamics::StateDelta,
+        }
+    }
+}
+
 /// The bundled training file: relative to the current directory, else to the workspace.
 fn default_data() -> PathBuf {
     let rel = Path::new("data/hopper-train-v2.hdf5");
@@ -135,7 +166,10 @@ fn default_data() -> PathBuf {
 fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
     let mut c =
         TrainConfig::preset(&a.preset).with_context(|| format!("unknown preset `{}` (quick or paper)", a.preset))?;
-    c.algo = a.algo.clone();
+    c.algo = a.algo;
+    if a.algo == Algo::Rollout {
+        c.rollout_defaults();
+    }
     macro_rules! set {
         ($field:expr, $v:expr) => {
             if let Some(v) = $v.clone() {
@@ -166,15 +200,31 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
     set!(c.eval_episodes, a.eval_episodes);
     set!(c.min_len, a.min_len);
     set!(c.threads, a.threads);
-    match c.algo.as_str() {
-        "sac" => {}
-        "sl" => {
+    match c.algo {
+        Algo::Sac => {}
+        Algo::Sl | Algo::Rollout => {
             set!(c.sl.rounds, a.rounds);
             set!(c.sl.batches_per_round, a.batches_per_round);
             set!(c.sl.batch_size, a.batch_size);
             set!(c.sl.lr, a.actor_lr);
+            set!(c.sl.rollout_steps, a.rollout_steps);
         }
-        other => bail!("unknown algorithm `{other}` (sac or sl)"),
+    }
+    if let Some(d) = a.dynamics {
+        c.model.dynamics = d.into();
+    }
+    if let Some(m) = &a.state_clamp {
+        c.model.state_clamp = match m.as_str() {
+            "none" => None,
+            v => {
+                let x: f32 = v
+                    .parse()
+                    .ok()
+                    .filter(|x: &f32| x.is_finite() && *x >= 0.0)
+                    .with_context(|| format!("--state-clamp must be `none` or a fraction ≥ 0, not `{v}`"))?;
+                Some(x)
+            }
+        };
     }
     if a.target_entropy.is_some() {
         c.sac.target_entropy = a.target_entropy;
@@ -207,6 +257,7 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
         ("--buffer-capacity", c.buffer_capacity > 0),
         ("--initial-temperature", c.sac.initial_temperature > 0.0),
         ("--rounds", c.sl.rounds > 0),
+        ("--rollout-steps", c.sl.rollout_steps > 0),
         ("--batches-per-round", c.sl.batches_per_round > 0),
         ("--batch-size", c.sl.batch_size > 0),
     ] {
@@ -284,7 +335,7 @@ fn report_rmse(h: usize, untrained: Option<Eval>, last: Option<Eval>) {
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let sl = match &a.resume {
         Some(dir) => checkpoint_kind(dir)? == SL_CHECKPOINT_KIND,
-        None => a.algo == "sl",
+        None => a.algo != Algo::Sac,
     };
     if sl {
         return run_sl(a);
@@ -332,7 +383,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `--algo sl` (or resuming an SL run): the supervised baseline's loop.
+/// `--algo sl` / `--algo rollout` (or resuming such a run): the supervised loop.
 fn run_sl(a: &Args) -> anyhow::Result<()> {
     let (mut trainer, cfg) = if let Some(dir) = &a.resume {
         let t = SlTrainer::resume(dir)?;
@@ -349,7 +400,8 @@ fn run_sl(a: &Args) -> anyhow::Result<()> {
     };
     let s = &trainer.cfg.sl;
     eprintln!(
-        "supervised training on {} episodes ({} pairs) from {}; actor {} parameters; {} rounds × {} batches of {}",
+        "{} training on {} episodes ({} samples) from {}; network {} parameters; {} rounds × {} batches of {}",
+        trainer.cfg.algo,
         train.episodes.len(),
         trainer.n_pairs,
         trainer.cfg.data.join(", "),

@@ -12,13 +12,43 @@ use super::sl::SlConfig;
 /// of 100 mini-batches: ≈ 2 min on 2 shared cores for 3 × 128 on the bundled Hopper data.
 pub const QUICK_SL_ROUNDS: usize = 60;
 
+/// The learner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Algo {
+    /// Soft Actor-Critic with quantile critics on the forward-model MDP (the paper).
+    Sac,
+    /// The paper's supervised baseline (§4.1): one-step MSE on true windows.
+    Sl,
+    /// Supervised on K-step bootstrapped rollouts of a state-delta model
+    /// ([`rollout_loss`](super::rollout_loss)); not in the paper.
+    Rollout,
+}
+
+impl Algo {
+    /// The name in files and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Sac => "sac",
+            Algo::Sl => "sl",
+            Algo::Rollout => "rollout",
+        }
+    }
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
     /// The preset the run started from ("paper", "quick"), for people.
     pub preset: String,
-    /// The learner: "sac" or "sl" (the supervised baseline of paper §4.1).
-    pub algo: String,
+    /// The learner.
+    pub algo: Algo,
     pub seed: u64,
     /// Training episodes of the forward-model MDP (paper: 12 000).
     pub episodes: usize,
@@ -60,7 +90,7 @@ impl TrainConfig {
     pub fn paper() -> Self {
         TrainConfig {
             preset: "paper".into(),
-            algo: "sac".into(),
+            algo: Algo::Sac,
             seed: 0,
             episodes: 12_000,
             updates_per_episode: 10,
@@ -101,6 +131,31 @@ impl TrainConfig {
         c.min_len = 100;
         c.sl.rounds = QUICK_SL_ROUNDS;
         c
+    }
+
+    /// The `rollout` learner's defaults on top of this preset: a Markov state-delta model
+    /// (w = 1; 3 × 128 in the quick preset, 4 × 200 like the PETS reference otherwise),
+    /// 10-step rollout loss, a state box of 10 %, batch 256, Adam lr 1e-3, rounds of 100
+    /// mini-batches (40 quick, 300 paper), a fifth of the training episodes held out to
+    /// pick the best round (evaluated every 2 rounds) and to fit the hedge on.
+    ///
+    /// Measured on the bundled Hopper files (quick, ≈ 4 min on 2 busy cores): 3 × 128 and
+    /// 4 × 200 reach the same held-out RMSE at h = 50 (0.09–0.10) for 2.3× less CPU.
+    pub fn rollout_defaults(&mut self) {
+        let quick = self.preset == "quick";
+        self.algo = Algo::Rollout;
+        self.model.window = 1;
+        self.model.hidden = if quick { vec![128; 3] } else { vec![200; 4] };
+        self.model.dynamics = rlsysid_core::Dynamics::StateDelta;
+        self.model.state_clamp = Some(0.1);
+        self.model.delta_margin = 0.1;
+        self.sl.rollout_steps = 10;
+        self.sl.holdout = 0.2;
+        self.sl.hedge = true;
+        self.eval_every = 2;
+        self.sl.batch_size = 256;
+        self.sl.lr = 1e-3;
+        self.sl.rounds = if quick { 40 } else { 300 };
     }
 
     /// A preset by name.

@@ -33,14 +33,15 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use candle_core::{Device, Tensor};
 use rlsysid_core::mdp::true_window;
-use rlsysid_core::{Actor, EpisodeSet, ForwardModel, ModelMeta, Rng};
+use rlsysid_core::{Actor, Dynamics, EpisodeSet, ForwardModel, ModelMeta, Rng};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::adam::{Adam, AdamConfig, AdamState};
 use super::checkpoint::{serialize, write_atomic, Raw, Reader};
-use super::config::TrainConfig;
+use super::config::{Algo, TrainConfig};
 use super::nets::{linear, trunk};
+use super::rollout_loss::{rollout_loss, RolloutBatch, Starts};
 use super::trainer::{evaluate, Eval, RunOptions, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, MODEL_FILE};
 
 /// The `kind` of an SL checkpoint's metadata.
@@ -57,6 +58,21 @@ pub struct SlConfig {
     pub batch_size: usize,
     /// Adam's learning rate (d3rlpy/paper: 3e-4).
     pub lr: f64,
+    /// `rollout` learner: steps K of the bootstrapped rollouts the loss is measured on.
+    #[serde(default = "one")]
+    pub rollout_steps: usize,
+    /// Fraction of the training episodes held out (every ⌈1/f⌉-th episode) to pick the
+    /// best round by rollout RMSE and to fit the hedge on; 0: train on all (the paper).
+    #[serde(default)]
+    pub holdout: f64,
+    /// Fit the [hedge](rlsysid_core::hedge) on the held-out episodes and ship it in the
+    /// model file.
+    #[serde(default)]
+    pub hedge: bool,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for SlConfig {
@@ -66,6 +82,9 @@ impl Default for SlConfig {
             batches_per_round: 100,
             batch_size: 1024,
             lr: 3e-4,
+            rollout_steps: 1,
+            holdout: 0.0,
+            hedge: false,
         }
     }
 }
@@ -134,6 +153,68 @@ impl Pairs {
     }
 }
 
+/// The best round's model of a run with held-out episodes (deleted by nothing: it is the
+/// model the run ends with, before the hedge).
+pub const BEST_FILE: &str = "best.safetensors";
+
+/// Rows between the starts of the hedge's fitting rollouts.
+const HEDGE_STRIDE: usize = 25;
+
+/// The training episodes and the held-out ones: every ⌈1/frac⌉-th episode (the last of
+/// each group) is held out, so the split needs no random numbers and is the same on
+/// resume. No split when `frac` is 0 or it would leave either side empty.
+pub fn split(set: &EpisodeSet, frac: f64) -> (EpisodeSet, Option<EpisodeSet>) {
+    if !(frac > 0.0) || set.episodes.len() < 2 {
+        return (set.clone(), None);
+    }
+    let every = ((1.0 / frac).ceil() as usize).max(2);
+    let (mut train, mut held) = (set.clone(), set.clone());
+    train.episodes.clear();
+    held.episodes.clear();
+    for (i, e) in set.episodes.iter().enumerate() {
+        if i % every == every - 1 {
+            held.episodes.push(e.clone());
+        } else {
+            train.episodes.push(e.clone());
+        }
+    }
+    if held.episodes.is_empty() || train.episodes.is_empty() {
+        return (set.clone(), None);
+    }
+    (train, Some(held))
+}
+
+/// Where the loop's mini-batches come from: one-step pairs (`sl`) or K-step rollout
+/// starts (`rollout`).
+pub enum Samples {
+    Pairs(Pairs),
+    Starts(Starts),
+}
+
+impl Samples {
+    /// The samples `cfg`'s learner trains on.
+    pub fn build(cfg: &TrainConfig, meta: &ModelMeta, set: &EpisodeSet) -> anyhow::Result<Self> {
+        meta.check_matches(set)?;
+        Ok(match cfg.algo {
+            Algo::Rollout => Samples::Starts(Starts::new(set, cfg.sl.rollout_steps)?),
+            _ => Samples::Pairs(Pairs::build(meta, set)?),
+        })
+    }
+
+    /// Number of pairs or starts (checked on resume).
+    pub fn len(&self) -> usize {
+        match self {
+            Samples::Pairs(p) => p.len(),
+            Samples::Starts(s) => s.len(),
+        }
+    }
+
+    /// True when there is nothing to sample.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// The learner: the actor and its optimiser.
 pub struct Sl {
     pub cfg: SlConfig,
@@ -159,6 +240,16 @@ impl Sl {
     /// One Adam step on a batch; returns the batch's loss before the step.
     pub fn update(&mut self, x: &[f32], y: &[f32], b: usize) -> anyhow::Result<f64> {
         let loss = self.loss(x, y, b)?;
+        let v = loss.to_scalar::<f32>()? as f64;
+        let grads = loss.backward()?;
+        self.opt.step(&grads)?;
+        Ok(v)
+    }
+
+    /// One Adam step on a batch of K-step rollouts (the `rollout` learner); returns the
+    /// batch's loss before the step.
+    pub fn update_rollout(&mut self, meta: &ModelMeta, batch: &RolloutBatch) -> anyhow::Result<f64> {
+        let loss = rollout_loss(&self.actor, meta, batch)?;
         let v = loss.to_scalar::<f32>()? as f64;
         let grads = loss.backward()?;
         self.opt.step(&grads)?;
@@ -205,6 +296,9 @@ pub struct RoundLog {
     pub eval_rmse: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_rollout_reward: Option<f64>,
+    /// Rollout RMSE (h = eval horizon) on the held-out training episodes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub holdout_rmse: Option<f64>,
 }
 
 /// The state of a supervised training run.
@@ -217,6 +311,8 @@ pub struct SlTrainer {
     /// Rollout evaluation of the untrained network (round 0), if evaluated.
     pub untrained: Option<Eval>,
     pub last_eval: Option<Eval>,
+    /// The best round so far by held-out rollout RMSE (its model is `DIR/best.safetensors`).
+    pub best: Option<(usize, f64)>,
     /// Number of pairs the run was started on (checked on resume).
     pub n_pairs: usize,
     pub dir: PathBuf,
@@ -233,6 +329,8 @@ struct SlCheckpointMeta {
     n_pairs: usize,
     untrained: Option<Eval>,
     last_eval: Option<Eval>,
+    #[serde(default)]
+    best: Option<(usize, f64)>,
 }
 
 /// The `kind` in a run directory's checkpoint metadata ("sac-checkpoint",
@@ -252,8 +350,11 @@ pub fn checkpoint_kind(dir: &Path) -> anyhow::Result<String> {
 impl SlTrainer {
     /// A new run in `dir` with scalers and Δ range fitted on `train`; writes `config.json`.
     pub fn new(cfg: TrainConfig, train: &EpisodeSet, dir: &Path) -> anyhow::Result<Self> {
-        if cfg.algo != "sl" {
-            bail!("SlTrainer runs `sl`, not `{}`", cfg.algo);
+        if !matches!(cfg.algo, Algo::Sl | Algo::Rollout) {
+            bail!("SlTrainer runs `sl` and `rollout`, not `{}`", cfg.algo);
+        }
+        if cfg.algo == Algo::Sl && cfg.model.dynamics != Dynamics::PositionDelta {
+            bail!("`--algo sl` is the paper's Δqpos baseline; state-delta models train with `--algo rollout`");
         }
         let s = &cfg.sl;
         anyhow::ensure!(
@@ -261,8 +362,9 @@ impl SlTrainer {
             "rounds, batches per round and batch size must be positive"
         );
         anyhow::ensure!(s.lr > 0.0 && s.lr.is_finite(), "the learning rate must be positive");
-        let meta = ModelMeta::fit(train, &cfg.model, "sl")?;
-        let n_pairs = Pairs::build(&meta, train)?.len();
+        anyhow::ensure!(s.rollout_steps > 0, "--rollout-steps must be at least 1");
+        let meta = ModelMeta::fit(train, &cfg.model, cfg.algo.name())?;
+        let n_pairs = Samples::build(&cfg, &meta, &split(train, cfg.sl.holdout).0)?.len();
         let model = ForwardModel::init(meta.clone(), cfg.seed)?;
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         write_atomic(&dir.join(CONFIG_FILE), serde_json::to_string_pretty(&cfg)?.as_bytes())?;
@@ -275,9 +377,26 @@ impl SlTrainer {
             counters: SlCounters::default(),
             untrained: None,
             last_eval: None,
+            best: None,
             n_pairs,
             dir: dir.to_path_buf(),
         })
+    }
+
+    /// The mean of each position over `set` (the hedge's q̄).
+    fn qpos_mean(&self, set: &EpisodeSet) -> Vec<f32> {
+        let nq = self.meta.layout.nq;
+        let mut sum = vec![0f64; nq];
+        let mut n = 0usize;
+        for e in &set.episodes {
+            for t in 0..e.len() {
+                for (j, x) in e.qpos_row(t).iter().enumerate() {
+                    sum[j] += *x as f64;
+                }
+                n += 1;
+            }
+        }
+        sum.iter().map(|s| (s / n.max(1) as f64) as f32).collect()
     }
 
     /// The current model (shares the actor's weights), metadata `algorithm: "sl"`.
@@ -301,7 +420,9 @@ impl SlTrainer {
     /// Runs rounds until `cfg.sl.rounds` (or the stop condition: `opts.stop_after` counts
     /// rounds here), then writes the model. Returns true when the run is complete.
     pub fn train(&mut self, train: &EpisodeSet, eval: Option<&EpisodeSet>, opts: &RunOptions) -> anyhow::Result<bool> {
-        let pairs = Pairs::build(&self.meta, train)?;
+        let (train, holdout) = split(train, self.cfg.sl.holdout);
+        let train = &train;
+        let pairs = Samples::build(&self.cfg, &self.meta, train)?;
         if pairs.len() != self.n_pairs {
             bail!(
                 "the training data give {} pairs but the run was started on {} (same files and --min-len?)",
@@ -336,8 +457,16 @@ impl SlTrainer {
             let t0 = Instant::now();
             let mut loss = 0.0;
             for _ in 0..nb {
-                let (x, y) = pairs.sample(bs, &mut self.sample_rng);
-                loss += self.sl.update(&x, &y, bs)? / nb as f64;
+                loss += match &pairs {
+                    Samples::Pairs(p) => {
+                        let (x, y) = p.sample(bs, &mut self.sample_rng);
+                        self.sl.update(&x, &y, bs)?
+                    }
+                    Samples::Starts(s) => {
+                        let b = s.sample(&self.meta, train, bs, &mut self.sample_rng);
+                        self.sl.update_rollout(&self.meta, &b)?
+                    }
+                } / nb as f64;
             }
             if !loss.is_finite() {
                 bail!("training diverged in round {} (loss {loss})", self.counters.round + 1);
@@ -357,11 +486,26 @@ impl SlTrainer {
                 elapsed_s: c.elapsed_s,
                 eval_rmse: None,
                 eval_rollout_reward: None,
+                holdout_rmse: None,
             };
             if self.cfg.eval_every > 0 && (r.is_multiple_of(self.cfg.eval_every) || r == total) {
                 let e = self.evaluate(eval_set)?;
                 log.eval_rmse = Some(e.rmse);
                 log.eval_rollout_reward = Some(e.rollout_reward);
+                if let Some(ho) = &holdout {
+                    let e = evaluate(
+                        &self.model(),
+                        ho,
+                        self.cfg.eval_horizon,
+                        usize::MAX,
+                        &self.cfg.env.similarity,
+                    )?;
+                    log.holdout_rmse = Some(e.rmse);
+                    if self.best.is_none_or(|(_, b)| e.rmse < b) {
+                        write_atomic(&self.dir.join(BEST_FILE), &self.model().to_bytes()?)?;
+                        self.best = Some((r, e.rmse));
+                    }
+                }
                 self.last_eval = Some(e);
             }
             writeln!(metrics, "{}", serde_json::to_string(&log)?)?;
@@ -392,24 +536,55 @@ impl SlTrainer {
         if let Some(pb) = &pb {
             pb.finish();
         }
-        self.write_results(&pairs)?;
+        self.write_results(&pairs, holdout.as_ref())?;
         Ok(true)
     }
 
-    /// Writes `model.safetensors` (metadata `algorithm: "sl"` and a training summary with
-    /// the final MSE over all training pairs).
-    pub fn write_results(&self, pairs: &Pairs) -> anyhow::Result<()> {
+    /// Writes `model.safetensors` (metadata `algorithm: "sl"` or `"rollout"` and a training
+    /// summary; for `sl`, the final MSE over all training pairs).
+    pub fn write_results(&self, samples: &Samples, holdout: Option<&EpisodeSet>) -> anyhow::Result<()> {
         let mut model = self.model();
-        model.meta.algorithm = "sl".into();
+        let mut hedge_report = serde_json::Value::Null;
+        if let Some(ho) = holdout {
+            if self.best.is_some() {
+                let bytes = std::fs::read(self.dir.join(BEST_FILE)).context("reading the best round's model")?;
+                model = ForwardModel::from_bytes(&bytes)?;
+            }
+            if self.cfg.sl.hedge {
+                let (h, sim) = (self.cfg.eval_horizon, &self.cfg.env.similarity);
+                let bare = evaluate(&model, ho, h, usize::MAX, sim)?.rmse;
+                let max_k = ho.episodes.iter().map(|e| e.len() - 1).max().unwrap_or(1);
+                let hedge = rlsysid_core::hedge::fit(&model, &ho.episodes, self.qpos_mean(ho), max_k, HEDGE_STRIDE)?;
+                model.meta.hedge = Some(hedge);
+                let hedged = evaluate(&model, ho, h, usize::MAX, sim)?.rmse;
+                hedge_report = json!({"holdout_rmse_unhedged": bare, "holdout_rmse_hedged": hedged, "horizon": h,
+                    "fitted_on_episodes": ho.episodes.len(), "max_k": max_k, "stride": HEDGE_STRIDE});
+            }
+        }
+        let algo = self.cfg.algo.name();
+        model.meta.algorithm = algo.into();
+        let (target_space, final_mse) = match samples {
+            Samples::Pairs(p) => (
+                "DeltaRange::to_unit(qpos[t+1] - qpos[t]), MSE on tanh(mu)".to_string(),
+                Some(self.sl.mse(p)?),
+            ),
+            Samples::Starts(s) => (
+                format!("scaled states along {}-step bootstrapped rollouts, MSE", s.k),
+                None,
+            ),
+        };
         model.meta.training = json!({
-            "algorithm": "sl",
+            "algorithm": algo,
             "config": self.cfg,
             "counters": self.counters,
             "pairs": self.n_pairs,
-            "target_space": "DeltaRange::to_unit(qpos[t+1] - qpos[t]), MSE on tanh(mu)",
-            "final_train_mse": self.sl.mse(pairs)?,
+            "target_space": target_space,
+            "final_train_mse": final_mse,
             "untrained_eval": self.untrained,
             "final_eval": self.last_eval,
+            "best_round": self.best,
+            "holdout_episodes": holdout.map(|h| h.episodes.len()),
+            "hedge": hedge_report,
         });
         write_atomic(&self.dir.join(MODEL_FILE), &model.to_bytes()?)
     }
@@ -436,6 +611,7 @@ impl SlTrainer {
             n_pairs: self.n_pairs,
             untrained: self.untrained,
             last_eval: self.last_eval,
+            best: self.best,
         };
         write_atomic(
             &self.dir.join(CHECKPOINT_FILE),
@@ -492,6 +668,7 @@ impl SlTrainer {
             counters: m.counters,
             untrained: m.untrained,
             last_eval: m.last_eval,
+            best: m.best,
             n_pairs: m.n_pairs,
             dir: dir.to_path_buf(),
         })

@@ -108,7 +108,7 @@ pub struct Trainer {
 impl Trainer {
     /// A new run in `dir` with scalers fitted on `train`; writes `config.json`.
     pub fn new(cfg: TrainConfig, train: &EpisodeSet, dir: &Path) -> anyhow::Result<Self> {
-        if cfg.algo != "sac" {
+        if cfg.algo != super::config::Algo::Sac {
             bail!("unknown algorithm `{}` (this trainer implements `sac`)", cfg.algo);
         }
         let meta = ModelMeta::fit(train, &cfg.model, "sac")?;

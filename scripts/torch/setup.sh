@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Creates <repo>/.venv-torch: PyTorch (CPU use of the registry's CUDA wheel), stable-baselines3,
+# Gymnasium's MuJoCo envs, h5py, safetensors. Idempotent: does nothing when `import torch,
+# stable_baselines3, gymnasium, h5py, safetensors` already works. ≈ 4 GB on disk.
+#
+# torch's own dependency list pulls every CUDA toolkit wheel (5.3 GB); installing torch with
+# --no-deps, then its pure-Python dependencies and only the runtime libraries it links
+# against, gives a venv that imports and runs on the CPU.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+VENV="$ROOT/.venv-torch"
+PY="${PYTHON:-python3}"
+check='import torch, stable_baselines3, gymnasium, h5py, safetensors, mujoco'
+if [ -x "$VENV/bin/python" ] && "$VENV/bin/python" -c "$check" 2>/dev/null; then
+  echo "torch/setup.sh: $VENV is ready: $("$VENV/bin/python" -c 'import torch, stable_baselines3 as s; print("torch", torch.__version__, "sb3", s.__version__)')"
+  exit 0
+fi
+[ -x "$VENV/bin/python" ] || { echo "torch/setup.sh: creating $VENV"; "$PY" -m venv "$VENV"; }
+pip() { "$VENV/bin/python" -m pip install --disable-pip-version-check -q "$@"; }
+echo "torch/setup.sh: installing torch 2.15.0 (--no-deps) and its runtime libraries (several minutes)"
+pip --no-deps torch==2.15.0
+pip filelock typing-extensions setuptools sympy networkx jinja2 fsspec numpy==2.4.6
+pip "cuda-toolkit[cublas,cudart,cufft,cufile,cupti,cusolver,cusparse,nvjitlink,nvrtc,nvtx]==13.2.2" \
+    "cuda-bindings>=13.0.3,<14" nvidia-cudnn-cu13==9.26.0.51 nvidia-cusparselt-cu13==0.8.1 \
+    nvidia-nccl-cu13==2.30.7 nvidia-nvshmem-cu13==3.7.2
+echo "torch/setup.sh: installing stable-baselines3, gymnasium[mujoco], h5py, safetensors"
+pip stable-baselines3==2.9.2 "gymnasium[mujoco]==1.4.0" mujoco==4.0.1 h5py==3.16.0 safetensors
+"$VENV/bin/python" -c "$check" && echo "torch/setup.sh: $VENV is ready"

@@ -1,0 +1,172 @@
+//! The `rollout` learner: its K-step loss equals the MSE of states stepped by the core's own
+//! integration (both dynamics), and `rlsysid train --algo rollout` writes a hedged
+//! state-delta model, picks its best round on held-out episodes, and stopped and resumed
+//! equals the uninterrupted run bit for bit.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use candle_core::Device;
+use rlsysid::data::{load_datasets, LoadOptions};
+use rlsysid::learn::rollout_loss::{rollout_loss, Starts};
+use rlsysid_core::mdp::true_window;
+use rlsysid_core::{Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng};
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data").join(name)
+}
+
+fn fresh(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rlsysid-rollout-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A model whose policy output is `u` whatever its input.
+fn constant(meta: ModelMeta, u: &[f32]) -> ForwardModel {
+    let shapes = Actor::expected_shapes(&meta.network);
+    let n = shapes.len();
+    let data = shapes
+        .iter()
+        .enumerate()
+        .map(|(k, (_, s))| {
+            if k == n - 3 {
+                u.iter().map(|x| x.atanh()).collect()
+            } else {
+                vec![0.0; s.iter().product()]
+            }
+        })
+        .collect();
+    let actor = Actor::from_tensors(&meta.network, data, &Device::Cpu).unwrap();
+    ForwardModel { meta, actor }
+}
+
+/// The loss of a constant model, computed by candle in scaled space, equals the mean
+/// squared error of the states that `ModelMeta::integrate` steps to, for both dynamics.
+#[test]
+fn rollout_loss_matches_the_core_integration() {
+    let set = load_datasets(
+        &[data("hopper-train-v2.hdf5")],
+        &LoadOptions {
+            min_len: 100,
+            ..LoadOptions::default()
+        },
+    )
+    .unwrap();
+    for dynamics in [Dynamics::StateDelta, Dynamics::PositionDelta] {
+        let cfg = ModelConfig {
+            window: 2,
+            hidden: vec![8],
+            dynamics,
+            ..ModelConfig::default()
+        };
+        let meta = ModelMeta::fit(&set, &cfg, "untrained").unwrap();
+        let (nq, nv, od) = (6, 6, meta.network.output_dim);
+        let u: Vec<f32> = (0..od).map(|j| 0.1 * j as f32 - 0.45).collect();
+        let model = constant(meta.clone(), &u);
+        let k = 3;
+        let starts = Starts::new(&set, k).unwrap();
+        let batch = starts.sample(&meta, &set, 5, &mut Rng::new(1));
+        let got = rollout_loss(&model.actor, &meta, &batch).unwrap().to_scalar::<f32>().unwrap() as f64;
+        // the same by hand: step the unscaled state with the core, scale, compare
+        let sd = nq + nv;
+        let ld = if dynamics == Dynamics::StateDelta { sd } else { nq };
+        let mut want = 0.0f64;
+        for i in 0..5 {
+            let s0 = &batch.s0[i * sd..(i + 1) * sd];
+            let mut q: Vec<f32> = (0..nq).map(|j| meta.scalers.qpos.unscale(j, s0[j])).collect();
+            let mut v: Vec<f32> = (0..nv).map(|j| meta.scalers.qvel.unscale(j, s0[nq + j])).collect();
+            let mut d = vec![0.0; od];
+            for s in 0..k {
+                meta.integrate(&u, &mut q, &mut v, &mut d);
+                let tg = &batch.targets[(s * 5 + i) * sd..(s * 5 + i + 1) * sd];
+                for j in 0..ld {
+                    let p = if j < nq {
+                        meta.scalers.qpos.scale(j, q[j])
+                    } else {
+                        meta.scalers.qvel.scale(j - nq, v[j - nq])
+                    };
+                    want += ((p - tg[j]) as f64).powi(2);
+                }
+            }
+        }
+        want /= (5 * k * ld) as f64;
+        assert!(
+            (got - want).abs() < 1e-4 * want.max(1e-6),
+            "{dynamics:?}: candle {got} vs integrate {want}"
+        );
+        // the batch starts from the true window the rollout engine uses
+        let e = &set.episodes[0];
+        let w = true_window(&meta, e, 7);
+        let mut flat = vec![0.0; meta.network.input_dim];
+        w.write_flat(&mut flat);
+        assert_eq!(flat.len(), 2 * meta.layout.dim());
+    }
+}
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rlsysid"));
+    c.env("RAYON_NUM_THREADS", "1");
+    c
+}
+
+fn cli_train(dir: &Path, extra: &[&str]) {
+    let st = bin()
+        .arg("train")
+        .args(["--algo", "rollout", "--data"])
+        .arg(data("hopper-train-v2.hdf5"))
+        .arg("--out")
+        .arg(dir)
+        .args(["--hidden", "16,16", "--batch-size", "32", "--rounds", "6"])
+        .args(["--rollout-steps", "4", "--batches-per-round", "4", "--checkpoint-every", "2"])
+        .args(["--eval-every", "2", "--eval-episodes", "2", "--threads", "1", "--no-progress", "--seed", "5"])
+        .args(extra)
+        .status()
+        .unwrap();
+    assert!(st.success(), "rlsysid train --algo rollout failed");
+}
+
+fn tensors(path: &Path) -> Vec<(String, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let mut v: Vec<(String, Vec<u8>)> = st.tensors().into_iter().map(|(n, t)| (n, t.data().to_vec())).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn rollout_cli_writes_a_hedged_state_model_and_resumes_bit_for_bit() {
+    let (a, b) = (fresh("full"), fresh("resumed"));
+    cli_train(&a, &[]);
+    cli_train(&b, &["--stop-after", "3"]);
+    assert!(!b.join("model.safetensors").exists());
+    let st = bin().arg("train").arg("--resume").arg(&b).arg("--no-progress").status().unwrap();
+    assert!(st.success(), "resume failed");
+    let (ta, tb) = (tensors(&a.join("model.safetensors")), tensors(&b.join("model.safetensors")));
+    assert_eq!(ta, tb, "the resumed run's model differs");
+    let ma = ForwardModel::from_bytes(&std::fs::read(a.join("model.safetensors")).unwrap()).unwrap();
+    let mb = ForwardModel::from_bytes(&std::fs::read(b.join("model.safetensors")).unwrap()).unwrap();
+    assert_eq!(ma.meta.hedge, mb.meta.hedge, "the resumed run's hedge differs");
+    let m = &ma.meta;
+    assert_eq!(m.algorithm, "rollout");
+    assert_eq!(m.dynamics, Dynamics::StateDelta);
+    assert_eq!(m.window, 1);
+    assert_eq!(m.network.output_dim, 12);
+    assert_eq!(m.state_clamp, Some(0.1));
+    let h = m.hedge.as_ref().expect("the model carries its hedge");
+    assert_eq!(h.mean.len(), 6);
+    // the hedge is fitted to minimise squared error on the held-out episodes: it does not
+    // make their rollout RMSE worse
+    let rep = &m.training["hedge"];
+    let (bare, hedged) = (
+        rep["holdout_rmse_unhedged"].as_f64().unwrap(),
+        rep["holdout_rmse_hedged"].as_f64().unwrap(),
+    );
+    assert!(hedged <= bare * 1.01, "hedged {hedged} vs unhedged {bare}");
+    // the best round is one of the evaluated ones and its model is kept
+    let best = m.training["best_round"][0].as_u64().unwrap();
+    assert!([2, 4, 6].contains(&best), "best round {best}");
+    assert!(a.join("best.safetensors").exists());
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}

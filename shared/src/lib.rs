@@ -5,8 +5,8 @@
 //! actor), the [model file](model) (safetensors with self-describing metadata), the
 //! [scalers](scaler) and [input features](features), [episodes](episode) and their file,
 //! the [forward-model MDP](mdp) M_F of the paper, the [rollout engine](rollout), the
-//! [trivial predictors](trivial) a model must beat, and the [metrics](metrics). A [wasm-bindgen API](wasm) exposes loading and rollouts to
-//! JavaScript.
+//! [trivial predictors](trivial) a model must beat, and the [metrics](metrics). A
+//! [wasm-bindgen API](wasm) exposes loading and rollouts to JavaScript.
 //!
 //! The method is "Reinforcement Learning in System Identification" (Martin H. et al.);
 //! what the paper leaves open is fixed in `SPEC.md` and documented where it is decided.

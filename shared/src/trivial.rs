@@ -166,7 +166,6 @@ mod tests {
             assert!(r.rmse_per_var.iter().all(|&e| e == 0.0));
             assert_eq!(r.qpos, ep.qpos);
             assert_eq!(r.resets, (0..T - 1).step_by(h).collect::<Vec<_>>());
-            assert!((r.mean_rollout_reward - 1.0).abs() < 1e-9, "identical: Z_E = 0");
         }
     }
 

@@ -24,6 +24,8 @@ enum Command {
     Train(Box<cmd::train::Args>),
     /// Evaluate models over rollout lengths h: tables (JSON, CSV, Markdown) and plots.
     Eval(cmd::eval::Args),
+    /// Draw a run's training curves (DIR/curves.png) from its metrics.jsonl.
+    Curves(cmd::curves::Args),
 }
 
 fn main() {
@@ -33,6 +35,7 @@ fn main() {
         Command::Export(a) => cmd::export::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Curves(a) => cmd::curves::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

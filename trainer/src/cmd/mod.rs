@@ -1,5 +1,6 @@
 //! One module per subcommand: its arguments and its `run`.
 
+pub mod curves;
 pub mod eval;
 pub mod export;
 pub mod info;

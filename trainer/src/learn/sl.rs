@@ -586,7 +586,9 @@ impl SlTrainer {
             "holdout_episodes": holdout.map(|h| h.episodes.len()),
             "hedge": hedge_report,
         });
-        write_atomic(&self.dir.join(MODEL_FILE), &model.to_bytes()?)
+        write_atomic(&self.dir.join(MODEL_FILE), &model.to_bytes()?)?;
+        let title = format!("{} run {} ({})", algo, self.dir.display(), self.cfg.data.join(", "));
+        crate::eval::curves::write_curves(&self.dir, &title)
     }
 
     /// Writes the whole state (actor, Adam moments, sampler, counters) to

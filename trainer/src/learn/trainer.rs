@@ -334,7 +334,8 @@ impl Trainer {
             "layout": "PyTorch nn.Linear: weight (out, in), y = x Wᵀ + b; input = observation ‖ action",
         });
         write_atomic(&self.dir.join(CRITICS_FILE), &serialize(&t, meta.to_string())?)?;
-        Ok(())
+        let title = format!("sac run {} ({})", self.dir.display(), self.cfg.data.join(", "));
+        crate::eval::curves::write_curves(&self.dir, &title)
     }
 
     fn push_critics(&self, t: &mut Vec<Raw>) -> anyhow::Result<()> {

@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""Tables of the model-quality report (docs/models.md): rlsysid's models beside the trivial
+predictors and the PyTorch references, measured on the same episodes with the same metric.
+
+Reads the `eval.json` files written by `rlsysid eval` (models + hold/constvel) and the
+`reference.json` files written by scripts/reference/forward_models.py (PETS-style ensemble,
+rollout-loss MLP), matched by test file, and prints Markdown:
+
+    python3 scripts/models/report.py docs/results/models > docs/results/models/tables.md
+
+Layout expected under DIR: <env>/<tag>/eval.json (tag: test or unseen), and the references
+in docs/results/reference/<env>/reference.json. Needs only the standard library.
+"""
+import json
+import os
+import sys
+
+HS = [10, 50, 100, 200, 500, 1000]
+ENVS = ["hopper", "walker2d", "halfcheetah"]
+REF = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "results", "reference")
+
+
+def fmt(x):
+    if x is None:
+        return "–"
+    if abs(x) >= 100 or (abs(x) < 1e-3 and x != 0):
+        return f"{x:.2e}"
+    return f"{x:.3f}"
+
+
+def reference(env, test_file):
+    p = os.path.join(REF, env, "reference.json")
+    if not os.path.exists(p):
+        return {}
+    base = os.path.basename(test_file)
+    for r in json.load(open(p))["results"]:
+        if os.path.basename(r["file"]) == base:
+            return {k: {int(h): v for h, v in d.items()} for k, d in r["rmse"].items()}
+    return {}
+
+
+def table(ev):
+    """rows: predictor -> {h: rmse}, plus skill per model."""
+    rows, skill, algo = {}, {}, {}
+    for e in ev["entries"]:
+        rows.setdefault(e["model"], {})[e["horizon"]] = e["rmse"]["mean"]
+        skill.setdefault(e["model"], {})[e["horizon"]] = e["skill"]
+        algo[e["model"]] = e["algorithm"]
+    hold = {}
+    for e in ev["trivial"]:
+        # the trivial rows are scored in the first model's scaling; every model here is
+        # fitted on the same training file, so all share it
+        rows.setdefault(e["model"], {})[e["horizon"]] = e["rmse"]["mean"]
+        if e["model"] == "hold":
+            hold[e["horizon"]] = e["rmse"]["mean"]
+    return rows, skill, algo, hold
+
+
+def main(d):
+    out = []
+    summary = []
+    for env in ENVS:
+        for tag in ["test", "unseen"]:
+            p = os.path.join(d, env, tag, "eval.json")
+            if not os.path.exists(p):
+                continue
+            ev = json.load(open(p))
+            rows, skill, algo, hold = table(ev)
+            ref = reference(env, ev["data"])
+            hs = [h for h in HS if h in ev["horizons"]]
+            n = len(ev["episodes"])
+            out.append(f"### {env}: `{os.path.basename(ev['data'])}` ({n} episodes, {tag})\n")
+            out.append("| predictor | " + " | ".join(f"h = {h}" for h in hs) + " |")
+            out.append("|---|" + "---|" * len(hs))
+            for name in ["hold", "constvel"]:
+                if name in rows:
+                    out.append(f"| {name} (trivial) | " + " | ".join(fmt(rows[name].get(h)) for h in hs) + " |")
+            for name, r in ref.items():
+                if name in ("hold", "constvel"):
+                    continue
+                out.append(f"| {name} (PyTorch reference) | " + " | ".join(fmt(r.get(h)) for h in hs) + " |")
+            for name in rows:
+                if name in ("hold", "constvel"):
+                    continue
+                out.append(f"| **{name}** ({algo[name]}) | " + " | ".join(fmt(rows[name].get(h)) for h in hs) + " |")
+            out.append("")
+            out.append("Skill 1 − RMSE/RMSE_hold:\n")
+            out.append("| model | " + " | ".join(f"h = {h}" for h in hs) + " |")
+            out.append("|---|" + "---|" * len(hs))
+            for name in skill:
+                out.append(f"| {name} | " + " | ".join(fmt(skill[name].get(h)) for h in hs) + " |")
+            for name, r in ref.items():
+                if name in ("hold", "constvel"):
+                    continue
+                out.append(
+                    f"| {name} (reference) | "
+                    + " | ".join(fmt(1 - r[h] / hold[h]) if h in r and hold.get(h) else "–" for h in hs)
+                    + " |"
+                )
+            out.append("")
+            if tag == "test":
+                s = {"env": env, "hold": rows.get("hold", {}).get(50), "constvel": rows.get("constvel", {}).get(50)}
+                for name, r in ref.items():
+                    if name not in ("hold", "constvel"):
+                        s[name] = r.get(50)
+                for name in rows:
+                    if name not in ("hold", "constvel"):
+                        s[name] = rows[name].get(50)
+                summary.append(s)
+    cols = []
+    for s in summary:
+        for k in s:
+            if k != "env" and k not in cols:
+                cols.append(k)
+    head = ["## h = 50 on each env's bundled test file (the shape of the paper's Table 2)\n",
+            "| env | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for s in summary:
+        head.append(f"| {s['env']} | " + " | ".join(fmt(s.get(c)) for c in cols) + " |")
+    print("\n".join(head + [""] + out))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "docs/results/models")

@@ -1,0 +1,120 @@
+//! Training curves of a run (`DIR/curves.png`, beside `metrics.jsonl`): every logged series a
+//! user judges a run by, against gradient updates and against training seconds, so runs of
+//! different speed compare by what a CPU-second buys.
+//!
+//! Panels (those with data): the rollout RMSE on the evaluation data and on the held-out
+//! training episodes (the `rollout` learner's model selection), the training loss (log
+//! scale), and for SAC the reward per step and the temperature α. Each panel has the
+//! series against updates (solid) and its twin against seconds is the second column.
+
+use plotters::prelude::*;
+use serde_json::Value;
+
+use super::plot::{encode_png, PALETTE};
+
+/// (key in metrics.jsonl, label, log scale)
+const SERIES: [(&str, &str, bool); 6] = [
+    ("eval_rmse", "rollout RMSE, eval data", false),
+    ("holdout_rmse", "rollout RMSE, held-out training episodes", false),
+    ("loss", "training loss", true),
+    ("critic_loss", "critic loss", true),
+    ("reward_mean", "reward per step", false),
+    ("alpha", "temperature α", true),
+];
+
+fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("drawing the training curves: {e}")
+}
+
+/// The PNG of the curves in `metrics` (the text of `metrics.jsonl`); None when no line
+/// holds a series worth drawing.
+pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<u8>>> {
+    super::plot::font();
+    let lines: Vec<Value> = metrics.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    // (label, log, points vs updates, points vs seconds)
+    let mut panels = Vec::new();
+    for (key, label, log) in SERIES {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for v in &lines {
+            let (Some(y), Some(u), Some(s)) = (
+                v.get(key).and_then(Value::as_f64),
+                v.get("grad_steps").and_then(Value::as_f64),
+                v.get("elapsed_s").and_then(Value::as_f64),
+            ) else {
+                continue;
+            };
+            if y.is_finite() && (!log || y > 0.0) {
+                a.push((u, y));
+                b.push((s, y));
+            }
+        }
+        if !a.is_empty() {
+            panels.push((label, log, a, b));
+        }
+    }
+    if panels.is_empty() {
+        return Ok(None);
+    }
+    let (w, row_h) = (1200u32, 260u32);
+    let h = row_h * panels.len() as u32 + 40;
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let (head, body) = root.split_vertically(40);
+        head.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (10, 10))
+            .map_err(err)?;
+        let cells = body.split_evenly((panels.len(), 2));
+        for (i, (label, log, by_updates, by_seconds)) in panels.iter().enumerate() {
+            for (c, (pts, xlabel)) in [(by_updates, "gradient updates"), (by_seconds, "training seconds")]
+                .into_iter()
+                .enumerate()
+            {
+                let area = &cells[i * 2 + c];
+                let xmax = pts.iter().map(|p| p.0).fold(1.0, f64::max);
+                let (ymin, ymax) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                    (lo.min(p.1), hi.max(p.1))
+                });
+                let pad = ((ymax - ymin) * 0.05).max(1e-9);
+                let colour = PALETTE[i % PALETTE.len()];
+                let mut chart = ChartBuilder::on(area);
+                chart
+                    .caption(*label, ("sans-serif", 15))
+                    .margin(8)
+                    .x_label_area_size(30)
+                    .y_label_area_size(60);
+                if *log {
+                    let mut ch = chart
+                        .build_cartesian_2d(0.0..xmax, (ymin * 0.9..ymax * 1.1).log_scale())
+                        .map_err(err)?;
+                    ch.configure_mesh()
+                        .x_desc(xlabel)
+                        .y_label_formatter(&|y| format!("{y:.1e}"))
+                        .draw()
+                        .map_err(err)?;
+                    ch.draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2)))
+                        .map_err(err)?;
+                } else {
+                    let mut ch = chart
+                        .build_cartesian_2d(0.0..xmax, (ymin - pad)..(ymax + pad))
+                        .map_err(err)?;
+                    ch.configure_mesh().x_desc(xlabel).draw().map_err(err)?;
+                    ch.draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2)))
+                        .map_err(err)?;
+                }
+            }
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(Some(encode_png(&buf, w, h)?))
+}
+
+/// Writes `DIR/curves.png` from `DIR/metrics.jsonl` (atomically; nothing when there is
+/// nothing to draw).
+pub fn write_curves(dir: &std::path::Path, title: &str) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(dir.join("metrics.jsonl"))?;
+    if let Some(png) = training_curves(&text, title)? {
+        crate::learn::checkpoint::write_atomic(&dir.join("curves.png"), &png)?;
+    }
+    Ok(())
+}

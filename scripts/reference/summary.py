@@ -25,8 +25,8 @@ def main(root):
     L = ["# Reference forward models: results", "",
          "Written by `scripts/reference/summary.py` from the `reference.json` files beside it; how they were made: "
          "[scripts/reference/README.md](../../../scripts/reference/README.md). RMSE of the scaled qpos "
-         "(`rlsysid eval`'s metric: whole episodes, reset to the truth every h rows, mean over episodes), "
-         "test episodes with ≥ 500 rows."
+         "(`rlsysid eval`'s metric: whole episodes, reset to the truth every h rows, mean over episodes "
+         "of the test episodes with at least `--min-len` rows)."
          + (" What the numbers mean and where they differ from issue 9's: [NOTES.md](NOTES.md)."
             if os.path.exists(os.path.join(root, "NOTES.md")) else ""), "",
          "## h = 50, every env and test file", "",
@@ -34,13 +34,14 @@ def main(root):
     for env, rep in reps.items():
         for res in rep["results"]:
             r = res["rmse"]
-            L.append(f"| {env} | `{os.path.basename(res['file'])}` | {len(res['episodes'])} | "
+            L.append(f"| {env} | `{os.path.basename(res['file'])}` | {len(res['episodes'])} (≥ {rep['args']['min_len']} rows) | "
                      + " | ".join(fmt(r[p]["50"]) if p in r and "50" in r[p] else "–" for p in preds) + " |")
     for env, rep in reps.items():
-        L += ["", f"## {env}", "", f"Trained on `{rep['train']['file']}`; details in [{env}/reference.md]({env}/reference.md).", ""]
+        L += ["", f"## {env}", "", f"Trained on `{rep['train']['file']}` (episodes of ≥ {rep['train']['min_len']} rows, "
+              f"which also fit the scaler); details in [{env}/reference.md]({env}/reference.md).", ""]
         for res in rep["results"]:
             hs = res["horizons"]
-            L += [f"`{res['file']}` ({len(res['episodes'])} episodes):", "",
+            L += [f"`{res['file']}` ({len(res['episodes'])} episodes of ≥ {rep['args']['min_len']} rows):", "",
                   "| predictor | " + " | ".join(f"h = {h}" for h in hs) + " |", "|---|" + "---|" * len(hs)]
             for p in res["rmse"]:
                 L.append(f"| {p} | " + " | ".join(fmt(res["rmse"][p][str(h)]) for h in hs) + " |")

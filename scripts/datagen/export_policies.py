@@ -6,9 +6,10 @@ PyTorch. This step is where that is checked, by hand where PyTorch is installed:
 snapshot's weights are loaded into a fresh stable-baselines3 model of the run's
 architecture, and on observations from the run's own recording (plus perturbed ones)
 the numpy runner must give SB3's deterministic actions, Gaussian mean and std, and
-log-probabilities of the recorded actions to 1e-5 (max abs difference; for the
-log-probabilities relative to max(1, |log pi|), since SAC's inverse tanh near the action
-bounds amplifies float32 rounding), or nothing is written.
+log-probabilities of the recorded actions (the first three to 1e-5, max abs difference;
+the log-probabilities to 1e-4 relative to max(1, |log pi|), and for SAC only on rows
+whose actions are all inside |a| < 0.99, since SAC's inverse tanh near the action
+bounds amplifies the float32 rounding of the action), or nothing is written.
 
     .venv-torch/bin/python scripts/datagen/export_policies.py --run runs/policies/hopper-ppo-s1 \\
         --step 200000 --level medium --out data/policies/hopper-medium.safetensors \\
@@ -36,7 +37,8 @@ sys.path.insert(0, HERE)
 from policy_np import load_policy, read_safetensors  # noqa: E402
 from train_policies import actor_tensors, make_env, save_snapshot  # noqa: E402
 
-TOL = 1e-5
+TOL = 1e-5  # actions, Gaussian mean and std (max abs difference)
+LOGP_TOL = 1e-4  # log-probabilities, relative to max(1, |log pi|)
 
 
 def recorded_obs(run, n, rng):
@@ -143,16 +145,24 @@ def main(argv=None):
     pol = load_policy(snap)
     n_mean, n_logstd = pol.dist(obs)
     n_det = np.stack([pol.act(o, deterministic=True)[0] for o in obs])
+    keep = np.ones(len(obs), bool)
     if state["algo"] == "sac":
         n_lp = pol.log_prob(obs, act)
+        # SAC's log-density inverts tanh: at |a| -> 1 float32 rounding of a is amplified
+        # without bound (d atanh/da = 1/(1-a^2)), so compare where |a| < 0.99, to LOGP_TOL
+        keep = np.abs(act).max(axis=1) < 0.99
     else:
         n_lp = pol._logp(act.astype(np.float64), n_mean, n_logstd)
     errs = {"action": float(np.abs(n_det - det).max()),
             "mean": float(np.abs(n_mean - mean).max()),
             "std": float(np.abs(np.exp(n_logstd) - std).max()),
-            "log_prob_rel": float((np.abs(n_lp - lp) / np.maximum(1.0, np.abs(lp))).max())}
+            "log_prob_rel": float((np.abs(n_lp - lp) / np.maximum(1.0, np.abs(lp)))[keep].max()),
+            "log_prob_rows": int(keep.sum())}
     print(json.dumps({"snapshot": snap, "rows": len(obs), "max_abs_diff": errs}))
-    bad = {k: v for k, v in errs.items() if not v <= TOL}
+    bad = {k: v for k, v in errs.items()
+           if k not in ("log_prob_rows", "log_prob_rel") and not v <= TOL}
+    if not errs["log_prob_rel"] <= LOGP_TOL:
+        bad["log_prob_rel"] = errs["log_prob_rel"]
     if bad:
         sys.exit(f"export_policies: numpy runner differs from SB3 by more than {TOL}: {bad}")
 

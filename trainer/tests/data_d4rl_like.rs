@@ -10,9 +10,13 @@ mod support;
 use rlsysid::data::{inspect, load_datasets, LoadOptions};
 use rlsysid_core::EnvKind;
 
-const FILES: [(&str, EnvKind); 2] = [
+const FILES: [(&str, EnvKind); 6] = [
     ("hopper-mixed-train-v2.hdf5", EnvKind::Hopper),
     ("hopper-mixed-test-v2.hdf5", EnvKind::Hopper),
+    ("walker2d-mixed-train-v2.hdf5", EnvKind::Walker2d),
+    ("walker2d-mixed-test-v2.hdf5", EnvKind::Walker2d),
+    ("halfcheetah-mixed-train-v2.hdf5", EnvKind::HalfCheetah),
+    ("halfcheetah-mixed-test-v2.hdf5", EnvKind::HalfCheetah),
 ];
 
 /// Level code of `infos/level` (scripts/datagen/levels.py: random 0, medium 1, expert 2,

@@ -56,6 +56,11 @@ fn d4rl_like_files_read_and_pass_the_consistency_check() {
         for code in 0..4 {
             assert!(levels.contains(&code), "{name}: no episode of level {code}");
         }
+        // `info` reports the four levels, with episode counts that add up to the file's
+        let names: Vec<&str> = info.levels.iter().map(|l| l.name.as_str()).collect();
+        assert_eq!(names, ["random", "medium", "expert", "medium-replay"], "{name}");
+        let total: u64 = info.levels.iter().map(|l| l.episodes.unwrap()).sum();
+        assert_eq!(total as usize, n, "{name}: level episode counts");
         let set = load_datasets(
             std::slice::from_ref(&path),
             &LoadOptions {
@@ -79,6 +84,7 @@ fn rlsysid_info_reads_every_d4rl_like_file() {
     let (ok, text, stderr) = support::run_bin(&args);
     assert!(ok, "{stderr}");
     assert_eq!(text.matches("consistency  passed").count(), FILES.len(), "{text}");
+    assert_eq!(text.matches("level        medium ").count(), FILES.len(), "{text}");
 }
 
 #[test]

@@ -109,6 +109,18 @@ fn text(i: &FileInfo) -> String {
         "  >= 100 rows  {} episodes, {} rows;  >= 500 rows  {} episodes, {} rows",
         l.at_least_100, l.rows_in_at_least_100, l.at_least_500, l.rows_in_at_least_500
     ));
+    for lv in &i.levels {
+        let n = |x: Option<u64>| x.map_or("?".into(), |v| v.to_string());
+        let f = |x: Option<f64>, d: usize| x.map_or("?".into(), |v| format!("{v:.d$}"));
+        line(format!(
+            "  level        {:<14} {} episodes, {} rows, return {} (normalised {})",
+            lv.name,
+            n(lv.episodes),
+            n(lv.rows),
+            f(lv.return_mean, 0),
+            f(lv.normalised, 1)
+        ));
+    }
     let c = &i.consistency;
     line(match (c.checked, c.passed, &c.problem) {
         (true, true, _) => format!(

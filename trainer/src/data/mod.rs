@@ -230,6 +230,48 @@ pub struct FileInfo {
     /// Value range of every qpos, qvel and action variable over all rows (before filtering).
     pub ranges: Vec<VarRange>,
     pub consistency: Consistency,
+    /// Behaviour-policy levels the file says it mixes (random, medium, expert,
+    /// medium-replay: its root `levels` attribute), in the file's order; empty if none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub levels: Vec<LevelInfo>,
+}
+
+/// One behaviour-policy level of a D4RL-like file.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct LevelInfo {
+    pub name: String,
+    pub episodes: Option<u64>,
+    pub rows: Option<u64>,
+    pub return_mean: Option<f64>,
+    /// D4RL's normalised score 100 (R − R_random)/(R_expert − R_random).
+    pub normalised: Option<f64>,
+}
+
+/// The levels in a `levels` attribute (an object of level → fields); unreadable text
+/// gives none rather than an error: the attribute is informative only.
+fn parse_levels(text: Option<&str>) -> Vec<LevelInfo> {
+    let Some(v) = text.and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok()) else {
+        return Vec::new();
+    };
+    let Some(obj) = v.as_object() else {
+        return Vec::new();
+    };
+    let order = ["random", "medium", "expert", "medium-replay"];
+    let mut names: Vec<&String> = obj.keys().collect();
+    names.sort_by_key(|n| order.iter().position(|o| o == n).unwrap_or(order.len()));
+    names
+        .into_iter()
+        .map(|n| {
+            let f = &obj[n];
+            LevelInfo {
+                name: n.clone(),
+                episodes: f.get("episodes").and_then(|x| x.as_u64()),
+                rows: f.get("rows").and_then(|x| x.as_u64()),
+                return_mean: f.get("return_mean").and_then(|x| x.as_f64()),
+                normalised: f.get("normalised").and_then(|x| x.as_f64()),
+            }
+        })
+        .collect()
 }
 
 /// Distribution of episode lengths (rows), before any length filter.
@@ -385,6 +427,7 @@ pub fn inspect(path: &Path, env: Option<EnvKind>) -> Result<FileInfo, DataError>
         lengths: LengthStats::of(&lens),
         ranges,
         consistency,
+        levels: parse_levels(t.hints.levels.as_deref()),
     })
 }
 

@@ -42,6 +42,9 @@ pub(crate) struct EnvHints {
     pub names: Vec<(String, String)>,
     /// The root `dt` attribute, if any.
     pub dt: Option<f64>,
+    /// The root `levels` attribute (JSON: behaviour-policy level → episodes, rows, return,
+    /// normalised score), as the D4RL-like generator writes it.
+    pub levels: Option<String>,
 }
 
 /// All rows of one file, row-major, and its episodes.
@@ -82,6 +85,7 @@ impl Table {
 /// Adds the env names found in a file's root attributes and its path to `hints`.
 pub(crate) fn collect_hints(file: &hdf5::File, path: &std::path::Path, hints: &mut EnvHints, ancestors: usize) {
     use super::h5::{attr_f64, attr_string};
+    hints.levels = attr_string(file, "levels");
     for key in ["env_name", "env_id", "env"] {
         if let Some(s) = attr_string(file, key) {
             hints.names.push((format!("attribute `{key}`"), s));

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The main job on the bundled data: train a forward model of Hopper with the `rollout`
-# learner (the quick preset: ≈ 3–4 min on 2 cores), then evaluate it over rollout horizons
-# on the bundled test file beside the shipped models (the paper's SAC and SL, and the
-# shipped rollout model) and the trivial predictors hold and constvel, and print its skill
-# 1 − RMSE/RMSE_hold per horizon. Installs what it needs first.
+# learner (the quick preset: ≈ 4–5 min on 2 cores) on the D4RL-like Hopper file (random,
+# medium, expert and medium-replay behaviour policies; the hopper hops metres forward),
+# then evaluate it over rollout horizons on the D4RL-like test file beside the shipped
+# model of the same recipe and the trivial predictors hold and constvel, and print its
+# skill 1 − RMSE/RMSE_hold per horizon. Installs what it needs first.
 #   bash scripts/quickstart.sh [RUN_DIR]      (default runs/hopper-quick)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,22 +13,23 @@ run="${1:-runs/hopper-quick}"
 bash scripts/setup.sh native
 cargo build -q --release -p rlsysid
 bin=./target/release/rlsysid
-$bin info data/hopper-train-v2.hdf5
+train=data/hopper-mixed-train-v2.hdf5
+test=data/hopper-mixed-test-v2.hdf5
+$bin info "$train"
 if [ -f "$run/checkpoint.safetensors" ] && [ ! -f "$run/model.safetensors" ]; then
   echo "resuming the interrupted run in $run"
   $bin train --resume "$run"
 elif [ ! -f "$run/model.safetensors" ]; then
-  $bin train --algo rollout --preset quick --data data/hopper-train-v2.hdf5 --eval-data data/hopper-test-v2.hdf5 --out "$run"
+  $bin train --algo rollout --preset quick --data "$train" --eval-data "$test" --out "$run"
 fi
 models=("$run/model.safetensors")
 labels="this-run"
-for m in rollout sac sl; do
-  if [ -f "data/models/hopper-$m.safetensors" ]; then
-    models+=("data/models/hopper-$m.safetensors"); labels="$labels,shipped-$m"
-  fi
-done
-$bin eval --model "${models[@]}" --label "$labels" --data data/hopper-test-v2.hdf5 --min-len 500 \
-  --horizons 10,50,100,200,500,1000 --out "$run/eval" --no-progress
+if [ -f data/models/hopper-mixed-rollout.safetensors ]; then
+  models+=(data/models/hopper-mixed-rollout.safetensors); labels="$labels,shipped-rollout"
+fi
+# the D4RL-like test file has one episode of >= 500 rows (its experts still fall): >= 100
+$bin eval --model "${models[@]}" --label "$labels" --data "$test" --min-len 100 \
+  --horizons 10,50,100,200,500 --out "$run/eval" --no-progress
 python3 - "$run/eval/eval.json" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))

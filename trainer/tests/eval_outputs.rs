@@ -1,6 +1,7 @@
 //! `rlsysid eval` on the bundled Hopper test file with two small untrained models:
-//! eval.json parses and holds every requested horizon for every model, eval.csv and
-//! eval.md have a row per model × horizon, and the three PNGs are valid images of
+//! eval.json parses and holds every requested horizon for every model and for the trivial
+//! predictors (with each model's skill), eval.csv and eval.md have a row per model ×
+//! horizon and per trivial predictor × horizon, and the three PNGs are valid images of
 //! non-trivial size. Mismatched models (another system, another dt, a file whose window
 //! disagrees with its network) are refused with a message naming the mismatch, a non-zero
 //! exit, and no output directory.
@@ -102,11 +103,42 @@ fn eval_writes_every_horizon_for_every_model_and_valid_pngs() {
         }
     }
     assert_eq!(j["horizons"], serde_json::json!([50, 100, 300]));
+    // the trivial predictors beside them: both models share one scaling, so one hold and
+    // one constvel row per horizon, and every model entry carries its skill against hold
+    let trivial = j["trivial"].as_array().unwrap();
+    assert_eq!(trivial.len(), 6);
+    for m in ["hold", "constvel"] {
+        for h in [50, 100, 300] {
+            let e = trivial.iter().find(|e| e["model"] == m && e["horizon"] == h);
+            let e = e.unwrap_or_else(|| panic!("no trivial entry for {m} at h = {h}"));
+            assert_eq!(e["algorithm"], "trivial");
+            assert_eq!(e["episodes"], 3);
+            assert!(e["rmse"]["mean"].as_f64().unwrap() > 0.0);
+        }
+    }
+    for e in entries {
+        let hold = trivial
+            .iter()
+            .find(|t| t["model"] == "hold" && t["horizon"] == e["horizon"])
+            .unwrap();
+        let (rmse, hold) = (
+            e["rmse"]["mean"].as_f64().unwrap(),
+            hold["rmse"]["mean"].as_f64().unwrap(),
+        );
+        assert_eq!(e["hold_rmse"].as_f64(), Some(hold));
+        assert!((e["skill"].as_f64().unwrap() - (1.0 - rmse / hold)).abs() < 1e-12);
+    }
     let csv = std::fs::read_to_string(out.join("eval.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 7);
+    let is_trivial = |l: &&str| l.split(',').nth(1) == Some("trivial");
+    assert_eq!(csv.lines().filter(|l| !is_trivial(l)).count(), 7, "header + model rows");
+    assert_eq!(csv.lines().filter(is_trivial).count(), 6, "trivial rows");
     assert!(csv.lines().next().unwrap().contains("rmse_rooty"));
     let md = std::fs::read_to_string(out.join("eval.md")).unwrap();
     assert!(md.contains("| w4 | untrained | 300 |"), "{md}");
+    assert!(
+        md.contains("| hold | trivial | 300 |") && md.contains("## Skill vs h"),
+        "{md}"
+    );
     let (w, h) = png_size(&out.join("error_vs_h.png"));
     assert!(w >= 600 && h >= 400);
     for f in ["trajectories_h50.png", "trajectories_h500.png"] {

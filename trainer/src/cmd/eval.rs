@@ -1,6 +1,8 @@
 //! `rlsysid eval`: roll models out over whole episodes for each rollout length h and write
 //! `DIR/eval.json`, `eval.csv`, `eval.md`, `error_vs_h.png`, `trajectories_h50.png` and
-//! `trajectories_h500.png` (see [`rlsysid::eval`] for the definitions).
+//! `trajectories_h500.png` (see [`rlsysid::eval`] for the definitions). The trivial
+//! predictors `hold` and `constvel` are always evaluated beside the models (they cost a
+//! fraction of one model's rollouts), and every model gets its skill against hold.
 //!
 //! All models are read and checked against the data before anything is computed, and all
 //! outputs are rendered in memory before the first is written: a mismatched model, bad
@@ -163,7 +165,26 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                     .map(|e| format!("{} {:.4}", m.label, e.rmse.mean))
             })
             .collect();
-        println!("h = {h:>4}: RMSE {}", row.join(", "));
+        let trivial: Vec<String> = report
+            .trivial_names()
+            .iter()
+            .filter_map(|n| report.any_entry(n, h).map(|e| format!("{n} {:.4}", e.rmse.mean)))
+            .collect();
+        let skills: Vec<String> = models
+            .iter()
+            .filter_map(|m| {
+                report
+                    .entry(&m.label, h)
+                    .and_then(|e| e.skill)
+                    .map(|k| format!("{} {k:.3}", m.label))
+            })
+            .collect();
+        println!(
+            "h = {h:>4}: RMSE {} | trivial {} | skill (1 − RMSE/hold) {}",
+            row.join(", "),
+            trivial.join(", "),
+            skills.join(", ")
+        );
     }
     Ok(())
 }

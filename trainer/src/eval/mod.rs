@@ -15,15 +15,24 @@
 //!   way), so for large h a short episode measures a shorter horizon than h.
 //!   `partial_episodes` says how many episodes that applies to; use `--min-len` to keep
 //!   only episodes long enough for the horizons of interest.
+//! - **Trivial predictors** ([`TrivialPredictor`]: `hold`, q stays at the reset state;
+//!   `constvel`, q moves on at the reset's velocity) are rolled out on the same episodes,
+//!   horizons, resets and metric ([`trivial_rollout`], which shares the model rollout's
+//!   metric code) and reported in [`EvalReport::trivial`], beside the models' entries.
+//! - **Skill** of an entry at h: 1 − RMSE/RMSE_hold, both means over episodes, so 0 is
+//!   "no better than nothing moves" and 1 is perfect ([`skill`]).
 //!
 //! [`check_model`] refuses a model that cannot run on the data (different system,
 //! variables, dt, dimensions or input features) with a message naming the mismatch.
 
+pub mod curves;
 pub mod plot;
 pub mod report;
 
 use anyhow::bail;
-use rlsysid_core::{rollout, Episode, EpisodeSet, ForwardModel, Rollout, SimilarityConfig};
+use rlsysid_core::{
+    rollout, trivial_rollout, Episode, EpisodeSet, ForwardModel, ModelMeta, Rollout, SimilarityConfig, TrivialPredictor,
+};
 use serde::{Deserialize, Serialize};
 
 /// The paper's rollout lengths: 50, 100, 200, 300, …, 1000.
@@ -93,6 +102,8 @@ pub struct NamedModel {
 pub struct EvalOptions {
     pub horizons: Vec<usize>,
     pub similarity: SimilarityConfig,
+    /// Also roll out the trivial predictors and give every model its skill.
+    pub trivial: bool,
 }
 
 impl Default for EvalOptions {
@@ -100,6 +111,7 @@ impl Default for EvalOptions {
         EvalOptions {
             horizons: paper_horizons(),
             similarity: SimilarityConfig::default(),
+            trivial: true,
         }
     }
 }
@@ -143,7 +155,35 @@ pub struct EvalEntry {
     /// Mean rollout-end similarity 1 − Z_E per episode, over episodes.
     pub rollout_reward: Stats,
     pub sparse_similarity: Stats,
+    /// Mean RMSE of `hold` at this h in this entry's scaling (its model's scalers; for a
+    /// trivial predictor, those it is measured in). None when trivial predictors are off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_rmse: Option<f64>,
+    /// 1 − RMSE/RMSE_hold ([`skill`]); None when trivial predictors are off or hold is exact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skill: Option<f64>,
+    /// For a trivial predictor: the model whose scalers it is measured with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scaled_as: Option<String>,
     pub per_episode: Vec<EpisodeResult>,
+}
+
+/// The `algorithm` of a trivial predictor's entries, which marks them in every output.
+pub const TRIVIAL: &str = "trivial";
+
+/// Skill of a mean RMSE against hold's at the same h: 1 − rmse/hold_rmse (1 is perfect,
+/// 0 is no better than "nothing moves", negative is worse). None when hold is exact
+/// (hold_rmse = 0), where no predictor can beat it.
+///
+/// Why hold in the *same* scaling: the RMSE is over min–max-scaled positions, and each
+/// model's scalers weigh the variables by their own gains, so two models with different
+/// scalers measure different mixtures of the same errors. The ratio is like for like only
+/// when hold is measured with the model's own scalers; [`evaluate`] does that (one hold
+/// per distinct scaling). Why a ratio of means over episodes, not a mean of per-episode
+/// ratios: it is the ratio of the numbers in the tables, and an episode where hold happens
+/// to be nearly exact cannot blow it up.
+pub fn skill(rmse: f64, hold_rmse: f64) -> Option<f64> {
+    (hold_rmse > 0.0 && hold_rmse.is_finite()).then(|| 1.0 - rmse / hold_rmse)
 }
 
 /// A model's description in the report.
@@ -168,12 +208,69 @@ pub struct EvalReport {
     pub models: Vec<ModelInfo>,
     /// One per model × horizon, models outer.
     pub entries: Vec<EvalEntry>,
+    /// The trivial predictors' entries (`algorithm` = [`TRIVIAL`]): one per predictor ×
+    /// horizon for each distinct scaling among the models (usually one), scalings outer.
+    /// Kept apart from `entries` so that `entries` stays one per model × horizon.
+    #[serde(default)]
+    pub trivial: Vec<EvalEntry>,
 }
 
 impl EvalReport {
     /// The entry of `model` at horizon `h`.
     pub fn entry(&self, model: &str, h: usize) -> Option<&EvalEntry> {
         self.entries.iter().find(|e| e.model == model && e.horizon == h)
+    }
+
+    /// The entry of model or trivial predictor `name` at horizon `h`.
+    pub fn any_entry(&self, name: &str, h: usize) -> Option<&EvalEntry> {
+        self.entry(name, h)
+            .or_else(|| self.trivial.iter().find(|e| e.model == name && e.horizon == h))
+    }
+
+    /// Names of the trivial predictors' rows, in order (each once).
+    pub fn trivial_names(&self) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        for e in &self.trivial {
+            if !out.contains(&e.model) {
+                out.push(e.model.clone());
+            }
+        }
+        out
+    }
+}
+
+/// Models that share a qpos scaling (the metric's weights), and the label their trivial
+/// predictors' rows go by: `hold`, `constvel` when all models share one scaling, else
+/// `hold@<model>` after the group's first model.
+struct Scaling<'a> {
+    meta: &'a ModelMeta,
+    first: &'a str,
+    members: Vec<&'a str>,
+}
+
+fn scalings(models: &[NamedModel]) -> Vec<Scaling<'_>> {
+    let mut out: Vec<Scaling> = Vec::new();
+    for m in models {
+        match out
+            .iter_mut()
+            .find(|g| g.meta.scalers.qpos == m.model.meta.scalers.qpos)
+        {
+            Some(g) => g.members.push(&m.label),
+            None => out.push(Scaling {
+                meta: &m.model.meta,
+                first: &m.label,
+                members: vec![&m.label],
+            }),
+        }
+    }
+    out
+}
+
+fn trivial_label(p: TrivialPredictor, group: &Scaling, groups: usize) -> String {
+    if groups == 1 {
+        p.name().to_string()
+    } else {
+        format!("{}@{}", p.name(), group.first)
     }
 }
 
@@ -256,6 +353,16 @@ pub fn evaluate(
     }
     for m in models {
         check_model(&m.label, &m.model, set)?;
+        if opts.trivial
+            && TrivialPredictor::ALL
+                .iter()
+                .any(|p| m.label.split('@').next() == Some(p.name()))
+        {
+            bail!(
+                "the label {} is taken by a trivial predictor's rows; give the model another --label",
+                m.label
+            );
+        }
     }
     let mut entries = Vec::new();
     for m in models {
@@ -263,18 +370,47 @@ pub fn evaluate(
             let mut per = Vec::with_capacity(set.episodes.len());
             for e in &set.episodes {
                 let r = rollout(&m.model, e, h, &opts.similarity)?;
-                per.push(EpisodeResult {
-                    episode: e.name.clone(),
-                    len: e.len(),
-                    rmse: r.rmse,
-                    rmse_per_var: r.rmse_per_var.clone(),
-                    rollouts: r.resets.len(),
-                    mean_rollout_reward: r.mean_rollout_reward,
-                    mean_sparse_similarity: r.mean_sparse_similarity,
-                });
+                per.push(episode_result(e, &r));
                 tick();
             }
-            entries.push(summarise(m, h, &set.qpos_names, per));
+            entries.push(summarise(&m.label, &m.model.meta.algorithm, h, &set.qpos_names, per));
+        }
+    }
+    let mut trivial = Vec::new();
+    if opts.trivial {
+        let groups = scalings(models);
+        for g in &groups {
+            for p in TrivialPredictor::ALL {
+                let label = trivial_label(p, g, groups.len());
+                for &h in &opts.horizons {
+                    let mut per = Vec::with_capacity(set.episodes.len());
+                    for e in &set.episodes {
+                        let r = trivial_rollout(p, g.meta, e, h, &opts.similarity)?;
+                        per.push(episode_result(e, &r));
+                    }
+                    let mut entry = summarise(&label, TRIVIAL, h, &set.qpos_names, per);
+                    entry.scaled_as = Some(g.first.to_string());
+                    trivial.push(entry);
+                }
+            }
+            // every entry measured in this scaling gets hold's RMSE and its skill
+            let hold = trivial_label(TrivialPredictor::Hold, g, groups.len());
+            let hold_at = |h: usize| {
+                trivial
+                    .iter()
+                    .find(|e: &&EvalEntry| e.model == hold && e.horizon == h)
+                    .map(|e| e.rmse.mean)
+            };
+            let mine = |e: &EvalEntry| {
+                g.members.contains(&e.model.as_str())
+                    || (e.algorithm == TRIVIAL && e.scaled_as.as_deref() == Some(g.first))
+            };
+            let holds: Vec<Option<f64>> = opts.horizons.iter().map(|&h| hold_at(h)).collect();
+            for e in entries.iter_mut().chain(trivial.iter_mut()).filter(|e| mine(e)) {
+                let k = opts.horizons.iter().position(|&h| h == e.horizon);
+                e.hold_rmse = k.and_then(|k| holds[k]);
+                e.skill = e.hold_rmse.and_then(|hr| skill(e.rmse.mean, hr));
+            }
         }
     }
     Ok(EvalReport {
@@ -295,10 +431,23 @@ pub fn evaluate(
             })
             .collect(),
         entries,
+        trivial,
     })
 }
 
-fn summarise(m: &NamedModel, h: usize, names: &[String], per: Vec<EpisodeResult>) -> EvalEntry {
+fn episode_result(e: &Episode, r: &Rollout) -> EpisodeResult {
+    EpisodeResult {
+        episode: e.name.clone(),
+        len: e.len(),
+        rmse: r.rmse,
+        rmse_per_var: r.rmse_per_var.clone(),
+        rollouts: r.resets.len(),
+        mean_rollout_reward: r.mean_rollout_reward,
+        mean_sparse_similarity: r.mean_sparse_similarity,
+    }
+}
+
+fn summarise(model: &str, algorithm: &str, h: usize, names: &[String], per: Vec<EpisodeResult>) -> EvalEntry {
     let rows: usize = per.iter().map(|p| p.len - 1).sum();
     let nq = names.len();
     let pooled = |f: &dyn Fn(&EpisodeResult) -> f64, per_row_vars: f64| {
@@ -318,8 +467,8 @@ fn summarise(m: &NamedModel, h: usize, names: &[String], per: Vec<EpisodeResult>
         })
         .collect();
     EvalEntry {
-        model: m.label.clone(),
-        algorithm: m.model.meta.algorithm.clone(),
+        model: model.to_string(),
+        algorithm: algorithm.to_string(),
         horizon: h,
         episodes: per.len(),
         partial_episodes: per.iter().filter(|p| p.len < h + 1).count(),
@@ -329,6 +478,9 @@ fn summarise(m: &NamedModel, h: usize, names: &[String], per: Vec<EpisodeResult>
         rmse_per_var,
         rollout_reward: Stats::of(&col(&|p| p.mean_rollout_reward)),
         sparse_similarity: Stats::of(&col(&|p| p.mean_sparse_similarity)),
+        hold_rmse: None,
+        skill: None,
+        scaled_as: None,
         per_episode: per,
     }
 }

@@ -8,6 +8,7 @@
 use std::sync::Once;
 
 use anyhow::anyhow;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use rlsysid_core::{Episode, Rollout};
@@ -18,7 +19,7 @@ static FONT: &[u8] = include_bytes!("fonts/DejaVuSansMono.ttf");
 static REGISTER: Once = Once::new();
 const FONT_NAME: &str = "sans-serif";
 
-fn font() {
+pub(crate) fn font() {
     REGISTER.call_once(|| {
         // the bytes are a valid TrueType font compiled in; a failure would only leave
         // text undrawn, which the PNG tests would not catch, so panic loudly instead
@@ -37,6 +38,10 @@ pub const PALETTE: [RGBColor; 7] = [
     RGBColor(86, 180, 233),
     RGBColor(240, 228, 66),
 ];
+
+/// Trivial predictors' colours (greys, so they read as references, not as models), drawn
+/// dashed.
+pub const TRIVIAL_PALETTE: [RGBColor; 2] = [RGBColor(60, 60, 60), RGBColor(150, 150, 150)];
 
 fn colour(k: usize) -> RGBColor {
     PALETTE[k % PALETTE.len()]
@@ -61,8 +66,9 @@ pub fn encode_png(rgb: &[u8], w: u32, h: u32) -> anyhow::Result<Vec<u8>> {
 }
 
 /// RMSE (mean over episodes) against h on a log x axis, one line per model with a band of
-/// ± one standard deviation over episodes (clipped at 0); the y axis turns logarithmic when
-/// the models' means spread over more than a factor of 20.
+/// ± one standard deviation over episodes (clipped at 0), and one dashed grey line (no
+/// band) per trivial predictor; the y axis turns logarithmic when the means spread over
+/// more than a factor of 20.
 pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
     font();
     let (w, h) = (960u32, 600u32);
@@ -80,6 +86,7 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
         let means = || {
             r.entries
                 .iter()
+                .chain(&r.trivial)
                 .map(|e| e.rmse.mean)
                 .filter(|v| *v > 0.0 && v.is_finite())
         };
@@ -87,6 +94,7 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
             .entries
             .iter()
             .map(|e| e.rmse.mean + e.rmse.std)
+            .chain(r.trivial.iter().map(|e| e.rmse.mean))
             .fold(0.0f64, f64::max)
             .max(1e-6);
         let bottom = means().fold(f64::INFINITY, f64::min).min(top);
@@ -150,6 +158,22 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
             chart
                 .draw_series(pts.iter().map(|(h, s)| Circle::new((*h, fy(s.mean)), 4, c.filled())))
+                .map_err(err)?;
+        }
+        for (k, name) in r.trivial_names().iter().enumerate() {
+            let c = TRIVIAL_PALETTE[k % TRIVIAL_PALETTE.len()];
+            let pts: Vec<(f64, f64)> = r
+                .horizons
+                .iter()
+                .filter_map(|&h| r.any_entry(name, h).map(|e| (h as f64, fy(e.rmse.mean))))
+                .collect();
+            chart
+                .draw_series(DashedLineSeries::new(pts.clone(), 12, 7, c.stroke_width(3)))
+                .map_err(err)?
+                .label(format!("{name} (trivial)"))
+                .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, c.stroke_width(3)));
+            chart
+                .draw_series(pts.iter().map(|&p| Cross::new(p, 5, c.stroke_width(2))))
                 .map_err(err)?;
         }
         chart

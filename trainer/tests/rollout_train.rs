@@ -67,7 +67,10 @@ fn rollout_loss_matches_the_core_integration() {
         let k = 3;
         let starts = Starts::new(&set, k).unwrap();
         let batch = starts.sample(&meta, &set, 5, &mut Rng::new(1));
-        let got = rollout_loss(&model.actor, &meta, &batch).unwrap().to_scalar::<f32>().unwrap() as f64;
+        let got = rollout_loss(&model.actor, &meta, &batch)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap() as f64;
         // the same by hand: step the unscaled state with the core, scale, compare
         let sd = nq + nv;
         let ld = if dynamics == Dynamics::StateDelta { sd } else { nq };
@@ -118,8 +121,25 @@ fn cli_train(dir: &Path, extra: &[&str]) {
         .arg("--out")
         .arg(dir)
         .args(["--hidden", "16,16", "--batch-size", "32", "--rounds", "6"])
-        .args(["--rollout-steps", "4", "--batches-per-round", "4", "--checkpoint-every", "2"])
-        .args(["--eval-every", "2", "--eval-episodes", "2", "--threads", "1", "--no-progress", "--seed", "5"])
+        .args([
+            "--rollout-steps",
+            "4",
+            "--batches-per-round",
+            "4",
+            "--checkpoint-every",
+            "2",
+        ])
+        .args([
+            "--eval-every",
+            "2",
+            "--eval-episodes",
+            "2",
+            "--threads",
+            "1",
+            "--no-progress",
+            "--seed",
+            "5",
+        ])
         .args(extra)
         .status()
         .unwrap();
@@ -140,9 +160,18 @@ fn rollout_cli_writes_a_hedged_state_model_and_resumes_bit_for_bit() {
     cli_train(&a, &[]);
     cli_train(&b, &["--stop-after", "3"]);
     assert!(!b.join("model.safetensors").exists());
-    let st = bin().arg("train").arg("--resume").arg(&b).arg("--no-progress").status().unwrap();
+    let st = bin()
+        .arg("train")
+        .arg("--resume")
+        .arg(&b)
+        .arg("--no-progress")
+        .status()
+        .unwrap();
     assert!(st.success(), "resume failed");
-    let (ta, tb) = (tensors(&a.join("model.safetensors")), tensors(&b.join("model.safetensors")));
+    let (ta, tb) = (
+        tensors(&a.join("model.safetensors")),
+        tensors(&b.join("model.safetensors")),
+    );
     assert_eq!(ta, tb, "the resumed run's model differs");
     let ma = ForwardModel::from_bytes(&std::fs::read(a.join("model.safetensors")).unwrap()).unwrap();
     let mb = ForwardModel::from_bytes(&std::fs::read(b.join("model.safetensors")).unwrap()).unwrap();

@@ -2,7 +2,9 @@
 // web/dist on 127.0.0.1, opens it in headless Chromium (WebGL2 on SwiftShader), waits for
 // the app to say its rollouts are done, screenshots it to target/browser/playground.png and
 // checks that both panels' plots are drawn (pixels of the true and predicted series'
-// colours inside each panel's plot area) and that the console shows no error. Then it gives
+// colours, and of the trivial predictor hold's dashed line, on by default, inside each
+// panel's plot area), that each panel reports hold's RMSE, each model's skill and a
+// similarity in [0, 1], and that the console shows no error. Then it gives
 // the app files the browser's ways (file dialog, drag and drop): a non-model file must
 // change nothing and say so, a matching model must be added.
 //
@@ -165,8 +167,15 @@ try {
       const where = `panel ${i + 1} (h = ${p.horizon})`;
       if (!p.rect) return fail(`${where}: no plot area reported`);
       const series = [{ label: 'true', colour: status.true_colour.slice(0, 3) }, ...p.runs.map((r) => ({ label: r.label, colour: r.colour.slice(0, 3) }))];
+      if (!status.show_hold) fail('the hold line is not shown in a fresh profile (on by default)');
+      else series.push({ label: 'hold', colour: status.hold_colour.slice(0, 3) });
       if (p.runs.length === 0) fail(`${where}: no model rollouts`);
-      for (const r of p.runs) if (!r.done) fail(`${where}: ${r.label} not done`);
+      if (!(p.hold_rmse > 0)) fail(`${where}: no hold RMSE (${p.hold_rmse})`);
+      for (const r of p.runs) {
+        if (!r.done) fail(`${where}: ${r.label} not done`);
+        if (!Number.isFinite(r.skill)) fail(`${where}: ${r.label} has no skill (${r.skill})`);
+        if (!(r.similarity >= 0 && r.similarity <= 1)) fail(`${where}: ${r.label} similarity ${r.similarity} is not in [0, 1]`);
+      }
       for (const s of series) {
         const n = count(p.rect, s.colour);
         pixels.push({ panel: i + 1, horizon: p.horizon, series: s.label, pixels: n });
@@ -275,7 +284,7 @@ try {
     first_plot_ms_since_app_start: status?.first_plot_ms,
     frames_drawn: status?.frames,
     episode: status?.episode,
-    panels: status?.panels.map((p) => ({ horizon: p.horizon, runs: p.runs.map(({ label, rmse, similarity, work_ms }) => ({ label, rmse, similarity, work_ms })) })),
+    panels: status?.panels.map((p) => ({ horizon: p.horizon, hold_rmse: p.hold_rmse, runs: p.runs.map(({ label, rmse, skill, similarity, work_ms }) => ({ label, rmse, skill, similarity, work_ms })) })),
     pixels,
     interactions,
     wasm_bench: wasmBench,
@@ -291,7 +300,10 @@ try {
       `${result.frames_drawn} frames); all rollouts done ${result.ready_ms_since_navigation} ms after navigation`,
   );
   for (const p of result.panels ?? []) {
-    console.log(`  h = ${p.horizon}: ` + p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '));
+    console.log(
+      `  h = ${p.horizon}: hold RMSE ${p.hold_rmse?.toFixed(4)}; ` +
+        p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} skill ${r.skill?.toFixed(3)} sparse similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '),
+    );
   }
   for (const i of interactions) console.log(`  ${i.ok === null ? 'skipped' : i.ok ? 'ok' : 'FAILED'}: ${i.what} -> ${i.message}`);
   for (const b of wasmBench ?? []) {

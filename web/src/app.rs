@@ -19,6 +19,9 @@ pub const SL_COLOUR: Color32 = Color32::from_rgb(40, 120, 255);
 pub const OTHER_COLOUR: Color32 = Color32::from_rgb(60, 200, 90);
 /// Reset markers.
 const RESET_COLOUR: Color32 = Color32::from_rgb(150, 150, 150);
+/// The trivial predictor hold, drawn dashed (a reference, not a model: a colour no model
+/// uses, bright on the dark theme).
+pub const HOLD_COLOUR: Color32 = Color32::from_rgb(240, 228, 66);
 
 /// Rollout work per frame while rollouts run is about as long as the rest of the frame
 /// (drawing), within these bounds: half the time computes, and a slow renderer (software
@@ -222,6 +225,17 @@ impl PlaygroundApp {
                         .strong(),
                 );
             }
+            let mut show_hold = self.state.settings.show_hold;
+            if ui
+                .checkbox(
+                    &mut show_hold,
+                    RichText::new("╌ hold (q stays at the last reset)").color(HOLD_COLOUR),
+                )
+                .on_hover_text("draw the trivial predictor hold, dashed; skill = 1 − RMSE / RMSE of hold")
+                .changed()
+            {
+                self.state.set_show_hold(show_hold);
+            }
             ui.label(RichText::new("┆ reset to the truth").color(RESET_COLOUR));
         });
         if let Some(m) = &self.state.message {
@@ -247,6 +261,17 @@ impl PlaygroundApp {
             ui.label(RichText::new("(reset to the truth every h steps)").weak());
         });
         let panel = &self.state.panels[pi];
+        let show_hold = self.state.settings.show_hold;
+        if let Some(hold) = panel.hold() {
+            ui.horizontal(|ui| {
+                ui.label(RichText::new("hold").color(HOLD_COLOUR).strong());
+                ui.label(format!(
+                    "RMSE {:.4}   sparse similarity {:.3}",
+                    hold.rmse, hold.mean_sparse_similarity
+                ));
+                ui.label(RichText::new("(trivial: q stays at the last reset)").weak());
+            });
+        }
         for run in &panel.runs {
             ui.horizontal(|ui| {
                 ui.label(RichText::new(&run.label).color(colour(run.kind)).strong());
@@ -259,10 +284,19 @@ impl PlaygroundApp {
                         );
                     }
                     RunState::Done(r) => {
+                        let skill = match (run.skill(), run.hold.as_deref()) {
+                            (Some(k), Some(h)) => format!("skill {k:.3} (vs hold {:.4})", h.rmse),
+                            _ => "skill –".to_string(),
+                        };
                         ui.label(format!(
-                            "RMSE {:.4}   mean rollout-end similarity {:.3}",
-                            r.rmse, r.mean_rollout_reward
-                        ));
+                            "RMSE {:.4}   {skill}   sparse similarity {:.3}",
+                            r.rmse, r.mean_sparse_similarity
+                        ))
+                        .on_hover_text(
+                            "skill = 1 − RMSE / RMSE of hold in this model's scaling (1 exact, ≤ 0 no better than \
+                             hold); sparse similarity ∈ [0, 1], 1 exact (mean over rollouts of the time, spectrum \
+                             and power similarities)",
+                        );
                         ui.label(RichText::new(format!("({:.0} ms)", run.work.as_secs_f64() * 1e3)).weak());
                     }
                     RunState::Failed(e) => {
@@ -302,6 +336,10 @@ impl PlaygroundApp {
                     // off-scale (zoom out to follow them; double-click resets).
                     let (mut y0, mut y1) = (lo, hi);
                     let mut caption = names[j].clone();
+                    if let Some(h) = panel.hold().filter(|_| show_hold) {
+                        let e = h.rmse_per_var.get(j).copied().unwrap_or(f64::NAN);
+                        caption.push_str(&format!("   hold RMSE {e:.4}"));
+                    }
                     for run in &panel.runs {
                         if let Some(r) = run.rollout() {
                             let (plo, phi) = min_max((0..r.len).map(|t| r.qpos[t * r.nq + j]));
@@ -336,6 +374,16 @@ impl PlaygroundApp {
                                 );
                             }
                             p.line(Line::new("true", truth).color(TRUE_COLOUR).width(1.5));
+                            if let Some(h) = panel.hold().filter(|_| show_hold) {
+                                let pts: PlotPoints =
+                                    (0..h.len).map(|t| [t as f64, h.qpos[t * h.nq + j] as f64]).collect();
+                                p.line(
+                                    Line::new("hold", pts)
+                                        .color(HOLD_COLOUR)
+                                        .width(1.5)
+                                        .style(LineStyle::dashed_loose()),
+                                );
+                            }
                             for run in &panel.runs {
                                 if let Some(r) = run.rollout() {
                                     let pred: PlotPoints =
@@ -391,12 +439,15 @@ impl PlaygroundApp {
                 serde_json::json!({
                     "horizon": p.horizon,
                     "rect": self.plot_rects[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+                    "hold_rmse": p.hold().map(|x| x.rmse),
                     "runs": p.runs.iter().map(|r| serde_json::json!({
                         "label": r.label,
                         "colour": colour(r.kind).to_array(),
                         "done": r.rollout().is_some(),
                         "rmse": r.rollout().map(|x| x.rmse),
-                        "similarity": r.rollout().map(|x| x.mean_rollout_reward),
+                        "hold_rmse": r.hold.as_ref().map(|x| x.rmse),
+                        "skill": r.skill(),
+                        "similarity": r.similarity(),
                         "work_ms": ms(r.work),
                     })).collect::<Vec<_>>(),
                 })
@@ -408,6 +459,8 @@ impl PlaygroundApp {
             "frames": self.frames,
             "episode": s.episode().map(|e| serde_json::json!({"name": e.name, "len": e.len()})),
             "true_colour": TRUE_COLOUR.to_array(),
+            "hold_colour": HOLD_COLOUR.to_array(),
+            "show_hold": s.settings.show_hold,
             "panels": panels,
             "message": s.message.as_ref().map(|m| m.text.clone()),
             "message_is_error": s.message.as_ref().map(|m| m.error),

@@ -6,11 +6,18 @@
 //! Every way in (bundled content, a file dialog, a dropped file) goes through
 //! [`Playground::load_bytes`], which either loads the file or leaves everything as it was
 //! and says why in [`Playground::message`].
+//!
+//! Each finished model rollout comes with the trivial predictor *hold* (q stays at the
+//! state of the last reset) on the same episode and horizon, measured in that model's
+//! scaling ([`ModelRun::hold`]), so every panel can say whether the model beats "nothing
+//! moves" ([`ModelRun::skill`]).
 
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
-use rlsysid_core::{Episode, EpisodeSet, ForwardModel, Rollout, RolloutRun, SimilarityConfig};
+use rlsysid_core::{
+    trivial_rollout, Episode, EpisodeSet, ForwardModel, Rollout, RolloutRun, SimilarityConfig, TrivialPredictor,
+};
 use serde::{Deserialize, Serialize};
 use web_time::{Duration, Instant};
 
@@ -34,6 +41,10 @@ pub struct Settings {
     pub horizons: [usize; 2],
     /// Variables the user switched off (by name; all others are plotted).
     pub hidden: BTreeSet<String>,
+    /// Draw hold's prediction (dashed) in the plots. On by default: hold is the line a
+    /// model must beat, and seeing it tells at a glance where a model is no better. Its
+    /// numbers are shown either way.
+    pub show_hold: bool,
 }
 
 impl Default for Settings {
@@ -42,6 +53,7 @@ impl Default for Settings {
             episode: None,
             horizons: DEFAULT_HORIZONS,
             hidden: BTreeSet::new(),
+            show_hold: true,
         }
     }
 }
@@ -113,6 +125,9 @@ pub struct RunOwner {
     model: Arc<ForwardModel>,
     set: Arc<EpisodeSet>,
     episode: usize,
+    /// The run's horizon and metric settings, for hold's rollout when the run finishes.
+    horizon: usize,
+    similarity: SimilarityConfig,
 }
 
 type MaybeRun<'a> = Option<RolloutRun<'a>>;
@@ -149,6 +164,10 @@ pub struct ModelRun {
     pub label: String,
     pub kind: ModelKind,
     pub state: RunState,
+    /// Hold on the same episode and horizon, measured in this model's scaling; computed
+    /// when the model's rollout finishes (a model's RMSE is over its own min–max-scaled
+    /// positions, so only hold measured with the same scalers compares like for like).
+    pub hold: Option<Box<Rollout>>,
     /// Time spent computing (inside `advance`/`finish`), the rollout's own cost.
     pub work: Duration,
 }
@@ -160,6 +179,24 @@ impl ModelRun {
             RunState::Done(r) => Some(r),
             _ => None,
         }
+    }
+
+    /// Skill against hold, 1 − RMSE/RMSE_hold (1 is perfect, 0 no better than hold, below
+    /// 0 worse; the definition `rlsysid eval` uses); None until both are done, or when hold
+    /// is exact.
+    pub fn skill(&self) -> Option<f64> {
+        let (r, h) = (self.rollout()?, self.hold.as_deref()?);
+        (h.rmse > 0.0 && h.rmse.is_finite()).then(|| 1.0 - r.rmse / h.rmse)
+    }
+
+    /// The bounded similarity the panel shows: the mean sparse similarity score over the
+    /// rollouts, in [0, 1] (1 for an exact prediction; `rlsysid eval`'s "sparse
+    /// similarity"). Why not the rollout-end similarity 1 − Z_E the model was trained on:
+    /// Z_E = (1 + L2)(1 + corr)(1 + KL) is a product of unbounded factors, so 1 − Z_E runs
+    /// off to −3 × 10⁵ on a drifting rollout and a reader cannot tell bad from hopeless;
+    /// the sparse score averages three similarities each in [0, 1] (time, spectrum, power).
+    pub fn similarity(&self) -> Option<f64> {
+        self.rollout().map(|r| r.mean_sparse_similarity)
     }
 
     /// Fraction done, in [0, 1].
@@ -186,6 +223,12 @@ impl Panel {
     /// True when every rollout of the panel is finished (or failed).
     pub fn is_done(&self) -> bool {
         self.runs.iter().all(|r| !r.is_running())
+    }
+
+    /// Hold's rollout (the predicted positions are the same in every scaling; the first
+    /// finished one), for the dashed line.
+    pub fn hold(&self) -> Option<&Rollout> {
+        self.runs.iter().find_map(|r| r.hold.as_deref())
     }
 
     /// Mean progress over the panel's rollouts.
@@ -413,6 +456,11 @@ impl Playground {
         }
     }
 
+    /// Shows or hides hold's dashed line (no recomputation needed: hold is always computed).
+    pub fn set_show_hold(&mut self, shown: bool) {
+        self.settings.show_hold = shown;
+    }
+
     /// Shows or hides a variable's plot (no recomputation needed).
     pub fn set_shown(&mut self, var: &str, shown: bool) {
         if shown {
@@ -464,6 +512,7 @@ impl Playground {
                     label: m.label.clone(),
                     kind: m.kind,
                     state,
+                    hold: None,
                     work: Duration::ZERO,
                 });
             }
@@ -586,6 +635,8 @@ fn start_run(
         model: model.clone(),
         set: set.clone(),
         episode,
+        horizon: h,
+        similarity: sim,
     };
     match RunCell::try_new(owner, |o| {
         RolloutRun::new(&o.model, &o.set.episodes[o.episode], h, sim).map(Some)
@@ -609,18 +660,22 @@ fn advance(run: &mut ModelRun) {
             *progress = p;
             None
         }
-        Ok((true, _)) => {
-            Some(
-                cell.with_dependent_mut(|_, r| match r.take().expect("a running cell holds its run").finish() {
-                    Ok(rollout) => RunState::Done(Box::new(rollout)),
-                    Err(e) => RunState::Failed(e.to_string()),
-                }),
-            )
-        }
-        Err(e) => Some(RunState::Failed(e.to_string())),
+        Ok((true, _)) => Some(cell.with_dependent_mut(|o, r| {
+            match r.take().expect("a running cell holds its run").finish() {
+                Ok(rollout) => {
+                    // cheap (no network): copies of the reset rows and the same metrics
+                    let ep = &o.set.episodes[o.episode];
+                    let hold = trivial_rollout(TrivialPredictor::Hold, &o.model.meta, ep, o.horizon, &o.similarity);
+                    (RunState::Done(Box::new(rollout)), hold.ok().map(Box::new))
+                }
+                Err(e) => (RunState::Failed(e.to_string()), None),
+            }
+        })),
+        Err(e) => Some((RunState::Failed(e.to_string()), None)),
     };
-    if let Some(s) = next {
-        run.state = s;
+    if let Some((state, hold)) = next {
+        run.state = state;
+        run.hold = hold;
     }
     run.work += t0.elapsed();
 }

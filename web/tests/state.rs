@@ -1,7 +1,7 @@
 //! The playground's state logic, natively and without a window: loading, picking,
-//! recomputing on change, refusing bad files.
+//! recomputing on change, refusing bad files, hold and skill beside every model.
 
-use rlsysid_core::{EnvKind, EpisodeSet, ForwardModel};
+use rlsysid_core::{trivial_rollout, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
 use rlsysid_web::state::{Loaded, ModelKind, Playground, RunState, Settings};
 
 const MODEL: &[u8] = include_bytes!("../../tests/fixtures/fixture-model.safetensors");
@@ -260,4 +260,69 @@ fn variables_can_be_hidden_and_settings_round_trip() {
     assert_eq!(q.panels[1].horizon, 300);
     let odd: Settings = serde_json::from_str(r#"{"horizons":[0,5000000]}"#).unwrap();
     assert_eq!(Playground::new(odd).settings.horizons, [1, 100_000]);
+}
+
+#[test]
+fn every_panel_has_hold_and_each_models_skill() {
+    let p = loaded();
+    let set = EpisodeSet::from_bytes(EPISODES).unwrap();
+    let ep = &set.episodes[p.settings.episode.unwrap()];
+    for pa in &p.panels {
+        assert!(pa.hold().is_some(), "h = {}: hold is computed", pa.horizon);
+        for r in &pa.runs {
+            let model = &p.models.iter().find(|m| m.label == r.label).unwrap().model;
+            let want =
+                trivial_rollout(TrivialPredictor::Hold, &model.meta, ep, pa.horizon, &Default::default()).unwrap();
+            let hold = r.hold.as_deref().expect("hold beside every finished run");
+            assert_eq!(
+                hold, &want,
+                "{} h = {}: the core's hold in the model's scaling",
+                r.label, pa.horizon
+            );
+            assert_eq!(hold.resets, r.rollout().unwrap().resets, "same resets");
+            let skill = r.skill().unwrap();
+            assert_eq!(skill, 1.0 - r.rollout().unwrap().rmse / hold.rmse);
+            let sim = r.similarity().unwrap();
+            assert!((0.0..=1.0).contains(&sim), "bounded similarity {sim}");
+            assert_eq!(sim, r.rollout().unwrap().mean_sparse_similarity);
+        }
+    }
+    // a panel recomputed drops its holds until its runs finish again
+    let mut p = p;
+    p.set_horizon(0, 7);
+    assert!(p.panels[0].hold().is_none() && p.panels[0].runs.iter().all(|r| r.skill().is_none()));
+    p.run_to_end();
+    assert_eq!(
+        p.panels[0].hold().unwrap().resets,
+        (0..119).step_by(7).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn the_bundled_panels_show_a_bounded_similarity() {
+    let mut p = Playground::with_bundled(Settings::default());
+    p.run_to_end();
+    for pa in &p.panels {
+        assert!(pa.hold().unwrap().rmse > 0.0);
+        for r in &pa.runs {
+            let sim = r.similarity().unwrap();
+            assert!((0.0..=1.0).contains(&sim), "{} h = {}: {sim}", r.label, pa.horizon);
+            assert!(r.skill().unwrap().is_finite());
+        }
+    }
+}
+
+#[test]
+fn the_hold_toggle_is_a_persisted_setting_that_recomputes_nothing() {
+    let mut p = loaded();
+    assert!(p.settings.show_hold, "on by default");
+    let gen = p.generation;
+    p.set_show_hold(false);
+    assert!(!p.settings.show_hold);
+    assert_eq!(p.generation, gen, "drawing hold or not recomputes nothing");
+    assert!(p.panels.iter().all(|pa| pa.hold().is_some()), "its numbers stay");
+    let back: Settings = serde_json::from_str(&serde_json::to_string(&p.settings).unwrap()).unwrap();
+    assert!(!back.show_hold);
+    let old: Settings = serde_json::from_str(r#"{"horizons":[50,500]}"#).unwrap();
+    assert!(old.show_hold, "settings stored before the toggle existed: on");
 }

@@ -83,8 +83,8 @@ impl ModelMeta {
                 let pad = m * (hi - lo);
                 *x = x.clamp(lo - pad, hi + pad);
             };
-            for j in skip..nq {
-                clamp(&mut qpos[j], s.qpos.min[j], s.qpos.max[j]);
+            for (j, q) in qpos.iter_mut().enumerate().skip(skip) {
+                clamp(q, s.qpos.min[j], s.qpos.max[j]);
             }
             for (j, v) in qvel.iter_mut().enumerate() {
                 clamp(v, s.qvel.min[j], s.qvel.max[j]);

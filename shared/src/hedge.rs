@@ -229,11 +229,12 @@ fn solve_ridge(xtx: &[f64; BASIS * BASIS], xty: &[f64; BASIS], uses: &[bool; BAS
         if d.abs() < 1e-300 || !d.is_finite() {
             return Err(CoreError::Invalid("hedge fit: singular normal equations".into()));
         }
-        for row in 0..n {
+        let pivot = a[col].clone();
+        for (row, r) in a.iter_mut().enumerate() {
             if row != col {
-                let f = a[row][col] / d;
-                for k in col..=n {
-                    a[row][k] -= f * a[col][k];
+                let f = r[col] / d;
+                for (x, p) in r.iter_mut().zip(&pivot).skip(col) {
+                    *x -= f * p;
                 }
             }
         }
@@ -322,7 +323,7 @@ mod tests {
         for _ in 0..400 {
             let k = 1 + rng.below(10);
             let x: Vec<[f64; BASIS]> = (0..2)
-                .map(|_| [rng.uniform() as f64, rng.uniform() as f64, rng.uniform() as f64, 0.7])
+                .map(|_| [rng.uniform(), rng.uniform(), rng.uniform(), 0.7])
                 .collect();
             let y = [
                 (0.5 * x[0][0] + 0.3 * x[0][1] + 0.2 * x[0][2]) as f32,

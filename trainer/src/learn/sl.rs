@@ -164,7 +164,8 @@ const HEDGE_STRIDE: usize = 25;
 /// each group) is held out, so the split needs no random numbers and is the same on
 /// resume. No split when `frac` is 0 or it would leave either side empty.
 pub fn split(set: &EpisodeSet, frac: f64) -> (EpisodeSet, Option<EpisodeSet>) {
-    if !(frac > 0.0) || set.episodes.len() < 2 {
+    // `frac > 0` is false for NaN too
+    if frac.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) || set.episodes.len() < 2 {
         return (set.clone(), None);
     }
     let every = ((1.0 / frac).ceil() as usize).max(2);

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The rollout benchmark of the core crate: one 1000-step episode at h = 50 and h = 500 with
 # the paper's network (6 × 512 Mish, w = 20, Hopper dimensions), natively, in wasm (Node)
-# and, where a PyTorch venv exists (.venv-torch, see TOOLCHAIN.md), the PyTorch reference
+# and, where a PyTorch venv exists (.venv-torch, made by scripts/torch/setup.sh), the PyTorch reference
 # of the same batched rollout, all in one run. Prints medians and the ratios.
 #   bash scripts/bench-rollout.sh [REPS]
 set -euo pipefail

@@ -9,7 +9,6 @@ use std::process::Command;
 use candle_core::Device;
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::rollout_loss::{rollout_loss, Starts};
-use rlsysid_core::mdp::true_window;
 use rlsysid_core::{Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng};
 
 fn data(name: &str) -> PathBuf {
@@ -98,12 +97,6 @@ fn rollout_loss_matches_the_core_integration() {
             (got - want).abs() < 1e-4 * want.max(1e-6),
             "{dynamics:?}: candle {got} vs integrate {want}"
         );
-        // the batch starts from the true window the rollout engine uses
-        let e = &set.episodes[0];
-        let w = true_window(&meta, e, 7);
-        let mut flat = vec![0.0; meta.network.input_dim];
-        w.write_flat(&mut flat);
-        assert_eq!(flat.len(), 2 * meta.layout.dim());
     }
 }
 

@@ -384,7 +384,8 @@ impl SlTrainer {
         })
     }
 
-    /// The mean of each position over `set` (the hedge's q̄).
+    /// The mean of each position over `set` (the hedge's q̄; called with the held-out
+    /// training episodes, the data the hedge is fitted on).
     fn qpos_mean(&self, set: &EpisodeSet) -> Vec<f32> {
         let nq = self.meta.layout.nq;
         let mut sum = vec![0f64; nq];

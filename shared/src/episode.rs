@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::envs::EnvKind;
 use crate::error::{CoreError, Result};
-use crate::st::{self, OwnedTensor};
+use crate::st::{self, Tensors};
 
 /// One recorded episode of T steps, row-major.
 ///
@@ -152,7 +152,7 @@ impl EpisodeSet {
     /// Serialises into the episode file: safetensors with tensors `episodes.K.qpos`,
     /// `episodes.K.qvel`, `episodes.K.actions` (f32, rows × dims) and the JSON metadata.
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
-        let mut tensors = Vec::new();
+        let mut tensors = Tensors::new();
         for (k, e) in self.episodes.iter().enumerate() {
             let t = e.len();
             for (key, data, d) in [
@@ -160,11 +160,7 @@ impl EpisodeSet {
                 ("qvel", &e.qvel, e.nv),
                 ("actions", &e.actions, e.na),
             ] {
-                tensors.push(OwnedTensor {
-                    name: format!("episodes.{k}.{key}"),
-                    shape: vec![t, d],
-                    data: data.clone(),
-                });
+                tensors.f32(format!("episodes.{k}.{key}"), &[t, d], data);
             }
         }
         let meta = EpisodeSetMeta {
@@ -185,7 +181,7 @@ impl EpisodeSet {
                 .collect(),
             source: self.source.clone(),
         };
-        st::write(&tensors, serde_json::to_string(&meta)?)
+        tensors.to_bytes(serde_json::to_string(&meta)?)
     }
 
     /// Reads an episode file written by [`to_bytes`](Self::to_bytes).

@@ -18,6 +18,18 @@ pub enum CoreError {
         tensor: String,
         detail: String,
     },
+    /// A path that cannot be read as a file: missing, unreadable, a directory, a device, a
+    /// FIFO, or changed while it was read.
+    #[error("{path} {detail}")]
+    File { path: String, detail: String },
+    /// A file larger than the limit its reader allows (checked before it is read).
+    #[error("{path} is {size} bytes, more than the {limit}-byte limit for a {what}")]
+    TooLarge {
+        path: String,
+        what: String,
+        size: u64,
+        limit: u64,
+    },
     /// Two things that must agree (a model and an episode, two arrays) do not.
     #[error("mismatch: {0}")]
     Mismatch(String),

@@ -12,7 +12,7 @@ use crate::features::{DeltaRange, RowLayout, Scalers};
 use crate::hedge::Hedge;
 use crate::network::{Actor, NetworkSpec};
 use crate::scaler::ScaleRange;
-use crate::st::{self, OwnedTensor};
+use crate::st::{self, Tensors};
 
 /// Version of the model file layout written by [`ForwardModel::to_bytes`].
 pub const MODEL_FORMAT_VERSION: u32 = 1;
@@ -243,12 +243,11 @@ impl ForwardModel {
     /// metadata.
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         let data = self.actor.to_vecs()?;
-        let tensors: Vec<OwnedTensor> = Actor::expected_shapes(&self.meta.network)
-            .into_iter()
-            .zip(data)
-            .map(|((name, shape), data)| OwnedTensor { name, shape, data })
-            .collect();
-        st::write(&tensors, serde_json::to_string(&self.meta)?)
+        let mut tensors = Tensors::new();
+        for ((name, shape), data) in Actor::expected_shapes(&self.meta.network).into_iter().zip(data) {
+            tensors.f32(name, &shape, &data);
+        }
+        tensors.to_bytes(serde_json::to_string(&self.meta)?)
     }
 
     /// Loads a model file. Rejects, with a message saying which: bytes that are not

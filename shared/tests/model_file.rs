@@ -5,10 +5,28 @@ mod common;
 
 use std::collections::HashMap;
 
-use rlsysid_core::st::{self, OwnedTensor};
+use rlsysid_core::st::Tensors;
 use rlsysid_core::{ForwardModel, ModelMeta};
 use safetensors::tensor::{Dtype, TensorView};
 use wasm_bindgen_test::wasm_bindgen_test;
+
+/// A tensor of a model file, for tests that edit the list before writing it.
+struct OwnedTensor {
+    name: String,
+    shape: Vec<usize>,
+    data: Vec<f32>,
+}
+
+/// Writes `tensors` and `meta_json` through the core's safetensors helper.
+mod st {
+    pub fn write(tensors: &[super::OwnedTensor], meta_json: String) -> rlsysid_core::Result<Vec<u8>> {
+        let mut t = super::Tensors::new();
+        for x in tensors {
+            t.f32(x.name.clone(), &x.shape, &x.data);
+        }
+        t.to_bytes(meta_json)
+    }
+}
 
 fn model() -> ForwardModel {
     let set = common::set(&[30]);

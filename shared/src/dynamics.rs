@@ -26,6 +26,7 @@ use crate::model::ModelMeta;
 
 /// What the network's output is a change of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Dynamics {
     /// Δqpos; velocity = Δqpos / dt (the paper).

@@ -24,6 +24,7 @@ use crate::rng::Rng;
 
 /// Which reward the environment pays.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum RewardKind {
     /// Paper eq. (9): −‖s_t − ŝ_t‖₂ over the scaled targets at ordinary steps, and

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::{Pairs, RunOptions, SlTrainer, TrainConfig};
+use rlsysid::learn::{Limits, Pairs, Run, RunOptions, Supervised, TrainConfig};
 use rlsysid_core::mdp::true_window;
 use rlsysid_core::ForwardModel;
 
@@ -50,12 +50,12 @@ fn tiny() -> TrainConfig {
 fn sl_loss_falls_and_model_reads_back_as_sl() {
     let train = load("hopper-train-v2.hdf5");
     let dir = fresh("tiny");
-    let mut t = SlTrainer::new(tiny(), &train, &dir).unwrap();
+    let mut t = Run::<Supervised>::new(tiny(), train.clone(), None, &dir, &Limits::default()).unwrap();
     let pairs = Pairs::build(&t.meta, &train).unwrap();
     assert_eq!(pairs.len(), train.episodes.iter().map(|e| e.len() - 1).sum::<usize>());
-    let before = t.sl.mse(&pairs).unwrap();
-    assert!(t.train(&train, None, &RunOptions::default()).unwrap());
-    let after = t.sl.mse(&pairs).unwrap();
+    let before = t.learner.sl.mse(&pairs).unwrap();
+    assert!(t.train(&RunOptions::default()).unwrap());
+    let after = t.learner.sl.mse(&pairs).unwrap();
     eprintln!(
         "SL training MSE over all {} pairs: {before:.5} → {after:.5}",
         pairs.len()
@@ -80,7 +80,7 @@ fn sl_loss_falls_and_model_reads_back_as_sl() {
     let x = &pairs.inputs[..5 * pairs.input_dim];
     assert_eq!(
         m.actor.deterministic_rows(x, 5).unwrap(),
-        t.sl.actor.deterministic_rows(x, 5).unwrap()
+        t.learner.sl.actor.deterministic_rows(x, 5).unwrap()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -89,7 +89,7 @@ fn sl_loss_falls_and_model_reads_back_as_sl() {
 fn sl_pairs_are_true_windows_and_unit_deltas() {
     let train = load("hopper-test-v2.hdf5");
     let dir = fresh("pairs");
-    let t = SlTrainer::new(tiny(), &train, &dir).unwrap();
+    let t = Run::<Supervised>::new(tiny(), train.clone(), None, &dir, &Limits::default()).unwrap();
     let p = Pairs::build(&t.meta, &train).unwrap();
     let e = &train.episodes[1];
     let k = train.episodes[0].len() - 1 + 37; // row 37 of the second episode

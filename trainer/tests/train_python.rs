@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::{RunOptions, TrainConfig, Trainer};
+use rlsysid::learn::{Limits, Run, RunOptions, SacLearner, TrainConfig};
 
 const SCRIPT: &str = r#"
 import json, sys
@@ -44,8 +44,8 @@ fn model_files_load_in_python_safetensors() {
     c.eval_every = 0;
     let dir = std::env::temp_dir().join(format!("rlsysid-py-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut t = Trainer::new(c, &train, &dir).unwrap();
-    assert!(t.train(&train, None, &RunOptions::default()).unwrap());
+    let mut t = Run::<SacLearner>::new(c, train, None, &dir, &Limits::default()).unwrap();
+    assert!(t.train(&RunOptions::default()).unwrap());
     let out = Command::new("python3")
         .arg("-c")
         .arg(SCRIPT)

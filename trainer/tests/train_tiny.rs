@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::{evaluate, RunOptions, TrainConfig, Trainer};
+use rlsysid::learn::{evaluate, Limits, Run, RunOptions, SacLearner, TrainConfig};
 use rlsysid_core::ForwardModel;
 
 fn load(name: &str) -> rlsysid_core::EpisodeSet {
@@ -40,8 +40,8 @@ fn tiny_run_beats_untrained_rollout_rmse() {
     let test = load("hopper-test-v2.hdf5");
     let dir = std::env::temp_dir().join(format!("rlsysid-tiny-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut t = Trainer::new(tiny(), &train, &dir).unwrap();
-    let done = t.train(&train, Some(&test), &RunOptions::default()).unwrap();
+    let mut t = Run::<SacLearner>::new(tiny(), train.clone(), Some(test.clone()), &dir, &Limits::default()).unwrap();
+    let done = t.train(&RunOptions::default()).unwrap();
     assert!(done);
     let (u, e) = (t.untrained.unwrap(), t.last_eval.unwrap());
     eprintln!(

@@ -1,7 +1,12 @@
-//! `rlsysid train`: fit a forward model with SAC (SPEC §3) or the supervised baseline
-//! (`--algo sl`, paper §4.1) and write the run directory: `config.json`, `metrics.jsonl`,
-//! `checkpoint.safetensors`, and at the end `model.safetensors` (the actor with its
-//! metadata) and, for SAC, `critics.safetensors`.
+//! `rlsysid train`: fit a forward model with SAC (docs/method.md §3), the supervised
+//! baseline (`--algo sl`, paper §4.1) or the `rollout` learner, and write the run folder:
+//! `config.json`, `metrics.jsonl`, `checkpoint.safetensors`, and at the end
+//! `model.safetensors` (the actor with its metadata), `curves.png` and, for SAC,
+//! `critics.safetensors`.
+//!
+//! Flags are parsed into typed values (clap), merged over the preset into a
+//! [`TrainConfig`], and the whole configuration is checked ([`rlsysid::learn::limits`])
+//! before anything is created: a refused run leaves nothing behind.
 //!
 //! For `sl`, `--rounds` and `--batches-per-round` set the schedule, `--batch-size` and
 //! `--actor-lr` set the SL batch and learning rate (defaults 1024 and 3e-4 in both
@@ -14,10 +19,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::sl::{checkpoint_kind, SL_CHECKPOINT_KIND};
-use rlsysid::learn::{Algo, Eval, RunOptions, SlTrainer, TrainConfig, Trainer};
+use rlsysid::learn::learners::{self, Report, Start};
+use rlsysid::learn::limits::{check_threads, parse_bytes};
+use rlsysid::learn::run::Checkpoint;
+use rlsysid::learn::{Algo, Limits, Preset, RunDir, RunOptions, TrainConfig};
 use rlsysid_core::{Dynamics, EpisodeSet, RewardKind};
 
 /// Arguments of `rlsysid train`.
@@ -36,9 +43,9 @@ pub struct Args {
     /// --stop-after, --threads and --no-progress are taken from the saved configuration).
     #[arg(long, conflicts_with = "out")]
     pub resume: Option<PathBuf>,
-    /// `quick` or `paper`.
-    #[arg(long, default_value = "quick")]
-    pub preset: String,
+    /// The configuration every other flag overrides.
+    #[arg(long, value_enum, default_value_t = Preset::Quick)]
+    pub preset: Preset,
     /// Learner: `sac` (the paper), `sl` (the paper's supervised baseline) or `rollout`
     /// (supervised on K-step bootstrapped rollouts of a Markov state-delta model, best
     /// round picked and hedge fitted on held-out training episodes; its own defaults:
@@ -52,11 +59,11 @@ pub struct Args {
     /// What the network predicts a change of: `position-delta` (the paper: Δqpos, velocity
     /// Δqpos/dt) or `state-delta` (Δqpos and Δqvel; `rollout` only).
     #[arg(long, value_enum)]
-    pub dynamics: Option<DynamicsArg>,
+    pub dynamics: Option<Dynamics>,
     /// Clamp predicted states to the training range widened by this fraction of its span
     /// (all but rootx); `none` turns the box off.
-    #[arg(long)]
-    pub state_clamp: Option<String>,
+    #[arg(long, value_parser = parse_state_clamp)]
+    pub state_clamp: Option<StateClamp>,
     /// SL / rollout: training rounds (quick preset 60 for sl, 30 for rollout; paper 25 000).
     #[arg(long)]
     pub rounds: Option<usize>,
@@ -109,9 +116,10 @@ pub struct Args {
     /// Episodes start at a random row in [0, max_start].
     #[arg(long)]
     pub max_start: Option<usize>,
-    /// `dense` (paper eq. 9) or `sparse`.
-    #[arg(long)]
-    pub reward: Option<String>,
+    /// The reward: `dense` (paper eq. 9) or `sparse` (the sparse similarity at rollout
+    /// ends only).
+    #[arg(long, value_enum)]
+    pub reward: Option<RewardKind>,
     /// Replay buffer capacity (transitions).
     #[arg(long)]
     pub buffer_capacity: Option<usize>,
@@ -127,9 +135,16 @@ pub struct Args {
     /// Minimum episode length kept from the data.
     #[arg(long)]
     pub min_len: Option<usize>,
-    /// Compute threads (1: bit-reproducible).
+    /// Compute threads (1: bit-reproducible); at most the machine's cores.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Allow --threads above the machine's cores.
+    #[arg(long)]
+    pub force_threads: bool,
+    /// Refuse a run whose estimated memory (networks, replay buffer, samples, one batch) is
+    /// above this size, e.g. 8G (default: half of this machine's memory).
+    #[arg(long, value_parser = parse_bytes)]
+    pub max_memory: Option<u64>,
     /// Stop with a checkpoint once this many episodes are complete (resume later).
     #[arg(long)]
     pub stop_after: Option<usize>,
@@ -138,20 +153,24 @@ pub struct Args {
     pub no_progress: bool,
 }
 
-/// `--dynamics` values.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum DynamicsArg {
-    PositionDelta,
-    StateDelta,
+/// `--state-clamp` values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StateClamp {
+    /// No box (the paper).
+    Off,
+    /// The training range widened by this fraction of its span.
+    Margin(f32),
 }
 
-impl From<DynamicsArg> for Dynamics {
-    fn from(d: DynamicsArg) -> Self {
-        match d {
-            DynamicsArg::PositionDelta => Dynamics::PositionDelta,
-            DynamicsArg::StateDelta => Dynamics::StateDelta,
-        }
+fn parse_state_clamp(s: &str) -> Result<StateClamp, String> {
+    if s == "none" {
+        return Ok(StateClamp::Off);
     }
+    s.parse::<f32>()
+        .ok()
+        .filter(|x| x.is_finite() && *x >= 0.0)
+        .map(StateClamp::Margin)
+        .ok_or_else(|| format!("`none` or a fraction ≥ 0, not `{s}`"))
 }
 
 /// The bundled training file: relative to the current directory, else to the workspace.
@@ -163,9 +182,9 @@ fn default_data() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/hopper-train-v2.hdf5")
 }
 
-fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
-    let mut c =
-        TrainConfig::preset(&a.preset).with_context(|| format!("unknown preset `{}` (quick or paper)", a.preset))?;
+/// The preset, the learner's defaults, then every flag given.
+fn build_config(a: &Args) -> TrainConfig {
+    let mut c = TrainConfig::preset(a.preset);
     c.algo = a.algo;
     if a.algo == Algo::Rollout {
         c.rollout_defaults();
@@ -193,6 +212,7 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
     set!(c.sac.initial_temperature, a.initial_temperature);
     set!(c.env.horizon, a.horizon);
     set!(c.env.max_start, a.max_start);
+    set!(c.env.reward, a.reward);
     set!(c.buffer_capacity, a.buffer_capacity);
     set!(c.checkpoint_every, a.checkpoint_every);
     set!(c.eval_every, a.eval_every);
@@ -200,6 +220,7 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
     set!(c.eval_episodes, a.eval_episodes);
     set!(c.min_len, a.min_len);
     set!(c.threads, a.threads);
+    set!(c.model.dynamics, a.dynamics);
     match c.algo {
         Algo::Sac => {}
         Algo::Sl | Algo::Rollout => {
@@ -210,34 +231,16 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
             set!(c.sl.rollout_steps, a.rollout_steps);
         }
     }
-    if let Some(d) = a.dynamics {
-        c.model.dynamics = d.into();
-    }
-    if let Some(m) = &a.state_clamp {
-        c.model.state_clamp = match m.as_str() {
-            "none" => None,
-            v => {
-                let x: f32 = v
-                    .parse()
-                    .ok()
-                    .filter(|x: &f32| x.is_finite() && *x >= 0.0)
-                    .with_context(|| format!("--state-clamp must be `none` or a fraction ≥ 0, not `{v}`"))?;
-                Some(x)
-            }
-        };
+    match a.state_clamp {
+        Some(StateClamp::Off) => c.model.state_clamp = None,
+        Some(StateClamp::Margin(x)) => c.model.state_clamp = Some(x),
+        None => {}
     }
     if a.target_entropy.is_some() {
         c.sac.target_entropy = a.target_entropy;
     }
     if a.include_rootx {
         c.model.include_rootx = true;
-    }
-    if let Some(r) = &a.reward {
-        c.env.reward = match r.as_str() {
-            "dense" => RewardKind::Dense,
-            "sparse" => RewardKind::Sparse,
-            other => bail!("unknown reward `{other}` (dense or sparse)"),
-        };
     }
     let data = if a.data.is_empty() {
         vec![default_data()]
@@ -246,26 +249,7 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
     };
     c.data = data.iter().map(|p| p.display().to_string()).collect();
     c.eval_data = a.eval_data.iter().map(|p| p.display().to_string()).collect();
-    for (what, ok) in [
-        ("--episodes", c.episodes > 0),
-        ("--window", c.model.window > 0),
-        ("--batch-size", c.sac.batch_size > 0),
-        ("--n-quantiles", c.sac.n_quantiles > 0),
-        ("--horizon", c.env.horizon > 0),
-        ("--eval-horizon", c.eval_horizon > 0),
-        ("--threads", c.threads > 0),
-        ("--buffer-capacity", c.buffer_capacity > 0),
-        ("--initial-temperature", c.sac.initial_temperature > 0.0),
-        ("--rounds", c.sl.rounds > 0),
-        ("--rollout-steps", c.sl.rollout_steps > 0),
-        ("--batches-per-round", c.sl.batches_per_round > 0),
-        ("--batch-size", c.sl.batch_size > 0),
-    ] {
-        if !ok {
-            bail!("{what} must be positive");
-        }
-    }
-    Ok(c)
+    c
 }
 
 fn load(paths: &[String], min_len: usize) -> anyhow::Result<EpisodeSet> {
@@ -306,127 +290,78 @@ fn load_train_eval(cfg: &TrainConfig) -> anyhow::Result<(EpisodeSet, Option<Epis
     Ok((train, eval))
 }
 
-/// `--out` for a new run: required, and must not hold a run already.
-fn new_run_dir(a: &Args) -> anyhow::Result<PathBuf> {
-    let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
-    if out.join(rlsysid::learn::trainer::CHECKPOINT_FILE).exists() {
-        bail!("{} already holds a run; continue it with --resume {0}", out.display());
+/// The machine limits the flags ask for.
+fn limits(a: &Args) -> Limits {
+    let mut l = Limits::default();
+    if let Some(b) = a.max_memory {
+        l.max_bytes = b;
+        l.max_bytes_origin = "--max-memory".into();
     }
-    Ok(out)
-}
-
-/// The loop options the flags ask for.
-fn run_options(a: &Args) -> RunOptions {
-    RunOptions {
-        stop_after: a.stop_after,
-        progress: !a.no_progress,
-        interrupt: None,
-    }
-}
-
-/// The rollout RMSE before and after training, when both were measured.
-fn report_rmse(h: usize, untrained: Option<Eval>, last: Option<Eval>) {
-    if let (Some(u), Some(e)) = (untrained, last) {
-        eprintln!("rollout RMSE (h = {h}): untrained {:.4} → now {:.4}", u.rmse, e.rmse);
-    }
+    l.force_threads = a.force_threads;
+    l
 }
 
 /// Runs the command.
 pub fn run(a: &Args) -> anyhow::Result<()> {
-    let sl = match &a.resume {
-        Some(dir) => checkpoint_kind(dir)? == SL_CHECKPOINT_KIND,
-        None => a.algo != Algo::Sac,
+    let lim = limits(a);
+    let start = match &a.resume {
+        Some(dir) => {
+            // the lock first: a second --resume of a running run is refused at once
+            let dir = RunDir::open(dir)?;
+            let checkpoint = Box::new(Checkpoint::read(&dir)?);
+            Start::Resume { dir, checkpoint }
+        }
+        None => {
+            let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
+            let cfg = build_config(a);
+            // the cheap checks before the data are loaded
+            rlsysid::learn::limits::check_config(&cfg, &lim)?;
+            RunDir::check_free(&out)?;
+            Start::New {
+                cfg: Box::new(cfg),
+                out,
+                limits: lim.clone(),
+            }
+        }
     };
-    if sl {
-        return run_sl(a);
-    }
-    let (mut trainer, cfg) = if let Some(dir) = &a.resume {
-        let t = Trainer::resume(dir)?;
-        let c = t.cfg.clone();
-        (Some(t), c)
-    } else {
-        (None, build_config(a)?)
+    let threads = a.threads.unwrap_or(start.config().threads);
+    check_threads(threads, &lim)?;
+    set_threads(threads);
+    let (train, eval) = load_train_eval(start.config())?;
+    let opts = RunOptions {
+        stop_after: a.stop_after,
+        progress: !a.no_progress,
+        interrupt: None,
     };
-    set_threads(a.threads.unwrap_or(cfg.threads));
-    let (train, eval) = load_train_eval(&cfg)?;
-    let mut trainer = match trainer.take() {
-        Some(t) => t,
-        None => Trainer::new(cfg, &train, &new_run_dir(a)?)?,
-    };
-    eprintln!(
-        "training on {} episodes ({} rows) from {}; actor {} parameters; replay {:.0} bytes/transition",
-        train.episodes.len(),
-        train.episodes.iter().map(|e| e.len()).sum::<usize>(),
-        trainer.cfg.data.join(", "),
-        trainer.meta.network.num_params(),
-        trainer.buffer.bytes_per_transition()
-    );
-    let done = trainer.train(&train, eval.as_ref(), &run_options(a))?;
-    let c = &trainer.counters;
-    if done {
-        eprintln!(
-            "done: {} episodes, {} updates, {} env steps in {:.0} s; wrote {}",
-            c.episode,
-            c.grad_steps,
-            c.env_steps,
-            c.elapsed_s,
-            trainer.dir.join(rlsysid::learn::trainer::MODEL_FILE).display()
-        );
-    } else {
-        eprintln!(
-            "stopped after episode {} (checkpoint written); continue with --resume {}",
-            c.episode,
-            trainer.dir.display()
-        );
-    }
-    report_rmse(trainer.cfg.eval_horizon, trainer.untrained, trainer.last_eval);
+    let r = learners::train(start, train, eval, &opts, &|line| eprintln!("{line}"))?;
+    report(&r);
     Ok(())
 }
 
-/// `--algo sl` / `--algo rollout` (or resuming such a run): the supervised loop.
-fn run_sl(a: &Args) -> anyhow::Result<()> {
-    let (mut trainer, cfg) = if let Some(dir) = &a.resume {
-        let t = SlTrainer::resume(dir)?;
-        let c = t.cfg.clone();
-        (Some(t), c)
-    } else {
-        (None, build_config(a)?)
-    };
-    set_threads(a.threads.unwrap_or(cfg.threads));
-    let (train, eval) = load_train_eval(&cfg)?;
-    let mut trainer = match trainer.take() {
-        Some(t) => t,
-        None => SlTrainer::new(cfg, &train, &new_run_dir(a)?)?,
-    };
-    let s = &trainer.cfg.sl;
-    eprintln!(
-        "{} training on {} episodes ({} samples) from {}; network {} parameters; {} rounds × {} batches of {}",
-        trainer.cfg.algo,
-        train.episodes.len(),
-        trainer.n_pairs,
-        trainer.cfg.data.join(", "),
-        trainer.meta.network.num_params(),
-        s.rounds,
-        s.batches_per_round,
-        s.batch_size
-    );
-    let done = trainer.train(&train, eval.as_ref(), &run_options(a))?;
-    let c = &trainer.counters;
-    if done {
+fn report(r: &Report) {
+    let c = &r.counters;
+    if r.complete {
         eprintln!(
-            "done: {} rounds, {} updates in {:.0} s; wrote {}",
-            c.round,
+            "done: {} {}s, {} updates, {} env steps in {:.0} s; wrote {}",
+            c.done,
+            r.unit,
             c.grad_steps,
+            c.env_steps,
             c.elapsed_s,
-            trainer.dir.join(rlsysid::learn::trainer::MODEL_FILE).display()
+            r.dir.join(rlsysid::learn::run_dir::MODEL_FILE).display()
         );
     } else {
         eprintln!(
-            "stopped after round {} (checkpoint written); continue with --resume {}",
-            c.round,
-            trainer.dir.display()
+            "stopped after {} {} (checkpoint written); continue with --resume {}",
+            r.unit,
+            c.done,
+            r.dir.display()
         );
     }
-    report_rmse(trainer.cfg.eval_horizon, trainer.untrained, trainer.last_eval);
-    Ok(())
+    if let (Some(u), Some(e)) = (r.untrained, r.last_eval) {
+        eprintln!(
+            "rollout RMSE (h = {}): untrained {:.4} → now {:.4}",
+            r.eval_horizon, u.rmse, e.rmse
+        );
+    }
 }

@@ -1,147 +1,203 @@
-//! Checkpoint and critic files: safetensors with mixed dtypes plus one JSON metadata entry
-//! (key `rlsysid`, as the model files), written atomically (temporary file + rename) so a
-//! run killed while writing keeps its previous checkpoint.
+//! Checkpoints: every part of a run that has state saves and restores itself through the
+//! core's one safetensors helper ([`rlsysid_core::st`]), as SB3's components each declare
+//! what they save. The run loop ([`run`](super::run)) only gathers the parts into one file
+//! (`DIR/checkpoint.safetensors`: the tensors, plus one JSON metadata entry under the key
+//! `rlsysid`) and writes it atomically, so a run killed while writing keeps its previous
+//! checkpoint.
+//!
+//! Scalars that must round-trip exactly (counters, ring positions, Adam's step) are stored as
+//! u64 tensors beside the arrays they describe, so a part needs nothing but its own prefix.
 
-use std::collections::HashMap;
 use std::path::Path;
 
-use anyhow::{bail, Context};
+use anyhow::{bail, ensure, Context};
 use candle_core::{Device, Tensor, Var};
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use rlsysid_core::st::{Parsed, Tensors};
+use rlsysid_core::Actor;
+use serde::{Deserialize, Serialize};
 
-/// One tensor to write: raw little-endian bytes.
-pub struct Raw {
-    pub name: String,
-    pub dtype: Dtype,
-    pub shape: Vec<usize>,
-    pub bytes: Vec<u8>,
+use super::adam::{Adam, AdamState};
+use super::nets::QuantileCritic;
+use super::replay::ReplayBuffer;
+
+/// What a checkpoint file holds: which learner wrote it, so `--resume` can refuse a file
+/// of another kind before building anything. The names are those of earlier files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CheckpointKind {
+    /// [`SacLearner`](super::learners::sac::SacLearner).
+    #[serde(rename = "sac-checkpoint")]
+    Sac,
+    /// [`Supervised`](super::learners::supervised::Supervised) (`sl` and `rollout`).
+    #[serde(rename = "sl-checkpoint")]
+    Supervised,
 }
 
-impl Raw {
-    pub fn f32(name: impl Into<String>, shape: Vec<usize>, v: &[f32]) -> Self {
-        Raw {
-            name: name.into(),
-            dtype: Dtype::F32,
-            shape,
-            bytes: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-        }
-    }
-    pub fn u64(name: impl Into<String>, v: &[u64]) -> Self {
-        Raw {
-            name: name.into(),
-            dtype: Dtype::U64,
-            shape: vec![v.len()],
-            bytes: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-        }
-    }
-    pub fn u8(name: impl Into<String>, v: &[u8]) -> Self {
-        Raw {
-            name: name.into(),
-            dtype: Dtype::U8,
-            shape: vec![v.len()],
-            bytes: v.to_vec(),
-        }
-    }
-    /// A variable's values with its shape.
-    pub fn var(name: impl Into<String>, v: &Var) -> anyhow::Result<Self> {
-        let t = v.as_tensor();
-        Ok(Self::f32(name, t.dims().to_vec(), &t.flatten_all()?.to_vec1::<f32>()?))
+impl std::fmt::Display for CheckpointKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CheckpointKind::Sac => "SAC checkpoint",
+            CheckpointKind::Supervised => "supervised (sl/rollout) checkpoint",
+        })
     }
 }
 
-/// Serialises tensors and metadata JSON into safetensors bytes.
-pub fn serialize(tensors: &[Raw], meta_json: String) -> anyhow::Result<Vec<u8>> {
-    let mut views = Vec::with_capacity(tensors.len());
-    for t in tensors {
-        views.push((
-            t.name.clone(),
-            TensorView::new(t.dtype, t.shape.clone(), &t.bytes).with_context(|| format!("tensor {}", t.name))?,
-        ));
-    }
-    let mut meta = HashMap::new();
-    meta.insert(rlsysid_core::st::META_KEY.to_string(), meta_json);
-    Ok(safetensors::serialize(views, Some(meta))?)
+/// A part of a training run that saves itself into a checkpoint under `prefix` and loads
+/// itself back into an already constructed value of the right shape (so a file that does
+/// not fit the configuration is refused, never silently resized).
+pub trait Checkpointed {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()>;
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()>;
 }
 
-/// Writes `bytes` to `path` atomically: `path.tmp`, fsync, rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    use std::io::Write;
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    {
-        let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes)
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        f.sync_all()?;
+fn save_vars(vars: Vec<(String, &Var)>, t: &mut Tensors) -> anyhow::Result<()> {
+    for (name, v) in vars {
+        let x = v.as_tensor();
+        t.f32(name, x.dims(), &x.flatten_all()?.to_vec1::<f32>()?);
     }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 
-/// A parsed checkpoint-like file.
-pub struct Reader<'a> {
-    pub st: SafeTensors<'a>,
-    pub meta_json: String,
+fn load_vars(vars: Vec<(String, &Var)>, p: &Parsed) -> anyhow::Result<()> {
+    for (name, v) in vars {
+        let shape = v.as_tensor().dims().to_vec();
+        let data = p.f32(&name, &shape)?;
+        v.set(&Tensor::from_vec(data, shape, &Device::Cpu)?)?;
+    }
+    Ok(())
 }
 
-impl<'a> Reader<'a> {
-    pub fn new(bytes: &'a [u8]) -> anyhow::Result<Self> {
-        let (_, header) = SafeTensors::read_metadata(bytes).context("not a safetensors file")?;
-        let meta_json = header
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get(rlsysid_core::st::META_KEY).cloned())
-            .context("the file has no rlsysid metadata")?;
-        Ok(Reader {
-            st: SafeTensors::deserialize(bytes)?,
-            meta_json,
-        })
+/// The actor's weights under their model-file names (`actor.trunk.0.weight`, …); the
+/// prefix is not used, so a checkpoint's actor reads like a model file's.
+impl Checkpointed for Actor {
+    fn save(&self, _prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        save_vars(self.named_vars(), t)
     }
+    fn load(&mut self, _prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        load_vars(self.named_vars(), p)
+    }
+}
 
-    fn raw(&self, name: &str, dtype: Dtype) -> anyhow::Result<(Vec<usize>, &'a [u8])> {
-        let t = self
-            .st
-            .tensor(name)
-            .with_context(|| format!("tensor `{name}` is missing"))?;
-        if t.dtype() != dtype {
-            bail!("tensor `{name}` is {:?}, expected {dtype:?}", t.dtype());
+impl Checkpointed for QuantileCritic {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        save_vars(self.named_vars(prefix), t)
+    }
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        load_vars(self.named_vars(prefix), p)
+    }
+}
+
+/// Adam's step and first and second moments, one pair of tensors per variable.
+impl Checkpointed for Adam {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        let st = &self.state;
+        t.u64(format!("{prefix}.step"), &[st.step]);
+        for (k, (m, v)) in st.m.iter().zip(&st.v).enumerate() {
+            t.f32(format!("{prefix}.m.{k}"), &[m.len()], m);
+            t.f32(format!("{prefix}.v.{k}"), &[v.len()], v);
         }
-        Ok((t.shape().to_vec(), t.data()))
-    }
-
-    pub fn f32(&self, name: &str) -> anyhow::Result<(Vec<usize>, Vec<f32>)> {
-        let (s, b) = self.raw(name, Dtype::F32)?;
-        Ok((
-            s,
-            b.chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-        ))
-    }
-
-    pub fn u64(&self, name: &str) -> anyhow::Result<Vec<u64>> {
-        let (_, b) = self.raw(name, Dtype::U64)?;
-        Ok(b.chunks_exact(8)
-            .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
-            .collect())
-    }
-
-    pub fn u8(&self, name: &str) -> anyhow::Result<Vec<u8>> {
-        Ok(self.raw(name, Dtype::U8)?.1.to_vec())
-    }
-
-    /// Sets `var` from tensor `name`, checking the shape.
-    pub fn load_var(&self, name: &str, var: &Var) -> anyhow::Result<()> {
-        let (shape, data) = self.f32(name)?;
-        if shape != var.as_tensor().dims() {
-            bail!(
-                "tensor `{name}` has shape {shape:?}, the network {:?}",
-                var.as_tensor().dims()
-            );
-        }
-        var.set(&Tensor::from_vec(data, shape, &Device::Cpu)?)?;
         Ok(())
     }
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        let n = self.state.m.len();
+        let step = scalar(p, &format!("{prefix}.step"))?;
+        let mut st = AdamState {
+            step,
+            m: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+        };
+        for (k, m) in self.state.m.iter().enumerate() {
+            st.m.push(p.f32(&format!("{prefix}.m.{k}"), &[m.len()])?);
+            st.v.push(p.f32(&format!("{prefix}.v.{k}"), &[m.len()])?);
+        }
+        self.set_state(st)
+    }
+}
+
+fn scalar(p: &Parsed, name: &str) -> anyhow::Result<u64> {
+    match p.u64(name)?.as_slice() {
+        [x] => Ok(*x),
+        v => bail!("tensor `{name}` holds {} values, expected 1", v.len()),
+    }
+}
+
+/// The rings and their positions. The capacities come from the configuration the buffer
+/// was built with and must equal the saved ones.
+impl Checkpointed for ReplayBuffer {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        t.u64(
+            format!("{prefix}.scalars"),
+            &[
+                self.capacity as u64,
+                self.row_capacity as u64,
+                self.rows_total,
+                self.total,
+                self.len as u64,
+            ],
+        );
+        t.f32(format!("{prefix}.rows"), &[self.rows.len()], &self.rows);
+        t.f32(format!("{prefix}.actions"), &[self.actions.len()], &self.actions);
+        t.f32(format!("{prefix}.rewards"), &[self.rewards.len()], &self.rewards);
+        t.u8(format!("{prefix}.dones"), &self.dones);
+        t.u64(format!("{prefix}.obs_end"), &self.obs_end);
+        t.u64(format!("{prefix}.next_end"), &self.next_end);
+        Ok(())
+    }
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        let s = p.u64(&format!("{prefix}.scalars"))?;
+        let [capacity, row_capacity, rows_total, total, len] = s[..] else {
+            bail!("tensor `{prefix}.scalars` holds {} values, expected 5", s.len());
+        };
+        ensure!(
+            capacity == self.capacity as u64 && row_capacity == self.row_capacity as u64,
+            "the saved replay buffer holds {capacity} transitions in {row_capacity} rows, the configuration {} in {}",
+            self.capacity,
+            self.row_capacity
+        );
+        self.rows = p.f32_any(&format!("{prefix}.rows"))?.1;
+        self.actions = p.f32_any(&format!("{prefix}.actions"))?.1;
+        self.rewards = p.f32_any(&format!("{prefix}.rewards"))?.1;
+        self.dones = p.u8(&format!("{prefix}.dones"))?;
+        self.obs_end = p.u64(&format!("{prefix}.obs_end"))?;
+        self.next_end = p.u64(&format!("{prefix}.next_end"))?;
+        self.rows_total = rows_total;
+        self.total = total;
+        self.len = len as usize;
+        let n = self.rewards.len();
+        let consistent = self.dones.len() == n
+            && self.obs_end.len() == n
+            && self.next_end.len() == n
+            && self.actions.len() == n * self.act_dim
+            && self.rows.len() % self.row_dim.max(1) == 0
+            && self.rows.len() <= self.row_capacity * self.row_dim
+            && n <= self.capacity
+            && self.len <= n;
+        ensure!(consistent, "the replay buffer's saved arrays disagree");
+        Ok(())
+    }
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file unique to this process and call
+/// beside it, fsync, rename. Unique names matter when two processes write into one folder
+/// (a refused second `train` must not clobber the first's half-written file).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static SERIAL: AtomicU64 = AtomicU64::new(0);
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
+    let tmp = path.with_file_name(format!(
+        ".{name}.{}.{}.tmp",
+        std::process::id(),
+        SERIAL.fetch_add(1, Ordering::Relaxed)
+    ));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        f.write_all(bytes)
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        f.sync_all().with_context(|| format!("syncing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }

@@ -1,5 +1,8 @@
 //! Training hyperparameters and the two presets. Every field is a command-line flag and is
 //! saved with the run (`DIR/config.json`, and inside every checkpoint).
+//!
+//! This module is a leaf of `learn/` as far as the loop goes: it knows the learners'
+//! hyperparameter structs ([`SacConfig`], [`SlConfig`]), not the learners.
 
 use rlsysid_core::{EnvConfig, ModelConfig};
 use serde::{Deserialize, Serialize};
@@ -11,6 +14,13 @@ use super::sl::SlConfig;
 /// quick SAC run makes (600 episodes × 10), at the paper's SL batch of 1024, i.e. 60 rounds
 /// of 100 mini-batches: ≈ 2 min on 2 shared cores for 3 × 128 on the bundled Hopper data.
 pub const QUICK_SL_ROUNDS: usize = 60;
+
+/// Compute threads unless told: 2 (the machines this project is measured on), or fewer
+/// where the machine has fewer cores (a run may not ask for more threads than cores, see
+/// [`limits`](super::limits)).
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get()).min(2)
+}
 
 /// The learner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -36,6 +46,26 @@ impl Algo {
     }
 }
 
+/// A named starting configuration; every flag overrides it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// The paper's network and counts (≈ half a day on 2 cores for SAC).
+    Paper,
+    /// Small networks and short runs: minutes on 2 cores.
+    Quick,
+}
+
+impl Preset {
+    /// The name in files and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Quick => "quick",
+        }
+    }
+}
+
 impl std::fmt::Display for Algo {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
@@ -45,8 +75,8 @@ impl std::fmt::Display for Algo {
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
-    /// The preset the run started from ("paper", "quick"), for people.
-    pub preset: String,
+    /// The preset the run started from.
+    pub preset: Preset,
     /// The learner.
     pub algo: Algo,
     pub seed: u64,
@@ -81,15 +111,24 @@ pub struct TrainConfig {
     pub min_len: usize,
     /// Evaluation data files (empty: the training episodes).
     pub eval_data: Vec<String>,
+    /// Fraction of the training episodes held out (every ⌈1/f⌉-th episode, see
+    /// [`Data::new`](super::run::Data::new)) to pick the best evaluation by rollout RMSE
+    /// (`DIR/best.safetensors`) and to fit the hedge on; 0: train on all (the paper).
+    #[serde(default)]
+    pub holdout: f64,
+    /// Fit the [hedge](rlsysid_core::hedge) on the held-out episodes and ship it in the
+    /// model file.
+    #[serde(default)]
+    pub hedge: bool,
 }
 
 impl TrainConfig {
-    /// The paper's configuration (SPEC §3): w = 20, actor and critics 6 × 512 Mish, batch
+    /// The paper's configuration (docs/method.md §3): w = 20, actor and critics 6 × 512 Mish, batch
     /// 1024, 64 quantiles, 12 000 episodes × 10 updates, checkpoints every 100 episodes,
     /// minimum episode length 500. ≈ 0.4 s per update on 2 cores: about half a day.
     pub fn paper() -> Self {
         TrainConfig {
-            preset: "paper".into(),
+            preset: Preset::Paper,
             algo: Algo::Sac,
             seed: 0,
             episodes: 12_000,
@@ -103,10 +142,12 @@ impl TrainConfig {
             eval_every: 100,
             eval_horizon: 50,
             eval_episodes: 10,
-            threads: 2,
+            threads: default_threads(),
             data: Vec::new(),
             min_len: 500,
             eval_data: Vec::new(),
+            holdout: 0.0,
+            hedge: false,
         }
     }
 
@@ -116,7 +157,7 @@ impl TrainConfig {
     /// ≈ 0.22 trained.
     pub fn quick() -> Self {
         let mut c = Self::paper();
-        c.preset = "quick".into();
+        c.preset = Preset::Quick;
         c.episodes = 600;
         c.updates_per_episode = 10;
         c.model.window = 10;
@@ -142,7 +183,7 @@ impl TrainConfig {
     /// Measured on the bundled Hopper files (quick, ≈ 4 min on 2 busy cores): 3 × 128 and
     /// 4 × 200 reach the same held-out RMSE at h = 50 (0.09–0.10) for 2.3× less CPU.
     pub fn rollout_defaults(&mut self) {
-        let quick = self.preset == "quick";
+        let quick = self.preset == Preset::Quick;
         self.algo = Algo::Rollout;
         self.model.window = 1;
         self.model.hidden = if quick { vec![128; 3] } else { vec![200; 4] };
@@ -150,20 +191,19 @@ impl TrainConfig {
         self.model.state_clamp = Some(0.1);
         self.model.delta_margin = 0.1;
         self.sl.rollout_steps = 10;
-        self.sl.holdout = 0.2;
-        self.sl.hedge = true;
+        self.holdout = 0.2;
+        self.hedge = true;
         self.eval_every = 2;
         self.sl.batch_size = 256;
         self.sl.lr = 1e-3;
         self.sl.rounds = if quick { 40 } else { 300 };
     }
 
-    /// A preset by name.
-    pub fn preset(name: &str) -> Option<Self> {
-        match name {
-            "paper" => Some(Self::paper()),
-            "quick" => Some(Self::quick()),
-            _ => None,
+    /// The configuration a preset names.
+    pub fn preset(p: Preset) -> Self {
+        match p {
+            Preset::Paper => Self::paper(),
+            Preset::Quick => Self::quick(),
         }
     }
 }

@@ -1,27 +1,35 @@
-//! The learners: Soft Actor-Critic with quantile critics, the replay buffer, and the
-//! training loop with checkpoints (SPEC §3, paper Algorithms 1–2).
+//! Training forward models (docs/method.md §3, paper Algorithms 1–2).
 //!
-//! - [`sac`]: the agent and one update; [`nets`]: the networks' passes and the critic;
-//! - [`ops`]: fused candle ops (quantile Huber loss, tanh log-determinant);
-//! - [`adam`]: a lean Adam and Polyak averaging;
-//! - [`replay`]: the replay buffer (one row per step, windows rebuilt at sampling);
-//! - [`sl`]: the supervised baseline (paper §4.1) and its loop, which also runs the
-//!   `rollout` learner ([`rollout_loss`]: K-step bootstrapped rollouts of a state model);
-//! - [`trainer`]: the loop, metrics, checkpoints, results; [`config`]: hyperparameters.
+//! The layers, each using only those above it:
+//! - parts: [`adam`] (a lean Adam, Polyak averaging), [`replay`] (the replay buffer: one row
+//!   per step, windows rebuilt at sampling), [`nets`] (the networks' passes and the quantile
+//!   critic), [`ops`] (fused candle ops: quantile Huber loss, tanh log-determinant),
+//!   [`rollout_loss`] (K-step bootstrapped rollouts of a state model), [`sac`] (the SAC agent
+//!   and one update), [`sl`] (the supervised regression and one step);
+//! - [`config`]: the hyperparameters and presets; [`limits`]: their checks;
+//! - [`checkpoint`]: how each part saves itself; [`run_dir`]: the run folder and its lock;
+//! - [`run`]: the one training loop over a [`Learner`];
+//! - [`learners`]: the learners and the one dispatch on [`Algo`].
 
 pub mod adam;
 pub mod checkpoint;
 pub mod config;
+pub mod learners;
+pub mod limits;
 pub mod nets;
 pub mod ops;
 pub mod replay;
 pub mod rollout_loss;
+pub mod run;
+pub mod run_dir;
 pub mod sac;
 pub mod sl;
-pub mod trainer;
 
-pub use config::{Algo, TrainConfig};
+pub use config::{Algo, Preset, TrainConfig};
+pub use learners::{SacLearner, Start, Supervised};
+pub use limits::Limits;
 pub use replay::{Batch, ReplayBuffer};
+pub use run::{evaluate, Counters, Data, Eval, Learner, Run, RunOptions};
+pub use run_dir::RunDir;
 pub use sac::{Sac, SacConfig, UpdateStats};
-pub use sl::{Pairs, Sl, SlConfig, SlTrainer};
-pub use trainer::{evaluate, Counters, EpisodeLog, Eval, RunOptions, Trainer};
+pub use sl::{Pairs, Sl, SlConfig};

@@ -1,4 +1,4 @@
-//! Fused candle operations for SAC: the pairwise quantile Huber loss (SPEC §3) and the
+//! Fused candle operations for SAC: the pairwise quantile Huber loss (docs/method.md §3) and the
 //! tanh log-determinant of the squashed Gaussian.
 //!
 //! Why fused: written with candle's element-wise ops, the pairwise loss over
@@ -156,7 +156,7 @@ pub fn quantile_huber_loss(theta: &Tensor, y: &Tensor, taus: &Arc<Vec<f32>>) -> 
 }
 
 /// log|d tanh(u)/du| = log(1 − tanh²u) = 2(log 2 − u − softplus(−2u)), the numerically stable
-/// form (SPEC §3); softplus(x) = max(x, 0) + ln(1 + e^−|x|).
+/// form (docs/method.md §3); softplus(x) = max(x, 0) + ln(1 + e^−|x|).
 #[inline]
 pub fn tanh_log_det(u: f32) -> f32 {
     let x = -2.0 * u;
@@ -205,7 +205,7 @@ mod tests {
     use super::*;
     use candle_core::{Device, Var};
 
-    /// The loss written out naively in f64, straight from the SPEC's formula.
+    /// The loss written out naively in f64, straight from the formula of docs/method.md §3.
     fn naive(theta: &[f64], y: &[f64], n: usize, m: usize) -> f64 {
         let b = theta.len() / n;
         let mut total = 0.0;

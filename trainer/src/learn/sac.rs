@@ -1,5 +1,5 @@
 //! Soft Actor-Critic (Haarnoja et al. 2018) with twin quantile-regression critics, in
-//! d3rlpy's formulation (SPEC §3), over the forward-model MDP.
+//! d3rlpy's formulation (docs/method.md §3), over the forward-model MDP.
 //!
 //! One update (d3rlpy `SACImpl.inner_update` order):
 //! 1. critics: y_j = r + γ(1 − done)(θ'_j(s', a') − α log π(a'|s')), a' ~ π(·|s'), from the

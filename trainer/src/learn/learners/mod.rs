@@ -1,0 +1,94 @@
+//! The learners, each one file implementing [`Learner`](super::run::Learner), and the one
+//! place that picks the learner of a run ([`train`]).
+//!
+//! - [`sac`]: the paper's Soft Actor-Critic on the forward-model MDP (iterations: episodes);
+//! - [`supervised`]: the paper's supervised baseline `sl` and the `rollout` learner
+//!   (iterations: rounds of mini-batches).
+
+pub mod sac;
+pub mod supervised;
+
+use std::path::PathBuf;
+
+use rlsysid_core::EpisodeSet;
+
+pub use sac::SacLearner;
+pub use supervised::Supervised;
+
+use super::config::{Algo, TrainConfig};
+use super::limits::Limits;
+use super::run::{Checkpoint, Counters, Eval, Learner, Run, RunOptions};
+use super::run_dir::RunDir;
+
+/// How a run starts.
+pub enum Start {
+    /// A new run of `cfg` in `out`.
+    New {
+        cfg: Box<TrainConfig>,
+        out: PathBuf,
+        limits: Limits,
+    },
+    /// The run in `dir` (held) from its checkpoint.
+    Resume { dir: RunDir, checkpoint: Box<Checkpoint> },
+}
+
+impl Start {
+    /// The configuration of the run.
+    pub fn config(&self) -> &TrainConfig {
+        match self {
+            Start::New { cfg, .. } => cfg,
+            Start::Resume { checkpoint, .. } => &checkpoint.meta.config,
+        }
+    }
+}
+
+/// How a run ended.
+pub struct Report {
+    /// False when it stopped early (with a checkpoint).
+    pub complete: bool,
+    /// What an iteration is called ("episode", "round").
+    pub unit: &'static str,
+    pub counters: Counters,
+    pub untrained: Option<Eval>,
+    pub last_eval: Option<Eval>,
+    pub eval_horizon: usize,
+    pub dir: PathBuf,
+}
+
+/// Runs (or continues) a run with its learner; `started` gets a line on what is trained.
+pub fn train(
+    start: Start,
+    train: EpisodeSet,
+    eval: Option<EpisodeSet>,
+    opts: &RunOptions,
+    started: &dyn Fn(&str),
+) -> anyhow::Result<Report> {
+    match start.config().algo {
+        Algo::Sac => run::<SacLearner>(start, train, eval, opts, started),
+        Algo::Sl | Algo::Rollout => run::<Supervised>(start, train, eval, opts, started),
+    }
+}
+
+fn run<L: Learner>(
+    start: Start,
+    train: EpisodeSet,
+    eval: Option<EpisodeSet>,
+    opts: &RunOptions,
+    started: &dyn Fn(&str),
+) -> anyhow::Result<Report> {
+    let mut run = match start {
+        Start::New { cfg, out, limits } => Run::<L>::new(*cfg, train, eval, &out, &limits)?,
+        Start::Resume { dir, checkpoint } => Run::<L>::resume(dir, *checkpoint, train, eval)?,
+    };
+    started(&run.describe());
+    let complete = run.train(opts)?;
+    Ok(Report {
+        complete,
+        unit: L::UNIT,
+        counters: run.counters.clone(),
+        untrained: run.untrained,
+        last_eval: run.last_eval,
+        eval_horizon: run.cfg.eval_horizon,
+        dir: run.dir.path().to_path_buf(),
+    })
+}

@@ -1,0 +1,250 @@
+//! The paper's learner (Algorithms 1–2): Soft Actor-Critic with quantile critics on the
+//! forward-model MDP.
+//!
+//! One iteration is one episode: reset the forward-model environment, run the stochastic
+//! policy to the end of the dataset episode, storing every step in the replay buffer; then
+//! `updates_per_episode` SAC updates on uniformly sampled batches. The state saved in a
+//! checkpoint: actor, critics, targets, both Adam states, log α and its moments, all RNG
+//! states, and the replay buffer.
+
+use std::time::Instant;
+
+use anyhow::bail;
+use rlsysid_core::st::{Parsed, Tensors};
+use rlsysid_core::{Actor, ForwardEnv, ForwardModel, Rng};
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Map, Value};
+
+use crate::learn::checkpoint::{CheckpointKind, Checkpointed};
+use crate::learn::config::TrainConfig;
+use crate::learn::replay::ReplayBuffer;
+use crate::learn::run::{learner_state, save_parts, Ctx, Learner, StepOutcome};
+use crate::learn::run_dir::{RunDir, CRITICS_FILE};
+use crate::learn::sac::{Sac, TempState, UpdateStats};
+
+/// SAC and its replay buffer, and the generators of episodes and mini-batches.
+pub struct SacLearner {
+    pub sac: Sac,
+    pub buffer: ReplayBuffer,
+    /// The environment's episode/start generator between episodes.
+    pub env_rng: Rng,
+    /// Mini-batch sampling.
+    pub sample_rng: Rng,
+}
+
+/// One episode's fields of `metrics.jsonl`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct EpisodeLog {
+    pub steps: usize,
+    pub reward_sum: f64,
+    pub reward_mean: f64,
+    /// Mean of the rollout-end rewards of the episode.
+    pub rollout_end_reward: f64,
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    pub temp_loss: f64,
+    pub alpha: f64,
+    pub log_prob: f64,
+    pub q_mean: f64,
+    pub collect_s: f64,
+    pub update_s: f64,
+    pub updates_per_s: f64,
+}
+
+/// The small part of the state (the arrays are tensors).
+#[derive(Serialize, Deserialize)]
+struct SacState {
+    temp: TempState,
+    sac_rng: Rng,
+    env_rng: Rng,
+    sample_rng: Rng,
+}
+
+impl SacLearner {
+    fn parts(&self) -> [(&'static str, &dyn Checkpointed); 8] {
+        let s = &self.sac;
+        [
+            ("actor", &s.actor),
+            ("critic0", &s.critics[0]),
+            ("critic1", &s.critics[1]),
+            ("target0", &s.targets[0]),
+            ("target1", &s.targets[1]),
+            ("adam.actor", &s.actor_opt),
+            ("adam.critic", &s.critic_opt),
+            ("replay", &self.buffer),
+        ]
+    }
+
+    /// The critics and their targets.
+    fn critics(&self, t: &mut Tensors) -> anyhow::Result<()> {
+        save_parts(t, &self.parts()[1..5])
+    }
+}
+
+impl Learner for SacLearner {
+    const UNIT: &'static str = "episode";
+    const KIND: CheckpointKind = CheckpointKind::Sac;
+    type Log = EpisodeLog;
+
+    fn total(cfg: &TrainConfig) -> usize {
+        cfg.episodes
+    }
+
+    fn new(ctx: &Ctx) -> anyhow::Result<Self> {
+        let (cfg, meta) = (ctx.cfg, ctx.meta);
+        let model = ForwardModel::init(meta.clone(), cfg.seed)?;
+        Ok(SacLearner {
+            sac: Sac::new(model.actor, cfg.sac.clone(), cfg.seed.wrapping_add(1))?,
+            buffer: ReplayBuffer::new(
+                cfg.buffer_capacity,
+                cfg.model.window,
+                meta.layout.dim(),
+                meta.layout.nq,
+                cfg.env.horizon,
+            ),
+            env_rng: Rng::new(cfg.seed.wrapping_add(2)),
+            sample_rng: Rng::new(cfg.seed.wrapping_add(3)),
+        })
+    }
+
+    /// Collects one episode and runs the updates.
+    fn step(&mut self, ctx: &Ctx) -> anyhow::Result<StepOutcome<EpisodeLog>> {
+        let cfg = ctx.cfg;
+        let t0 = Instant::now();
+        let mut env = ForwardEnv::new(ctx.meta, &ctx.data.train.episodes, cfg.env.clone(), 0)?;
+        env.rng = self.env_rng.clone();
+        let mut obs = env.reset();
+        self.buffer.begin_episode(&obs);
+        let (mut steps, mut rsum, mut end_sum, mut ends) = (0usize, 0.0f64, 0.0f64, 0usize);
+        loop {
+            let u = self.sac.act(&obs, true)?;
+            let step = env.step(&u)?;
+            self.buffer.push(&u, &step);
+            steps += 1;
+            rsum += step.reward as f64;
+            if step.rollout_end {
+                end_sum += step.reward as f64;
+                ends += 1;
+            }
+            if step.done {
+                break;
+            }
+            obs = step.obs;
+        }
+        self.env_rng = env.rng.clone();
+        let collect_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let mut acc = UpdateStats::default();
+        let n = cfg.updates_per_episode;
+        for _ in 0..n {
+            let batch = self.buffer.sample(cfg.sac.batch_size, &mut self.sample_rng);
+            let s = self.sac.update(&batch)?;
+            acc.critic_loss += s.critic_loss / n as f64;
+            acc.actor_loss += s.actor_loss / n as f64;
+            acc.temp_loss += s.temp_loss / n as f64;
+            acc.log_prob += s.log_prob / n as f64;
+            acc.q_mean += s.q_mean / n as f64;
+            acc.alpha = s.alpha;
+        }
+        let update_s = t1.elapsed().as_secs_f64();
+        if !acc.critic_loss.is_finite() || !acc.actor_loss.is_finite() {
+            bail!(
+                "training diverged at episode {} (losses {} / {})",
+                ctx.iteration,
+                acc.critic_loss,
+                acc.actor_loss
+            );
+        }
+        Ok(StepOutcome {
+            log: EpisodeLog {
+                steps,
+                reward_sum: rsum,
+                reward_mean: rsum / steps.max(1) as f64,
+                rollout_end_reward: end_sum / ends.max(1) as f64,
+                critic_loss: acc.critic_loss,
+                actor_loss: acc.actor_loss,
+                temp_loss: acc.temp_loss,
+                alpha: if n > 0 { acc.alpha } else { self.sac.alpha() },
+                log_prob: acc.log_prob,
+                q_mean: acc.q_mean,
+                collect_s,
+                update_s,
+                updates_per_s: n as f64 / update_s.max(1e-9),
+            },
+            grad_steps: n as u64,
+            env_steps: steps as u64,
+        })
+    }
+
+    fn actor(&self) -> &Actor {
+        &self.sac.actor
+    }
+
+    fn progress(&self, log: &EpisodeLog) -> String {
+        format!(
+            "{:.1} upd/s  {:.0} steps/s  reward {:.3}  α {:.3}",
+            log.updates_per_s,
+            log.steps as f64 / log.collect_s.max(1e-9),
+            log.reward_mean,
+            log.alpha
+        )
+    }
+
+    fn describe(&self, ctx: &Ctx) -> String {
+        let train = &ctx.data.train;
+        format!(
+            "sac training on {} episodes ({} rows) from {}; actor {} parameters; replay {:.0} bytes/transition",
+            train.episodes.len(),
+            train.episodes.iter().map(|e| e.len()).sum::<usize>(),
+            ctx.cfg.data.join(", "),
+            ctx.meta.network.num_params(),
+            self.buffer.bytes_per_transition()
+        )
+    }
+
+    fn save(&self, t: &mut Tensors) -> anyhow::Result<Value> {
+        save_parts(t, &self.parts())?;
+        Ok(serde_json::to_value(SacState {
+            temp: self.sac.temp.clone(),
+            sac_rng: self.sac.rng.clone(),
+            env_rng: self.env_rng.clone(),
+            sample_rng: self.sample_rng.clone(),
+        })?)
+    }
+
+    fn load(&mut self, _ctx: &Ctx, p: &Parsed, state: Value) -> anyhow::Result<()> {
+        let st: SacState = learner_state(state)?;
+        let s = &mut self.sac;
+        s.actor.load("actor", p)?;
+        for k in 0..2 {
+            s.critics[k].load(&format!("critic{k}"), p)?;
+            s.targets[k].load(&format!("target{k}"), p)?;
+        }
+        s.actor_opt.load("adam.actor", p)?;
+        s.critic_opt.load("adam.critic", p)?;
+        self.buffer.load("replay", p)?;
+        s.temp = st.temp;
+        s.rng = st.sac_rng;
+        self.env_rng = st.env_rng;
+        self.sample_rng = st.sample_rng;
+        Ok(())
+    }
+
+    /// Writes `critics.safetensors` (critics and targets, PyTorch layout).
+    fn finish(&self, ctx: &Ctx, dir: &RunDir) -> anyhow::Result<Map<String, Value>> {
+        let mut t = Tensors::new();
+        self.critics(&mut t)?;
+        let meta = json!({
+            "kind": "critics",
+            "n_quantiles": ctx.cfg.sac.n_quantiles,
+            "hidden": ctx.cfg.sac.critic_hidden,
+            "input_dim": ctx.meta.network.input_dim + ctx.meta.layout.nq,
+            "activation": "mish",
+            "layout": "PyTorch nn.Linear: weight (out, in), y = x Wᵀ + b; input = observation ‖ action",
+        });
+        dir.write(CRITICS_FILE, &t.to_bytes(meta.to_string())?)?;
+        let mut m = Map::new();
+        m.insert("bytes_per_transition".into(), json!(self.buffer.bytes_per_transition()));
+        Ok(m)
+    }
+}

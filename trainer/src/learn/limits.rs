@@ -1,0 +1,330 @@
+//! Checks of a run's configuration before anything is allocated or created: the range of
+//! every number (the bound in the message), a window no longer than the data, threads no
+//! more than the machine's cores, and an estimate of the memory the run will take against a
+//! limit.
+//!
+//! Why an estimate and not just "try": a replay buffer of 112 157 bytes per transition
+//! (w = 100 000) grew to 6 GB in 16 s before the machine ran out, and a 91 GB allocation for
+//! the SL pairs aborted the process (exit 134) after the run folder had been created. The
+//! estimate counts the large, predictable parts — parameters with their Adam moments and
+//! gradients, the replay buffer at the size the run can fill, the SL pairs, one mini-batch's
+//! activations — and is meant to be right within a factor of about 2: enough to refuse
+//! settings 10× over the machine at once, not to budget a run to the megabyte.
+
+use anyhow::{bail, ensure};
+use rlsysid_core::{EpisodeSet, ModelMeta};
+
+use super::config::{Algo, TrainConfig};
+use super::replay::ReplayBuffer;
+use super::run::Data;
+
+/// The machine limits a run is checked against.
+#[derive(Clone, Debug)]
+pub struct Limits {
+    /// Most bytes the run may need (estimated).
+    pub max_bytes: u64,
+    /// Where `max_bytes` came from, for the message.
+    pub max_bytes_origin: String,
+    /// The machine's cores.
+    pub cores: usize,
+    /// Allow more compute threads than cores.
+    pub force_threads: bool,
+}
+
+impl Default for Limits {
+    /// Half of this machine's memory (a run shares the machine with the data it loaded and
+    /// with whatever else runs), all its cores.
+    fn default() -> Self {
+        let total = total_memory();
+        Limits {
+            max_bytes: total / 2,
+            max_bytes_origin: format!("half of this machine's {}", bytes(total as f64)),
+            cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            force_threads: false,
+        }
+    }
+}
+
+/// Total memory from /proc/meminfo; 8 GiB where that cannot be read.
+fn total_memory() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("MemTotal:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+        })
+        .map_or(8 << 30, |kib| kib * 1024)
+}
+
+/// A byte count for people: "6.1 GiB".
+pub fn bytes(b: f64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    let mut x = b;
+    let mut i = 0;
+    while x >= 1024.0 && i + 1 < units.len() {
+        x /= 1024.0;
+        i += 1;
+    }
+    if i == 0 {
+        format!("{x:.0} B")
+    } else {
+        format!("{x:.1} {}", units[i])
+    }
+}
+
+/// Parses a size such as `512M`, `8G`, `1.5GiB` or a plain number of bytes.
+pub fn parse_bytes(s: &str) -> anyhow::Result<u64> {
+    let t = s.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let x: f64 = num
+        .parse()
+        .map_err(|_| anyhow::anyhow!("`{s}` is not a size (e.g. 512M, 8G)"))?;
+    let mult = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1u64,
+        "k" | "kb" | "kib" => 1 << 10,
+        "m" | "mb" | "mib" => 1 << 20,
+        "g" | "gb" | "gib" => 1 << 30,
+        "t" | "tb" | "tib" => 1 << 40,
+        _ => bail!("`{s}` is not a size (units: K, M, G, T)"),
+    };
+    let v = x * mult as f64;
+    ensure!(v.is_finite() && v >= 1.0 && v < 1.8e19, "`{s}` is not a usable size");
+    Ok(v as u64)
+}
+
+fn int(flag: &str, v: usize, lo: usize, hi: usize) -> anyhow::Result<()> {
+    ensure!((lo..=hi).contains(&v), "{flag} must be between {lo} and {hi}, not {v}");
+    Ok(())
+}
+
+/// A real number in a range: `open_lo`/`open_hi` exclude the bound.
+fn real(flag: &str, v: f64, lo: f64, open_lo: bool, hi: f64, open_hi: bool) -> anyhow::Result<()> {
+    let ok = v.is_finite() && if open_lo { v > lo } else { v >= lo } && if open_hi { v < hi } else { v <= hi };
+    if !ok {
+        bail!(
+            "{flag} must be a number in {}{lo}, {hi}{}, not {v}",
+            if open_lo { "(" } else { "[" },
+            if open_hi { ")" } else { "]" }
+        );
+    }
+    Ok(())
+}
+
+/// Most iterations (episodes, rounds) and most transitions in a buffer: far above any run
+/// this program can finish, low enough that counts times sizes stay exact in u64.
+const MAX_COUNT: usize = 1_000_000_000;
+/// Widest layer and deepest network accepted (the paper's is 6 × 512).
+const MAX_WIDTH: usize = 1 << 16;
+const MAX_LAYERS: usize = 64;
+
+fn layers(flag: &str, h: &[usize]) -> anyhow::Result<()> {
+    ensure!(
+        h.len() <= MAX_LAYERS,
+        "{flag} has {} layers, at most {MAX_LAYERS}",
+        h.len()
+    );
+    for &w in h {
+        int(flag, w, 1, MAX_WIDTH)?;
+    }
+    Ok(())
+}
+
+/// The range of every number of `cfg`, and its threads against the machine.
+pub fn check_config(cfg: &TrainConfig, lim: &Limits) -> anyhow::Result<()> {
+    let (s, l, m, e) = (&cfg.sac, &cfg.sl, &cfg.model, &cfg.env);
+    int("--episodes", cfg.episodes, 1, MAX_COUNT)?;
+    int("--updates-per-episode", cfg.updates_per_episode, 0, 1_000_000)?;
+    int("--window", m.window, 1, MAX_COUNT)?;
+    layers("--hidden", &m.hidden)?;
+    layers("--critic-hidden", &s.critic_hidden)?;
+    int("--n-quantiles", s.n_quantiles, 1, 4096)?;
+    real("--gamma", s.gamma, 0.0, false, 1.0, true)?;
+    real("--tau", s.tau, 0.0, true, 1.0, false)?;
+    real("--actor-lr", s.actor_lr, 0.0, true, 1.0, false)?;
+    real("--critic-lr", s.critic_lr, 0.0, true, 1.0, false)?;
+    real("--temp-lr", s.temp_lr, 0.0, true, 1.0, false)?;
+    int("--batch-size", s.batch_size, 1, MAX_COUNT)?;
+    real("--initial-temperature", s.initial_temperature, 0.0, true, 1e6, false)?;
+    if let Some(h) = s.target_entropy {
+        real("--target-entropy", h, -1e6, false, 1e6, false)?;
+    }
+    int("--horizon", e.horizon, 1, MAX_COUNT)?;
+    int("--max-start", e.max_start, 0, MAX_COUNT)?;
+    int("--buffer-capacity", cfg.buffer_capacity, 1, MAX_COUNT)?;
+    int("--checkpoint-every", cfg.checkpoint_every, 1, MAX_COUNT)?;
+    int("--eval-every", cfg.eval_every, 0, MAX_COUNT)?;
+    int("--eval-horizon", cfg.eval_horizon, 1, MAX_COUNT)?;
+    int("--eval-episodes", cfg.eval_episodes, 1, MAX_COUNT)?;
+    int("--min-len", cfg.min_len, 1, MAX_COUNT)?;
+    int("--rounds", l.rounds, 1, MAX_COUNT)?;
+    int("--batches-per-round", l.batches_per_round, 1, MAX_COUNT)?;
+    int("--batch-size", l.batch_size, 1, MAX_COUNT)?;
+    real("--actor-lr", l.lr, 0.0, true, 1.0, false)?;
+    int("--rollout-steps", l.rollout_steps, 1, 10_000)?;
+    real("holdout fraction", cfg.holdout, 0.0, false, 0.5, false)?;
+    real("delta margin", m.delta_margin as f64, 0.0, false, 10.0, false)?;
+    if let Some(c) = m.state_clamp {
+        real("--state-clamp", c as f64, 0.0, false, 10.0, false)?;
+    }
+    check_threads(cfg.threads, lim)
+}
+
+/// At least 1 and at most the machine's cores (unless forced): 1 000 threads on 2 cores
+/// only add scheduling (load average 280 measured).
+pub fn check_threads(n: usize, lim: &Limits) -> anyhow::Result<()> {
+    ensure!(n >= 1, "--threads must be at least 1");
+    if n > lim.cores && !lim.force_threads {
+        bail!(
+            "--threads {n} is more than this machine's {} cores (add --force-threads to insist)",
+            lim.cores
+        );
+    }
+    ensure!(n <= 4096, "--threads must be at most 4096, not {n}");
+    Ok(())
+}
+
+/// Checks of the configuration against the data, before anything is fitted: training data
+/// to train on, and a window no longer than the longest kept episode (a longer one makes
+/// every window mostly padding and costs memory for nothing).
+pub fn check_data(cfg: &TrainConfig, train: &EpisodeSet, eval: Option<&EpisodeSet>) -> anyhow::Result<()> {
+    ensure!(
+        !train.episodes.is_empty(),
+        "no training episodes of at least {} rows (--min-len)",
+        cfg.min_len
+    );
+    let longest = train.episodes.iter().map(|e| e.len()).max().unwrap_or(0);
+    if cfg.model.window > longest {
+        bail!(
+            "--window {} is longer than the longest kept training episode ({longest} rows)",
+            cfg.model.window
+        );
+    }
+    if let Some(e) = eval {
+        ensure!(
+            !e.episodes.is_empty(),
+            "--eval-data has no episodes of at least {} rows",
+            cfg.min_len.min(100)
+        );
+    }
+    Ok(())
+}
+
+/// The estimated memory of a run, by part.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Estimate {
+    /// Parameters, their Adam moments and gradients (and SAC's critics and targets).
+    pub networks: f64,
+    /// SAC's replay buffer at the size this run can fill.
+    pub replay: f64,
+    /// The supervised learner's precomputed samples.
+    pub samples: f64,
+    /// One mini-batch: inputs and the activations kept for the backward pass.
+    pub batch: f64,
+}
+
+impl Estimate {
+    pub fn total(&self) -> f64 {
+        self.networks + self.replay + self.samples + self.batch
+    }
+}
+
+/// Parameters of an MLP `input → hidden… → out` (weights and biases).
+fn mlp_params(input: usize, hidden: &[usize], out: usize) -> f64 {
+    let mut d = input as f64;
+    let mut p = 0.0;
+    for &h in hidden {
+        p += d * h as f64 + h as f64;
+        d = h as f64;
+    }
+    p + d * out as f64 + out as f64
+}
+
+/// The memory `cfg` will take on `data`, in bytes (f64: no overflow for absurd settings).
+pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, data: &Data) -> Estimate {
+    let f = 4.0; // bytes per f32
+    let (input, nq) = (meta.network.input_dim as f64, meta.layout.nq);
+    let hidden: f64 = cfg.model.hidden.iter().map(|&h| h as f64).sum();
+    // weights, two Adam moments, one gradient
+    let actor = 4.0 * f * mlp_params(meta.network.input_dim, &cfg.model.hidden, 2 * nq);
+    let rows: f64 = data.train.episodes.iter().map(|e| e.len() as f64).sum();
+    let longest = data.train.episodes.iter().map(|e| e.len()).max().unwrap_or(0) as f64;
+    let mut e = Estimate::default();
+    match cfg.algo {
+        Algo::Sac => {
+            let s = &cfg.sac;
+            let pc = mlp_params(meta.network.input_dim + nq, &s.critic_hidden, s.n_quantiles);
+            // two critics with moments and gradients, two targets
+            e.networks = actor + (2.0 * 4.0 + 2.0) * f * pc;
+            let filled = (cfg.buffer_capacity as f64).min(cfg.episodes as f64 * longest);
+            let b = ReplayBuffer::new(
+                cfg.buffer_capacity,
+                cfg.model.window,
+                meta.layout.dim(),
+                nq,
+                cfg.env.horizon,
+            );
+            e.replay = filled * b.bytes_per_transition();
+            let ch: f64 = s.critic_hidden.iter().map(|&h| h as f64).sum();
+            let q = s.n_quantiles as f64;
+            // obs, next obs and their copies; the actor twice and the critics three times
+            // forward and back; the pairwise quantile Huber loss of two critics
+            let per_sample = 4.0 * input + 8.0 * hidden + 16.0 * ch + 6.0 * q * q;
+            e.batch = s.batch_size as f64 * per_sample * f;
+        }
+        Algo::Sl | Algo::Rollout => {
+            e.networks = actor;
+            let k = if cfg.algo == Algo::Rollout {
+                cfg.sl.rollout_steps as f64
+            } else {
+                e.samples = rows * (input + nq as f64) * f;
+                1.0
+            };
+            // the input and target per step, activations forward and back per step
+            let per_sample = k * (2.0 * input + 4.0 * hidden + 4.0 * (nq + meta.layout.nv) as f64);
+            e.batch = cfg.sl.batch_size as f64 * per_sample * f;
+        }
+    }
+    e
+}
+
+/// Refuses a run whose [`estimate`] exceeds the limit, with the estimate by part.
+pub fn check_memory(cfg: &TrainConfig, meta: &ModelMeta, data: &Data, lim: &Limits) -> anyhow::Result<()> {
+    let e = estimate(cfg, meta, data);
+    if e.total() > lim.max_bytes as f64 {
+        bail!(
+            "this run needs ≈ {} (networks {}, replay buffer {}, samples {}, one batch {}), over the limit of {} ({}; set --max-memory to change it)",
+            bytes(e.total()),
+            bytes(e.networks),
+            bytes(e.replay),
+            bytes(e.samples),
+            bytes(e.batch),
+            bytes(lim.max_bytes as f64),
+            lim.max_bytes_origin
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_and_print() {
+        assert_eq!(parse_bytes("512M").unwrap(), 512 << 20);
+        assert_eq!(parse_bytes("1.5G").unwrap(), 3 << 29);
+        assert_eq!(parse_bytes("2048").unwrap(), 2048);
+        assert!(parse_bytes("-1G").is_err());
+        assert!(parse_bytes("5 parsecs").is_err());
+        assert_eq!(bytes(1536.0), "1.5 KiB");
+        assert_eq!(bytes(3.0 * (1u64 << 30) as f64), "3.0 GiB");
+    }
+
+    #[test]
+    fn mlp_params_counts_weights_and_biases() {
+        // 3 → 4 → 2: 3·4 + 4 + 4·2 + 2
+        assert_eq!(mlp_params(3, &[4], 2), 26.0);
+    }
+}

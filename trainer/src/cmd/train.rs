@@ -116,7 +116,7 @@ pub struct Args {
     /// Episodes start at a random row in [0, max_start].
     #[arg(long)]
     pub max_start: Option<usize>,
-    /// The reward: `dense` (paper eq. 9) or `sparse` (the sparse similarity at rollout
+    /// The reward: `dense` (paper eq. (14)) or `sparse` (the sparse similarity at rollout
     /// ends only).
     #[arg(long, value_enum)]
     pub reward: Option<RewardKind>,

@@ -11,7 +11,7 @@
 use rlsysid_core::EnvKind;
 
 use super::error::DataError;
-use super::table::Table;
+use super::table::{HintSource, Table};
 
 /// The env and dt of `t`: `dt` is the file's `dt` attribute if present, else the env's.
 pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64), DataError> {
@@ -41,7 +41,7 @@ pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64)
             let Some(e) = EnvKind::parse(text) else {
                 continue;
             };
-            let weak = source == "the directory name";
+            let weak = *source == HintSource::DirName;
             if fits(e) {
                 chosen = Some(e);
                 break;

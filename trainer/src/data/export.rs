@@ -1,7 +1,6 @@
 //! Choosing episodes and writing the browser's episode file (`rlsysid export`).
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use rlsysid_core::EpisodeSet;
 
@@ -89,38 +88,10 @@ pub fn write_episode_file(set: &EpisodeSet, out: &Path) -> Result<(), DataError>
     write_atomic(out, &bytes)
 }
 
-/// Writes `bytes` to `out.tmp` in the same directory, syncs it, then renames it over
-/// `out`: a reader never sees half a file and a failure leaves nothing behind.
+/// Writes `bytes` to `out` atomically ([`crate::atomic::write_atomic`]).
 pub fn write_atomic(out: &Path, bytes: &[u8]) -> Result<(), DataError> {
-    let err = |e: std::io::Error| DataError::Write {
+    crate::atomic::write_atomic(out, bytes).map_err(|e| DataError::Write {
         path: out.to_path_buf(),
         detail: one_line(&e.to_string()),
-    };
-    if out.is_dir() {
-        return Err(DataError::Write {
-            path: out.to_path_buf(),
-            detail: "is a directory; give a file name".into(),
-        });
-    }
-    let mut tmp_name = out.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    if tmp_name.is_empty() {
-        return Err(DataError::Write {
-            path: out.to_path_buf(),
-            detail: "has no file name".into(),
-        });
-    }
-    tmp_name.push(".tmp");
-    let tmp: PathBuf = out.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, out)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(e));
-    }
-    Ok(())
+    })
 }

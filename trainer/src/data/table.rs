@@ -35,11 +35,32 @@ pub(crate) struct Segment {
     pub len: usize,
 }
 
+/// Where a file's hint of its env came from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) enum HintSource {
+    /// A root attribute (`env_name`, `env_spec`, `dataset_id`, …).
+    Attribute(&'static str),
+    FileName,
+    /// A folder name on the path: a weak hint, used only to choose among the envs the
+    /// dimensions allow.
+    DirName,
+}
+
+impl std::fmt::Display for HintSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            HintSource::Attribute(key) => write!(f, "attribute `{key}`"),
+            HintSource::FileName => f.write_str("the file name"),
+            HintSource::DirName => f.write_str("the directory name"),
+        }
+    }
+}
+
 /// What a file says about its env, in the order it is trusted.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct EnvHints {
-    /// (where it came from, the text), e.g. ("attribute `env_name`", "Hopper").
-    pub names: Vec<(String, String)>,
+    /// (where it came from, the text), e.g. (attribute `env_name`, "Hopper").
+    pub names: Vec<(HintSource, String)>,
     /// The root `dt` attribute, if any.
     pub dt: Option<f64>,
     /// The root `levels` attribute (JSON: behaviour-policy level → episodes, rows, return,
@@ -88,7 +109,7 @@ pub(crate) fn collect_hints(file: &hdf5::File, path: &std::path::Path, hints: &m
     hints.levels = attr_string(file, "levels");
     for key in ["env_name", "env_id", "env"] {
         if let Some(s) = attr_string(file, key) {
-            hints.names.push((format!("attribute `{key}`"), s));
+            hints.names.push((HintSource::Attribute(key), s));
         }
     }
     if let Some(spec) = attr_string(file, "env_spec") {
@@ -96,21 +117,23 @@ pub(crate) fn collect_hints(file: &hdf5::File, path: &std::path::Path, hints: &m
             .ok()
             .and_then(|v| v.get("id").and_then(|i| i.as_str()).map(str::to_string));
         if let Some(id) = id {
-            hints.names.push(("attribute `env_spec`".into(), id));
+            hints.names.push((HintSource::Attribute("env_spec"), id));
         }
     }
     if let Some(id) = attr_string(file, "dataset_id") {
         // Minari ids look like "mujoco/hopper/expert-v0": try each component.
         for part in id.split('/') {
-            hints.names.push(("attribute `dataset_id`".into(), part.to_string()));
+            hints
+                .names
+                .push((HintSource::Attribute("dataset_id"), part.to_string()));
         }
     }
     if let Some(stem) = path.file_stem().and_then(|s| s.to_str()) {
-        hints.names.push(("the file name".into(), stem.to_string()));
+        hints.names.push((HintSource::FileName, stem.to_string()));
     }
     for dir in path.ancestors().skip(1).take(ancestors) {
         if let Some(name) = dir.file_name().and_then(|s| s.to_str()) {
-            hints.names.push(("the directory name".into(), name.to_string()));
+            hints.names.push((HintSource::DirName, name.to_string()));
         }
     }
     hints.dt = attr_f64(file, "dt").filter(|d| d.is_finite() && *d > 0.0);

@@ -167,7 +167,7 @@ impl Checkpointed for ReplayBuffer {
             && self.obs_end.len() == n
             && self.next_end.len() == n
             && self.actions.len() == n * self.act_dim
-            && self.rows.len() % self.row_dim.max(1) == 0
+            && self.rows.len().is_multiple_of(self.row_dim.max(1))
             && self.rows.len() <= self.row_capacity * self.row_dim
             && n <= self.capacity
             && self.len <= n;
@@ -176,28 +176,8 @@ impl Checkpointed for ReplayBuffer {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file unique to this process and call
-/// beside it, fsync, rename. Unique names matter when two processes write into one folder
-/// (a refused second `train` must not clobber the first's half-written file).
+/// Writes `bytes` to `path` atomically ([`crate::atomic::write_atomic`]), the path in the
+/// error.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    use std::io::Write;
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static SERIAL: AtomicU64 = AtomicU64::new(0);
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = path.with_file_name(format!(
-        ".{name}.{}.{}.tmp",
-        std::process::id(),
-        SERIAL.fetch_add(1, Ordering::Relaxed)
-    ));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes)
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        f.sync_all().with_context(|| format!("syncing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    crate::atomic::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }

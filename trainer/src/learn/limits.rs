@@ -90,7 +90,7 @@ pub fn parse_bytes(s: &str) -> anyhow::Result<u64> {
         _ => bail!("`{s}` is not a size (units: K, M, G, T)"),
     };
     let v = x * mult as f64;
-    ensure!(v.is_finite() && v >= 1.0 && v < 1.8e19, "`{s}` is not a usable size");
+    ensure!((1.0..1.8e19).contains(&v), "`{s}` is not a usable size");
     Ok(v as u64)
 }
 

@@ -4,7 +4,7 @@
 Simulates the Gymnasium v5 environments ``Hopper-v5``, ``Walker2d-v5`` and
 ``HalfCheetah-v5`` (real MuJoCo physics, default env parameters) under a mixture of
 behaviour policies and writes one flat HDF5 file per (env, split) with exactly the
-D4RL v2 keys (see SPEC.md section 1):
+D4RL v2 keys (see docs/method.md §1):
 
     observations       (N, obs) f32   o_t (what env.step / env.reset returned)
     actions            (N, act) f32   a_t (the clipped action actually applied)
@@ -306,7 +306,7 @@ def make_policy(kind, rng, env, cfg):
 
 
 def rebuild_obs(qpos, qvel, clip_qvel):
-    """The SPEC's observation from simulator state (works on rows or batches)."""
+    """The D4RL observation (docs/method.md §1.1) from simulator state (works on rows or batches)."""
     v = np.clip(qvel, -10.0, 10.0) if clip_qvel else qvel
     return np.concatenate([qpos[..., 1:], v], axis=-1)
 

@@ -5,7 +5,7 @@ Cheap by design: it simulates ``--sim-steps`` real Hopper-v5 transitions with th
 policies as generate.py, then tiles whole simulated episodes until ``--rows`` rows are
 reached. Tiled copies shift rootx (infos/qpos[:, 0]) by a constant per copy, which
 leaves observations untouched (rootx is not observed), so every row still satisfies the
-SPEC consistency check (observations == qpos[1:] ++ clip(qvel, ±10)) and next_observations
+consistency check of docs/method.md §1.1 (observations == qpos[1:] ++ clip(qvel, ±10)) and next_observations
 is still the real next observation. The final episode is cut at exactly ``--rows`` rows
 and marked ``timeouts`` (a time-limit cut). Layout and attributes are those of
 generate.py (plus ``tiled_from_steps``). The output must NEVER be committed: write it

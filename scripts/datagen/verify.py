@@ -5,8 +5,8 @@
 
 Checks (independent of generate.py's code): the exact key set and dtypes/shapes,
 episodes split on terminals | timeouts (never both on one row, last row ends an
-episode), next_observations[t] == observations[t+1] inside episodes, and the SPEC
-consistency observations[t] == qpos[1:] ++ clip(qvel, ±10) (Hopper/Walker2d) or
+episode), next_observations[t] == observations[t+1] inside episodes, and the
+consistency (docs/method.md §1.1) observations[t] == qpos[1:] ++ clip(qvel, ±10) (Hopper/Walker2d) or
 qpos[1:] ++ qvel (HalfCheetah) to 1e-5 for every row. Exits non-zero on failure.
 """
 import json

@@ -1,8 +1,8 @@
 //! How a model's output moves the predicted state one step: the paper's position-delta
 //! integration, or a Markov state-delta one, and the optional state box.
 //!
-//! **Position delta** (the paper, eq. 7): the network outputs Δqpos; the state advances as
-//! q̂pos_{t+1} = q̂pos_t + Δqpos and q̂vel_{t+1} = Δqpos / dt. The velocity fed back is a
+//! **Position delta** (the paper, eq. (12)–(13)): the network outputs Δqpos; the state
+//! advances as q̂pos_{t+1} = q̂pos_t + Δqpos and q̂vel_{t+1} = Δqpos / dt. The velocity fed back is a
 //! finite difference, while the true window after a reset carries MuJoCo's instantaneous
 //! qvel: on the bundled data the two differ by 10–30 % of each velocity's spread on Hopper
 //! and are nearly unrelated on Walker2d's joints (correlation 0.15–0.39), so a network

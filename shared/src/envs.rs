@@ -1,5 +1,5 @@
 //! The MuJoCo systems the project knows: their dimensions, time step and variable names
-//! (SPEC §1 table), so files can be recognised and variables labelled.
+//! (docs/method.md §1.3), so files can be recognised and variables labelled.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! Episodes of a recorded system and the compact episode file the browser reads (SPEC §5).
+//! Episodes of a recorded system and the compact episode file the browser reads (docs/method.md §5.2).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,5 @@
 //! What the network sees and what it outputs: the scalers, the map from the policy's
-//! [−1, 1] output to Δqpos, the per-step feature row and the FIFO window (SPEC §2).
+//! [−1, 1] output to Δqpos, the per-step feature row and the FIFO window (docs/method.md §2).
 
 use serde::{Deserialize, Serialize};
 

@@ -20,8 +20,8 @@
 //!
 //! The model's own state is not changed: the window it reads next is built from its
 //! unhedged prediction, so the hedge only changes what is reported, never the dynamics.
-//! Bands are ⌊2^(i/2)⌋ wide steps (1, 2, 3, 4, 6, 8, 11, 16, …, 1024 …); steps past the
-//! last fitted band use the last band's coefficients.
+//! Bands start at the steps ⌊2^(i/2)⌋ (1, 2, 4, 5, 8, 11, 16, 22, 32, …, 1024, …); steps past
+//! the last fitted band use the last band's coefficients.
 
 use serde::{Deserialize, Serialize};
 

@@ -9,7 +9,7 @@
 //! [wasm-bindgen API](wasm) exposes loading and rollouts to JavaScript.
 //!
 //! The method is "Reinforcement Learning in System Identification" (Martin H. et al.);
-//! what the paper leaves open is fixed in `SPEC.md` and documented where it is decided.
+//! what the paper leaves open is fixed in `docs/method.md` and documented where it is decided.
 
 pub mod dynamics;
 pub mod envs;

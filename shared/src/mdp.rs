@@ -26,7 +26,7 @@ use crate::rng::Rng;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum RewardKind {
-    /// Paper eq. (9): −‖s_t − ŝ_t‖₂ over the scaled targets at ordinary steps, and
+    /// Paper eq. (14): −‖s_t − ŝ_t‖₂ over the scaled targets at ordinary steps, and
     /// 1 − Z_E(y, ŷ) over the rollout at rollout ends.
     #[default]
     Dense,

@@ -1,4 +1,4 @@
-//! Trajectory metrics over the scaled targets (SPEC §2, §4; paper eq. 9–10).
+//! Trajectory metrics over the scaled targets (docs/method.md §2.5, §4; paper eq. (14)–(15)).
 //!
 //! Every function takes the true trajectory `y` and the predicted one `yh` as row-major
 //! slices of n steps × d variables and computes in f64. Measures that are defined per
@@ -155,7 +155,7 @@ pub struct ZE {
     pub value: f64,
 }
 
-/// The paper's signal similarity function Z_E(y, ŷ) = (1 + L2)(1 + corr)(1 + KL) (eq. 10).
+/// The paper's signal similarity function Z_E(y, ŷ) = (1 + L2)(1 + corr)(1 + KL) (eq. (15)).
 pub fn z_e(y: &[f32], yh: &[f32], d: usize, cfg: &SimilarityConfig) -> ZE {
     let (l, c, k) = (l2(y, yh, d), corr_distance(y, yh, d), kl(y, yh, d, cfg));
     ZE {

@@ -1,5 +1,5 @@
 //! A forward model: the actor network plus everything needed to use it on data (scalers,
-//! window, Δ range, variable names), saved as one self-describing safetensors file (SPEC §5).
+//! window, Δ range, variable names), saved as one self-describing safetensors file (docs/method.md §5.1).
 
 use candle_core::Device;
 use serde::{Deserialize, Serialize};

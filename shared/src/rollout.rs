@@ -1,5 +1,5 @@
 //! The rollout engine: bootstrapped predictions of horizon h over a whole episode
-//! (paper eq. 7), reset to the truth every h steps.
+//! (paper eq. (10)), reset to the truth every h steps.
 //!
 //! The segments [0, h], [h, 2h], … are independent once each starts from the true window,
 //! so all of them advance together: one batched forward pass per step of the horizon,

@@ -1,4 +1,4 @@
-//! Min-max scalers, one per variable, fitted on the training data (SPEC §2 "Scaling").
+//! Min-max scalers, one per variable, fitted on the training data (docs/method.md §2.3).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-"""PyTorch reference of one SAC update at the paper's configuration (SPEC §3), for
+"""PyTorch reference of one SAC update at the paper's configuration (docs/method.md §3), for
 comparison with `cargo run --release -p rlsysid --example bench_sac`.
 
 Same sizes and losses as trainer/src/learn/sac.rs (d3rlpy's formulation): Hopper inputs
@@ -6,7 +6,7 @@ Same sizes and losses as trainer/src/learn/sac.rs (d3rlpy's formulation): Hopper
 64 quantiles, batch 1024, quantile Huber loss κ = 1, temperature step, Adam lr 3e-4,
 Polyak τ = 0.005. Prints the median wall time of one update.
 
-Run by hand (never in CI), e.g. with the venv of TOOLCHAIN.md:
+Run by hand (never in CI), e.g. with the venv of scripts/torch/setup.sh (docs/toolchain.md):
     LD_PRELOAD=/usr/lib/x86_64-linux-gnu/libtcmalloc_minimal.so.4 \
     .venv-torch/bin/python trainer/bench/sac_update.py --threads 2
 """

@@ -1,4 +1,4 @@
-//! Benchmark of one SAC update at the paper's configuration (SPEC §3), to compare with the
+//! Benchmark of one SAC update at the paper's configuration (docs/method.md §3), to compare with the
 //! PyTorch reference `trainer/bench/sac_update.py` (same sizes, losses and optimisers).
 //!
 //! `cargo run --release -p rlsysid --example bench_sac -- [--threads 2] [--iters 20]

@@ -1,4 +1,4 @@
-//! The model and critic files must load in Python's `safetensors` package (SPEC §5).
+//! The model and critic files must load in Python's `safetensors` package (docs/method.md §5).
 //! This test needs `python3` with `safetensors` and `numpy`; without them it FAILS and says
 //! how to install them (CI: `pip install safetensors numpy`).
 

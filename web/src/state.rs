@@ -23,7 +23,7 @@ use web_time::{Duration, Instant};
 
 use crate::bundled;
 
-/// The horizons the two panels open with (SPEC §4: h = 50 and h = 500).
+/// The horizons the two panels open with (docs/method.md §4: h = 50 and h = 500).
 pub const DEFAULT_HORIZONS: [usize; 2] = [50, 500];
 /// The largest horizon a panel accepts.
 pub const MAX_HORIZON: usize = 100_000;

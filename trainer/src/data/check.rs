@@ -1,5 +1,5 @@
 //! Consistency of a file: finite numbers everywhere, and observations equal to the ones
-//! rebuilt from the simulator state (SPEC §1: `qpos[1:] ‖ qvel`, the velocities clipped to
+//! rebuilt from the simulator state (docs/method.md §1.1: `qpos[1:] ‖ qvel`, the velocities clipped to
 //! ±10 for Hopper/Walker2d). A mismatch means the positions we would train on are not the
 //! states the observations describe (a shifted `infos/qpos`, a wrong env, a corrupted
 //! file), which would silently poison training; so it is checked by default.

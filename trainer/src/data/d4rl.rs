@@ -1,4 +1,4 @@
-//! D4RL v2 MuJoCo files (SPEC §1): one flat HDF5 file, one row per step.
+//! D4RL v2 MuJoCo files (docs/method.md §1.1): one flat HDF5 file, one row per step.
 //!
 //! Episodes end after every row whose `terminals` **or** `timeouts` flag is set, and at the
 //! end of the file (a file cut mid-episode keeps its last, unfinished episode). Splitting on

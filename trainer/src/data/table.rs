@@ -10,7 +10,7 @@ use serde::Serialize;
 /// The file layouts the loader understands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum Format {
-    /// One flat HDF5 file with `observations`, `infos/qpos`, ... (SPEC §1).
+    /// One flat HDF5 file with `observations`, `infos/qpos`, ... (docs/method.md §1.1).
     #[serde(rename = "D4RL v2")]
     D4rlV2,
     /// `main_data.hdf5` with one `episode_K` group per episode.

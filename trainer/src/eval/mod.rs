@@ -1,4 +1,4 @@
-//! Rollout-horizon evaluation of forward models (SPEC §4, paper §4.1 "Rollout size
+//! Rollout-horizon evaluation of forward models (docs/method.md §4, paper §4.1 "Rollout size
 //! evaluation"): every model is rolled out over whole episodes with the core's
 //! [`rollout`] (the same engine and metrics as the browser playground, so the numbers
 //! agree), for each rollout length h, and the per-episode results are summarised.

@@ -242,6 +242,35 @@ impl Actor {
         })
     }
 
+    /// An actor whose deterministic output is `u` whatever its input: every weight 0 and
+    /// μ's bias atanh(u). A model with a known answer (constant Δ per step), for tests and
+    /// for checking the engine's integration by hand. Each |u_j| must be below 1.
+    pub fn constant(spec: &NetworkSpec, u: &[f32]) -> Result<Self> {
+        if u.len() != spec.output_dim {
+            return Err(CoreError::Mismatch(format!(
+                "{} outputs for a network of {}",
+                u.len(),
+                spec.output_dim
+            )));
+        }
+        if let Some(x) = u.iter().find(|x| x.is_nan() || x.abs() >= 1.0) {
+            return Err(CoreError::Invalid(format!(
+                "a constant output must lie in (-1, 1), not {x}"
+            )));
+        }
+        let data = Self::expected_shapes(spec)
+            .into_iter()
+            .map(|(name, shape)| {
+                if name == "actor.mu.bias" {
+                    u.iter().map(|x| x.atanh()).collect()
+                } else {
+                    vec![0.0; shape.iter().product()]
+                }
+            })
+            .collect();
+        Self::from_tensors(spec, data, &Device::Cpu)
+    }
+
     /// Copies every parameter out as plain floats, in [`named_vars`](Self::named_vars) order.
     pub fn to_vecs(&self) -> Result<Vec<Vec<f32>>> {
         self.named_vars()

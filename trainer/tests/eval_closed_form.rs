@@ -50,18 +50,7 @@ fn model(set: &EpisodeSet) -> ForwardModel {
     };
     meta.scalers.qpos.min = vec![0.0; 6];
     meta.scalers.qpos.max = vec![4.0; 6];
-    let data: Vec<Vec<f32>> = Actor::expected_shapes(&meta.network)
-        .into_iter()
-        .map(|(name, shape)| {
-            let n: usize = shape.iter().product();
-            if name == "actor.mu.bias" {
-                U.iter().map(|u| u.atanh()).collect()
-            } else {
-                vec![0.0; n]
-            }
-        })
-        .collect();
-    let actor = Actor::from_tensors(&meta.network, data, &candle_core::Device::Cpu).unwrap();
+    let actor = Actor::constant(&meta.network, &U).unwrap();
     ForwardModel { meta, actor }
 }
 

@@ -3,40 +3,19 @@
 //! state-delta model, picks its best round on held-out episodes, and stopped and resumed
 //! equals the uninterrupted run bit for bit.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-use candle_core::Device;
+use std::path::Path;
+
+use common::{bin, data, fresh, tensors};
+
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::rollout_loss::{rollout_loss, Starts};
 use rlsysid_core::{Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng};
 
-fn data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data").join(name)
-}
-
-fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rlsysid-rollout-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
 /// A model whose policy output is `u` whatever its input.
 fn constant(meta: ModelMeta, u: &[f32]) -> ForwardModel {
-    let shapes = Actor::expected_shapes(&meta.network);
-    let n = shapes.len();
-    let data = shapes
-        .iter()
-        .enumerate()
-        .map(|(k, (_, s))| {
-            if k == n - 3 {
-                u.iter().map(|x| x.atanh()).collect()
-            } else {
-                vec![0.0; s.iter().product()]
-            }
-        })
-        .collect();
-    let actor = Actor::from_tensors(&meta.network, data, &Device::Cpu).unwrap();
+    let actor = Actor::constant(&meta.network, u).unwrap();
     ForwardModel { meta, actor }
 }
 
@@ -100,12 +79,6 @@ fn rollout_loss_matches_the_core_integration() {
     }
 }
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rlsysid"));
-    c.env("RAYON_NUM_THREADS", "1");
-    c
-}
-
 fn cli_train(dir: &Path, extra: &[&str]) {
     let st = bin()
         .arg("train")
@@ -137,14 +110,6 @@ fn cli_train(dir: &Path, extra: &[&str]) {
         .status()
         .unwrap();
     assert!(st.success(), "rlsysid train --algo rollout failed");
-}
-
-fn tensors(path: &Path) -> Vec<(String, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-    let mut v: Vec<(String, Vec<u8>)> = st.tensors().into_iter().map(|(n, t)| (n, t.data().to_vec())).collect();
-    v.sort();
-    v
 }
 
 #[test]

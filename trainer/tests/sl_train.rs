@@ -3,34 +3,14 @@
 //! weights, the targets are the true Δqpos mapped by `DeltaRange::to_unit`, and
 //! `rlsysid train --algo sl` stopped and resumed equals the uninterrupted run bit for bit.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-use rlsysid::data::{load_datasets, LoadOptions};
+use std::path::Path;
+
+use common::{bin, data, fresh, load, tensors};
 use rlsysid::learn::{Limits, Pairs, Run, RunOptions, Supervised, TrainConfig};
 use rlsysid_core::mdp::true_window;
 use rlsysid_core::ForwardModel;
-
-fn data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data").join(name)
-}
-
-fn load(name: &str) -> rlsysid_core::EpisodeSet {
-    load_datasets(
-        &[data(name)],
-        &LoadOptions {
-            min_len: 100,
-            ..LoadOptions::default()
-        },
-    )
-    .expect("bundled data loads")
-}
-
-fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rlsysid-sl-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// A run of a few seconds: w = 4, 2 × 32, 8 rounds of 10 batches of 256.
 fn tiny() -> TrainConfig {
@@ -106,12 +86,6 @@ fn sl_pairs_are_true_windows_and_unit_deltas() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rlsysid"));
-    c.env("RAYON_NUM_THREADS", "1");
-    c
-}
-
 fn cli_train(dir: &Path, extra: &[&str]) {
     let st = bin()
         .arg("train")
@@ -142,14 +116,6 @@ fn cli_train(dir: &Path, extra: &[&str]) {
         .status()
         .unwrap();
     assert!(st.success(), "rlsysid train --algo sl failed");
-}
-
-fn tensors(path: &Path) -> Vec<(String, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-    let mut v: Vec<(String, Vec<u8>)> = st.tensors().into_iter().map(|(n, t)| (n, t.data().to_vec())).collect();
-    v.sort();
-    v
 }
 
 #[test]

@@ -3,31 +3,14 @@
 //! peak memory, and leaves nothing behind. Two writers of one run folder: the second is
 //! refused at once, naming the first's PID.
 
+mod common;
+
 use std::io::Read;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Child, Stdio};
+
+use common::{bin, data_arg as data, fresh};
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rlsysid"));
-    c.env("RAYON_NUM_THREADS", "1");
-    c
-}
-
-fn data(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../data")
-        .join(name)
-        .display()
-        .to_string()
-}
-
-fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rlsysid-hard-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// A finished child: exit code, stderr, wall seconds, peak RSS in MiB (from wait4, so the
 /// number is this child's alone).

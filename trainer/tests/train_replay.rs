@@ -2,23 +2,12 @@
 //! bit, the observations the forward-model environment produced — across rollout-end
 //! resets (whole window replaced by the truth), episode ends, and ring wrap-around.
 
-use std::path::PathBuf;
+mod common;
 
-use rlsysid::data::{load_datasets, LoadOptions};
+use common::load;
+
 use rlsysid::learn::ReplayBuffer;
 use rlsysid_core::{EnvConfig, ForwardEnv, ModelConfig, ModelMeta, Rng};
-
-fn data() -> rlsysid_core::EpisodeSet {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/hopper-train-v2.hdf5");
-    load_datasets(
-        &[p],
-        &LoadOptions {
-            min_len: 100,
-            ..LoadOptions::default()
-        },
-    )
-    .expect("bundled data loads")
-}
 
 type Tr = (Vec<f32>, Vec<f32>, f32, Vec<f32>, bool);
 
@@ -67,7 +56,7 @@ fn collect(
 
 #[test]
 fn rebuilt_windows_equal_env_observations() {
-    let set = data();
+    let set = load("hopper-train-v2.hdf5");
     let cfg = ModelConfig {
         window: 6,
         hidden: vec![4],
@@ -106,7 +95,7 @@ fn rebuilt_windows_equal_env_observations() {
 
 #[test]
 fn ring_wrap_keeps_the_newest_transitions_exact() {
-    let set = data();
+    let set = load("hopper-train-v2.hdf5");
     let cfg = ModelConfig {
         window: 5,
         hidden: vec![4],

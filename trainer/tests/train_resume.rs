@@ -3,24 +3,13 @@
 //! critics, targets) as the uninterrupted run; and a process killed outright keeps a
 //! loadable checkpoint from which `--resume` completes the run.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+
+use std::path::Path;
+
+use common::{bin, data, fresh, tensors};
 
 use rlsysid_core::ForwardModel;
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rlsysid"));
-    c.env("RAYON_NUM_THREADS", "1");
-    c
-}
-
-fn data(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../data")
-        .join(name)
-        .display()
-        .to_string()
-}
 
 const FLAGS: &[&str] = &[
     "--window",
@@ -70,25 +59,11 @@ fn resume(dir: &Path) {
     assert!(st.success(), "resume failed");
 }
 
-fn tensors(path: &Path) -> Vec<(String, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-    let mut v: Vec<(String, Vec<u8>)> = st.tensors().into_iter().map(|(n, t)| (n, t.data().to_vec())).collect();
-    v.sort();
-    v
-}
-
 fn counters(dir: &Path) -> serde_json::Value {
     let m = ForwardModel::from_bytes(&std::fs::read(dir.join("model.safetensors")).unwrap()).unwrap();
     let mut c = m.meta.training["counters"].clone();
     c.as_object_mut().unwrap().remove("elapsed_s");
     c
-}
-
-fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rlsysid-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 #[test]

@@ -1,23 +1,11 @@
 //! A tiny SAC run on the bundled Hopper data must beat the untrained network's rollout
 //! RMSE on the bundled test file, and write a model file the core reads back.
 
-use std::path::PathBuf;
+mod common;
 
-use rlsysid::data::{load_datasets, LoadOptions};
+use common::load;
 use rlsysid::learn::{evaluate, Limits, Run, RunOptions, SacLearner, TrainConfig};
 use rlsysid_core::ForwardModel;
-
-fn load(name: &str) -> rlsysid_core::EpisodeSet {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data").join(name);
-    load_datasets(
-        &[p],
-        &LoadOptions {
-            min_len: 100,
-            ..LoadOptions::default()
-        },
-    )
-    .expect("bundled data loads")
-}
 
 /// A configuration small enough for a test (a few seconds).
 pub fn tiny() -> TrainConfig {

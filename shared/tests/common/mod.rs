@@ -1,7 +1,6 @@
 //! Small hand-made systems and models shared by the core crate's integration tests.
 #![allow(dead_code)]
 
-use candle_core::Device;
 use rlsysid_core::{Actor, EnvKind, Episode, EpisodeSet, ForwardModel, ModelConfig, ModelMeta, ScaleRange};
 
 /// A Hopper-shaped episode of `t` rows with smooth, distinct signals.
@@ -45,22 +44,9 @@ pub fn meta(set: &EpisodeSet, window: usize, hidden: Vec<usize>) -> ModelMeta {
     ModelMeta::fit(set, &cfg, "untrained").unwrap()
 }
 
-/// A model whose output ignores its input: all weights 0 and μ's bias atanh(u), so the
-/// policy output is `u` at every step and Δqpos is constant.
+/// A model whose output ignores its input ([`Actor::constant`]): the policy output is `u`
+/// at every step and Δqpos is constant.
 pub fn constant_model(meta: ModelMeta, u: &[f32]) -> ForwardModel {
-    let shapes = Actor::expected_shapes(&meta.network);
-    let n = shapes.len();
-    let data: Vec<Vec<f32>> = shapes
-        .iter()
-        .enumerate()
-        .map(|(k, (_, s))| {
-            if k == n - 3 {
-                u.iter().map(|x| x.atanh()).collect()
-            } else {
-                vec![0.0; s.iter().product()]
-            }
-        })
-        .collect();
-    let actor = Actor::from_tensors(&meta.network, data, &Device::Cpu).unwrap();
+    let actor = Actor::constant(&meta.network, u).unwrap();
     ForwardModel { meta, actor }
 }

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::learners::{self, Report, Start};
+use rlsysid::learn::learners::{self, Job, Report, Start};
 use rlsysid::learn::limits::{check_threads, parse_bytes};
 use rlsysid::learn::run::Checkpoint;
 use rlsysid::learn::{Algo, Limits, Preset, RunDir, RunOptions, TrainConfig};
@@ -333,7 +333,13 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         progress: !a.no_progress,
         interrupt: None,
     };
-    let r = learners::train(start, train, eval, &opts, &|line| eprintln!("{line}"))?;
+    let r = learners::train(Job {
+        start,
+        train,
+        eval,
+        opts: &opts,
+        started: &|line| eprintln!("{line}"),
+    })?;
     report(&r);
     Ok(())
 }

@@ -114,7 +114,8 @@ pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<
 pub fn write_curves(dir: &std::path::Path, title: &str) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(dir.join("metrics.jsonl"))?;
     if let Some(png) = training_curves(&text, title)? {
-        crate::learn::checkpoint::write_atomic(&dir.join("curves.png"), &png)?;
+        let path = dir.join("curves.png");
+        crate::atomic::write_atomic(&path, &png).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
     }
     Ok(())
 }

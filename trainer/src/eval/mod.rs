@@ -534,7 +534,8 @@ pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow
     use anyhow::Context;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for (name, bytes) in files {
-        crate::learn::checkpoint::write_atomic(&dir.join(name), bytes)?;
+        let path = dir.join(name);
+        crate::atomic::write_atomic(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

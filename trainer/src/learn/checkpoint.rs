@@ -8,9 +8,7 @@
 //! Scalars that must round-trip exactly (counters, ring positions, Adam's step) are stored as
 //! u64 tensors beside the arrays they describe, so a part needs nothing but its own prefix.
 
-use std::path::Path;
-
-use anyhow::{bail, ensure, Context};
+use anyhow::{bail, ensure};
 use candle_core::{Device, Tensor, Var};
 use rlsysid_core::st::{Parsed, Tensors};
 use rlsysid_core::Actor;
@@ -174,10 +172,4 @@ impl Checkpointed for ReplayBuffer {
         ensure!(consistent, "the replay buffer's saved arrays disagree");
         Ok(())
     }
-}
-
-/// Writes `bytes` to `path` atomically ([`crate::atomic::write_atomic`]), the path in the
-/// error.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    crate::atomic::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }

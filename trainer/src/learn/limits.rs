@@ -16,7 +16,6 @@ use rlsysid_core::{EpisodeSet, ModelMeta};
 
 use super::config::{Algo, TrainConfig};
 use super::replay::ReplayBuffer;
-use super::run::Data;
 
 /// The machine limits a run is checked against.
 #[derive(Clone, Debug)]
@@ -241,15 +240,15 @@ fn mlp_params(input: usize, hidden: &[usize], out: usize) -> f64 {
     p + d * out as f64 + out as f64
 }
 
-/// The memory `cfg` will take on `data`, in bytes (f64: no overflow for absurd settings).
-pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, data: &Data) -> Estimate {
+/// The memory `cfg` will take on the training episodes `train`, in bytes (f64: no overflow for absurd settings).
+pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Estimate {
     let f = 4.0; // bytes per f32
     let (input, nq) = (meta.network.input_dim as f64, meta.layout.nq);
     let hidden: f64 = cfg.model.hidden.iter().map(|&h| h as f64).sum();
     // weights, two Adam moments, one gradient
     let actor = 4.0 * f * mlp_params(meta.network.input_dim, &cfg.model.hidden, 2 * nq);
-    let rows: f64 = data.train.episodes.iter().map(|e| e.len() as f64).sum();
-    let longest = data.train.episodes.iter().map(|e| e.len()).max().unwrap_or(0) as f64;
+    let rows: f64 = train.episodes.iter().map(|e| e.len() as f64).sum();
+    let longest = train.episodes.iter().map(|e| e.len()).max().unwrap_or(0) as f64;
     let mut e = Estimate::default();
     match cfg.algo {
         Algo::Sac => {
@@ -290,8 +289,9 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, data: &Data) -> Estimate {
 }
 
 /// Refuses a run whose [`estimate`] exceeds the limit, with the estimate by part.
-pub fn check_memory(cfg: &TrainConfig, meta: &ModelMeta, data: &Data, lim: &Limits) -> anyhow::Result<()> {
-    let e = estimate(cfg, meta, data);
+/// `train`: the episodes the learner trains on.
+pub fn check_memory(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet, lim: &Limits) -> anyhow::Result<()> {
+    let e = estimate(cfg, meta, train);
     if e.total() > lim.max_bytes as f64 {
         bail!(
             "this run needs ≈ {} (networks {}, replay buffer {}, samples {}, one batch {}), over the limit of {} ({}; set --max-memory to change it)",

@@ -272,7 +272,7 @@ impl<L: Learner> Run<L> {
                 .context("--eval-data does not fit the training data")?;
         }
         let data = Data::new(train, eval, cfg.holdout);
-        limits::check_memory(&cfg, &meta, &data, lim)?;
+        limits::check_memory(&cfg, &meta, &data.train, lim)?;
         let learner = L::new(&Ctx {
             cfg: &cfg,
             meta: &meta,

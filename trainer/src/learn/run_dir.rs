@@ -13,8 +13,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 
-use super::checkpoint::write_atomic;
-
 /// File names inside a run folder.
 pub const CONFIG_FILE: &str = "config.json";
 pub const METRICS_FILE: &str = "metrics.jsonl";
@@ -90,7 +88,8 @@ impl RunDir {
 
     /// Writes `name` atomically.
     pub fn write(&self, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
-        write_atomic(&self.file(name), bytes)
+        let path = self.file(name);
+        crate::atomic::write_atomic(&path, bytes).with_context(|| format!("writing {}", path.display()))
     }
 }
 

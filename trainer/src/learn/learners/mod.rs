@@ -55,33 +55,32 @@ pub struct Report {
     pub dir: PathBuf,
 }
 
-/// Runs (or continues) a run with its learner; `started` gets a line on what is trained.
-pub fn train(
-    start: Start,
-    train: EpisodeSet,
-    eval: Option<EpisodeSet>,
-    opts: &RunOptions,
-    started: &dyn Fn(&str),
-) -> anyhow::Result<Report> {
-    match start.config().algo {
-        Algo::Sac => run::<SacLearner>(start, train, eval, opts, started),
-        Algo::Sl | Algo::Rollout => run::<Supervised>(start, train, eval, opts, started),
+/// What a run needs besides its learner.
+pub struct Job<'a> {
+    pub start: Start,
+    pub train: EpisodeSet,
+    pub eval: Option<EpisodeSet>,
+    pub opts: &'a RunOptions,
+    /// Gets a line on what is trained, once the run is set up.
+    pub started: &'a dyn Fn(&str),
+}
+
+/// Runs (or continues) a run with its learner: the one place that maps an [`Algo`] to a
+/// [`Learner`].
+pub fn train(job: Job) -> anyhow::Result<Report> {
+    match job.start.config().algo {
+        Algo::Sac => run::<SacLearner>(job),
+        Algo::Sl | Algo::Rollout => run::<Supervised>(job),
     }
 }
 
-fn run<L: Learner>(
-    start: Start,
-    train: EpisodeSet,
-    eval: Option<EpisodeSet>,
-    opts: &RunOptions,
-    started: &dyn Fn(&str),
-) -> anyhow::Result<Report> {
-    let mut run = match start {
-        Start::New { cfg, out, limits } => Run::<L>::new(*cfg, train, eval, &out, &limits)?,
-        Start::Resume { dir, checkpoint } => Run::<L>::resume(dir, *checkpoint, train, eval)?,
+fn run<L: Learner>(job: Job) -> anyhow::Result<Report> {
+    let mut run = match job.start {
+        Start::New { cfg, out, limits } => Run::<L>::new(*cfg, job.train, job.eval, &out, &limits)?,
+        Start::Resume { dir, checkpoint } => Run::<L>::resume(dir, *checkpoint, job.train, job.eval)?,
     };
-    started(&run.describe());
-    let complete = run.train(opts)?;
+    (job.started)(&run.describe());
+    let complete = run.train(job.opts)?;
     Ok(Report {
         complete,
         unit: L::UNIT,

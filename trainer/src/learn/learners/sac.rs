@@ -40,12 +40,9 @@ pub struct EpisodeLog {
     pub reward_mean: f64,
     /// Mean of the rollout-end rewards of the episode.
     pub rollout_end_reward: f64,
-    pub critic_loss: f64,
-    pub actor_loss: f64,
-    pub temp_loss: f64,
-    pub alpha: f64,
-    pub log_prob: f64,
-    pub q_mean: f64,
+    /// The means over the episode's updates (α: after the last one).
+    #[serde(flatten)]
+    pub update: UpdateStats,
     pub collect_s: f64,
     pub update_s: f64,
     pub updates_per_s: f64,
@@ -147,6 +144,9 @@ impl Learner for SacLearner {
             acc.alpha = s.alpha;
         }
         let update_s = t1.elapsed().as_secs_f64();
+        if n == 0 {
+            acc.alpha = self.sac.alpha();
+        }
         if !acc.critic_loss.is_finite() || !acc.actor_loss.is_finite() {
             bail!(
                 "training diverged at episode {} (losses {} / {})",
@@ -161,12 +161,7 @@ impl Learner for SacLearner {
                 reward_sum: rsum,
                 reward_mean: rsum / steps.max(1) as f64,
                 rollout_end_reward: end_sum / ends.max(1) as f64,
-                critic_loss: acc.critic_loss,
-                actor_loss: acc.actor_loss,
-                temp_loss: acc.temp_loss,
-                alpha: if n > 0 { acc.alpha } else { self.sac.alpha() },
-                log_prob: acc.log_prob,
-                q_mean: acc.q_mean,
+                update: acc,
                 collect_s,
                 update_s,
                 updates_per_s: n as f64 / update_s.max(1e-9),
@@ -186,7 +181,7 @@ impl Learner for SacLearner {
             log.updates_per_s,
             log.steps as f64 / log.collect_s.max(1e-9),
             log.reward_mean,
-            log.alpha
+            log.update.alpha
         )
     }
 

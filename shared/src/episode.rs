@@ -207,7 +207,19 @@ impl EpisodeSet {
                 ),
             });
         }
+        let bad = |detail: String| CoreError::Metadata {
+            what: what.into(),
+            detail,
+        };
+        if !(meta.dt.is_finite() && meta.dt > 0.0) {
+            return Err(bad(format!("dt must be positive, is {}", meta.dt)));
+        }
         let (nq, nv, na) = (meta.qpos_names.len(), meta.qvel_names.len(), meta.action_names.len());
+        if nq == 0 || nv == 0 || na == 0 {
+            return Err(bad(format!(
+                "{nq} position, {nv} velocity and {na} action names; each needs at least one"
+            )));
+        }
         let mut episodes = Vec::with_capacity(meta.episodes.len());
         for (k, entry) in meta.episodes.iter().enumerate() {
             let t = entry.len;
@@ -215,6 +227,14 @@ impl EpisodeSet {
             let qvel = p.f32(&format!("episodes.{k}.qvel"), &[t, nv])?;
             let actions = p.f32(&format!("episodes.{k}.actions"), &[t, na])?;
             episodes.push(Episode::new(entry.name.clone(), qpos, qvel, actions, (nq, nv, na))?);
+        }
+        // every listed tensor was found, so a count above 3 per episode means unlisted ones
+        let found = p.tensors.len();
+        if found != 3 * episodes.len() {
+            return Err(bad(format!(
+                "{found} tensors for the {} episodes listed (3 each)",
+                episodes.len()
+            )));
         }
         Ok(EpisodeSet {
             env: meta.env,

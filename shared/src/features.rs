@@ -17,15 +17,22 @@ pub struct Scalers {
 }
 
 impl Scalers {
-    /// Fits all three on every row of every episode of `set`.
+    /// Fits all three on every row of every episode of `set`. A variable constant in `set`
+    /// gets the span 1 ([`MinMaxScaler::widen_constant`]), so the model file holds
+    /// min < max everywhere, as reading it back requires.
     pub fn fit(set: &EpisodeSet, range: ScaleRange) -> Result<Self> {
         let cat = |f: fn(&crate::episode::Episode) -> &Vec<f32>| -> Vec<f32> {
             set.episodes.iter().flat_map(|e| f(e).iter().copied()).collect()
         };
+        let fit = |rows: &[f32], dim: usize| -> Result<MinMaxScaler> {
+            let mut s = MinMaxScaler::fit(rows, dim, range)?;
+            s.widen_constant();
+            Ok(s)
+        };
         Ok(Scalers {
-            qpos: MinMaxScaler::fit(&cat(|e| &e.qpos), set.qpos_names.len(), range)?,
-            qvel: MinMaxScaler::fit(&cat(|e| &e.qvel), set.qvel_names.len(), range)?,
-            action: MinMaxScaler::fit(&cat(|e| &e.actions), set.action_names.len(), range)?,
+            qpos: fit(&cat(|e| &e.qpos), set.qpos_names.len())?,
+            qvel: fit(&cat(|e| &e.qvel), set.qvel_names.len())?,
+            action: fit(&cat(|e| &e.actions), set.action_names.len())?,
         })
     }
 }
@@ -76,8 +83,49 @@ impl DeltaRange {
             let span = (hi[j] - lo[j]).max(1e-6);
             lo[j] -= margin * span;
             hi[j] += margin * span;
+            // a change constant in `set` with margin 0 would leave lo = hi, which maps every
+            // output to one Δ and divides by zero in `to_unit`: give it the span 1e-6
+            if hi[j] <= lo[j] && margin >= 0.0 {
+                lo[j] -= 0.5e-6;
+                hi[j] += 0.5e-6;
+                if hi[j] <= lo[j] {
+                    hi[j] = hi[j].next_up();
+                }
+            }
         }
-        Ok(DeltaRange { lo, hi, margin })
+        let r = DeltaRange { lo, hi, margin };
+        r.validate().map_err(CoreError::Invalid)?;
+        Ok(r)
+    }
+
+    /// Checks what a model file's Δ range must hold: as many lo as hi, all finite, every
+    /// lo below its hi with a finite span, and a finite margin ≥ 0. An inverted range
+    /// mirrors every prediction (measured: a hopper model's RMSE 0.13 became 2.72).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if self.lo.len() != self.hi.len() {
+            return Err(format!(
+                "delta has {} lo but {} hi values",
+                self.lo.len(),
+                self.hi.len()
+            ));
+        }
+        for (j, (&a, &b)) in self.lo.iter().zip(&self.hi).enumerate() {
+            if !a.is_finite() || !b.is_finite() {
+                return Err(format!("delta.lo[{j}] = {a} and delta.hi[{j}] = {b} must be finite"));
+            }
+            if a >= b {
+                return Err(format!("delta.lo[{j}] = {a} is not below delta.hi[{j}] = {b}"));
+            }
+            if !(b - a).is_finite() {
+                return Err(format!(
+                    "delta.lo[{j}] = {a} .. delta.hi[{j}] = {b} spans more than f32 holds"
+                ));
+            }
+        }
+        if !(self.margin.is_finite() && self.margin >= 0.0) {
+            return Err(format!("delta.margin = {} must be finite and ≥ 0", self.margin));
+        }
+        Ok(())
     }
 
     /// Δqpos for a policy output `u` (written into `out`).

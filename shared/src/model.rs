@@ -112,9 +112,19 @@ impl ModelMeta {
                 )));
             }
         }
+        if layout.nq == 0 || layout.nv == 0 || layout.na == 0 {
+            return Err(CoreError::Invalid(format!(
+                "the episodes have (nq, nv, na) = ({}, {}, {}); every part needs a variable",
+                layout.nq, layout.nv, layout.na
+            )));
+        }
         let out = cfg.dynamics.output_dim(layout.nq, layout.nv);
-        let network = NetworkSpec::new(cfg.window * layout.dim(), cfg.hidden.clone(), out);
-        Ok(ModelMeta {
+        let input = cfg
+            .window
+            .checked_mul(layout.dim())
+            .ok_or_else(|| CoreError::Invalid(format!("window {} × row {} overflows", cfg.window, layout.dim())))?;
+        let network = NetworkSpec::new(input, cfg.hidden.clone(), out);
+        let meta = ModelMeta {
             format_version: MODEL_FORMAT_VERSION,
             kind: "model".into(),
             env: set.env,
@@ -133,7 +143,11 @@ impl ModelMeta {
             state_clamp: cfg.state_clamp,
             hedge: None,
             training: serde_json::Value::Null,
-        })
+        };
+        // what reading a model file checks holds for every model the trainer fits, so it
+        // never writes a file it would refuse
+        meta.validate("fitted model")?;
+        Ok(meta)
     }
 
     /// Checks that `set` is data this model can run on: same system, variables and dt.
@@ -179,6 +193,13 @@ impl ModelMeta {
         if self.target_names.len() != l.nq || self.qvel_names.len() != l.nv || self.action_names.len() != l.na {
             return bad("variable names disagree with the layout's dimensions".into());
         }
+        // the names bound the sizes by the file's length from here on, so sums cannot overflow
+        if l.nq == 0 || l.nv == 0 || l.na == 0 {
+            return bad(format!(
+                "layout (nq, nv, na) = ({}, {}, {}) has an empty part",
+                l.nq, l.nv, l.na
+            ));
+        }
         if self.input_names.len() != l.dim() {
             return bad(format!(
                 "{} input names for rows of {}",
@@ -186,7 +207,10 @@ impl ModelMeta {
                 l.dim()
             ));
         }
-        if self.network.input_dim != self.window * l.dim() {
+        if self.window == 0 {
+            return bad("window is 0; it must be at least 1".into());
+        }
+        if self.window.checked_mul(l.dim()) != Some(self.network.input_dim) {
             return bad(format!(
                 "network input {} is not window {} × row {}",
                 self.network.input_dim,
@@ -204,12 +228,29 @@ impl ModelMeta {
                 l.nv
             ));
         }
+        if let Some(k) = self.network.hidden.iter().position(|&h| h == 0) {
+            return bad(format!("network.hidden[{k}] is 0 units; every layer needs at least 1"));
+        }
+        let (a, b) = (self.network.log_std_min, self.network.log_std_max);
+        if !(a.is_finite() && b.is_finite() && a < b) {
+            return bad(format!(
+                "network.log_std_min {a} must be finite and below network.log_std_max {b}"
+            ));
+        }
         if self.scalers.qpos.dim() != l.nq || self.scalers.qvel.dim() != l.nv || self.scalers.action.dim() != l.na {
             return bad("scaler sizes disagree with the variables".into());
+        }
+        for (key, s) in [
+            ("qpos", &self.scalers.qpos),
+            ("qvel", &self.scalers.qvel),
+            ("action", &self.scalers.action),
+        ] {
+            s.validate(&format!("scalers.{key}")).or_else(bad)?;
         }
         if self.delta.lo.len() != out || self.delta.hi.len() != out {
             return bad(format!("Δ range size disagrees with the network output {out}"));
         }
+        self.delta.validate().or_else(bad)?;
         if let Some(m) = self.state_clamp {
             if !(m.is_finite() && m >= 0.0) {
                 return bad(format!("state box margin {m} is not a finite fraction ≥ 0"));
@@ -218,7 +259,7 @@ impl ModelMeta {
         if let Some(h) = &self.hedge {
             h.validate(l.nq).or_else(bad)?;
         }
-        if self.dt.is_nan() || self.dt <= 0.0 {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad(format!("dt must be positive, is {}", self.dt));
         }
         Ok(())

@@ -47,6 +47,61 @@ impl MinMaxScaler {
         Ok(MinMaxScaler { min, max, range })
     }
 
+    /// Gives every variable whose span is zero (constant in the data) or too small for a
+    /// finite gain the span 1: `max = min + 1`. A constant variable is common (a joint that
+    /// never moves in a dataset), and a model file must hold min < max to be read back
+    /// ([`validate`](Self::validate)); span 1 is the span [`gain`](Self::gain) already
+    /// assumes for such a variable, so its scaled values do not change. Where min + 1
+    /// rounds back to min (|min| ≥ 2^24) the next float above min is taken instead.
+    pub fn widen_constant(&mut self) {
+        let (lo, hi) = self.bounds();
+        for (a, b) in self.min.iter_mut().zip(self.max.iter_mut()) {
+            let span = *b - *a;
+            if span > 0.0 && ((hi - lo) / span).is_finite() {
+                continue;
+            }
+            let up = *a + 1.0;
+            if up.is_finite() && up > *a {
+                *b = up;
+            } else if a.next_up().is_finite() {
+                *b = a.next_up();
+            } else {
+                *b = *a;
+                *a = a.next_down();
+            }
+        }
+    }
+
+    /// Checks what a model file's scaler must hold: as many maxima as minima, all finite,
+    /// and every min below its max with a span whose gain is finite (a zero span would
+    /// divide by zero, an inverted one mirrors the variable). `field` names the scaler in
+    /// the message ("scalers.qpos").
+    pub fn validate(&self, field: &str) -> std::result::Result<(), String> {
+        if self.min.len() != self.max.len() {
+            return Err(format!(
+                "{field} has {} minima but {} maxima",
+                self.min.len(),
+                self.max.len()
+            ));
+        }
+        let (lo, hi) = self.bounds();
+        for (j, (&a, &b)) in self.min.iter().zip(&self.max).enumerate() {
+            if !a.is_finite() || !b.is_finite() {
+                return Err(format!("{field}.min[{j}] = {a} and max[{j}] = {b} must be finite"));
+            }
+            if a >= b {
+                return Err(format!("{field}.min[{j}] = {a} is not below {field}.max[{j}] = {b}"));
+            }
+            let gain = (hi - lo) / (b - a);
+            if !(gain.is_finite() && gain > 0.0) {
+                return Err(format!(
+                    "{field}: the span {a} .. {b} of variable {j} gives no finite gain"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Number of variables.
     pub fn dim(&self) -> usize {
         self.min.len()

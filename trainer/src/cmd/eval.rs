@@ -15,9 +15,15 @@ use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::eval::{
     check_model, default_labels, evaluate, paper_horizons, render, write_files, EvalOptions, NamedModel,
 };
-use rlsysid_core::{EnvKind, EpisodeSet, ForwardModel};
+use rlsysid_core::{st, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
 
 use super::info::parse_env;
+
+/// The largest model or episode file `eval` reads, checked before reading: 1 GiB. The
+/// project's models are ≤ 270 KB and an episode file of a whole D4RL dataset (10^6 rows of
+/// 24 f32, ≈ 96 MB) fits ten times over; the limit stops a wrong path (a disk image, a
+/// dump) from taking the machine's memory.
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
 
 /// Arguments of `rlsysid eval`.
 #[derive(clap::Args, Debug)]
@@ -60,7 +66,7 @@ fn load_data(a: &Args) -> anyhow::Result<EpisodeSet> {
             bail!("an episode file (.safetensors) must be the only --data");
         }
         let p = &a.data[0];
-        let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+        let bytes = st::read_file(p, "episode file", MAX_FILE_BYTES)?;
         let mut set = EpisodeSet::from_bytes(&bytes).with_context(|| format!("reading {}", p.display()))?;
         set.episodes.retain(|e| e.len() >= a.min_len.max(2));
         if set.source.is_empty() {
@@ -94,28 +100,61 @@ fn load_data(a: &Args) -> anyhow::Result<EpisodeSet> {
     Ok(set)
 }
 
-/// Runs the command.
-pub fn run(a: &Args) -> anyhow::Result<()> {
-    let horizons = if a.horizons.is_empty() {
-        paper_horizons()
-    } else {
-        a.horizons.clone()
-    };
-    if horizons.contains(&0) {
-        bail!("--horizons must be positive");
+/// The horizons to evaluate (the paper's by default): each positive and listed once, since
+/// a repeated one would give duplicate rows in every table.
+fn horizons(a: &Args) -> anyhow::Result<Vec<usize>> {
+    if a.horizons.is_empty() {
+        return Ok(paper_horizons());
     }
-    let labels = if a.label.is_empty() {
-        default_labels(&a.model)
-    } else if a.label.len() == a.model.len() {
-        a.label.clone()
-    } else {
+    for (i, &h) in a.horizons.iter().enumerate() {
+        if h == 0 {
+            bail!("--horizons must be positive, got 0");
+        }
+        if a.horizons[..i].contains(&h) {
+            bail!("--horizons lists {h} twice; give each rollout length once");
+        }
+    }
+    Ok(a.horizons.clone())
+}
+
+/// The models' labels: the file-derived defaults, or `--label`'s, one per model, none empty
+/// (a table column without a header), none repeated and none a trivial predictor's name
+/// (the report keys its rows by label).
+fn labels(a: &Args) -> anyhow::Result<Vec<String>> {
+    if a.label.is_empty() {
+        return Ok(default_labels(&a.model));
+    }
+    if a.label.len() != a.model.len() {
         bail!("{} labels for {} models", a.label.len(), a.model.len());
-    };
+    }
+    for (i, l) in a.label.iter().enumerate() {
+        if l.trim().is_empty() {
+            bail!("--label {} is empty; give each model a name", i + 1);
+        }
+        if a.label[..i].contains(l) {
+            bail!("--label `{l}` is given twice; labels name the rows of the report");
+        }
+        if TrivialPredictor::parse(l).is_some() {
+            bail!("--label `{l}` is the name of a trivial predictor the report always includes");
+        }
+    }
+    Ok(a.label.clone())
+}
+
+/// Runs the command. Every flag is checked, then the model files read, before the data is
+/// loaded and long before anything is written.
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    let horizons = horizons(a)?;
+    let labels = labels(a)?;
+    let mut read = Vec::with_capacity(a.model.len());
+    for p in &a.model {
+        let bytes = st::read_file(p, "model file", MAX_FILE_BYTES)?;
+        let model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading {}", p.display()))?;
+        read.push(model);
+    }
     let set = load_data(a)?;
     let mut models = Vec::with_capacity(a.model.len());
-    for (p, label) in a.model.iter().zip(labels) {
-        let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
-        let model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading {}", p.display()))?;
+    for ((p, label), model) in a.model.iter().zip(labels).zip(read) {
         check_model(&label, &model, &set).with_context(|| format!("{}", p.display()))?;
         models.push(NamedModel {
             label,

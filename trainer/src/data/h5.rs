@@ -110,6 +110,41 @@ pub(crate) fn dataset(path: &Path, g: &hdf5::Group, key: &str, hint: &str) -> Re
         .map_err(|e| DataError::hdf5(path, format!("opening `{key}`"), e))
 }
 
+/// Deflate's largest compression ratio, 1032:1: a filtered dataset cannot unpack to more
+/// than its stored bytes times this.
+const MAX_UNPACK_RATIO: u64 = 1032;
+
+/// Checks, before `key` is read whole, that its shape describes no more bytes than the
+/// file can hold for it: its stored bytes (at most the file's size), times
+/// [`MAX_UNPACK_RATIO`] when it is compressed. A damaged shape (one flipped byte in a
+/// dataspace message claimed 5.4 × 10^16 elements) would otherwise be allocated for and
+/// abort the process.
+fn check_storage(path: &Path, ds: &hdf5::Dataset, key: &str, shape: &[usize]) -> Result<(), DataError> {
+    let elem = ds
+        .dtype()
+        .map(|t| t.size() as u64)
+        .map_err(|e| DataError::hdf5(path, format!("reading the type of `{key}`"), e))?;
+    // in memory a value may take up to 8 bytes (f64, i64) whatever its size in the file
+    let need = shape.iter().try_fold(elem.max(8), |n, &d| n.checked_mul(d as u64));
+    let file = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let stored = ds.storage_size().min(file);
+    let ratio = if ds.filters().is_empty() {
+        8
+    } else {
+        8 * MAX_UNPACK_RATIO
+    };
+    let limit = stored.saturating_mul(ratio).max(64 * 1024);
+    match need {
+        Some(n) if n <= limit => Ok(()),
+        _ => Err(DataError::BadShape {
+            path: path.to_path_buf(),
+            key: key.into(),
+            shape: format!("{shape:?}"),
+            expected: format!("no more values than the {stored} bytes the file stores for it; the file is damaged"),
+        }),
+    }
+}
+
 /// Rows of a dataset without reading it (its first dimension; 1 for scalars).
 pub(crate) fn rows(path: &Path, ds: &hdf5::Dataset, key: &str) -> Result<usize, DataError> {
     let shape = ds
@@ -157,6 +192,7 @@ pub(crate) fn read_matrix<T: hdf5::H5Type + Copy>(
             expected: "floating-point numbers".into(),
         });
     }
+    check_storage(path, &ds, key, &shape)?;
     let data = ds
         .read_raw::<T>()
         .map_err(|e| DataError::hdf5(path, format!("reading `{key}`"), e))?;
@@ -181,6 +217,7 @@ pub(crate) fn read_flags(path: &Path, g: &hdf5::Group, key: &str, hint: &str) ->
         .dtype()
         .and_then(|t| t.to_descriptor())
         .map_err(|e| DataError::hdf5(path, format!("reading the type of `{key}`"), e))?;
+    check_storage(path, &ds, key, &shape)?;
     let what = || format!("reading `{key}`");
     let flags = match dtype {
         TypeDescriptor::Boolean => ds.read_raw::<bool>().map_err(|e| DataError::hdf5(path, what(), e))?,

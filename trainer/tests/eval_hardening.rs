@@ -1,0 +1,182 @@
+//! `rlsysid eval` rows of the hardening table (issue 11): each input is refused with one
+//! line on stderr and a non-zero exit, in under a second, with nothing created in `--out`.
+//!
+//! - `--model /dev/zero` (read without end before), a 1 GiB sparse file as `--model`
+//!   (refused after reading its 8-byte header length, not read whole),
+//! - `--horizons 50,50` (duplicate rows before), `--label=` (an empty column header before),
+//! - a model whose Δ range has lo > hi (accepted before; RMSE 0.13 became 2.72) and one
+//!   with a scaler min == max.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use rlsysid_core::st::{self, Tensors};
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name)
+}
+
+fn fresh(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rlsysid-evalhard-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `eval` on `model` over the fixture episodes with `extra` flags; returns the output
+/// and the wall time.
+fn eval(model: &Path, out: &Path, extra: &[&str]) -> (Output, Duration) {
+    let t = Instant::now();
+    let o = Command::new(env!("CARGO_BIN_EXE_rlsysid"))
+        .arg("eval")
+        .arg("--model")
+        .arg(model)
+        .arg("--data")
+        .arg(fixture("fixture-episodes.safetensors"))
+        .arg("--min-len")
+        .arg("2")
+        .arg("--out")
+        .arg(out)
+        .arg("--no-progress")
+        .args(extra)
+        .output()
+        .unwrap();
+    (o, t.elapsed())
+}
+
+/// Checks a refusal: non-zero exit, one line on stderr holding `want`, under a second,
+/// and `out` not created.
+fn refused((o, took): (Output, Duration), out: &Path, want: &str) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "exit 0; stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(want), "expected `{want}` in: {err}");
+    assert!(took < Duration::from_secs(1), "took {took:?}: {err}");
+    assert!(!out.exists(), "{} was created", out.display());
+    err
+}
+
+/// The fixture model with its metadata JSON edited by `edit`, written to `dir/name`.
+fn edited_model(dir: &Path, name: &str, edit: impl FnOnce(&mut serde_json::Value)) -> PathBuf {
+    let bytes = std::fs::read(fixture("fixture-model.safetensors")).unwrap();
+    let p = st::parse(&bytes, "model file").unwrap();
+    let mut meta: serde_json::Value = serde_json::from_str(p.meta_json()).unwrap();
+    edit(&mut meta);
+    let mut t = Tensors::new();
+    for n in p.names() {
+        let (shape, data) = p.f32_any(&n).unwrap();
+        t.f32(n, &shape, &data);
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, t.to_bytes(meta.to_string()).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn the_fixture_model_is_accepted() {
+    // the baseline the refusals below differ from by one edit
+    let dir = fresh("ok");
+    let out = dir.join("out");
+    let m = edited_model(&dir, "same.safetensors", |_| {});
+    let (o, _) = eval(&m, &out, &["--horizons", "5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("eval.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn dev_zero_as_model_is_refused() {
+    let dir = fresh("devzero");
+    let out = dir.join("out");
+    refused(
+        eval(Path::new("/dev/zero"), &out, &[]),
+        &out,
+        "error: /dev/zero is a character device, not a regular file (expected a model file)",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_directory_as_model_is_refused() {
+    let dir = fresh("dir");
+    let out = dir.join("out");
+    refused(eval(&dir, &out, &[]), &out, "is a directory, not a regular file");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_sparse_1gib_model_is_refused_before_it_is_read() {
+    let dir = fresh("sparse");
+    let out = dir.join("out");
+    let big = dir.join("big.safetensors");
+    // 1 GiB of zeros, taking no disk: the header length reads 0
+    std::fs::File::create(&big).unwrap().set_len(1 << 30).unwrap();
+    refused(eval(&big, &out, &[]), &out, "not a safetensors file (model file");
+    // and one a byte over the limit is refused by its size alone
+    std::fs::File::create(&big).unwrap().set_len((1 << 30) + 1).unwrap();
+    refused(
+        eval(&big, &out, &[]),
+        &out,
+        "is 1073741825 bytes, more than the 1073741824-byte limit for a model file",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn duplicate_horizons_are_refused() {
+    let dir = fresh("horizons");
+    let out = dir.join("out");
+    refused(
+        eval(&fixture("fixture-model.safetensors"), &out, &["--horizons", "50,50"]),
+        &out,
+        "error: --horizons lists 50 twice; give each rollout length once",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_empty_label_is_refused() {
+    let dir = fresh("label");
+    let out = dir.join("out");
+    refused(
+        eval(&fixture("fixture-model.safetensors"), &out, &["--label="]),
+        &out,
+        "error: --label 1 is empty; give each model a name",
+    );
+    refused(
+        eval(&fixture("fixture-model.safetensors"), &out, &["--label", "hold"]),
+        &out,
+        "--label `hold` is the name of a trivial predictor",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_model_with_an_inverted_delta_range_is_refused() {
+    let dir = fresh("delta");
+    let out = dir.join("out");
+    let m = edited_model(&dir, "inverted.safetensors", |v| {
+        let d = &mut v["delta"];
+        let (lo, hi) = (d["lo"].clone(), d["hi"].clone());
+        d["lo"] = hi;
+        d["hi"] = lo;
+    });
+    let e = refused(eval(&m, &out, &[]), &out, "model file: delta.lo[0] = ");
+    assert!(e.contains("is not below delta.hi[0] = "), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_model_with_a_constant_scaler_is_refused() {
+    let dir = fresh("scaler");
+    let out = dir.join("out");
+    let m = edited_model(&dir, "flat.safetensors", |v| {
+        let s = &mut v["scalers"]["qvel"];
+        s["max"][2] = s["min"][2].clone();
+    });
+    refused(eval(&m, &out, &[]), &out, "model file: scalers.qvel.min[2] = ");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -346,3 +346,39 @@ impl ForwardModel {
         &self.meta.layout
     }
 }
+
+impl ModelMeta {
+    /// Checks that `other` models the same system as this model: what
+    /// [`check_matches`](Self::check_matches) asks of episodes (system, variables, dt with
+    /// the same tolerance, in the same order), asked of another model, so that data one of
+    /// them runs on the other runs on too. A viewer needs it to overlay two models before
+    /// any episodes are loaded to check each against. A method of its own rather than
+    /// `check_matches` on episodes made up from `other` because the message must name two
+    /// models, not a model and episodes.
+    pub fn check_same_system(&self, other: &ModelMeta) -> Result<()> {
+        if self.env != other.env {
+            return Err(CoreError::Mismatch(format!(
+                "this model is for {} but the other is for {}",
+                self.env, other.env
+            )));
+        }
+        for (what, a, b) in [
+            ("positions", &self.target_names, &other.target_names),
+            ("velocities", &self.qvel_names, &other.qvel_names),
+            ("actions", &self.action_names, &other.action_names),
+        ] {
+            if a != b {
+                return Err(CoreError::Mismatch(format!(
+                    "this model's {what} are {a:?} but the other's are {b:?}"
+                )));
+            }
+        }
+        if (self.dt - other.dt).abs() > 1e-9 * self.dt.max(1.0) {
+            return Err(CoreError::Mismatch(format!(
+                "this model's dt is {} s but the other's is {} s",
+                self.dt, other.dt
+            )));
+        }
+        Ok(())
+    }
+}

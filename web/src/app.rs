@@ -1,27 +1,18 @@
 //! The egui user interface over [`Playground`]: controls at the top, two panels (h = 50
 //! and h = 500 by default) with one plot per target variable, true vs predicted.
-
-use std::sync::{Arc, Mutex};
+//!
+//! Drawing only: the logic is in [`crate::state`], what the platform does for the app
+//! behind [`Host`], and what only the browser test reads in [`TestSignals`].
 
 use eframe::egui::{self, Color32, RichText};
 use egui_plot::{Line, LineStyle, Plot, PlotPoints, VLine};
 use web_time::{Duration, Instant};
 
-use crate::state::{ModelKind, Playground, RunState, Settings, MAX_HORIZON};
-
-/// The true trajectory's colour (the app uses the dark theme).
-pub const TRUE_COLOUR: Color32 = Color32::WHITE;
-/// The SAC model's colour.
-pub const SAC_COLOUR: Color32 = Color32::from_rgb(255, 140, 0);
-/// The SL model's colour.
-pub const SL_COLOUR: Color32 = Color32::from_rgb(40, 120, 255);
-/// Any other model's colour.
-pub const OTHER_COLOUR: Color32 = Color32::from_rgb(60, 200, 90);
-/// Reset markers.
-const RESET_COLOUR: Color32 = Color32::from_rgb(150, 150, 150);
-/// The trivial predictor hold, drawn dashed (a reference, not a model: a colour no model
-/// uses, bright on the dark theme).
-pub const HOLD_COLOUR: Color32 = Color32::from_rgb(240, 228, 66);
+use crate::host::Host;
+use crate::inbox::Inbox;
+use crate::palette::{colour, ERROR_COLOUR, HOLD_COLOUR, OK_COLOUR, RESET_COLOUR, TRUE_COLOUR};
+use crate::signals::TestSignals;
+use crate::state::{Playground, RunState, Settings, MAX_HORIZON};
 
 /// Rollout work per frame while rollouts run is about as long as the rest of the frame
 /// (drawing), within these bounds: half the time computes, and a slow renderer (software
@@ -31,41 +22,24 @@ const MAX_WORK_PER_FRAME: Duration = Duration::from_millis(250);
 /// Rollout work before the first frame.
 const HEAD_START: Duration = Duration::from_millis(300);
 
-/// Files read asynchronously (web file input, dropped files on the web) wait here.
-pub type Inbox = Arc<Mutex<Vec<(String, Result<Vec<u8>, String>)>>>;
-
-pub fn colour(kind: ModelKind) -> Color32 {
-    match kind {
-        ModelKind::Sac => SAC_COLOUR,
-        ModelKind::Sl => SL_COLOUR,
-        ModelKind::Other => OTHER_COLOUR,
-    }
-}
-
 /// The eframe app: [`Playground`] (state) plus what only the interface needs.
 pub struct PlaygroundApp {
     pub state: Playground,
+    host: Box<dyn Host>,
+    /// Files read but not loaded yet (the browser reads asynchronously).
     inbox: Inbox,
     /// Native: the path typed into the file field.
     #[cfg_attr(target_arch = "wasm32", allow(dead_code))]
     path: String,
-    /// The panels' plot areas (union of their plots), in points, for the browser test.
-    plot_rects: [Option<egui::Rect>; 2],
-    /// Web: where the file-dialog button is (for the browser test).
-    open_button: Option<egui::Rect>,
-    last_status: String,
     /// Start of the previous frame and the rollout work done in it.
     last_frame: Option<(Instant, Duration)>,
-    frames: u64,
-    #[cfg_attr(not(target_arch = "wasm32"), allow(dead_code))]
-    bench_done: bool,
+    signals: TestSignals,
 }
 
 impl PlaygroundApp {
-    pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
+    /// The app as it opens: stored settings, the bundled content, rollouts under way.
+    pub fn new(cc: &eframe::CreationContext<'_>, host: Box<dyn Host>) -> Self {
         cc.egui_ctx.set_theme(egui::Theme::Dark);
-        #[cfg(target_arch = "wasm32")]
-        crate::web::mark("rlsysidAppStartAt");
         let settings: Settings = cc
             .storage
             .and_then(|s| eframe::get_value(s, eframe::APP_KEY))
@@ -74,59 +48,33 @@ impl PlaygroundApp {
         // Before the first frame (which is slow to draw in a software renderer), a head
         // start: the first panel's rollouts usually finish here.
         state.step(HEAD_START);
-        PlaygroundApp::from_state(state)
+        PlaygroundApp::from_state(state, host)
     }
 
-    pub fn from_state(state: Playground) -> Self {
+    /// The app over a given state (nothing loaded from storage or bundled).
+    pub fn from_state(state: Playground, host: Box<dyn Host>) -> Self {
         PlaygroundApp {
             state,
+            host,
             inbox: Inbox::default(),
             path: String::new(),
-            plot_rects: [None; 2],
-            open_button: None,
-            last_status: String::new(),
             last_frame: None,
-            frames: 0,
-            bench_done: false,
+            signals: TestSignals::default(),
         }
     }
 
+    /// Dropped files go to the host to read (at once natively, later in the browser);
+    /// whatever was read by now is loaded.
     fn receive_files(&mut self, ctx: &egui::Context) {
-        let arrived: Vec<_> = std::mem::take(&mut *self.inbox.lock().unwrap());
-        for (name, bytes) in arrived {
-            match bytes {
-                Ok(b) => {
-                    let _ = self.state.load_bytes(&name, &b);
-                }
-                Err(e) => {
-                    self.state.message = Some(crate::state::Message {
-                        error: true,
-                        text: format!("could not read `{name}`: {e}"),
-                    })
-                }
-            }
-        }
         let dropped = ctx.input(|i| i.raw.dropped_files.clone());
         for f in dropped {
             let name = f
                 .path()
                 .file_name()
                 .map_or_else(|| f.path().display().to_string(), |n| n.to_string_lossy().into_owned());
-            #[cfg(not(target_arch = "wasm32"))]
-            match f.bytes() {
-                Ok(b) => {
-                    let _ = self.state.load_bytes(&name, &b);
-                }
-                Err(e) => {
-                    self.state.message = Some(crate::state::Message {
-                        error: true,
-                        text: format!("could not read `{name}`: {e}"),
-                    })
-                }
-            }
-            #[cfg(target_arch = "wasm32")]
-            crate::web::read_dropped(f, name, self.inbox.clone(), ctx.clone());
+            self.host.read_dropped(f, name, &self.inbox, ctx);
         }
+        self.inbox.deliver_to(&mut self.state);
     }
 
     fn controls(&mut self, ui: &mut egui::Ui) {
@@ -166,9 +114,9 @@ impl PlaygroundApp {
             #[cfg(target_arch = "wasm32")]
             {
                 let b = ui.button("Open model or episode files…");
-                self.open_button = Some(b.rect);
+                self.signals.set_open_button(b.rect);
                 if b.clicked() {
-                    crate::web::open_file_dialog(self.inbox.clone(), ui.ctx().clone());
+                    self.host.open_file_dialog(&self.inbox, ui.ctx());
                 }
             }
             #[cfg(not(target_arch = "wasm32"))]
@@ -182,17 +130,7 @@ impl PlaygroundApp {
                 let enter = field.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
                 if (ui.button("Load").clicked() || enter) && !self.path.trim().is_empty() {
                     let path = self.path.trim().to_string();
-                    match std::fs::read(&path) {
-                        Ok(b) => {
-                            let _ = self.state.load_bytes(&path, &b);
-                        }
-                        Err(e) => {
-                            self.state.message = Some(crate::state::Message {
-                                error: true,
-                                text: format!("could not read `{path}`: {e}"),
-                            })
-                        }
-                    }
+                    let _ = self.state.load_read(&path, std::fs::read(&path));
                 }
             }
             ui.label(RichText::new("(or drop files here)").weak());
@@ -239,11 +177,7 @@ impl PlaygroundApp {
             ui.label(RichText::new("┆ reset to the truth").color(RESET_COLOUR));
         });
         if let Some(m) = &self.state.message {
-            let c = if m.error {
-                Color32::from_rgb(255, 90, 90)
-            } else {
-                Color32::from_rgb(150, 200, 150)
-            };
+            let c = if m.error { ERROR_COLOUR } else { OK_COLOUR };
             ui.label(RichText::new(&m.text).color(c));
         }
     }
@@ -300,7 +234,7 @@ impl PlaygroundApp {
                         ui.label(RichText::new(format!("({:.0} ms)", run.work.as_secs_f64() * 1e3)).weak());
                     }
                     RunState::Failed(e) => {
-                        ui.label(RichText::new(e).color(Color32::from_rgb(255, 90, 90)));
+                        ui.label(RichText::new(e).color(ERROR_COLOUR));
                     }
                 }
             });
@@ -309,7 +243,7 @@ impl PlaygroundApp {
             ui.label(RichText::new("load a model and episodes to see rollouts").weak());
         }
         let Some(ep) = self.state.episode() else {
-            self.plot_rects[pi] = None;
+            self.signals.set_plot_area(pi, None);
             return;
         };
         let vars = self.state.shown_variables();
@@ -396,78 +330,7 @@ impl PlaygroundApp {
                     rect = Some(rect.map_or(r, |u| u.union(r)));
                 }
             });
-        self.plot_rects[pi] = rect;
-    }
-
-    /// Tells the page (title, console, a status global) how the rollouts stand.
-    fn signal(&mut self) {
-        if let Some(ev) = self.state.take_done_event() {
-            #[cfg(target_arch = "wasm32")]
-            if let Some(repeats) = crate::web::bench_requested().filter(|_| !self.bench_done) {
-                // `?bench=N`: time the core's rollout in wasm, as the native example does.
-                self.bench_done = true;
-                let rows = self.state.bench(&[50, 500], repeats);
-                crate::web::publish_bench(&serde_json::to_string(&rows).unwrap_or_default());
-            }
-            let first = ev
-                .first_plot
-                .map_or("n/a".to_string(), |d| format!("{:.0}", d.as_secs_f64() * 1e3));
-            let line = format!(
-                "rlsysid: rollouts done in {:.0} ms (first plot {first} ms after start)",
-                ev.batch.as_secs_f64() * 1e3
-            );
-            #[cfg(target_arch = "wasm32")]
-            crate::web::console_log(&line);
-            #[cfg(not(target_arch = "wasm32"))]
-            eprintln!("{line}");
-        }
-        let status = self.status_json();
-        if status != self.last_status {
-            #[cfg(target_arch = "wasm32")]
-            crate::web::publish_status(&status, self.state.first_plot.is_some(), !self.state.is_running());
-            self.last_status = status;
-        }
-    }
-
-    /// What the browser test reads: readiness, timings, the panels' plot areas and colours.
-    pub fn status_json(&self) -> String {
-        let s = &self.state;
-        let ms = |d: Duration| (d.as_secs_f64() * 1e4).round() / 10.0;
-        let panels: Vec<serde_json::Value> = (0..2)
-            .map(|pi| {
-                let p = &s.panels[pi];
-                serde_json::json!({
-                    "horizon": p.horizon,
-                    "rect": self.plot_rects[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
-                    "hold_rmse": p.hold().map(|x| x.rmse),
-                    "runs": p.runs.iter().map(|r| serde_json::json!({
-                        "label": r.label,
-                        "colour": colour(r.kind).to_array(),
-                        "done": r.rollout().is_some(),
-                        "rmse": r.rollout().map(|x| x.rmse),
-                        "hold_rmse": r.hold.as_ref().map(|x| x.rmse),
-                        "skill": r.skill(),
-                        "similarity": r.similarity(),
-                        "work_ms": ms(r.work),
-                    })).collect::<Vec<_>>(),
-                })
-            })
-            .collect();
-        serde_json::json!({
-            "ready": !s.is_running() && s.panels.iter().all(|p| !p.runs.is_empty()),
-            "first_plot_ms": s.first_plot.map(ms),
-            "frames": self.frames,
-            "episode": s.episode().map(|e| serde_json::json!({"name": e.name, "len": e.len()})),
-            "true_colour": TRUE_COLOUR.to_array(),
-            "hold_colour": HOLD_COLOUR.to_array(),
-            "show_hold": s.settings.show_hold,
-            "panels": panels,
-            "message": s.message.as_ref().map(|m| m.text.clone()),
-            "message_is_error": s.message.as_ref().map(|m| m.error),
-            "open_button": self.open_button.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
-            "generation": s.generation,
-        })
-        .to_string()
+        self.signals.set_plot_area(pi, rect);
     }
 }
 
@@ -490,7 +353,7 @@ impl eframe::App for PlaygroundApp {
             ctx.request_repaint();
         }
         self.last_frame = Some((now, work));
-        self.frames += 1;
+        self.signals.frame();
         egui::Panel::top("controls").show(ui, |ui| {
             ui.add_space(4.0);
             self.controls(ui);
@@ -503,7 +366,7 @@ impl eframe::App for PlaygroundApp {
                 }
             });
         });
-        self.signal();
+        self.signals.publish(&mut self.state, self.host.as_ref());
         let hovering = ctx.input(|i| !i.raw.hovered_files.is_empty());
         if hovering {
             let painter = ctx.layer_painter(egui::LayerId::new(

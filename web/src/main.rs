@@ -17,29 +17,17 @@ fn main() -> eframe::Result {
     eframe::run_native(
         "rlsysid playground",
         options,
-        Box::new(|cc| Ok(Box::new(rlsysid_web::PlaygroundApp::new(cc)))),
+        Box::new(|cc| {
+            Ok(Box::new(rlsysid_web::PlaygroundApp::new(
+                cc,
+                Box::new(rlsysid_web::host::NativeHost),
+            )))
+        }),
     )
 }
 
+/// The browser's entry: the glue in `web.rs` starts the app on the page's canvas.
 #[cfg(target_arch = "wasm32")]
 fn main() {
-    use eframe::wasm_bindgen::JsCast as _;
-    eframe::WebLogger::init(log::LevelFilter::Warn).ok();
-    wasm_bindgen_futures::spawn_local(async {
-        let canvas = web_sys::window()
-            .and_then(|w| w.document())
-            .and_then(|d| d.get_element_by_id("the_canvas_id"))
-            .and_then(|e| e.dyn_into::<web_sys::HtmlCanvasElement>().ok())
-            .expect("the page has a canvas with id the_canvas_id");
-        let started = eframe::WebRunner::new()
-            .start(
-                canvas,
-                eframe::WebOptions::default(),
-                Box::new(|cc| Ok(Box::new(rlsysid_web::PlaygroundApp::new(cc)))),
-            )
-            .await;
-        if let Err(e) = started {
-            web_sys::console::error_1(&format!("rlsysid: the app failed to start: {e:?}").into());
-        }
-    });
+    rlsysid_web::web::start();
 }

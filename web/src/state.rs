@@ -3,8 +3,9 @@
 //! panels ([`Panel`], recomputed whenever what they depend on changes and advanced a few
 //! forward passes at a time by [`Playground::step`]).
 //!
-//! Every way in (bundled content, a file dialog, a dropped file) goes through
-//! [`Playground::load_bytes`], which either loads the file or leaves everything as it was
+//! Every way in (bundled content, a file dialog, a dropped file, the native path field)
+//! goes through [`Playground::load_bytes`] (through [`Playground::load_read`] when reading
+//! the file could itself fail), which either loads the file or leaves everything as it was
 //! and says why in [`Playground::message`].
 //!
 //! Each finished model rollout comes with the trivial predictor *hold* (q stays at the
@@ -16,7 +17,8 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use rlsysid_core::{
-    trivial_rollout, Episode, EpisodeSet, ForwardModel, Rollout, RolloutRun, SimilarityConfig, TrivialPredictor,
+    trivial_rollout, CoreError, Episode, EpisodeSet, ForwardModel, Rollout, RolloutRun, SimilarityConfig,
+    TrivialPredictor,
 };
 use serde::{Deserialize, Serialize};
 use web_time::{Duration, Instant};
@@ -350,18 +352,42 @@ impl Playground {
         r
     }
 
+    /// [`load_bytes`](Self::load_bytes) for a file the caller read, or the reason the read
+    /// failed (a browser read, a dropped file, a path that does not open): one place that
+    /// words a failed read, so it reads the same whichever way the file came. A failed read
+    /// changes nothing but the message.
+    pub fn load_read<B: AsRef<[u8]>, E: std::fmt::Display>(
+        &mut self,
+        name: &str,
+        read: Result<B, E>,
+    ) -> Result<Loaded, String> {
+        match read {
+            Ok(bytes) => self.load_bytes(name, bytes.as_ref()),
+            Err(e) => {
+                let text = format!("could not read `{name}`: {e}");
+                self.message = Some(Message {
+                    error: true,
+                    text: text.clone(),
+                });
+                Err(text)
+            }
+        }
+    }
+
     /// Loads without touching the message or recomputing.
     fn load_file(&mut self, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
         let as_model = match ForwardModel::from_bytes(bytes) {
             Ok(m) => return self.add_model(name, m).map(Loaded::Model),
-            Err(e) => e.to_string(),
+            Err(e) => e,
         };
         let as_episodes = match EpisodeSet::from_bytes(bytes) {
             Ok(set) => return self.set_episodes(name, set).map(Loaded::Episodes),
-            Err(e) => e.to_string(),
+            Err(e) => e,
         };
-        if as_model.starts_with("not a safetensors file") && as_episodes.starts_with("not a safetensors file") {
-            let detail = as_model.split_once("): ").map_or(as_model.as_str(), |(_, d)| d);
+        // Bytes that neither reader could parse as safetensors at all (a text file, a
+        // truncated download) get one short reason rather than the same one twice.
+        if let (CoreError::NotSafetensors { detail, .. }, CoreError::NotSafetensors { .. }) = (&as_model, &as_episodes)
+        {
             return Err(format!(
                 "`{name}` is not a model or episode file (not a safetensors file: {detail}); nothing changed"
             ));
@@ -376,8 +402,10 @@ impl Playground {
                 return refuse(format!("it does not match the loaded episodes `{}` ({e})", eps.source));
             }
         } else if let Some(other) = self.models.first() {
-            if let Some(why) = models_differ(&other.model, &model) {
-                return refuse(format!("it does not match the loaded {} model ({why})", other.label));
+            // Without episodes to check against, the first model stands for the system
+            // shown: the core decides what "the same system" is, as it does for episodes.
+            if let Err(e) = model.meta.check_same_system(&other.model.meta) {
+                return refuse(format!("it does not match the loaded {} model ({e})", other.label));
             }
         }
         let kind = ModelKind::of(&model.meta.algorithm);
@@ -685,19 +713,4 @@ fn longest(set: &EpisodeSet) -> usize {
     (0..set.episodes.len())
         .max_by_key(|&i| (set.episodes[i].len(), usize::MAX - i))
         .unwrap_or(0)
-}
-
-/// Why two models cannot be shown side by side, if they cannot.
-fn models_differ(a: &ForwardModel, b: &ForwardModel) -> Option<String> {
-    let (a, b) = (&a.meta, &b.meta);
-    if a.env != b.env {
-        return Some(format!("{} vs {}", a.env, b.env));
-    }
-    if a.target_names != b.target_names || a.qvel_names != b.qvel_names || a.action_names != b.action_names {
-        return Some("their variables differ".into());
-    }
-    if (a.dt - b.dt).abs() > 1e-9 * a.dt.max(1.0) {
-        return Some(format!("dt {} s vs {} s", a.dt, b.dt));
-    }
-    None
 }

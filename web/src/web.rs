@@ -1,13 +1,74 @@
-//! Browser-only pieces: the file input, reading dropped files, and the signals for the
-//! browser test (page title, console, a status global).
+//! The browser glue: starts the app on the page's canvas ([`start`]) and answers its
+//! [`Host`] calls with the browser's APIs: the file input, reading dropped files, and the
+//! signals for the browser test (page title, console, globals on `window`).
+//!
+//! Nothing in the crate imports this module (only the wasm `main` calls [`start`]): it
+//! depends on the app, and the app reaches the browser only through the [`Host`] it is
+//! given, so the native build and the state tests never see browser code.
 
 use eframe::egui;
 use eframe::wasm_bindgen::{closure::Closure, JsCast, JsValue};
 
-use crate::app::Inbox;
+use crate::app::PlaygroundApp;
+use crate::host::Host;
+use crate::inbox::Inbox;
+
+/// Starts the app on the page's `the_canvas_id` canvas, with the browser as its host.
+pub fn start() {
+    eframe::WebLogger::init(log::LevelFilter::Warn).ok();
+    wasm_bindgen_futures::spawn_local(async {
+        let canvas = web_sys::window()
+            .and_then(|w| w.document())
+            .and_then(|d| d.get_element_by_id("the_canvas_id"))
+            .and_then(|e| e.dyn_into::<web_sys::HtmlCanvasElement>().ok())
+            .expect("the page has a canvas with id the_canvas_id");
+        let started = eframe::WebRunner::new()
+            .start(
+                canvas,
+                eframe::WebOptions::default(),
+                Box::new(|cc| {
+                    mark("rlsysidAppStartAt");
+                    Ok(Box::new(PlaygroundApp::new(cc, Box::new(Browser))))
+                }),
+            )
+            .await;
+        if let Err(e) = started {
+            web_sys::console::error_1(&format!("rlsysid: the app failed to start: {e:?}").into());
+        }
+    });
+}
+
+/// The browser, as the app's [`Host`].
+struct Browser;
+
+impl Host for Browser {
+    fn log(&self, line: &str) {
+        console_log(line);
+    }
+
+    fn publish_status(&self, status: &str, first_plot: bool, ready: bool) {
+        publish_status(status, first_plot, ready);
+    }
+
+    fn bench_requested(&self) -> Option<usize> {
+        bench_requested()
+    }
+
+    fn publish_bench(&self, rows: &str) {
+        publish_bench(rows);
+    }
+
+    fn open_file_dialog(&self, inbox: &Inbox, ctx: &egui::Context) {
+        open_file_dialog(inbox.clone(), ctx.clone());
+    }
+
+    fn read_dropped(&self, file: egui::DroppedFileHandle, name: String, inbox: &Inbox, ctx: &egui::Context) {
+        read_dropped(file, name, inbox.clone(), ctx.clone());
+    }
+}
 
 /// Opens the browser's file dialog; chosen files arrive in `inbox`.
-pub fn open_file_dialog(inbox: Inbox, ctx: egui::Context) {
+fn open_file_dialog(inbox: Inbox, ctx: egui::Context) {
     let Some(doc) = web_sys::window().and_then(|w| w.document()) else {
         return;
     };
@@ -31,7 +92,7 @@ pub fn open_file_dialog(inbox: Inbox, ctx: egui::Context) {
                     .await
                     .map(|buf| js_sys::Uint8Array::new(&buf).to_vec())
                     .map_err(|e| format!("{e:?}"));
-                inbox.lock().unwrap().push((file.name(), r));
+                inbox.push(file.name(), r);
                 ctx.request_repaint();
             });
         }
@@ -53,15 +114,15 @@ pub fn open_file_dialog(inbox: Inbox, ctx: egui::Context) {
 }
 
 /// Reads a file dropped on the page; its bytes arrive in `inbox`.
-pub fn read_dropped(file: egui::DroppedFileHandle, name: String, inbox: Inbox, ctx: egui::Context) {
+fn read_dropped(file: egui::DroppedFileHandle, name: String, inbox: Inbox, ctx: egui::Context) {
     wasm_bindgen_futures::spawn_local(async move {
         let r = file.bytes_async().await;
-        inbox.lock().unwrap().push((name, r));
+        inbox.push(name, r);
         ctx.request_repaint();
     });
 }
 
-pub fn console_log(line: &str) {
+fn console_log(line: &str) {
     web_sys::console::log_1(&JsValue::from_str(line));
 }
 
@@ -69,7 +130,7 @@ pub fn console_log(line: &str) {
 /// are done); records `performance.now()` (ms since navigation) at the first complete plot
 /// (`window.rlsysidFirstPlotAt`) and when all rollouts are first done
 /// (`window.rlsysidReadyAt`).
-pub fn publish_status(json: &str, first_plot: bool, ready: bool) {
+fn publish_status(json: &str, first_plot: bool, ready: bool) {
     let Some(w) = web_sys::window() else { return };
     let now = w.performance().map_or(f64::NAN, |p| p.now());
     let set = |key: &str, v: &JsValue| {
@@ -93,14 +154,14 @@ pub fn publish_status(json: &str, first_plot: bool, ready: bool) {
 }
 
 /// Sets `window[key]` to `performance.now()` (ms since navigation).
-pub fn mark(key: &str) {
+fn mark(key: &str) {
     let Some(w) = web_sys::window() else { return };
     let now = w.performance().map_or(f64::NAN, |p| p.now());
     let _ = js_sys::Reflect::set(&w, &JsValue::from_str(key), &JsValue::from_f64(now));
 }
 
 /// `N` when the page's address asks for `?bench=N` (or `?bench`: 7).
-pub fn bench_requested() -> Option<usize> {
+fn bench_requested() -> Option<usize> {
     let search = web_sys::window()?.location().search().ok()?;
     let v = search
         .trim_start_matches('?')
@@ -110,7 +171,7 @@ pub fn bench_requested() -> Option<usize> {
 }
 
 /// Sets `window.rlsysidBench` (JSON rows of [`crate::state::BenchRow`]).
-pub fn publish_bench(json: &str) {
+fn publish_bench(json: &str) {
     let Some(w) = web_sys::window() else { return };
     let _ = js_sys::Reflect::set(&w, &JsValue::from_str("rlsysidBench"), &JsValue::from_str(json));
     console_log(&format!("rlsysid: bench {json}"));

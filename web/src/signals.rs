@@ -1,0 +1,109 @@
+//! The test signals: what only the browser test (`tests/browser/run.mjs`) reads, kept out
+//! of the app's own state. The app records where it drew (the plot areas, to count the
+//! curves' pixels; the file button, to click it) and counts frames; [`TestSignals::publish`]
+//! turns that and the playground's state into the status JSON (`window.rlsysidStatus`),
+//! the console line when rollouts finish and the optional wasm benchmark, through the
+//! [`Host`].
+
+use eframe::egui;
+use web_time::Duration;
+
+use crate::host::Host;
+use crate::palette::{colour, HOLD_COLOUR, TRUE_COLOUR};
+use crate::state::Playground;
+
+/// The state behind the signals (none of it changes what the user sees).
+#[derive(Clone, Debug, Default)]
+pub struct TestSignals {
+    /// The panels' plot areas (union of their plots), in points.
+    plot_rects: [Option<egui::Rect>; 2],
+    /// Where the file-dialog button is (the browser's; natively there is none).
+    open_button: Option<egui::Rect>,
+    frames: u64,
+    /// The status last published: it is published again only when it changes.
+    last_status: String,
+    /// The benchmark runs once, after the first batch of rollouts.
+    bench_done: bool,
+}
+
+impl TestSignals {
+    /// Panel `panel`'s plot area this frame (None: no plots drawn).
+    pub fn set_plot_area(&mut self, panel: usize, rect: Option<egui::Rect>) {
+        self.plot_rects[panel] = rect;
+    }
+
+    /// Where the file-dialog button was drawn.
+    pub fn set_open_button(&mut self, rect: egui::Rect) {
+        self.open_button = Some(rect);
+    }
+
+    /// Counts a frame.
+    pub fn frame(&mut self) {
+        self.frames += 1;
+    }
+
+    /// Tells the host how the rollouts stand: once per finished batch the timings (and the
+    /// benchmark, if the page asked for it), and the status whenever it changed.
+    pub fn publish(&mut self, state: &mut Playground, host: &dyn Host) {
+        if let Some(ev) = state.take_done_event() {
+            if let Some(repeats) = host.bench_requested().filter(|_| !self.bench_done) {
+                // `?bench=N`: time the core's rollout in wasm, as the native example does.
+                self.bench_done = true;
+                let rows = state.bench(&[50, 500], repeats);
+                host.publish_bench(&serde_json::to_string(&rows).unwrap_or_default());
+            }
+            let first = ev
+                .first_plot
+                .map_or("n/a".to_string(), |d| format!("{:.0}", d.as_secs_f64() * 1e3));
+            host.log(&format!(
+                "rlsysid: rollouts done in {:.0} ms (first plot {first} ms after start)",
+                ev.batch.as_secs_f64() * 1e3
+            ));
+        }
+        let status = self.status_json(state);
+        if status != self.last_status {
+            host.publish_status(&status, state.first_plot.is_some(), !state.is_running());
+            self.last_status = status;
+        }
+    }
+
+    /// What the browser test reads: readiness, timings, the panels' plot areas and colours.
+    pub fn status_json(&self, s: &Playground) -> String {
+        let ms = |d: Duration| (d.as_secs_f64() * 1e4).round() / 10.0;
+        let panels: Vec<serde_json::Value> = (0..2)
+            .map(|pi| {
+                let p = &s.panels[pi];
+                serde_json::json!({
+                    "horizon": p.horizon,
+                    "rect": self.plot_rects[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+                    "hold_rmse": p.hold().map(|x| x.rmse),
+                    "runs": p.runs.iter().map(|r| serde_json::json!({
+                        "label": r.label,
+                        "colour": colour(r.kind).to_array(),
+                        "done": r.rollout().is_some(),
+                        "rmse": r.rollout().map(|x| x.rmse),
+                        "hold_rmse": r.hold.as_ref().map(|x| x.rmse),
+                        "skill": r.skill(),
+                        "similarity": r.similarity(),
+                        "work_ms": ms(r.work),
+                    })).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "ready": !s.is_running() && s.panels.iter().all(|p| !p.runs.is_empty()),
+            "first_plot_ms": s.first_plot.map(ms),
+            "frames": self.frames,
+            "episode": s.episode().map(|e| serde_json::json!({"name": e.name, "len": e.len()})),
+            "true_colour": TRUE_COLOUR.to_array(),
+            "hold_colour": HOLD_COLOUR.to_array(),
+            "show_hold": s.settings.show_hold,
+            "panels": panels,
+            "message": s.message.as_ref().map(|m| m.text.clone()),
+            "message_is_error": s.message.as_ref().map(|m| m.error),
+            "open_button": self.open_button.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+            "generation": s.generation,
+        })
+        .to_string()
+    }
+}

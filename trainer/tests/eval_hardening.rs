@@ -1,5 +1,6 @@
 //! `rlsysid eval` rows of the hardening table (issue 11): each input is refused with one
-//! line on stderr and a non-zero exit, in under a second, with nothing created in `--out`.
+//! line on stderr and a non-zero exit, in under a second and under 100 MB of peak memory,
+//! with nothing created in `--out`.
 //!
 //! - `--model /dev/zero` (read without end before), a 1 GiB sparse file as `--model`
 //!   (refused after reading its 8-byte header length, not read whole),
@@ -7,9 +8,12 @@
 //! - a model whose Δ range has lo > hi (accepted before; RMSE 0.13 became 2.72) and one
 //!   with a scaler min == max.
 
+mod common;
+
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::time::{Duration, Instant};
+
+use common::{fresh, Outcome};
 
 use rlsysid_core::st::{self, Tensors};
 
@@ -19,42 +23,34 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
-fn fresh(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rlsysid-evalhard-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// Runs `eval` on `model` over the fixture episodes with `extra` flags, measured.
+fn eval(model: &Path, out: &Path, extra: &[&str]) -> Outcome {
+    let episodes = fixture("fixture-episodes.safetensors");
+    let mut args: Vec<&OsStr> = vec![
+        OsStr::new("eval"),
+        OsStr::new("--model"),
+        model.as_os_str(),
+        OsStr::new("--data"),
+        episodes.as_os_str(),
+        OsStr::new("--min-len"),
+        OsStr::new("2"),
+        OsStr::new("--out"),
+        out.as_os_str(),
+        OsStr::new("--no-progress"),
+    ];
+    args.extend(extra.iter().map(OsStr::new));
+    common::run(&args)
 }
 
-/// Runs `eval` on `model` over the fixture episodes with `extra` flags; returns the output
-/// and the wall time.
-fn eval(model: &Path, out: &Path, extra: &[&str]) -> (Output, Duration) {
-    let t = Instant::now();
-    let o = Command::new(env!("CARGO_BIN_EXE_rlsysid"))
-        .arg("eval")
-        .arg("--model")
-        .arg(model)
-        .arg("--data")
-        .arg(fixture("fixture-episodes.safetensors"))
-        .arg("--min-len")
-        .arg("2")
-        .arg("--out")
-        .arg(out)
-        .arg("--no-progress")
-        .args(extra)
-        .output()
-        .unwrap();
-    (o, t.elapsed())
-}
-
-/// Checks a refusal: non-zero exit, one line on stderr holding `want`, under a second,
-/// and `out` not created.
-fn refused((o, took): (Output, Duration), out: &Path, want: &str) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(!o.status.success(), "exit 0; stderr: {err}");
+/// Checks a refusal: non-zero exit, one line on stderr holding `want`, under a second and
+/// 100 MB, and `out` not created.
+fn refused(o: Outcome, out: &Path, want: &str) -> String {
+    let err = o.stderr;
+    assert_ne!(o.code, 0, "exit 0; stderr: {err}");
     assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
     assert!(err.contains(want), "expected `{want}` in: {err}");
-    assert!(took < Duration::from_secs(1), "took {took:?}: {err}");
+    assert!(o.seconds < 1.0, "took {:.2} s: {err}", o.seconds);
+    assert!(o.peak_mib < 100.0, "peak {:.0} MiB: {err}", o.peak_mib);
     assert!(!out.exists(), "{} was created", out.display());
     err
 }
@@ -81,8 +77,8 @@ fn the_fixture_model_is_accepted() {
     let dir = fresh("ok");
     let out = dir.join("out");
     let m = edited_model(&dir, "same.safetensors", |_| {});
-    let (o, _) = eval(&m, &out, &["--horizons", "5"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = eval(&m, &out, &["--horizons", "5"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
     assert!(out.join("eval.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -5,53 +5,15 @@
 
 mod common;
 
-use std::io::Read;
 use std::path::Path;
 use std::process::{Child, Stdio};
 
-use common::{bin, data_arg as data, fresh};
+use common::{bin, data_arg as data, fresh, Outcome};
 use std::time::{Duration, Instant};
 
-/// A finished child: exit code, stderr, wall seconds, peak RSS in MiB (from wait4, so the
-/// number is this child's alone).
-struct Outcome {
-    code: i32,
-    stderr: String,
-    seconds: f64,
-    peak_mib: f64,
-}
-
-fn wait(mut child: Child, t0: Instant) -> Outcome {
-    let mut stderr = String::new();
-    child.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
-    let mut status = 0;
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    let pid = child.id() as libc::pid_t;
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-    assert_eq!(r, pid, "wait4");
-    let code = if libc::WIFEXITED(status) {
-        libc::WEXITSTATUS(status)
-    } else {
-        128 + libc::WTERMSIG(status)
-    };
-    Outcome {
-        code,
-        stderr,
-        seconds: t0.elapsed().as_secs_f64(),
-        // ru_maxrss is in KiB on Linux
-        peak_mib: usage.ru_maxrss as f64 / 1024.0,
-    }
-}
-
 fn run(args: &[&str]) -> Outcome {
-    let t0 = Instant::now();
-    let child = bin()
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait(child, t0)
+    let a: Vec<&std::ffi::OsStr> = args.iter().map(std::ffi::OsStr::new).collect();
+    common::run(&a)
 }
 
 /// Runs `train` with `args` into `base/run` and checks the refusal: exit 1, one line

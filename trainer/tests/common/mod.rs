@@ -2,8 +2,10 @@
 //! fresh temporary folders, a file's tensors.
 #![allow(dead_code)]
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, Stdio};
+use std::time::Instant;
 
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid_core::EpisodeSet;
@@ -53,4 +55,49 @@ pub fn tensors(path: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = st.tensors().into_iter().map(|(n, t)| (n, t.data().to_vec())).collect();
     v.sort();
     v
+}
+
+/// A finished child process: exit code, stderr, wall seconds, and its own peak memory.
+pub struct Outcome {
+    pub code: i32,
+    pub stderr: String,
+    pub seconds: f64,
+    /// Peak resident memory in MiB, from `wait4` (this child's alone, unlike
+    /// `getrusage(RUSAGE_CHILDREN)`, which mixes in every child the test process reaped).
+    pub peak_mib: f64,
+}
+
+/// Waits for `child` (spawned with a piped stderr at `t0`) and measures it.
+pub fn wait(mut child: Child, t0: Instant) -> Outcome {
+    let mut stderr = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    let mut status = 0;
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = child.id() as libc::pid_t;
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    assert_eq!(r, pid, "wait4");
+    let code = if libc::WIFEXITED(status) {
+        libc::WEXITSTATUS(status)
+    } else {
+        128 + libc::WTERMSIG(status)
+    };
+    Outcome {
+        code,
+        stderr,
+        seconds: t0.elapsed().as_secs_f64(),
+        // ru_maxrss is in KiB on Linux
+        peak_mib: usage.ru_maxrss as f64 / 1024.0,
+    }
+}
+
+/// Runs `rlsysid ARGS` and measures it.
+pub fn run(args: &[&std::ffi::OsStr]) -> Outcome {
+    let t0 = Instant::now();
+    let child = bin()
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait(child, t0)
 }

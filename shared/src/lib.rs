@@ -5,13 +5,16 @@
 //! actor), the [model file](model) (safetensors with self-describing metadata), the
 //! [scalers](scaler) and [input features](features), [episodes](episode) and their file,
 //! the [forward-model MDP](mdp) M_F of the paper, the [rollout engine](rollout), the
-//! [trivial predictors](trivial) a model must beat, and the [metrics](metrics). A
-//! [wasm-bindgen API](wasm) exposes loading and rollouts to JavaScript.
+//! [trivial predictors](trivial) a model must beat, the [metrics](metrics), and
+//! uncertainty: [ensembles](ensemble) of models and the [calibration](calibration) of
+//! their bands. A [wasm-bindgen API](wasm) exposes loading and rollouts to JavaScript.
 //!
 //! The method is "Reinforcement Learning in System Identification" (Martin H. et al.);
 //! what the paper leaves open is fixed in `docs/method.md` and documented where it is decided.
 
+pub mod calibration;
 pub mod dynamics;
+pub mod ensemble;
 pub mod envs;
 pub mod episode;
 pub mod error;
@@ -30,7 +33,9 @@ pub mod trivial;
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
+pub use calibration::{Calibration, CalibrationAcc};
 pub use dynamics::Dynamics;
+pub use ensemble::{Ensemble, EnsembleRollout};
 pub use envs::EnvKind;
 pub use episode::{Episode, EpisodeSet};
 pub use error::{CoreError, Result};

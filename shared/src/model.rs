@@ -181,6 +181,29 @@ impl ModelMeta {
         Ok(())
     }
 
+    /// What reading a model file checks of its metadata: the kind is "model", the format
+    /// version is one this build reads, and [`validate`](Self::validate). One function so
+    /// that every reader of a model's metadata (a model file, each member of an ensemble
+    /// file, [`crate::ensemble`]) refuses the same things with the same messages.
+    pub(crate) fn check_read(&self, what: &str) -> Result<()> {
+        if self.kind != "model" {
+            return Err(CoreError::Metadata {
+                what: what.into(),
+                detail: format!("this is a `{}` file, not a model", self.kind),
+            });
+        }
+        if self.format_version > MODEL_FORMAT_VERSION {
+            return Err(CoreError::Metadata {
+                what: what.into(),
+                detail: format!(
+                    "format version {} is newer than this build reads ({MODEL_FORMAT_VERSION}): update rlsysid",
+                    self.format_version
+                ),
+            });
+        }
+        self.validate(what)
+    }
+
     /// Validates internal consistency (after reading a file).
     fn validate(&self, what: &str) -> Result<()> {
         let bad = |detail: String| {
@@ -301,27 +324,9 @@ impl ForwardModel {
             what: what.into(),
             detail: format!("metadata is not a model description: {e}"),
         })?;
-        if meta.kind != "model" {
-            return Err(CoreError::Metadata {
-                what: what.into(),
-                detail: format!("this is a `{}` file, not a model", meta.kind),
-            });
-        }
-        if meta.format_version > MODEL_FORMAT_VERSION {
-            return Err(CoreError::Metadata {
-                what: what.into(),
-                detail: format!(
-                    "format version {} is newer than this build reads ({MODEL_FORMAT_VERSION}): update rlsysid",
-                    meta.format_version
-                ),
-            });
-        }
-        meta.validate(what)?;
-        let shapes = Actor::expected_shapes(&meta.network);
-        let mut data = Vec::with_capacity(shapes.len());
-        for (name, shape) in &shapes {
-            data.push(p.f32(name, shape)?);
-        }
+        meta.check_read(what)?;
+        let model = Self::read_tensors(&p, meta, "", what)?;
+        let shapes = Actor::expected_shapes(&model.meta.network);
         for name in p.names() {
             if !shapes.iter().any(|(n, _)| *n == name) {
                 return Err(CoreError::Tensor {
@@ -331,9 +336,23 @@ impl ForwardModel {
                 });
             }
         }
+        Ok(model)
+    }
+
+    /// The actor of `meta` (already checked by [`ModelMeta::check_read`]) from the tensors
+    /// of `p` named `prefix` + the model file's names, refusing a missing tensor, a shape
+    /// other than the metadata implies, and NaN or infinity. Tensors not of this model are
+    /// the caller's to refuse: a model file holds no others, an ensemble file the other
+    /// members' ([`crate::ensemble`]).
+    pub(crate) fn read_tensors(p: &st::Parsed, meta: ModelMeta, prefix: &str, what: &str) -> Result<Self> {
+        let shapes = Actor::expected_shapes(&meta.network);
+        let mut data = Vec::with_capacity(shapes.len());
+        for (name, shape) in &shapes {
+            data.push(p.f32(&format!("{prefix}{name}"), shape)?);
+        }
         if let Some((k, _)) = data.iter().enumerate().find(|(_, v)| v.iter().any(|x| !x.is_finite())) {
             return Err(CoreError::NonFinite(format!(
-                "{what}: tensor `{}` holds NaN or infinity",
+                "{what}: tensor `{prefix}{}` holds NaN or infinity",
                 shapes[k].0
             )));
         }

@@ -32,7 +32,7 @@ pub enum RewardKind {
     #[default]
     Dense,
     /// The RL-vs-SL comparison's fully sparse reward: 0 at ordinary steps, the
-    /// [sparse similarity](crate::metrics::sparse_similarity) ∈ [0, 1] at rollout ends.
+    /// sparse similarity (`metrics::sparse_similarity`) ∈ [0, 1] at rollout ends.
     Sparse,
 }
 

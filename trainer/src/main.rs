@@ -20,7 +20,7 @@ enum Command {
     Info(cmd::info::Args),
     /// Export chosen episodes of a dataset into the browser's episode file.
     Export(cmd::export::Args),
-    /// Train a forward model (SAC or supervised) on datasets.
+    /// Train a forward model (SAC, the supervised baseline, or the rollout learner) on datasets.
     Train(Box<cmd::train::Args>),
     /// Evaluate models over rollout lengths h: tables (JSON, CSV, Markdown) and plots.
     Eval(cmd::eval::Args),

@@ -64,47 +64,59 @@ pub struct Args {
     /// (all but rootx); `none` turns the box off.
     #[arg(long, value_parser = parse_state_clamp)]
     pub state_clamp: Option<StateClamp>,
-    /// SL / rollout: training rounds (quick preset 60 for sl, 30 for rollout; paper 25 000).
+    /// SL / rollout: training rounds (quick preset: 60 for sl, 40 for rollout; paper 25 000 for
+    /// sl, 300 for rollout).
     #[arg(long)]
     pub rounds: Option<usize>,
-    /// SL: mini-batches per round (100).
+    /// SL / rollout: mini-batches per round (100).
     #[arg(long)]
     pub batches_per_round: Option<usize>,
+    /// Seed of every random choice (weights, episodes, batches, policy noise); default 0.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Training episodes.
+    /// SAC: training episodes of the forward-model MDP (quick 600, paper 12 000).
     #[arg(long)]
     pub episodes: Option<usize>,
-    /// Gradient updates per episode.
+    /// SAC: gradient updates after each episode (10).
     #[arg(long)]
     pub updates_per_episode: Option<usize>,
-    /// Window w (rows of history in the input).
+    /// Window w: rows of history in the network's input (quick 10, paper 20, rollout 1); at
+    /// most the longest kept training episode.
     #[arg(long)]
     pub window: Option<usize>,
-    /// Actor hidden layers, e.g. 512,512,512.
+    /// Actor hidden layers, e.g. 512,512,512 (quick 3 × 128, paper 6 × 512; ≤ 64 layers of
+    /// ≤ 65 536 units).
     #[arg(long, value_delimiter = ',')]
     pub hidden: Option<Vec<usize>>,
-    /// Critic hidden layers.
+    /// SAC: critic hidden layers (as the actor's by default).
     #[arg(long, value_delimiter = ',')]
     pub critic_hidden: Option<Vec<usize>>,
     /// Keep the absolute root x position in the network's input.
     #[arg(long)]
     pub include_rootx: bool,
+    /// SAC: quantiles per critic, 1 to 4096 (quick 32, paper 64).
     #[arg(long)]
     pub n_quantiles: Option<usize>,
+    /// SAC: discount γ in [0, 1) (0.99).
     #[arg(long)]
     pub gamma: Option<f64>,
-    /// Polyak factor of the target critics.
+    /// SAC: Polyak factor τ of the target critics, in (0, 1] (0.005).
     #[arg(long)]
     pub tau: Option<f64>,
+    /// Adam's learning rate of the actor, in (0, 1] (3e-4; the supervised learners' rate:
+    /// sl 3e-4, rollout 1e-3).
     #[arg(long)]
     pub actor_lr: Option<f64>,
+    /// SAC: Adam's learning rate of the critics, in (0, 1] (3e-4).
     #[arg(long)]
     pub critic_lr: Option<f64>,
+    /// SAC: Adam's learning rate of log α, in (0, 1] (3e-4).
     #[arg(long)]
     pub temp_lr: Option<f64>,
+    /// Mini-batch size (SAC: quick 256, paper 1024; sl 1024; rollout 256).
     #[arg(long)]
     pub batch_size: Option<usize>,
+    /// SAC: initial temperature α, in (0, 10⁶] (1).
     #[arg(long)]
     pub initial_temperature: Option<f64>,
     /// Target entropy (default −dim(A)).
@@ -123,16 +135,19 @@ pub struct Args {
     /// Replay buffer capacity (transitions).
     #[arg(long)]
     pub buffer_capacity: Option<usize>,
+    /// Write a checkpoint every N episodes (SAC) or rounds (quick 50, paper 100).
     #[arg(long)]
     pub checkpoint_every: Option<usize>,
-    /// Rollout evaluation every N episodes (0: never).
+    /// Rollout evaluation every N episodes or rounds (0: never; rollout 2).
     #[arg(long)]
     pub eval_every: Option<usize>,
+    /// Rollout length h of that evaluation (50).
     #[arg(long)]
     pub eval_horizon: Option<usize>,
+    /// At most this many evaluation episodes, the first ones (quick 8, paper 10).
     #[arg(long)]
     pub eval_episodes: Option<usize>,
-    /// Minimum episode length kept from the data.
+    /// Minimum episode length kept from the data (quick 100, paper 500).
     #[arg(long)]
     pub min_len: Option<usize>,
     /// Compute threads (1: bit-reproducible); at most the machine's cores.
@@ -145,7 +160,8 @@ pub struct Args {
     /// above this size, e.g. 8G (default: half of this machine's memory).
     #[arg(long, value_parser = parse_bytes)]
     pub max_memory: Option<u64>,
-    /// Stop with a checkpoint once this many episodes are complete (resume later).
+    /// Stop with a checkpoint once this many episodes (SAC) or rounds are complete (continue
+    /// with --resume).
     #[arg(long)]
     pub stop_after: Option<usize>,
     /// No progress bar.

@@ -30,8 +30,7 @@ pub enum Algo {
     Sac,
     /// The paper's supervised baseline (§4.1): one-step MSE on true windows.
     Sl,
-    /// Supervised on K-step bootstrapped rollouts of a state-delta model
-    /// ([`rollout_loss`](super::rollout_loss)); not in the paper.
+    /// Supervised on K-step bootstrapped rollouts of a state-delta model (not in the paper).
     Rollout,
 }
 

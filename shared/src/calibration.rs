@@ -1,4 +1,4 @@
-//! Calibration of predicted bands (issue 14; docs/method.md §4.7): does the band a model
+//! Calibration of predicted bands (issue 14; docs/method.md §4.1): does the band a model
 //! draws around its prediction hold the truth as often as it says?
 //!
 //! A source of uncertainty (an [ensemble](crate::ensemble)'s spread, a critic's predicted
@@ -89,14 +89,14 @@ pub fn z_for(level: f64) -> f64 {
 
 /// Calibration of a predicted band on one or more episodes: the band at level p around the
 /// prediction `center` is center +- z_for(p) * sigma (per row and position, unscaled units).
-/// Rows where a segment starts (resets, sigma 0 by construction) are not counted.
+/// The row where the prediction is the truth (row 0) is not counted.
 ///
-/// As the rollout engine stores predictions ([`crate::rollout::Rollout`]), the only row
-/// whose stored prediction is the truth is row 0; at a later reset row the stored
-/// prediction is the one that ended the previous segment (its last, h-step prediction),
-/// so rows 1 … T − 1 are counted, the rows the RMSE counts, each in the segment whose
-/// prediction it is (segment i: rows `resets[i]` + 1 … `resets[i + 1]`, the last one to
-/// T − 1).
+/// Why only row 0: as the rollout engine stores predictions ([`crate::rollout::Rollout`]),
+/// at a later reset row the stored prediction is the one that ended the previous segment
+/// (its h-step prediction, with the members' full spread), not the truth. So rows
+/// 1 … T − 1 are counted, the rows the RMSE counts, each in the segment whose prediction
+/// it is (segment i: rows `resets[i]` + 1 … `resets[i + 1]`, the last one to T − 1), as
+/// the rollout-end reward counts them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Calibration {
     /// Nominal levels asked for.

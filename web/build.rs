@@ -1,5 +1,7 @@
 //! Chooses the bundled content: the trained Hopper models and test episodes from
-//! `data/models/` when they exist, else the test fixtures, so the build never breaks.
+//! `data/models/` when they exist, else the test fixtures, so the build never breaks; and
+//! the Hopper ensemble (`hopper-mixed-ensemble.safetensors`, drawn with its bands) only
+//! when it exists: it has no fixture stand-in, the state tests make their own ensembles.
 //! Writes `bundled.rs` into OUT_DIR with `include_bytes!` of the chosen files.
 
 use std::path::{Path, PathBuf};
@@ -21,6 +23,7 @@ fn main() {
     };
     let sac = pick("hopper-sac.safetensors", Some("fixture-model.safetensors"));
     let sl = pick("hopper-sl.safetensors", None);
+    let ensemble = pick("hopper-mixed-ensemble.safetensors", None);
     let episodes = pick("hopper-test-episodes.safetensors", Some("fixture-episodes.safetensors"));
 
     let item = |label: &str, p: &Option<(PathBuf, bool)>| -> String {
@@ -36,9 +39,11 @@ fn main() {
     let code = format!(
         "/// The bundled SAC model.\npub const SAC: Option<BundledFile> = {};\n\
          /// The bundled SL model.\npub const SL: Option<BundledFile> = {};\n\
+         /// The bundled Hopper ensemble (several members: drawn with its bands).\npub const ENSEMBLE: Option<BundledFile> = {};\n\
          /// The bundled test episodes.\npub const EPISODES: Option<BundledFile> = {};\n",
         item("SAC", &sac),
         item("SL", &sl),
+        item("ensemble", &ensemble),
         item("episodes", &episodes)
     );
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("bundled.rs");

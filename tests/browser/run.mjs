@@ -6,9 +6,15 @@
 // panel's plot area), that each panel reports hold's RMSE, each model's skill and a
 // similarity in [0, 1], and that the console shows no error. Then it gives
 // the app files the browser's ways (file dialog, drag and drop): a non-model file must
-// change nothing and say so, a matching model must be added.
+// change nothing and say so, a matching model must be added. Then the bands (issue 14): it
+// drops a two-member ensemble (made by `cargo run -p rlsysid-web --example test_ensemble`
+// from the test fixture) and checks that each panel draws its band (pixels of the band's
+// on-screen colours inside the plot area, band areas reported) and its numbers (predicted
+// and actual error, coverage at 50 % and 90 %), then clicks the bands toggle and checks
+// that the band is gone (screenshots playground-bands.png, playground-no-bands.png). A
+// bundled ensemble, when there is one, is checked the same way on the first screenshot.
 //
-//   node tests/browser/run.mjs [--no-build] [--no-files] [--no-bench] [--keep-open]
+//   node tests/browser/run.mjs [--no-build] [--no-files] [--no-bands] [--no-bench] [--keep-open]
 //
 // After the checks it reloads the page with `?bench=7`, which times the core's rollout of
 // each bundled model at h = 50 and 500 in wasm (best and median of 7).
@@ -37,6 +43,14 @@ const VIEWPORT = { width: 1600, height: 1000 };
 const READY_TIMEOUT_MS = 120_000;
 // Pixels of a series' colour a panel must show to count as drawn.
 const MIN_PIXELS = 40;
+// Pixels of a band's on-screen colours a panel must show to count as drawn, and the
+// fraction of them that may remain once the toggle is off (the antialiased fringe of the
+// ensemble's own line passes through the same dark shades).
+const MIN_BAND_PIXELS = 300;
+const MAX_BAND_LEFT = 0.2;
+// How close a pixel must be to a band's computed on-screen colour (the blend is rounded
+// once per channel by the rasteriser).
+const BAND_TOL = 10;
 
 const failures = [];
 const fail = (m) => {
@@ -61,6 +75,21 @@ if (wasmFiles.length !== 1) {
   process.exit(1);
 }
 const wasmBytes = fs.statSync(path.join(dist, wasmFiles[0])).size;
+
+// 1b. The test ensemble (two members of the fixture's system), made by the core's own
+// writer so that it always is the current file format.
+const ensemblePath = path.join(outDir, 'test-ensemble.safetensors');
+if (!args.has('--no-bands')) {
+  fs.mkdirSync(outDir, { recursive: true });
+  const r = spawnSync('cargo', ['run', '--quiet', '-p', 'rlsysid-web', '--no-default-features', '--example', 'test_ensemble', '--', ensemblePath], {
+    cwd: root,
+    stdio: 'inherit',
+  });
+  if (r.status !== 0) {
+    console.error(`making the test ensemble failed (${r.error ?? `exit ${r.status}`})`);
+    process.exit(1);
+  }
+}
 
 // 2. Serve web/dist at /.
 const types = {
@@ -148,17 +177,49 @@ try {
   await page.screenshot({ path: shotPath });
 
   // 6. Plots drawn? Count pixels near each series' colour inside each panel's plot area.
-  const png = PNG.sync.read(fs.readFileSync(shotPath));
-  const near = (x, y, c, tol) => {
+  const readPng = (file) => PNG.sync.read(fs.readFileSync(file));
+  const near = (png, x, y, c, tol) => {
     const i = (y * png.width + x) * 4;
     return Math.abs(png.data[i] - c[0]) <= tol && Math.abs(png.data[i + 1] - c[1]) <= tol && Math.abs(png.data[i + 2] - c[2]) <= tol;
   };
-  const count = (rect, c, tol = 30) => {
+  // pixels inside `rect` near any of the colours `cs`
+  const countIn = (png, rect, cs, tol) => {
     const [x0, y0, x1, y1] = rect.map(Math.round);
     let n = 0;
     for (let y = Math.max(0, y0); y < Math.min(png.height, y1); y++)
-      for (let x = Math.max(0, x0); x < Math.min(png.width, x1); x++) if (near(x, y, c, tol)) n++;
+      for (let x = Math.max(0, x0); x < Math.min(png.width, x1); x++) if (cs.some((c) => near(png, x, y, c, tol))) n++;
     return n;
+  };
+  const png = readPng(shotPath);
+  const count = (rect, c, tol = 30) => countIn(png, rect, [c], tol);
+  // Per panel and ensemble run: the band's pixels (either level's on-screen colour) in the
+  // plot area, with what the app reports of it.
+  const bandPixels = (shot, st) =>
+    st.panels.flatMap((p, i) =>
+      p.runs
+        .filter((r) => r.band)
+        .map((r) => ({
+          panel: i + 1,
+          horizon: p.horizon,
+          label: r.label,
+          band_areas: p.band_areas,
+          pixels: p.rect ? countIn(shot, p.rect, r.band.colours_on_screen.map((c) => c.slice(0, 3)), BAND_TOL) : 0,
+          predicted_error: r.band.predicted_error,
+          actual_error: r.band.actual_error,
+          coverage: r.band.coverage,
+          error_correlation: r.band.error_correlation,
+        })),
+    );
+  // The band drawn and its numbers shown, for every ensemble of every panel.
+  const checkBandsDrawn = (rows, st, when) => {
+    for (const b of rows) {
+      const where = `${when}: panel ${b.panel} (h = ${b.horizon}) ${b.label}`;
+      if (!(b.band_areas > 0)) fail(`${where}: no band areas drawn`);
+      if (b.pixels < MIN_BAND_PIXELS) fail(`${where}: only ${b.pixels} pixels of the band's colours in the plot area`);
+      if (!(b.predicted_error > 0) || !(b.actual_error > 0)) fail(`${where}: predicted/actual error ${b.predicted_error}/${b.actual_error}`);
+      if (b.coverage.length !== 2 || !b.coverage.every((c) => c >= 0 && c <= 1)) fail(`${where}: coverage ${b.coverage}`);
+    }
+    if (!st.show_bands) fail(`${when}: the bands are off`);
   };
   const pixels = [];
   if (status) {
@@ -256,6 +317,66 @@ try {
     }
   }
 
+  // 7b. The bands (issue 14): a bundled ensemble's on the first screenshot; then a
+  // two-member ensemble dropped on the page, drawn in both panels, then toggled off.
+  const bands = { bundled: null, dropped: null, toggled_off: null };
+  if (status && !args.has('--no-bands')) {
+    const getStatus = async () => JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+    const first = bandPixels(png, status);
+    if (first.length > 0) {
+      bands.bundled = first;
+      checkBandsDrawn(first, status, 'bundled ensemble');
+    }
+    try {
+      const dt = await page.evaluateHandle(({ name, data }) => {
+        const dt = new DataTransfer();
+        dt.items.add(new File([Uint8Array.from(atob(data), (c) => c.charCodeAt(0))], name));
+        return dt;
+      }, { name: 'test-ensemble.safetensors', data: fs.readFileSync(ensemblePath).toString('base64') });
+      await page.dispatchEvent('#the_canvas_id', 'drop', { dataTransfer: dt });
+      await page.waitForFunction(() => (JSON.parse(window.rlsysidStatus).message ?? '').includes('test-ensemble.safetensors'), null, { timeout: 30_000, polling: 100 });
+      const msg = (await getStatus()).message;
+      await page.waitForFunction(() => JSON.parse(window.rlsysidStatus).ready, null, { timeout: READY_TIMEOUT_MS, polling: 100 });
+      await page.waitForTimeout(800);
+      const on = await getStatus();
+      const onShot = path.join(outDir, 'playground-bands.png');
+      await page.screenshot({ path: onShot });
+      bands.dropped = bandPixels(readPng(onShot), on);
+      if (!bands.dropped.some((b) => b.label.includes('×2'))) fail(`the dropped ensemble has no band in the status ("${msg}")`);
+      if (bands.dropped.filter((b) => b.label.includes('×2')).length !== 2) fail('the dropped ensemble is not in both panels');
+      checkBandsDrawn(bands.dropped, on, 'dropped ensemble');
+      // the toggle: hover, click, and retry (egui sees the click on a later frame)
+      const [x0, y0, x1, y1] = on.bands_toggle;
+      const [cx, cy] = [x0 + 9, (y0 + y1) / 2];
+      let off = null;
+      for (let attempt = 1; attempt <= 3 && !off; attempt++) {
+        await page.mouse.move(cx, cy);
+        await page.waitForTimeout(300);
+        await page.mouse.click(cx, cy);
+        off = await page
+          .waitForFunction(() => JSON.parse(window.rlsysidStatus).show_bands === false, null, { timeout: 10_000, polling: 100 })
+          .then(() => true)
+          .catch(() => null);
+      }
+      if (!off) throw new Error('clicking the bands toggle did not turn the bands off');
+      await page.waitForTimeout(800);
+      const offStatus = await getStatus();
+      const offShot = path.join(outDir, 'playground-no-bands.png');
+      await page.screenshot({ path: offShot });
+      bands.toggled_off = bandPixels(readPng(offShot), offStatus);
+      for (const b of bands.toggled_off) {
+        const was = bands.dropped.find((x) => x.panel === b.panel && x.label === b.label);
+        const where = `toggled off: panel ${b.panel} (h = ${b.horizon}) ${b.label}`;
+        if (b.band_areas !== 0) fail(`${where}: ${b.band_areas} band areas still drawn`);
+        if (was && b.pixels > MAX_BAND_LEFT * was.pixels) fail(`${where}: ${b.pixels} band pixels left of ${was.pixels}`);
+        if (!(b.predicted_error > 0)) fail(`${where}: the band's numbers are gone with it`);
+      }
+      if (offStatus.generation !== on.generation) fail('toggling the bands recomputed the rollouts');
+    } catch (e) {
+      fail(`bands: ${e.message.split('\n')[0]}`);
+    }
+  }
+
   // 8. The core's rollout timed in wasm (`?bench=N`, the same call as the native
   // `cargo run --release -p rlsysid-web --no-default-features --example bench_rollout`).
   let wasmBench = null;
@@ -287,6 +408,7 @@ try {
     panels: status?.panels.map((p) => ({ horizon: p.horizon, hold_rmse: p.hold_rmse, runs: p.runs.map(({ label, rmse, skill, similarity, work_ms }) => ({ label, rmse, skill, similarity, work_ms })) })),
     pixels,
     interactions,
+    bands,
     wasm_bench: wasmBench,
     console: consoleLines,
     failures,
@@ -306,6 +428,15 @@ try {
     );
   }
   for (const i of interactions) console.log(`  ${i.ok === null ? 'skipped' : i.ok ? 'ok' : 'FAILED'}: ${i.what} -> ${i.message}`);
+  for (const [when, rows] of Object.entries(bands)) {
+    for (const b of rows ?? []) {
+      console.log(
+        `  band ${when}: panel ${b.panel} (h = ${b.horizon}) ${b.label}: ${b.pixels} px, ${b.band_areas} areas; ` +
+          `predicted error ${b.predicted_error?.toFixed(3)}, actual ${b.actual_error?.toFixed(3)}; ` +
+          `coverage 50 % ${b.coverage?.[0]?.toFixed(2)}, 90 % ${b.coverage?.[1]?.toFixed(2)}; error correlation ${b.error_correlation?.toFixed?.(2) ?? b.error_correlation}`,
+      );
+    }
+  }
   for (const b of wasmBench ?? []) {
     console.log(`  wasm rollout ${b.model} h = ${b.horizon} (${b.episode_len} steps): best ${b.best_ms.toFixed(1)} ms, median ${b.median_ms.toFixed(1)} ms`);
   }

@@ -5,14 +5,16 @@
 //! behind [`Host`], and what only the browser test reads in [`TestSignals`].
 
 use eframe::egui::{self, Color32, RichText};
-use egui_plot::{Line, LineStyle, Plot, PlotPoints, VLine};
+use egui_plot::{FilledArea, Line, LineStyle, Plot, PlotPoints, VLine};
 use web_time::{Duration, Instant};
 
 use crate::host::Host;
 use crate::inbox::Inbox;
-use crate::palette::{colour, ERROR_COLOUR, HOLD_COLOUR, OK_COLOUR, RESET_COLOUR, TRUE_COLOUR};
+use crate::palette::{
+    band_fill, colour, ENSEMBLE_COLOUR, ERROR_COLOUR, HOLD_COLOUR, OK_COLOUR, RESET_COLOUR, TRUE_COLOUR,
+};
 use crate::signals::TestSignals;
-use crate::state::{Playground, RunState, Settings, MAX_HORIZON};
+use crate::state::{BandLevel, Playground, RunState, Settings, MAX_HORIZON};
 
 /// Rollout work per frame while rollouts run is about as long as the rest of the frame
 /// (drawing), within these bounds: half the time computes, and a slow renderer (software
@@ -174,6 +176,20 @@ impl PlaygroundApp {
             {
                 self.state.set_show_hold(show_hold);
             }
+            let mut show_bands = self.state.settings.show_bands;
+            let bands = ui
+                .checkbox(
+                    &mut show_bands,
+                    RichText::new("▒ bands (50 % / 90 %)").color(ENSEMBLE_COLOUR),
+                )
+                .on_hover_text(
+                    "around each ensemble's mean prediction: mean ± z·σ, σ the members' spread, z = 0.674 \
+                     (50 %) and 1.645 (90 %); a single model has none",
+                );
+            self.signals.set_bands_toggle(bands.rect);
+            if bands.changed() {
+                self.state.set_show_bands(show_bands);
+            }
             ui.label(RichText::new("┆ reset to the truth").color(RESET_COLOUR));
         });
         if let Some(m) = &self.state.message {
@@ -238,12 +254,41 @@ impl PlaygroundApp {
                     }
                 }
             });
+            if let Some(b) = run.band.as_deref() {
+                ui.horizontal(|ui| {
+                    ui.label(RichText::new(format!("  {} band", run.label)).color(colour(run.kind)));
+                    let cov = |l: BandLevel| b.coverage(l).map_or("–".into(), |c| format!("{:.0} %", 100.0 * c));
+                    let corr = b
+                        .calibration
+                        .error_correlation
+                        .map_or("–".into(), |c| format!("{c:.2}"));
+                    ui.label(format!(
+                        "predicted error {:.3}, actual {:.3}   coverage 50 %: {}, 90 %: {}",
+                        b.predicted_error,
+                        b.actual_error,
+                        cov(BandLevel::Fifty),
+                        cov(BandLevel::Ninety)
+                    ))
+                    .on_hover_text(format!(
+                        "{} members. Predicted error: RMS of the members' spread σ, actual: RMSE of the mean \
+                         prediction (both over rows 1..T, scaled like the RMSE). Coverage: fraction of true \
+                         points inside mean ± z·σ over {} points (reset rows not counted); honest when within \
+                         ±10 points of 50 % and 90 %: {}. Correlation of predicted with actual error over the \
+                         {} segments: {corr}",
+                        b.members,
+                        b.calibration.points,
+                        if b.calibration.honest { "yes" } else { "no" },
+                        b.calibration.segments
+                    ));
+                });
+            }
         }
         if panel.runs.is_empty() {
             ui.label(RichText::new("load a model and episodes to see rollouts").weak());
         }
         let Some(ep) = self.state.episode() else {
             self.signals.set_plot_area(pi, None);
+            self.signals.set_band_areas(pi, 0, ui.visuals().extreme_bg_color);
             return;
         };
         let vars = self.state.shown_variables();
@@ -257,6 +302,8 @@ impl PlaygroundApp {
             .collect();
         let link = ui.scope_id().with(("x-link", pi));
         let mut rect: Option<egui::Rect> = None;
+        let show_bands = self.state.settings.show_bands;
+        let mut band_areas = 0;
         egui::ScrollArea::vertical()
             .id_salt(("panel-scroll", pi))
             .auto_shrink([false, false])
@@ -307,6 +354,23 @@ impl PlaygroundApp {
                                         .allow_hover(false),
                                 );
                             }
+                            // the bands before the trajectories, so that every line shows over them
+                            for (ri, run) in panel.runs.iter().enumerate() {
+                                for b in panel.bands(ri, j, show_bands) {
+                                    let xs: Vec<f64> = (0..b.lower.len()).map(|t| t as f64).collect();
+                                    p.add(
+                                        FilledArea::new(
+                                            format!("{} {}", run.label, b.level.name()),
+                                            &xs,
+                                            &b.lower,
+                                            &b.upper,
+                                        )
+                                        .fill_color(band_fill(run.kind, b.level))
+                                        .allow_hover(false),
+                                    );
+                                    band_areas += 1;
+                                }
+                            }
                             p.line(Line::new("true", truth).color(TRUE_COLOUR).width(1.5));
                             if let Some(h) = panel.hold().filter(|_| show_hold) {
                                 let pts: PlotPoints =
@@ -331,6 +395,8 @@ impl PlaygroundApp {
                 }
             });
         self.signals.set_plot_area(pi, rect);
+        self.signals
+            .set_band_areas(pi, band_areas, ui.visuals().extreme_bg_color);
     }
 }
 

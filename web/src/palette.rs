@@ -4,7 +4,7 @@
 
 use eframe::egui::Color32;
 
-use crate::state::ModelKind;
+use crate::state::{BandLevel, ModelKind};
 
 /// The true trajectory's colour (the app uses the dark theme).
 pub const TRUE_COLOUR: Color32 = Color32::WHITE;
@@ -14,6 +14,9 @@ pub const SAC_COLOUR: Color32 = Color32::from_rgb(255, 140, 0);
 pub const SL_COLOUR: Color32 = Color32::from_rgb(40, 120, 255);
 /// Any other model's colour.
 pub const OTHER_COLOUR: Color32 = Color32::from_rgb(60, 200, 90);
+/// An ensemble's mean prediction, and its band (translucent, [`band_fill`]): magenta, a
+/// hue no single model's line uses, so that a band is never mistaken for a line.
+pub const ENSEMBLE_COLOUR: Color32 = Color32::from_rgb(230, 70, 230);
 /// Reset markers.
 pub const RESET_COLOUR: Color32 = Color32::from_rgb(150, 150, 150);
 /// The trivial predictor hold, drawn dashed (a reference, not a model: a colour no model
@@ -30,5 +33,29 @@ pub fn colour(kind: ModelKind) -> Color32 {
         ModelKind::Sac => SAC_COLOUR,
         ModelKind::Sl => SL_COLOUR,
         ModelKind::Other => OTHER_COLOUR,
+        ModelKind::Ensemble => ENSEMBLE_COLOUR,
     }
+}
+
+/// A band's fill: the model's colour, translucent (the 50 % band, drawn over the 90 % one
+/// and more opaque, reads stronger, so the two levels are told apart; the lines are drawn
+/// over both).
+pub fn band_fill(kind: ModelKind, level: BandLevel) -> Color32 {
+    let [r, g, b, _] = colour(kind).to_array();
+    let alpha = match level {
+        BandLevel::Ninety => 48,
+        BandLevel::Fifty => 80,
+    };
+    Color32::from_rgba_unmultiplied(r, g, b, alpha)
+}
+
+/// What a translucent `fill` drawn over the opaque `bg` shows on screen: egui blends
+/// premultiplied colours in gamma space, `fill + bg · (1 − α)`. The browser test counts the
+/// band's pixels by this colour.
+pub fn over(fill: Color32, bg: Color32) -> Color32 {
+    let [r, g, b, a] = fill.to_array();
+    let keep = 1.0 - a as f32 / 255.0;
+    let mix = |f: u8, x: u8| (f as f32 + x as f32 * keep).round().min(255.0) as u8;
+    let [br, bgg, bb, _] = bg.to_array();
+    Color32::from_rgb(mix(r, br), mix(g, bgg), mix(b, bb))
 }

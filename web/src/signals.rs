@@ -1,6 +1,7 @@
 //! The test signals: what only the browser test (`tests/browser/run.mjs`) reads, kept out
 //! of the app's own state. The app records where it drew (the plot areas, to count the
-//! curves' pixels; the file button, to click it) and counts frames; [`TestSignals::publish`]
+//! curves' pixels; the file button and the bands toggle, to click them; how many band
+//! areas each panel drew, over which background) and counts frames; [`TestSignals::publish`]
 //! turns that and the playground's state into the status JSON (`window.rlsysidStatus`),
 //! the console line when rollouts finish and the optional wasm benchmark, through the
 //! [`Host`].
@@ -9,8 +10,8 @@ use eframe::egui;
 use web_time::Duration;
 
 use crate::host::Host;
-use crate::palette::{colour, HOLD_COLOUR, TRUE_COLOUR};
-use crate::state::Playground;
+use crate::palette::{band_fill, colour, over, HOLD_COLOUR, TRUE_COLOUR};
+use crate::state::{BandLevel, Playground};
 
 /// The state behind the signals (none of it changes what the user sees).
 #[derive(Clone, Debug, Default)]
@@ -19,6 +20,12 @@ pub struct TestSignals {
     plot_rects: [Option<egui::Rect>; 2],
     /// Where the file-dialog button is (the browser's; natively there is none).
     open_button: Option<egui::Rect>,
+    /// Where the bands toggle is.
+    bands_toggle: Option<egui::Rect>,
+    /// The band areas (one per ensemble, level and plotted variable) each panel drew.
+    band_areas: [usize; 2],
+    /// The plots' background, under the translucent bands.
+    plot_background: egui::Color32,
     frames: u64,
     /// The status last published: it is published again only when it changes.
     last_status: String,
@@ -35,6 +42,17 @@ impl TestSignals {
     /// Where the file-dialog button was drawn.
     pub fn set_open_button(&mut self, rect: egui::Rect) {
         self.open_button = Some(rect);
+    }
+
+    /// Where the bands toggle was drawn.
+    pub fn set_bands_toggle(&mut self, rect: egui::Rect) {
+        self.bands_toggle = Some(rect);
+    }
+
+    /// Panel `panel` drew `n` band areas this frame over plots of background `bg`.
+    pub fn set_band_areas(&mut self, panel: usize, n: usize, bg: egui::Color32) {
+        self.band_areas[panel] = n;
+        self.plot_background = bg;
     }
 
     /// Counts a frame.
@@ -67,9 +85,12 @@ impl TestSignals {
         }
     }
 
-    /// What the browser test reads: readiness, timings, the panels' plot areas and colours.
+    /// What the browser test reads: readiness, timings, the panels' plot areas and colours,
+    /// and each ensemble's band: its numbers and the colours its two levels show on screen
+    /// (90 % over the plot's background, 50 % over the 90 % band), to count its pixels.
     pub fn status_json(&self, s: &Playground) -> String {
         let ms = |d: Duration| (d.as_secs_f64() * 1e4).round() / 10.0;
+        let bg = self.plot_background;
         let panels: Vec<serde_json::Value> = (0..2)
             .map(|pi| {
                 let p = &s.panels[pi];
@@ -77,6 +98,7 @@ impl TestSignals {
                     "horizon": p.horizon,
                     "rect": self.plot_rects[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
                     "hold_rmse": p.hold().map(|x| x.rmse),
+                    "band_areas": self.band_areas[pi],
                     "runs": p.runs.iter().map(|r| serde_json::json!({
                         "label": r.label,
                         "colour": colour(r.kind).to_array(),
@@ -86,6 +108,21 @@ impl TestSignals {
                         "skill": r.skill(),
                         "similarity": r.similarity(),
                         "work_ms": ms(r.work),
+                        "band": r.band.as_ref().map(|b| {
+                            let ninety = over(band_fill(r.kind, BandLevel::Ninety), bg);
+                            let fifty = over(band_fill(r.kind, BandLevel::Fifty), ninety);
+                            serde_json::json!({
+                                "members": b.members,
+                                "predicted_error": b.predicted_error,
+                                "actual_error": b.actual_error,
+                                "levels": b.calibration.levels,
+                                "coverage": b.calibration.coverage,
+                                "error_correlation": b.calibration.error_correlation,
+                                "honest": b.calibration.honest,
+                                "points": b.calibration.points,
+                                "colours_on_screen": [ninety.to_array(), fifty.to_array()],
+                            })
+                        }),
                     })).collect::<Vec<_>>(),
                 })
             })
@@ -98,6 +135,8 @@ impl TestSignals {
             "true_colour": TRUE_COLOUR.to_array(),
             "hold_colour": HOLD_COLOUR.to_array(),
             "show_hold": s.settings.show_hold,
+            "show_bands": s.settings.show_bands,
+            "bands_toggle": self.bands_toggle.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
             "panels": panels,
             "message": s.message.as_ref().map(|m| m.text.clone()),
             "message_is_error": s.message.as_ref().map(|m| m.error),

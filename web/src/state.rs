@@ -12,12 +12,21 @@
 //! state of the last reset) on the same episode and horizon, measured in that model's
 //! scaling ([`ModelRun::hold`]), so every panel can say whether the model beats "nothing
 //! moves" ([`ModelRun::skill`]).
+//!
+//! Every loaded model is an [`Ensemble`] (a plain model file is one of one member, rolled
+//! out exactly as before). An ensemble of several members is rolled out member by member,
+//! a few forward passes at a time like any model, and its finished run carries a [`Band`]:
+//! the members' spread σ per row and position, the band center ± z·σ at the 50 % and 90 %
+//! levels ([`BandLevel`]), and how honest it was on the panel's episode (the core's
+//! [`CalibrationAcc`]: coverage, predicted against actual error).
 
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
+use rlsysid_core::calibration::{z_for, Calibration, CalibrationAcc, LEVELS};
+use rlsysid_core::ensemble::{Ensemble, EnsembleRollout};
 use rlsysid_core::{
-    trivial_rollout, CoreError, Episode, EpisodeSet, ForwardModel, Rollout, RolloutRun, SimilarityConfig,
+    trivial_rollout, CoreError, Episode, EpisodeSet, ForwardModel, ModelMeta, Rollout, RolloutRun, SimilarityConfig,
     TrivialPredictor,
 };
 use serde::{Deserialize, Serialize};
@@ -47,6 +56,10 @@ pub struct Settings {
     /// model must beat, and seeing it tells at a glance where a model is no better. Its
     /// numbers are shown either way.
     pub show_hold: bool,
+    /// Draw each ensemble's 50 % and 90 % bands around its prediction. On by default: the
+    /// band is what an ensemble adds over a single model, how far to trust each step. Its
+    /// numbers (coverage, predicted and actual error) are shown either way.
+    pub show_bands: bool,
 }
 
 impl Default for Settings {
@@ -56,6 +69,7 @@ impl Default for Settings {
             horizons: DEFAULT_HORIZONS,
             hidden: BTreeSet::new(),
             show_hold: true,
+            show_bands: true,
         }
     }
 }
@@ -70,12 +84,15 @@ impl Settings {
     }
 }
 
-/// Which learner made a model; decides its slot (one model per algorithm) and colour.
+/// Which learner made a model, or that it is an ensemble; decides its colour and order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ModelKind {
     Sac,
     Sl,
     Other,
+    /// A file of several models (of any learner). A kind of its own because it is drawn with
+    /// a band, in a hue no single model uses, so that band and lines are told apart.
+    Ensemble,
 }
 
 impl ModelKind {
@@ -91,12 +108,26 @@ impl ModelKind {
 /// A loaded model.
 #[derive(Clone, Debug)]
 pub struct LoadedModel {
-    /// "SAC", "SL" or the model's algorithm in capitals.
+    /// "SAC", "SL" or the model's algorithm in capitals; an ensemble's with "×n" (its
+    /// members), so that it has a slot of its own beside a single model of its learner.
     pub label: String,
     /// Where it came from (file name, "bundled: …").
     pub source: String,
     pub kind: ModelKind,
-    pub model: Arc<ForwardModel>,
+    /// One member for a model file, several for an ensemble file.
+    pub model: Arc<Ensemble>,
+}
+
+impl LoadedModel {
+    /// The model's metadata (member 0's; the members share system and scalers).
+    pub fn meta(&self) -> &ModelMeta {
+        self.model.meta()
+    }
+
+    /// True for an ensemble of several members: it has a band.
+    pub fn has_band(&self) -> bool {
+        self.model.len() > 1
+    }
 }
 
 /// The loaded episode file.
@@ -118,18 +149,18 @@ pub struct Message {
 pub enum Loaded {
     /// A model, under this label.
     Model(String),
+    /// An ensemble file of this many members, under this label.
+    Ensemble { label: String, members: usize },
     /// An episode file with this many episodes.
     Episodes(usize),
 }
 
-/// What owns the data a [`RolloutRun`] borrows.
+/// What owns the data a [`RolloutRun`] borrows: one member of a loaded model.
 pub struct RunOwner {
-    model: Arc<ForwardModel>,
+    model: Arc<Ensemble>,
+    member: usize,
     set: Arc<EpisodeSet>,
     episode: usize,
-    /// The run's horizon and metric settings, for hold's rollout when the run finishes.
-    horizon: usize,
-    similarity: SimilarityConfig,
 }
 
 type MaybeRun<'a> = Option<RolloutRun<'a>>;
@@ -143,9 +174,26 @@ self_cell::self_cell!(
     }
 );
 
+/// A model's rollout in progress: its members one after another, each a few forward
+/// passes at a time (an ensemble's work is that of its members, spread over frames like a
+/// single model's).
+pub struct MembersRun {
+    model: Arc<Ensemble>,
+    set: Arc<EpisodeSet>,
+    episode: usize,
+    horizon: usize,
+    similarity: SimilarityConfig,
+    /// The members not finished yet, the one being advanced first.
+    pending: std::collections::VecDeque<RunCell>,
+    /// The finished members' rollouts, in member order.
+    done: Vec<Rollout>,
+}
+
 /// Where one model's rollout in a panel stands.
 pub enum RunState {
-    Running(Box<RunCell>, f64),
+    /// Under way, with the fraction done.
+    Running(Box<MembersRun>, f64),
+    /// Finished: the model's rollout (an ensemble's mean prediction, scored like any model).
     Done(Box<Rollout>),
     Failed(String),
 }
@@ -170,6 +218,9 @@ pub struct ModelRun {
     /// when the model's rollout finishes (a model's RMSE is over its own min–max-scaled
     /// positions, so only hold measured with the same scalers compares like for like).
     pub hold: Option<Box<Rollout>>,
+    /// An ensemble's band and its calibration on this episode; computed when the rollout
+    /// finishes, None for a single model.
+    pub band: Option<Box<Band>>,
     /// Time spent computing (inside `advance`/`finish`), the rollout's own cost.
     pub work: Duration,
 }
@@ -214,6 +265,173 @@ impl ModelRun {
     }
 }
 
+/// A band level drawn: the core's nominal [`LEVELS`] (50 % and 90 %), each the central
+/// interval center ± z·σ with P(|N(0, 1)| ≤ z) = level. A type rather than a bare number so
+/// that only levels the calibration reports are ever drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BandLevel {
+    Fifty,
+    Ninety,
+}
+
+impl BandLevel {
+    /// Both levels, the wider first (drawn first, so the narrower shows on top).
+    pub const DRAWN: [BandLevel; 2] = [BandLevel::Ninety, BandLevel::Fifty];
+
+    /// The nominal level, 0.5 or 0.9.
+    pub fn level(self) -> f64 {
+        match self {
+            BandLevel::Fifty => LEVELS[0],
+            BandLevel::Ninety => LEVELS[1],
+        }
+    }
+
+    /// Its index in the calibration's `levels` and `coverage`.
+    pub fn index(self) -> usize {
+        match self {
+            BandLevel::Fifty => 0,
+            BandLevel::Ninety => 1,
+        }
+    }
+
+    /// z of the level (0.6745 for 50 %, 1.6449 for 90 %).
+    pub fn z(self) -> f64 {
+        z_for(self.level())
+    }
+
+    /// "50 %" or "90 %".
+    pub fn name(self) -> &'static str {
+        match self {
+            BandLevel::Fifty => "50 %",
+            BandLevel::Ninety => "90 %",
+        }
+    }
+}
+
+/// An ensemble's uncertainty over one rolled-out episode and how honest it was there.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Band {
+    pub members: usize,
+    pub nq: usize,
+    /// T × nq, unscaled: the members' spread σ (population standard deviation of their
+    /// reported positions; the core's [`EnsembleRollout::spread`]).
+    pub spread: Vec<f32>,
+    /// The predicted error: RMS over rows 1..T and positions of σ in the metric's scaled
+    /// space (σ times each position's scaler gain), beside [`actual_error`](Self::actual_error).
+    pub predicted_error: f64,
+    /// The actual error: the mean prediction's RMSE (rows 1..T, scaled), the same number as
+    /// the run's RMSE, so the two read side by side.
+    pub actual_error: f64,
+    /// The core's calibration of the band on this episode at the 50 % and 90 % levels:
+    /// coverage, and the correlation of predicted with actual error over segments.
+    pub calibration: Calibration,
+}
+
+/// One band to draw: the lower and upper curves over rows 0..T of one variable.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BandCurves {
+    pub level: BandLevel,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+}
+
+impl Band {
+    /// Measures the band of a finished ensemble rollout on `ep`.
+    pub fn of(meta: &ModelMeta, ep: &Episode, r: &EnsembleRollout, members: usize) -> Result<Band, String> {
+        let (t, nq) = (r.mean.len, r.mean.nq);
+        let mut acc = CalibrationAcc::new(&LEVELS);
+        acc.add(meta, ep, &r.mean.resets, &r.mean.qpos, &r.spread)
+            .map_err(|e| e.to_string())?;
+        let gains: Vec<f64> = (0..nq).map(|j| meta.scalers.qpos.gain(j) as f64).collect();
+        let rows = t.saturating_sub(1).max(1) * nq.max(1);
+        let ss: f64 = (1..t)
+            .flat_map(|row| (0..nq).map(move |j| (row, j)))
+            .map(|(row, j)| (r.spread[row * nq + j] as f64 * gains[j]).powi(2))
+            .sum();
+        Ok(Band {
+            members,
+            nq,
+            spread: r.spread.clone(),
+            predicted_error: (ss / rows as f64).sqrt(),
+            actual_error: r.mean.rmse,
+            calibration: acc.finish(),
+        })
+    }
+
+    /// Half the band's width at `level`, row `t`, variable `j`: z·σ (unscaled).
+    pub fn half_width(&self, level: BandLevel, t: usize, j: usize) -> f64 {
+        level.z() * self.spread[t * self.nq + j] as f64
+    }
+
+    /// The band at `level` around the prediction `center` for variable `j`.
+    pub fn curves(&self, center: &Rollout, j: usize, level: BandLevel) -> BandCurves {
+        let (lower, upper) = (0..center.len)
+            .map(|t| {
+                let c = center.qpos[t * center.nq + j] as f64;
+                // a member that ran off to infinity: a band as wide as any plot, finite so
+                // that the fill's mesh stays drawable
+                let w = self.half_width(level, t, j).min(1e9);
+                (c - w, c + w)
+            })
+            .unzip();
+        BandCurves { level, lower, upper }
+    }
+
+    /// Observed coverage at `level` (the fraction of true points inside the band).
+    pub fn coverage(&self, level: BandLevel) -> Option<f64> {
+        self.calibration.coverage.get(level.index()).copied()
+    }
+}
+
+/// An ensemble's rollout from its members' rollouts: the mean of their reported positions
+/// and velocities and their population standard deviation, per row and position, in f64.
+///
+/// The same arithmetic as the core's [`Ensemble::rollout`] (the state tests check the two
+/// agree exactly): the playground rolls the members out itself, a few forward passes at a
+/// time, so that a frame never waits on a whole ensemble, and the core offers no way to
+/// combine rollouts made elsewhere.
+pub fn combine_members(
+    meta: &ModelMeta,
+    ep: &Episode,
+    horizon: usize,
+    sim: &SimilarityConfig,
+    members: Vec<Rollout>,
+) -> Result<EnsembleRollout, String> {
+    let first = members.first().ok_or("an ensemble rollout needs at least one member")?;
+    let n = members.len() as f64;
+    let mean_of = |get: fn(&Rollout) -> &Vec<f32>| -> Vec<f64> {
+        let mut acc = vec![0.0f64; get(first).len()];
+        for r in &members {
+            for (a, &x) in acc.iter_mut().zip(get(r)) {
+                *a += x as f64;
+            }
+        }
+        acc.iter_mut().for_each(|a| *a /= n);
+        acc
+    };
+    let qpos_mean = mean_of(|r| &r.qpos);
+    let qvel_mean = mean_of(|r| &r.qvel);
+    let mut var = vec![0.0f64; qpos_mean.len()];
+    for r in &members {
+        for ((v, &x), &mu) in var.iter_mut().zip(&r.qpos).zip(&qpos_mean) {
+            let d = x as f64 - mu;
+            *v += d * d;
+        }
+    }
+    let spread = var.iter().map(|v| (v / n).sqrt() as f32).collect();
+    let mean = Rollout::from_predictions(
+        meta,
+        ep,
+        horizon,
+        sim,
+        first.resets.clone(),
+        qpos_mean.iter().map(|&x| x as f32).collect(),
+        qvel_mean.iter().map(|&x| x as f32).collect(),
+    )
+    .map_err(|e| e.to_string())?;
+    Ok(EnsembleRollout { mean, spread, members })
+}
+
 /// One of the two panels: a horizon and a rollout per loaded model.
 #[derive(Debug)]
 pub struct Panel {
@@ -231,6 +449,20 @@ impl Panel {
     /// finished one), for the dashed line.
     pub fn hold(&self) -> Option<&Rollout> {
         self.runs.iter().find_map(|r| r.hold.as_deref())
+    }
+
+    /// The bands to draw for run `run` and variable `j`: both levels of an ensemble's band,
+    /// the wider first; none for a single model, an unfinished run, or with the bands
+    /// toggled off (`shown` = [`Settings::show_bands`]).
+    pub fn bands(&self, run: usize, j: usize, shown: bool) -> Vec<BandCurves> {
+        let Some(r) = self.runs.get(run) else { return Vec::new() };
+        match (r.rollout(), r.band.as_deref()) {
+            (Some(center), Some(band)) if shown && j < band.nq => BandLevel::DRAWN
+                .iter()
+                .map(|&level| band.curves(center, j, level))
+                .collect(),
+            _ => Vec::new(),
+        }
     }
 
     /// Mean progress over the panel's rollouts.
@@ -337,6 +569,10 @@ impl Playground {
                 error: false,
                 text: format!("loaded `{name}` as the {label} model"),
             },
+            Ok(Loaded::Ensemble { label, members }) => Message {
+                error: false,
+                text: format!("loaded `{name}` as the {label} ensemble ({members} members, with bands)"),
+            },
             Ok(Loaded::Episodes(n)) => Message {
                 error: false,
                 text: format!("loaded `{name}`: {n} episodes"),
@@ -376,8 +612,22 @@ impl Playground {
 
     /// Loads without touching the message or recomputing.
     fn load_file(&mut self, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
+        // An ensemble file says so in its metadata: it is read as one, and its reason for
+        // a refusal is the ensemble reader's alone (not a model's and an episode file's).
+        if Ensemble::is_ensemble_file(bytes) {
+            let ens = Ensemble::from_bytes(bytes)
+                .map_err(|e| format!("`{name}` is not a readable ensemble file ({e}); nothing changed"))?;
+            let members = ens.len();
+            return self
+                .add_model(name, ens)
+                .map(|label| Loaded::Ensemble { label, members });
+        }
         let as_model = match ForwardModel::from_bytes(bytes) {
-            Ok(m) => return self.add_model(name, m).map(Loaded::Model),
+            Ok(m) => {
+                let ens =
+                    Ensemble::new(vec![m]).map_err(|e| format!("refused the model `{name}`: {e}; nothing changed"))?;
+                return self.add_model(name, ens).map(Loaded::Model);
+            }
             Err(e) => e,
         };
         let as_episodes = match EpisodeSet::from_bytes(bytes) {
@@ -395,24 +645,31 @@ impl Playground {
         Err(format!("`{name}` is not a model or episode file (as a model: {as_model}; as episodes: {as_episodes}); nothing changed"))
     }
 
-    fn add_model(&mut self, name: &str, model: ForwardModel) -> Result<String, String> {
-        let refuse = |why: String| Err(format!("refused the model `{name}`: {why}; nothing changed"));
+    fn add_model(&mut self, name: &str, model: Ensemble) -> Result<String, String> {
+        let what = if model.len() > 1 { "ensemble" } else { "model" };
+        let refuse = |why: String| Err(format!("refused the {what} `{name}`: {why}; nothing changed"));
         if let Some(eps) = &self.episodes {
-            if let Err(e) = model.meta.check_matches(&eps.set) {
+            // every member: each is rolled out on the episodes on its own
+            if let Some(e) = model.members.iter().find_map(|m| m.meta.check_matches(&eps.set).err()) {
                 return refuse(format!("it does not match the loaded episodes `{}` ({e})", eps.source));
             }
         } else if let Some(other) = self.models.first() {
             // Without episodes to check against, the first model stands for the system
             // shown: the core decides what "the same system" is, as it does for episodes.
-            if let Err(e) = model.meta.check_same_system(&other.model.meta) {
+            if let Err(e) = model.meta().check_same_system(other.meta()) {
                 return refuse(format!("it does not match the loaded {} model ({e})", other.label));
             }
         }
-        let kind = ModelKind::of(&model.meta.algorithm);
-        let label = match kind {
+        let algo = ModelKind::of(&model.meta().algorithm);
+        let learner = match algo {
             ModelKind::Sac => "SAC".to_string(),
             ModelKind::Sl => "SL".to_string(),
-            ModelKind::Other => model.meta.algorithm.to_uppercase(),
+            _ => model.meta().algorithm.to_uppercase(),
+        };
+        let (kind, label) = if model.len() > 1 {
+            (ModelKind::Ensemble, format!("{learner} ×{}", model.len()))
+        } else {
+            (algo, learner)
         };
         let loaded = LoadedModel {
             label: label.clone(),
@@ -436,11 +693,13 @@ impl Playground {
         if set.episodes.is_empty() {
             return refuse("the file holds no episodes".into());
         }
-        if let Some(m) = self
-            .models
-            .iter()
-            .find_map(|m| m.model.meta.check_matches(&set).err().map(|e| (m, e)))
-        {
+        if let Some(m) = self.models.iter().find_map(|m| {
+            m.model
+                .members
+                .iter()
+                .find_map(|x| x.meta.check_matches(&set).err())
+                .map(|e| (m, e))
+        }) {
             return refuse(format!(
                 "they do not match the loaded {} model ({}); clear the models first to switch systems",
                 m.0.label, m.1
@@ -487,6 +746,12 @@ impl Playground {
     /// Shows or hides hold's dashed line (no recomputation needed: hold is always computed).
     pub fn set_show_hold(&mut self, shown: bool) {
         self.settings.show_hold = shown;
+    }
+
+    /// Shows or hides the ensembles' bands (no recomputation needed: the bands and their
+    /// calibration are always computed).
+    pub fn set_show_bands(&mut self, shown: bool) {
+        self.settings.show_bands = shown;
     }
 
     /// Shows or hides a variable's plot (no recomputation needed).
@@ -541,6 +806,7 @@ impl Playground {
                     kind: m.kind,
                     state,
                     hold: None,
+                    band: None,
                     work: Duration::ZERO,
                 });
             }
@@ -620,7 +886,13 @@ impl Playground {
                 let mut rmse = f64::NAN;
                 for _ in 0..repeats.max(1) {
                     let t = Instant::now();
-                    match rlsysid_core::rollout(&m.model, ep, h, &self.similarity) {
+                    // a single model: the core's rollout as before; an ensemble: the core's
+                    // ensemble rollout (every member, then the mean and spread)
+                    let r = match m.model.members.as_slice() {
+                        [one] => rlsysid_core::rollout(one, ep, h, &self.similarity),
+                        _ => m.model.rollout(ep, h, &self.similarity).map(|r| r.mean),
+                    };
+                    match r {
                         Ok(r) => rmse = r.rmse,
                         Err(_) => break,
                     }
@@ -645,7 +917,7 @@ impl Playground {
 }
 
 fn start_run(
-    model: &Arc<ForwardModel>,
+    model: &Arc<Ensemble>,
     set: &Arc<EpisodeSet>,
     episode: usize,
     h: usize,
@@ -659,53 +931,108 @@ fn start_run(
             ep.len()
         ));
     }
-    let owner = RunOwner {
-        model: model.clone(),
-        set: set.clone(),
-        episode,
-        horizon: h,
-        similarity: sim,
-    };
-    match RunCell::try_new(owner, |o| {
-        RolloutRun::new(&o.model, &o.set.episodes[o.episode], h, sim).map(Some)
-    }) {
-        Ok(cell) => RunState::Running(Box::new(cell), 0.0),
-        Err(e) => RunState::Failed(e.to_string()),
+    let mut pending = std::collections::VecDeque::with_capacity(model.len());
+    for member in 0..model.len() {
+        let owner = RunOwner {
+            model: model.clone(),
+            member,
+            set: set.clone(),
+            episode,
+        };
+        match RunCell::try_new(owner, |o| {
+            RolloutRun::new(&o.model.members[o.member], &o.set.episodes[o.episode], h, sim).map(Some)
+        }) {
+            Ok(cell) => pending.push_back(cell),
+            Err(e) => return RunState::Failed(member_error(model, member, e)),
+        }
+    }
+    RunState::Running(
+        Box::new(MembersRun {
+            model: model.clone(),
+            set: set.clone(),
+            episode,
+            horizon: h,
+            similarity: sim,
+            pending,
+            done: Vec::with_capacity(model.len()),
+        }),
+        0.0,
+    )
+}
+
+/// A member's error, naming the member when there are several.
+fn member_error(model: &Ensemble, member: usize, e: impl std::fmt::Display) -> String {
+    if model.len() > 1 {
+        format!("member {member}: {e}")
+    } else {
+        e.to_string()
     }
 }
 
 fn advance(run: &mut ModelRun) {
     let t0 = Instant::now();
-    let RunState::Running(cell, progress) = &mut run.state else {
+    let RunState::Running(members, progress) = &mut run.state else {
+        return;
+    };
+    let n = members.model.len();
+    let member = members.done.len();
+    let Some(cell) = members.pending.front_mut() else {
         return;
     };
     let step = cell.with_dependent_mut(|_, r| {
         let r = r.as_mut().expect("a running cell holds its run");
         r.advance(CHUNK).map(|done| (done, r.progress()))
     });
-    let next = match step {
+    let finished = match step {
         Ok((false, p)) => {
-            *progress = p;
+            *progress = (member as f64 + p) / n as f64;
             None
         }
-        Ok((true, _)) => Some(cell.with_dependent_mut(|o, r| {
-            match r.take().expect("a running cell holds its run").finish() {
-                Ok(rollout) => {
-                    // cheap (no network): copies of the reset rows and the same metrics
-                    let ep = &o.set.episodes[o.episode];
-                    let hold = trivial_rollout(TrivialPredictor::Hold, &o.model.meta, ep, o.horizon, &o.similarity);
-                    (RunState::Done(Box::new(rollout)), hold.ok().map(Box::new))
-                }
-                Err(e) => (RunState::Failed(e.to_string()), None),
-            }
-        })),
-        Err(e) => Some((RunState::Failed(e.to_string()), None)),
+        Ok((true, _)) => {
+            let mut cell = members.pending.pop_front().expect("the member advanced");
+            Some(cell.with_dependent_mut(|_, r| r.take().expect("a running cell holds its run").finish()))
+        }
+        Err(e) => Some(Err(e)),
     };
-    if let Some((state, hold)) = next {
-        run.state = state;
-        run.hold = hold;
+    match finished {
+        None => {}
+        Some(Err(e)) => {
+            run.state = RunState::Failed(member_error(&members.model, member, e));
+        }
+        Some(Ok(rollout)) => {
+            members.done.push(rollout);
+            *progress = members.done.len() as f64 / n as f64;
+            if members.pending.is_empty() {
+                let (state, hold, band) = finish(members);
+                run.state = state;
+                run.hold = hold;
+                run.band = band;
+            }
+        }
     }
     run.work += t0.elapsed();
+}
+
+/// A model's finished run: its rollout (a single model's own; an ensemble's mean, with its
+/// band), and hold beside it.
+fn finish(members: &mut MembersRun) -> (RunState, Option<Box<Rollout>>, Option<Box<Band>>) {
+    let ep = &members.set.episodes[members.episode];
+    let meta = members.model.meta();
+    let done = std::mem::take(&mut members.done);
+    let (rollout, band) = if done.len() == 1 {
+        (done.into_iter().next().expect("one member"), None)
+    } else {
+        let n = done.len();
+        match combine_members(meta, ep, members.horizon, &members.similarity, done)
+            .and_then(|r| Band::of(meta, ep, &r, n).map(|b| (r.mean, b)))
+        {
+            Ok((mean, band)) => (mean, Some(Box::new(band))),
+            Err(e) => return (RunState::Failed(e), None, None),
+        }
+    };
+    // cheap (no network): copies of the reset rows and the same metrics
+    let hold = trivial_rollout(TrivialPredictor::Hold, meta, ep, members.horizon, &members.similarity);
+    (RunState::Done(Box::new(rollout)), hold.ok().map(Box::new), band)
 }
 
 /// Index of the longest episode (the default shown: the most to compare).

@@ -370,3 +370,49 @@ proptest! {
         prop_assert!(r.is_err() || f.len() == file.len(), "a cut fixture loaded: {:?}", r);
     }
 }
+
+/// An ensemble file (issue 14) of the fixture model and a second member: the loader reads
+/// it with the core's ensemble reader, a path of its own, so it gets the deterministic
+/// sweeps too: truncations through the header and into the data, and every number of
+/// member 1's metadata set to each extreme (member 0's metadata is a model file's, swept
+/// above; member 1's is where an ensemble reader differs: its prefix, its checks against
+/// member 0).
+#[test]
+fn a_mutated_ensemble_file_loads_or_is_refused() {
+    use rlsysid_core::ensemble::Ensemble;
+    use rlsysid_core::ForwardModel;
+    let a = ForwardModel::from_bytes(MODEL).unwrap();
+    let b = ForwardModel::init(a.meta.clone(), 1).unwrap();
+    let file = Ensemble::new(vec![a, b]).unwrap().to_bytes().unwrap();
+    assert!(matches!(
+        check_caught("ensemble", &file),
+        Ok(Ok(Loaded::Ensemble { members: 2, .. }))
+    ));
+    let mut problems = Vec::new();
+    let header_end = 8 + header_len(&file);
+    for at in (0..header_end + 64)
+        .step_by(7)
+        .chain((header_end + 64..file.len()).step_by(997))
+    {
+        match check_caught(&format!("ensemble truncated at {at}"), &file[..at]) {
+            Ok(Ok(l)) => problems.push(format!("ensemble truncated at {at} loaded: {l:?}")),
+            Ok(Err(_)) => {}
+            Err(e) => problems.push(e),
+        }
+    }
+    let (header, data) = split(&file);
+    let inner: Value = serde_json::from_str(header["__metadata__"]["rlsysid"].as_str().unwrap()).unwrap();
+    let member1 = &inner["members"][1];
+    for k in 0..count_numbers(member1) {
+        for x in extremes() {
+            let mut m = inner.clone();
+            assert!(set_number(&mut m["members"][1], &mut { k }, &x));
+            let mut h = header.clone();
+            h["__metadata__"]["rlsysid"] = Value::String(m.to_string());
+            if let Err(e) = check_caught(&format!("ensemble: member 1's number #{k} set to {x}"), &join(&h, data)) {
+                problems.push(e);
+            }
+        }
+    }
+    assert_none(problems);
+}

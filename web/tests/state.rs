@@ -58,7 +58,12 @@ fn opens_on_bundled_content_with_both_panels_computed() {
     assert!(!p.models.is_empty());
     if rlsysid_web::bundled::SAC.unwrap().real {
         assert_eq!(p.models[0].kind, ModelKind::Sac, "SAC comes first");
-        assert_eq!(p.models.len(), 2, "SAC and SL");
+        let ensemble = usize::from(rlsysid_web::bundled::ENSEMBLE.is_some());
+        assert_eq!(
+            p.models.len(),
+            2 + ensemble,
+            "SAC and SL (and the ensemble when bundled)"
+        );
     }
     assert_eq!([p.panels[0].horizon, p.panels[1].horizon], [50, 500]);
     assert!(p.is_running());
@@ -271,8 +276,14 @@ fn every_panel_has_hold_and_each_models_skill() {
         assert!(pa.hold().is_some(), "h = {}: hold is computed", pa.horizon);
         for r in &pa.runs {
             let model = &p.models.iter().find(|m| m.label == r.label).unwrap().model;
-            let want =
-                trivial_rollout(TrivialPredictor::Hold, &model.meta, ep, pa.horizon, &Default::default()).unwrap();
+            let want = trivial_rollout(
+                TrivialPredictor::Hold,
+                model.meta(),
+                ep,
+                pa.horizon,
+                &Default::default(),
+            )
+            .unwrap();
             let hold = r.hold.as_deref().expect("hold beside every finished run");
             assert_eq!(
                 hold, &want,

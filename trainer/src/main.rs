@@ -24,6 +24,17 @@ enum Command {
     Train(Box<cmd::train::Args>),
     /// Evaluate models over rollout lengths h: tables (JSON, CSV, Markdown) and plots.
     Eval(cmd::eval::Args),
+    /// Combine models of one system into an ensemble file (its spread is eval's band).
+    ///
+    /// The members must be models of the same system (env, variables, dt) with the same
+    /// scalers: train them on the same data with different seeds (`rlsysid train --seed K`).
+    /// Windows, sizes and learners may differ. `rlsysid eval --model ENS.safetensors` scores
+    /// the members' mean and reports how well their spread (a band per row and position)
+    /// covers the truth. A mismatch is refused with a one-line reason and nothing written.
+    ///
+    /// Example: rlsysid ensemble --out ens.safetensors runs/m0/model.safetensors
+    /// runs/m1/model.safetensors
+    Ensemble(cmd::ensemble::Args),
     /// Draw a run's training curves (DIR/curves.png) from its metrics.jsonl.
     Curves(cmd::curves::Args),
 }
@@ -35,6 +46,7 @@ fn main() {
         Command::Export(a) => cmd::export::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Ensemble(a) => cmd::ensemble::run(a),
         Command::Curves(a) => cmd::curves::run(a),
     };
     if let Err(e) = result {

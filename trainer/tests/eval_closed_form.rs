@@ -8,7 +8,7 @@
 
 use std::process::Command;
 
-use rlsysid::eval::{evaluate, EvalOptions, NamedModel, Stats};
+use rlsysid::eval::{evaluate, EvalOptions, NamedModel, Predictor, Stats};
 use rlsysid_core::features::DeltaRange;
 use rlsysid_core::{Actor, EnvKind, Episode, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
 
@@ -86,7 +86,7 @@ fn library_evaluation_matches_hand_rmse() {
     let m = NamedModel {
         label: "const".into(),
         source: "hand".into(),
-        model: model(&s),
+        predictor: Predictor::Model(model(&s)),
     };
     let opts = EvalOptions {
         horizons: vec![4, 5, 20],

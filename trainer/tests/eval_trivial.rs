@@ -12,7 +12,7 @@
 
 use std::process::Command;
 
-use rlsysid::eval::{evaluate, EvalOptions, EvalReport, NamedModel, TRIVIAL};
+use rlsysid::eval::{evaluate, EvalOptions, EvalReport, NamedModel, Predictor, TRIVIAL};
 use rlsysid_core::features::DeltaRange;
 use rlsysid_core::{Actor, EnvKind, Episode, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
 
@@ -82,7 +82,7 @@ fn perfect_model_has_skill_one_and_hold_skill_zero() {
     let named = |label: &str, u, max| NamedModel {
         label: label.into(),
         source: "hand".into(),
-        model: model(&s, u, max),
+        predictor: Predictor::Model(model(&s, u, max)),
     };
     let models = [named("perfect", U, 4.0), named("still", [0.0; 6], 4.0)];
     let opts = EvalOptions {
@@ -128,12 +128,12 @@ fn skill_compares_with_hold_in_the_models_own_scaling() {
         NamedModel {
             label: "still".into(),
             source: "hand".into(),
-            model: model(&s, [0.0; 6], 4.0),
+            predictor: Predictor::Model(model(&s, [0.0; 6], 4.0)),
         },
         NamedModel {
             label: "wide".into(),
             source: "hand".into(),
-            model: model(&s, [0.0; 6], 8.0),
+            predictor: Predictor::Model(model(&s, [0.0; 6], 8.0)),
         },
     ];
     let opts = EvalOptions {
@@ -163,7 +163,7 @@ fn a_model_label_that_a_trivial_row_uses_is_refused() {
     let m = NamedModel {
         label: "hold".into(),
         source: "hand".into(),
-        model: model(&s, U, 4.0),
+        predictor: Predictor::Model(model(&s, U, 4.0)),
     };
     let e = evaluate(std::slice::from_ref(&m), &s, &EvalOptions::default(), || {}).unwrap_err();
     assert!(e.to_string().contains("--label"), "{e}");

@@ -4,6 +4,12 @@
 //! predictors `hold` and `constvel` are always evaluated beside the models (they cost a
 //! fraction of one model's rollouts), and every model gets its skill against hold.
 //!
+//! A `--model` may be an ensemble file (`rlsysid ensemble`): it is scored by its members'
+//! mean and its members' spread is its band. A SAC model with critics (`--critics`, or the
+//! `critics.safetensors` beside a run's `model.safetensors`) gets the critics' predicted
+//! error as its band. Every band's calibration goes into `eval.json` (each entry's
+//! `calibration`), `calibration.csv`, a section of `eval.md` and `reliability.png`.
+//!
 //! All models are read and checked against the data before anything is computed, and all
 //! outputs are rendered in memory before the first is written: a mismatched model, bad
 //! data or a failed plot exits non-zero with nothing written.
@@ -13,9 +19,11 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::eval::{
-    check_model, default_labels, evaluate, paper_horizons, render, write_files, EvalOptions, NamedModel,
+    check_predictor, default_labels, evaluate, paper_horizons, render, write_files, Critics, EvalOptions, NamedModel,
+    Predictor,
 };
-use rlsysid_core::{st, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
+use rlsysid::learn::run_dir::CRITICS_FILE;
+use rlsysid_core::{st, Ensemble, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
 
 use super::info::parse_env;
 
@@ -28,9 +36,18 @@ pub const MAX_FILE_BYTES: u64 = 1 << 30;
 /// Arguments of `rlsysid eval`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Model files (`model.safetensors` of a run, or a shipped model).
+    /// Model files (`model.safetensors` of a run, a shipped model, or an ensemble file
+    /// made by `rlsysid ensemble`, scored by its members' mean with their spread as band).
     #[arg(long, required = true, num_args = 1..)]
     pub model: Vec<PathBuf>,
+    /// SAC critics (`critics.safetensors`), one per --model in order, `-` for none: their
+    /// predicted error becomes the model's band. Default: a SAC run's `model.safetensors`
+    /// uses the `critics.safetensors` beside it, if there is one.
+    #[arg(long, num_args = 1..)]
+    pub critics: Vec<PathBuf>,
+    /// Do not look for critics beside the models (no critic band unless --critics).
+    #[arg(long)]
+    pub no_critics: bool,
     /// Names for the models in tables and plots, comma-separated (default: file stems, or
     /// the run directory's name for `model.safetensors`).
     #[arg(long, value_delimiter = ',')]
@@ -141,25 +158,74 @@ fn labels(a: &Args) -> anyhow::Result<Vec<String>> {
     Ok(a.label.clone())
 }
 
+/// The critics file of model `i` (read from `path`), if any: `--critics`' entry (`-` for
+/// none), else, unless `--no-critics`, the run folder's `critics.safetensors` beside a SAC
+/// model's `model.safetensors`.
+fn critics_path(a: &Args, i: usize, path: &std::path::Path, model: &ForwardModel) -> Option<PathBuf> {
+    if !a.critics.is_empty() {
+        let c = &a.critics[i];
+        return (c.as_os_str() != "-").then(|| c.clone());
+    }
+    if a.no_critics || model.meta.algorithm != "sac" || path.file_name().is_none_or(|n| n != "model.safetensors") {
+        return None;
+    }
+    let beside = path.with_file_name(CRITICS_FILE);
+    beside.is_file().then_some(beside)
+}
+
+/// Reads model `i` (`path`): an ensemble file, or a model with or without critics.
+fn read_predictor(a: &Args, i: usize, path: &std::path::Path) -> anyhow::Result<Predictor> {
+    let bytes = st::read_file(path, "model file", MAX_FILE_BYTES)?;
+    if Ensemble::is_ensemble_file(&bytes) {
+        if a.critics.get(i).is_some_and(|c| c.as_os_str() != "-") {
+            bail!(
+                "--critics {} is given for {}, an ensemble file; give `-` for it",
+                a.critics[i].display(),
+                path.display()
+            );
+        }
+        let e = Ensemble::from_bytes(&bytes).with_context(|| format!("reading {}", path.display()))?;
+        return Ok(Predictor::Ensemble(e));
+    }
+    let model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading {}", path.display()))?;
+    Ok(match critics_path(a, i, path, &model) {
+        Some(cp) => {
+            let cb = st::read_file(&cp, "critics file", MAX_FILE_BYTES)?;
+            let critics = Critics::from_bytes(&cb, &cp, &model)
+                .with_context(|| format!("reading {} for {}", cp.display(), path.display()))?;
+            Predictor::WithCritics {
+                model,
+                critics: Box::new(critics),
+            }
+        }
+        None => Predictor::Model(model),
+    })
+}
+
 /// Runs the command. Every flag is checked, then the model files read, before the data is
 /// loaded and long before anything is written.
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let horizons = horizons(a)?;
     let labels = labels(a)?;
+    if !a.critics.is_empty() && a.critics.len() != a.model.len() {
+        bail!(
+            "{} --critics for {} models; give one per model, `-` for none",
+            a.critics.len(),
+            a.model.len()
+        );
+    }
     let mut read = Vec::with_capacity(a.model.len());
-    for p in &a.model {
-        let bytes = st::read_file(p, "model file", MAX_FILE_BYTES)?;
-        let model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading {}", p.display()))?;
-        read.push(model);
+    for (i, p) in a.model.iter().enumerate() {
+        read.push(read_predictor(a, i, p)?);
     }
     let set = load_data(a)?;
     let mut models = Vec::with_capacity(a.model.len());
-    for ((p, label), model) in a.model.iter().zip(labels).zip(read) {
-        check_model(&label, &model, &set).with_context(|| format!("{}", p.display()))?;
+    for ((p, label), predictor) in a.model.iter().zip(labels).zip(read) {
+        check_predictor(&label, &predictor, &set).with_context(|| format!("{}", p.display()))?;
         models.push(NamedModel {
             label,
             source: p.display().to_string(),
-            model,
+            predictor,
         });
     }
     let opts = EvalOptions {
@@ -224,6 +290,28 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             trivial.join(", "),
             skills.join(", ")
         );
+        for m in &models {
+            let Some(c) = report.entry(&m.label, h).and_then(|e| e.calibration.as_ref()) else {
+                continue;
+            };
+            let cov: Vec<String> = c
+                .nominal
+                .levels
+                .iter()
+                .zip(&c.nominal.coverage)
+                .map(|(l, v)| format!("{:.0} % band {v:.3}", l * 100.0))
+                .collect();
+            println!(
+                "          {} ({}): coverage {} ({}), error correlation {}",
+                m.label,
+                c.source.name(),
+                cov.join(", "),
+                if c.nominal.honest { "honest" } else { "not honest" },
+                c.nominal
+                    .error_correlation
+                    .map_or_else(|| "–".to_string(), |r| format!("{r:.3}"))
+            );
+        }
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! One module per subcommand: its arguments and its `run`.
 
 pub mod curves;
+pub mod ensemble;
 pub mod eval;
 pub mod export;
 pub mod info;

@@ -1,7 +1,8 @@
 //! Rollout-horizon evaluation of forward models (docs/method.md §4, paper §4.1 "Rollout size
 //! evaluation"): every model is rolled out over whole episodes with the core's
-//! [`rollout`] (the same engine and metrics as the browser playground, so the numbers
-//! agree), for each rollout length h, and the per-episode results are summarised.
+//! [`rollout`](rlsysid_core::rollout()) (the same engine and metrics as the browser
+//! playground, so the numbers agree), for each rollout length h, and the per-episode
+//! results are summarised.
 //!
 //! Definitions (all over the model's scaled targets, rows 1..T of each episode):
 //! - **RMSE** of an episode: [`Rollout::rmse`](rlsysid_core::Rollout); the table's RMSE is
@@ -21,19 +22,29 @@
 //!   metric code) and reported in [`EvalReport::trivial`], beside the models' entries.
 //! - **Skill** of an entry at h: 1 − RMSE/RMSE_hold, both means over episodes, so 0 is
 //!   "no better than nothing moves" and 1 is perfect ([`skill`]).
+//! - **Predictors** ([`Predictor`]): a model, a SAC model with its critics, or an ensemble
+//!   (scored by its members' mean). The last two give a band, whose calibration at every h
+//!   is in the entry's `calibration` ([`BandCalibration`]; docs/method.md §4.1–4.2).
 //!
 //! [`check_model`] refuses a model that cannot run on the data (different system,
 //! variables, dt, dimensions or input features) with a message naming the mismatch.
 
+pub mod calibration;
+pub mod critic;
 pub mod curves;
 pub mod plot;
+pub mod predictor;
 pub mod report;
 
 use anyhow::bail;
 use rlsysid_core::{
-    rollout, trivial_rollout, Episode, EpisodeSet, ForwardModel, ModelMeta, Rollout, SimilarityConfig, TrivialPredictor,
+    trivial_rollout, Episode, EpisodeSet, ForwardModel, ModelMeta, Rollout, SimilarityConfig, TrivialPredictor,
 };
 use serde::{Deserialize, Serialize};
+
+pub use calibration::{BandAcc, BandCalibration, Reliability};
+pub use critic::Critics;
+pub use predictor::{Band, BandSource, PredictedRollout, Predictor};
 
 /// The paper's rollout lengths: 50, 100, 200, 300, …, 1000.
 pub fn paper_horizons() -> Vec<usize> {
@@ -88,13 +99,13 @@ impl Stats {
     }
 }
 
-/// A model to evaluate and the name it goes by in tables and plots.
+/// A predictor to evaluate and the name it goes by in tables and plots.
 #[derive(Clone, Debug)]
 pub struct NamedModel {
     pub label: String,
     /// Where it was read from (free text).
     pub source: String,
-    pub model: ForwardModel,
+    pub predictor: Predictor,
 }
 
 /// What to evaluate.
@@ -165,6 +176,9 @@ pub struct EvalEntry {
     /// For a trivial predictor: the model whose scalers it is measured with.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scaled_as: Option<String>,
+    /// For a predictor with a band: how well the band covers the truth at this h.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<BandCalibration>,
     pub per_episode: Vec<EpisodeResult>,
 }
 
@@ -192,9 +206,20 @@ pub struct ModelInfo {
     pub label: String,
     pub source: String,
     pub algorithm: String,
+    /// Member 0's for an ensemble.
     pub window: usize,
     pub hidden: Vec<usize>,
+    /// All members' for an ensemble.
     pub parameters: usize,
+    /// An ensemble's number of members.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub members: Option<usize>,
+    /// Where its band comes from, if it has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band: Option<BandSource>,
+    /// How the band is made (the critic's γ and entropy bonus and where they come from).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band_note: Option<String>,
 }
 
 /// Everything `eval.json` holds.
@@ -253,11 +278,11 @@ fn scalings(models: &[NamedModel]) -> Vec<Scaling<'_>> {
     for m in models {
         match out
             .iter_mut()
-            .find(|g| g.meta.scalers.qpos == m.model.meta.scalers.qpos)
+            .find(|g| g.meta.scalers.qpos == m.predictor.meta().scalers.qpos)
         {
             Some(g) => g.members.push(&m.label),
             None => out.push(Scaling {
-                meta: &m.model.meta,
+                meta: m.predictor.meta(),
                 first: &m.label,
                 members: vec![&m.label],
             }),
@@ -308,6 +333,19 @@ pub fn check_model(label: &str, model: &ForwardModel, set: &EpisodeSet) -> anyho
     Ok(())
 }
 
+/// [`check_model`] for every model a predictor runs (an ensemble's members named by index).
+pub fn check_predictor(label: &str, p: &Predictor, set: &EpisodeSet) -> anyhow::Result<()> {
+    match p {
+        Predictor::Ensemble(e) => {
+            for (k, m) in e.members.iter().enumerate() {
+                check_model(&format!("{label} (member {k})"), m, set)?;
+            }
+            Ok(())
+        }
+        Predictor::Model(m) | Predictor::WithCritics { model: m, .. } => check_model(label, m, set),
+    }
+}
+
 /// Unique labels for model files: the file stem, or the folder's name for a run
 /// directory's `model.safetensors`; repeats get `-2`, `-3`, ….
 pub fn default_labels(paths: &[std::path::PathBuf]) -> Vec<String> {
@@ -352,7 +390,7 @@ pub fn evaluate(
         bail!("the horizons must be a non-empty list of positive lengths");
     }
     for m in models {
-        check_model(&m.label, &m.model, set)?;
+        check_predictor(&m.label, &m.predictor, set)?;
         if opts.trivial
             && TrivialPredictor::ALL
                 .iter()
@@ -368,12 +406,18 @@ pub fn evaluate(
     for m in models {
         for &h in &opts.horizons {
             let mut per = Vec::with_capacity(set.episodes.len());
+            let mut band = m.predictor.band_source().map(BandAcc::new);
             for e in &set.episodes {
-                let r = rollout(&m.model, e, h, &opts.similarity)?;
-                per.push(episode_result(e, &r));
+                let p = m.predictor.rollout(e, h, &opts.similarity)?;
+                per.push(episode_result(e, &p.rollout));
+                if let (Some(acc), Some(b)) = (band.as_mut(), &p.band) {
+                    acc.add(m.predictor.meta(), e, &p.rollout, b)?;
+                }
                 tick();
             }
-            entries.push(summarise(&m.label, &m.model.meta.algorithm, h, &set.qpos_names, per));
+            let mut entry = summarise(&m.label, &m.predictor.algorithm(), h, &set.qpos_names, per);
+            entry.calibration = band.map(|b| b.finish());
+            entries.push(entry);
         }
     }
     let mut trivial = Vec::new();
@@ -424,10 +468,19 @@ pub fn evaluate(
             .map(|m| ModelInfo {
                 label: m.label.clone(),
                 source: m.source.clone(),
-                algorithm: m.model.meta.algorithm.clone(),
-                window: m.model.meta.window,
-                hidden: m.model.meta.network.hidden.clone(),
-                parameters: m.model.meta.network.num_params(),
+                algorithm: m.predictor.algorithm(),
+                window: m.predictor.meta().window,
+                hidden: m.predictor.meta().network.hidden.clone(),
+                parameters: m.predictor.parameters(),
+                members: match &m.predictor {
+                    Predictor::Ensemble(e) => Some(e.len()),
+                    _ => None,
+                },
+                band: m.predictor.band_source(),
+                band_note: match &m.predictor {
+                    Predictor::WithCritics { critics, .. } => Some(critics.note.clone()),
+                    _ => None,
+                },
             })
             .collect(),
         entries,
@@ -481,6 +534,7 @@ fn summarise(model: &str, algorithm: &str, h: usize, names: &[String], per: Vec<
         hold_rmse: None,
         skill: None,
         scaled_as: None,
+        calibration: None,
         per_episode: per,
     }
 }
@@ -490,21 +544,24 @@ pub fn plot_episode(set: &EpisodeSet) -> Option<&Episode> {
     set.episodes.iter().rev().max_by_key(|e| e.len())
 }
 
-/// The rollouts of every model on `ep` at horizon `h`, for the trajectory plots.
+/// The rollouts (and bands) of every predictor on `ep` at horizon `h`, for the trajectory
+/// plots.
 pub fn trajectories(
     models: &[NamedModel],
     ep: &Episode,
     h: usize,
     sim: &SimilarityConfig,
-) -> anyhow::Result<Vec<Rollout>> {
-    models.iter().map(|m| Ok(rollout(&m.model, ep, h, sim)?)).collect()
+) -> anyhow::Result<Vec<PredictedRollout>> {
+    models.iter().map(|m| m.predictor.rollout(ep, h, sim)).collect()
 }
 
 /// Horizons of the two trajectory plots (paper figures "rollouts of 50 and 500 steps").
 pub const TRAJECTORY_HORIZONS: [usize; 2] = [50, 500];
 
 /// Every output file of an evaluation, rendered in memory: `eval.json`, `eval.csv`,
-/// `eval.md`, `error_vs_h.png`, `trajectories_h50.png`, `trajectories_h500.png`.
+/// `eval.md`, `error_vs_h.png`, `trajectories_h50.png`, `trajectories_h500.png`, and where
+/// a predictor has a band, `calibration.csv` and `reliability.png` (the calibration table
+/// is also a section of `eval.md`).
 pub fn render(
     report: &EvalReport,
     models: &[NamedModel],
@@ -517,6 +574,13 @@ pub fn render(
         ("eval.md".to_string(), report::markdown(report).into_bytes()),
         ("error_vs_h.png".to_string(), plot::error_vs_h(report)?),
     ];
+    if report.entries.iter().any(|e| e.calibration.is_some()) {
+        files.push((
+            "calibration.csv".to_string(),
+            report::calibration_csv(report).into_bytes(),
+        ));
+        files.push(("reliability.png".to_string(), plot::reliability(report)?));
+    }
     let ep = plot_episode(set).ok_or_else(|| anyhow::anyhow!("no episode to plot"))?;
     for h in TRAJECTORY_HORIZONS {
         let rs = trajectories(models, ep, h, &opts.similarity)?;

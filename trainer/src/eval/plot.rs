@@ -11,9 +11,10 @@ use anyhow::anyhow;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
-use rlsysid_core::{Episode, Rollout};
+use rlsysid_core::calibration::z_for;
+use rlsysid_core::Episode;
 
-use super::{EvalReport, NamedModel};
+use super::{EvalReport, NamedModel, PredictedRollout};
 
 static FONT: &[u8] = include_bytes!("fonts/DejaVuSansMono.ttf");
 static REGISTER: Once = Once::new();
@@ -189,17 +190,23 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
     encode_png(&buf, w, h)
 }
 
+/// The nominal level of the band drawn around a prediction in the trajectory plots.
+pub const TRAJECTORY_BAND_LEVEL: f64 = 0.9;
+
 /// True (black) and predicted (one colour per model) positions of every target variable
 /// of `ep` at horizon `h`; grey vertical lines and dots on the truth mark the rows where
-/// each rollout restarts from the truth. The y range of each panel is the true range widened
-/// by at most one true span on each side (predictions beyond are clipped).
+/// each rollout restarts from the truth. A predictor with a band gets its 90 % band
+/// (± z_0.9·σ) shaded in its colour. The y range of each panel is the true range widened
+/// by at most one true span on each side (predictions and bands beyond are clipped).
 pub fn trajectories(
     models: &[NamedModel],
     ep: &Episode,
-    rollouts: &[Rollout],
+    predicted: &[PredictedRollout],
     names: &[String],
     h: usize,
 ) -> anyhow::Result<Vec<u8>> {
+    let rollouts: Vec<&rlsysid_core::Rollout> = predicted.iter().map(|p| &p.rollout).collect();
+    let z = z_for(TRAJECTORY_BAND_LEVEL);
     font();
     let nq = ep.nq;
     let panel = 190u32;
@@ -208,13 +215,15 @@ pub fn trajectories(
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, ht)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
+        let banded = predicted.iter().any(|p| p.band.is_some());
         let title = format!(
-            "episode {} ({} rows), rollouts of h = {h}: true (black) vs {} (y clipped at ±1 true span)",
+            "episode {} ({} rows), h = {h}: true (black) vs {}{} (y clipped at ±1 true span)",
             ep.name,
             ep.len(),
-            models.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", ")
+            models.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", "),
+            if banded { "; shaded: 90 % band" } else { "" }
         );
-        let root = root.titled(&title, (FONT_NAME, 20)).map_err(err)?;
+        let root = root.titled(&title, (FONT_NAME, 17)).map_err(err)?;
         let panels = root.split_evenly((nq, 1));
         let t = ep.len();
         let resets: &[usize] = rollouts.first().map(|r| r.resets.as_slice()).unwrap_or(&[]);
@@ -226,7 +235,7 @@ pub fn trajectories(
             // they are clipped, so that a diverging model does not flatten the truth
             let span = (t_hi - t_lo).max(1e-3);
             let (mut lo, mut hi) = (t_lo, t_hi);
-            for r in rollouts {
+            for r in &rollouts {
                 for row in 0..t {
                     let v = r.qpos[row * nq + j] as f64;
                     if v.is_finite() {
@@ -267,6 +276,30 @@ pub fn trajectories(
                     BLACK.stroke_width(2),
                 ))
                 .map_err(err)?;
+            let clip = |v: f64| v.clamp(lo, hi);
+            for (k, p) in predicted.iter().enumerate() {
+                let Some(band) = &p.band else { continue };
+                let c = colour(k);
+                let r = &p.rollout;
+                let mut starts = r.resets.clone();
+                starts.push(t - 1);
+                for s in starts.windows(2) {
+                    let (a, b) = (s[0], s[1]);
+                    let at = |row: usize| {
+                        let (v, sd) = if row == a {
+                            (truth[a], 0.0)
+                        } else {
+                            (r.qpos[row * nq + j] as f64, band.sigma[row * nq + j] as f64)
+                        };
+                        (v - z * sd, v + z * sd)
+                    };
+                    let mut poly: Vec<(f64, f64)> = (a..=b).map(|row| (row as f64, clip(at(row).1))).collect();
+                    poly.extend((a..=b).rev().map(|row| (row as f64, clip(at(row).0))));
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2))))
+                        .map_err(err)?;
+                }
+            }
             for (k, r) in rollouts.iter().enumerate() {
                 let c = colour(k);
                 // one line per rollout segment, so the jump back to the truth is not drawn
@@ -317,7 +350,7 @@ pub fn trajectories(
                             c.stroke_width(2),
                         )))
                         .map_err(err)?
-                        .label(format!("{} ({})", m.label, m.model.meta.algorithm))
+                        .label(format!("{} ({})", m.label, m.predictor.algorithm()))
                         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
                 }
                 chart
@@ -333,4 +366,96 @@ pub fn trajectories(
         root.present().map_err(err)?;
     }
     encode_png(&buf, w, ht)
+}
+
+/// `c` blended towards white by `f` ∈ [0, 1] (0: `c` itself), to tell a predictor's
+/// horizons apart while keeping its colour.
+fn lighter(c: RGBColor, f: f64) -> RGBColor {
+    let m = |x: u8| (x as f64 + (255.0 - x as f64) * f).round() as u8;
+    RGBColor(m(c.0), m(c.1), m(c.2))
+}
+
+/// Reliability diagram: the observed coverage of each predictor's central band against
+/// its nominal level (10 %, …, 90 %), one line per predictor (its colour in the other
+/// plots) and horizon (lighter for longer h), and the dashed diagonal where an honest band
+/// lies; the grey area is ±10 points around it, the tolerance of "honest". A line below
+/// the diagonal is a band too narrow (overconfident), above it too wide.
+pub fn reliability(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
+    font();
+    let (w, h) = (900u32, 760u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("{}: band coverage vs nominal level (reliability)", r.env),
+                (FONT_NAME, 22),
+            )
+            .margin(14)
+            .x_label_area_size(46)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0f64..1f64, 0f64..1f64)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("nominal level of the central band")
+            .y_desc("observed coverage (fraction of true points inside)")
+            .x_label_formatter(&|v| format!("{v:.1}"))
+            .y_label_formatter(&|v| format!("{v:.1}"))
+            .label_style((FONT_NAME, 15))
+            .draw()
+            .map_err(err)?;
+        let tol = super::calibration::HONEST_TOLERANCE;
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                vec![(0.0, 0.0), (1.0 - tol, 1.0), (1.0, 1.0), (1.0, 1.0 - tol), (tol, 0.0)],
+                RGBColor(120, 120, 120).mix(0.12),
+            )))
+            .map_err(err)?;
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(0.0, 0.0), (1.0, 1.0)],
+                10,
+                6,
+                BLACK.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("honest (coverage = level; grey ±10 points)")
+            .legend(|(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, BLACK.stroke_width(2)));
+        let steps = r.horizons.len().saturating_sub(1).max(1) as f64;
+        for (k, m) in r.models.iter().enumerate() {
+            for (i, &hz) in r.horizons.iter().enumerate() {
+                let Some(cal) = r.entry(&m.label, hz).and_then(|e| e.calibration.as_ref()) else {
+                    continue;
+                };
+                let c = lighter(colour(k), 0.65 * i as f64 / steps);
+                let pts: Vec<(f64, f64)> = cal
+                    .reliability
+                    .levels
+                    .iter()
+                    .copied()
+                    .zip(cal.reliability.coverage.iter().copied())
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(3)))
+                    .map_err(err)?
+                    .label(format!("{} ({}), h = {hz}", m.label, cal.source.name()))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+                chart
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                    .map_err(err)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT_NAME, 15))
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    encode_png(&buf, w, h)
 }

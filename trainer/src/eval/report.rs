@@ -1,6 +1,8 @@
 //! The text outputs of an evaluation: `eval.csv` (one row per model × horizon, then one
 //! per trivial predictor × horizon, every number) and `eval.md` (Markdown tables for
 //! people and for the docs). Trivial predictors' rows have the algorithm `trivial`.
+//! Where a predictor has a band: `calibration.csv` (one row per predictor × horizon) and a
+//! calibration section at the end of `eval.md`.
 
 use std::fmt::Write;
 
@@ -183,6 +185,7 @@ pub fn markdown(r: &EvalReport) -> String {
             skill_cell(e)
         );
     }
+    calibration_markdown(&mut s, r);
     let _ = writeln!(s, "\n## RMSE per variable (mean over episodes)\n");
     let _ = write!(s, "| model | h |");
     for n in &r.target_names {
@@ -214,4 +217,107 @@ fn skill_cell(e: &EvalEntry) -> String {
 /// True for hold's row name (`hold`, or `hold@<model>` when the models' scalings differ).
 fn is_hold(name: &str) -> bool {
     name.split('@').next() == Some(TrivialPredictor::Hold.name())
+}
+
+/// A number or `–`.
+fn or_dash(x: Option<f64>, digits: usize) -> String {
+    x.map_or_else(|| "–".into(), |v| format!("{v:.digits$}"))
+}
+
+/// The calibration section of `eval.md` (nothing when no predictor has a band): per
+/// predictor and h, the coverage of the 50 % and 90 % bands, honest or not, the error
+/// correlation over segments and the mean predicted over the mean actual error.
+fn calibration_markdown(s: &mut String, r: &EvalReport) {
+    let rows: Vec<&EvalEntry> = r.entries.iter().filter(|e| e.calibration.is_some()).collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "\n## Calibration of the bands\n");
+    let _ = writeln!(
+        s,
+        "The band at level p is the prediction ± z_p·σ per row and position (z_0.5 = 0.674, z_0.9 = 1.645); coverage is the fraction of true points inside, over rows 1 … T − 1 of every episode. A band is honest when both coverages are within ±10 points of nominal. Error corr. is the Pearson correlation over rollout segments between the predicted error (RMS of σ, scaled) and the actual error (RMS of truth − prediction, scaled); pred./actual is the ratio of their means (below 1: the band is too narrow).\n"
+    );
+    s.push_str("| model | band | h | coverage 50 % | coverage 90 % | honest | error corr. | pred. / actual error | predicted error mean ± std | actual error mean ± std | return-spread corr. | segments |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for e in rows {
+        let Some(c) = &e.calibration else { continue };
+        let cov = |level: f64| {
+            c.nominal
+                .levels
+                .iter()
+                .position(|&l| (l - level).abs() < 1e-9)
+                .map(|k| c.nominal.coverage[k])
+        };
+        let ratio = (c.mean_actual_error > 0.0).then(|| c.mean_predicted_error / c.mean_actual_error);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.4} ± {:.4} | {:.4} ± {:.4} | {} | {} |",
+            cell(&e.model),
+            c.source.name(),
+            e.horizon,
+            or_dash(cov(0.5), 3),
+            or_dash(cov(0.9), 3),
+            if c.nominal.honest { "yes" } else { "no" },
+            or_dash(c.nominal.error_correlation, 3),
+            or_dash(ratio, 3),
+            c.mean_predicted_error,
+            c.predicted_error_std,
+            c.mean_actual_error,
+            c.actual_error_std,
+            or_dash(c.return_spread_correlation, 3),
+            c.nominal.segments
+        );
+    }
+}
+
+/// `calibration.csv`: one row per predictor with a band × horizon: the coverage at each
+/// nominal level (`coverage_0.5`, `coverage_0.9`), `honest`, the error correlation, the mean
+/// predicted and actual errors and their stds over segments, the critic's return-spread correlation (empty otherwise),
+/// and the reliability curve (`reliability_0.1` … `reliability_0.9`).
+pub fn calibration_csv(r: &EvalReport) -> String {
+    let rows: Vec<&EvalEntry> = r.entries.iter().filter(|e| e.calibration.is_some()).collect();
+    let Some(first) = rows.first().and_then(|e| e.calibration.as_ref()) else {
+        return String::new();
+    };
+    let mut s = String::from("model,algorithm,band,horizon,episodes,segments,points");
+    for l in &first.nominal.levels {
+        let _ = write!(s, ",coverage_{l}");
+    }
+    s.push_str(",honest,error_correlation,mean_predicted_error,mean_actual_error,predicted_error_std,actual_error_std,return_spread_correlation");
+    for l in &first.reliability.levels {
+        let _ = write!(s, ",reliability_{l}");
+    }
+    s.push('\n');
+    for e in rows {
+        let Some(c) = &e.calibration else { continue };
+        let _ = write!(
+            s,
+            "{},{},{},{},{},{},{}",
+            quote(&e.model),
+            quote(&e.algorithm),
+            quote(c.source.name()),
+            e.horizon,
+            e.episodes,
+            c.nominal.segments,
+            c.nominal.points
+        );
+        for v in &c.nominal.coverage {
+            let _ = write!(s, ",{v}");
+        }
+        let _ = write!(
+            s,
+            ",{},{},{},{},{},{},{}",
+            c.nominal.honest,
+            opt(c.nominal.error_correlation),
+            c.mean_predicted_error,
+            c.mean_actual_error,
+            c.predicted_error_std,
+            c.actual_error_std,
+            opt(c.return_spread_correlation)
+        );
+        for v in &c.reliability.coverage {
+            let _ = write!(s, ",{v}");
+        }
+        s.push('\n');
+    }
+    s
 }

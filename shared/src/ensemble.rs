@@ -8,9 +8,17 @@
 //! what a band at step k must cover; averaging every step would shrink it to the one-step
 //! disagreement. Why the members must share scalers: their predictions are averaged and
 //! scored, and their spread measured ([`crate::calibration`]), in one scaled space.
+//!
+//! Why a spread scale: members that differ only in their seeds share data, scalers and
+//! recipe, so they disagree less than they err. The shipped Hopper ensemble's raw spread is
+//! 0.41–0.53 of its error at every h (coverage 0.24 / 0.52 at nominal 50 % / 90 %,
+//! docs/uncertainty.md); one factor `spread_scale` fitted on held-out episodes
+//! ([`Ensemble::fit_spread_scale`], variance scaling) widens the band while keeping its
+//! shape, which the error correlation (0.48–0.76) says is worth keeping.
 
 use serde::{Deserialize, Serialize};
 
+use crate::calibration::{Calibration, CalibrationAcc, RELIABILITY_LEVELS};
 use crate::episode::Episode;
 use crate::error::{CoreError, Result};
 use crate::metrics::SimilarityConfig;
@@ -26,12 +34,23 @@ pub const ENSEMBLE_FORMAT_VERSION: u32 = 1;
 /// file allocates and rolls out; PETS uses 5 to 7.
 pub const MAX_MEMBERS: usize = 64;
 
+/// Where [`Ensemble::fit_spread_scale`] looks for the scale: 1/16 … 64. Why these bounds: a
+/// band 16× too wide or 64× too narrow says the spread does not measure the error, and a
+/// scale at a bound is refused rather than stored (64 rather than 16 above because seed
+/// ensembles err on the narrow side: ≈ 2× on Hopper).
+pub const SPREAD_SCALE_RANGE: (f32, f32) = (1.0 / 16.0, 64.0);
+
 /// A PETS-style ensemble: models of one system (same variables, dt, scalers), each rolled
 /// out on its own trajectory (TS-inf); prediction = mean of the members' reported positions,
-/// uncertainty = their spread.
+/// uncertainty = their spread × `spread_scale`.
 #[derive(Clone, Debug)]
 pub struct Ensemble {
     pub members: Vec<ForwardModel>,
+    /// The factor [`rollout`](Self::rollout) multiplies the members' population standard
+    /// deviation by to give [`EnsembleRollout::spread`]: 1 (the raw spread) unless fitted
+    /// on held-out episodes ([`fit_spread_scale`](Self::fit_spread_scale)). Finite and > 0;
+    /// [`to_bytes`](Self::to_bytes) and [`rollout`](Self::rollout) refuse anything else.
+    pub spread_scale: f32,
 }
 
 /// The metadata of an ensemble file, under `__metadata__["rlsysid"]`.
@@ -39,7 +58,26 @@ pub struct Ensemble {
 struct EnsembleMetaOut<'a> {
     format_version: u32,
     kind: &'static str,
+    /// Written only when it is not 1, so that an uncalibrated ensemble's file is the one
+    /// earlier builds wrote, byte for byte.
+    #[serde(skip_serializing_if = "is_one")]
+    spread_scale: f32,
     members: Vec<&'a ModelMeta>,
+}
+
+fn is_one(s: &f32) -> bool {
+    *s == 1.0
+}
+
+/// Refuses a spread scale that is not a finite number > 0, in one line.
+fn check_scale(s: f32) -> Result<()> {
+    if s.is_finite() && s > 0.0 {
+        Ok(())
+    } else {
+        Err(CoreError::Invalid(format!(
+            "an ensemble's spread_scale must be finite and > 0, got {s}"
+        )))
+    }
 }
 
 /// What is read of any file's metadata first: its kind says how to read the rest.
@@ -55,6 +93,20 @@ struct Header {
 #[derive(Deserialize)]
 struct EnsembleMetaIn {
     members: Vec<serde_json::Value>,
+}
+
+/// The optional `spread_scale` of an ensemble file's metadata: absent in files written
+/// before calibration (read as 1); read from the raw JSON so that `null` (what a NaN
+/// serialises to), a string, 0, a negative number or one beyond f32 is refused, with the value.
+fn read_scale(meta_json: &str) -> std::result::Result<f32, String> {
+    let v: serde_json::Value = serde_json::from_str(meta_json).map_err(|e| e.to_string())?;
+    match v.get("spread_scale") {
+        None => Ok(1.0),
+        Some(x) => match x.as_f64().map(|f| f as f32) {
+            Some(s) if s.is_finite() && s > 0.0 => Ok(s),
+            _ => Err(format!("spread_scale must be a finite number > 0, got {x}")),
+        },
+    }
 }
 
 /// Checks what every ensemble must hold: 1 to [`MAX_MEMBERS`] members, all of member 0's
@@ -101,7 +153,17 @@ impl Ensemble {
     /// >= 1 member; members must be of one system (ModelMeta::check_same_system) with equal scalers.
     pub fn new(members: Vec<ForwardModel>) -> Result<Self> {
         check_members(&members)?;
-        Ok(Ensemble { members })
+        Ok(Ensemble {
+            members,
+            spread_scale: 1.0,
+        })
+    }
+
+    /// The same ensemble with its band scaled by `s` (finite, > 0), replacing any earlier scale.
+    pub fn with_spread_scale(mut self, s: f32) -> Result<Self> {
+        check_scale(s)?;
+        self.spread_scale = s;
+        Ok(self)
     }
 
     /// Number of members.
@@ -123,12 +185,15 @@ impl Ensemble {
     }
 
     /// One safetensors file: tensors `member{m}.actor.…` (the model file's names, prefixed),
-    /// metadata under `rlsysid`: {"format_version":1,"kind":"ensemble","members":[ModelMeta, ...]}.
+    /// metadata under `rlsysid`: {"format_version":1,"kind":"ensemble","members":[ModelMeta, ...]},
+    /// plus `"spread_scale": s` when s ≠ 1.
     ///
-    /// The members are checked as [`new`](Self::new) checks them, so that a file is never
+    /// The members and the scale are checked as [`new`](Self::new) and
+    /// [`with_spread_scale`](Self::with_spread_scale) check them, so that a file is never
     /// written that [`from_bytes`](Self::from_bytes) would refuse.
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         check_members(&self.members)?;
+        check_scale(self.spread_scale)?;
         let mut tensors = Tensors::new();
         for (m, member) in self.members.iter().enumerate() {
             let data = member.actor.to_vecs()?;
@@ -139,6 +204,7 @@ impl Ensemble {
         let meta = EnsembleMetaOut {
             format_version: ENSEMBLE_FORMAT_VERSION,
             kind: "ensemble",
+            spread_scale: self.spread_scale,
             members: self.members.iter().map(|m| &m.meta).collect(),
         };
         tensors.to_bytes(serde_json::to_string(&meta)?)
@@ -176,6 +242,7 @@ impl Ensemble {
         if n == 0 || n > MAX_MEMBERS {
             return Err(bad(format!("{n} members; an ensemble has 1 to {MAX_MEMBERS}")));
         }
+        let spread_scale = read_scale(&p.meta_json).map_err(bad)?;
         let mut members = Vec::with_capacity(n);
         for (m, value) in meta.members.into_iter().enumerate() {
             let member_what = format!("{what} member {m}");
@@ -207,7 +274,7 @@ impl Ensemble {
                 });
             }
         }
-        Ensemble::new(members)
+        Ensemble::new(members)?.with_spread_scale(spread_scale)
     }
 
     /// True when `bytes` is an ensemble file (kind "ensemble"), false for anything else (no error).
@@ -222,9 +289,12 @@ impl Ensemble {
     ///
     /// The mean and the spread are taken over the members' *reported* positions (after
     /// each member's hedge, if it has one), per row and position, in f64: the mean of equal
-    /// members is then exactly their value and the spread exactly 0.
+    /// members is then exactly their value and the spread exactly 0. The spread is the
+    /// population standard deviation × [`spread_scale`](Self::spread_scale) (exactly the
+    /// raw one at scale 1).
     pub fn rollout(&self, ep: &Episode, horizon: usize, sim: &SimilarityConfig) -> Result<EnsembleRollout> {
         check_members(&self.members)?;
+        check_scale(self.spread_scale)?;
         let members = self
             .members
             .iter()
@@ -250,7 +320,8 @@ impl Ensemble {
                 *v += d * d;
             }
         }
-        let spread = var.iter().map(|v| (v / n).sqrt() as f32).collect();
+        let scale = self.spread_scale as f64;
+        let spread = var.iter().map(|v| ((v / n).sqrt() * scale) as f32).collect();
         let mean = Rollout::from_predictions(
             self.meta(),
             ep,
@@ -260,7 +331,137 @@ impl Ensemble {
             qpos_mean.iter().map(|&x| x as f32).collect(),
             qvel_mean.iter().map(|&x| x as f32).collect(),
         )?;
-        Ok(EnsembleRollout { mean, spread, members })
+        Ok(EnsembleRollout {
+            mean,
+            spread,
+            spread_scale: self.spread_scale,
+            members,
+        })
+    }
+
+    /// The calibration of the ensemble's band (its current scale), pooled over every
+    /// episode of `episodes` rolled out at every h of `horizons`, at `levels`.
+    pub fn pooled_calibration(
+        &self,
+        episodes: &[Episode],
+        horizons: &[usize],
+        sim: &SimilarityConfig,
+        levels: &[f64],
+    ) -> Result<Calibration> {
+        let mut acc = CalibrationAcc::new(levels);
+        for &h in horizons {
+            for ep in episodes {
+                let r = self.rollout(ep, h, sim)?;
+                acc.add(self.meta(), ep, &r.mean.resets, &r.mean.qpos, &r.spread)?;
+            }
+        }
+        Ok(acc.finish())
+    }
+
+    /// The spread scale s that makes the band honest on `episodes` (which no member should
+    /// have trained on) at `horizons`: the minimiser over s of the mean, over
+    /// [`RELIABILITY_LEVELS`] (10 %, …, 90 %), of (coverage − level)², coverage pooled over
+    /// every (episode, h) with σ = s × the members' population std. The ensemble's own
+    /// scale is ignored (the fit starts from the raw spread).
+    ///
+    /// How: the members are rolled out once per (episode, h); the objective is evaluated
+    /// on a grid of 81 points of log₂ s over [`SPREAD_SCALE_RANGE`] (steps of 2^⅛, 9 %), then
+    /// refined by golden section between the best point's neighbours to 10⁻⁴ in log₂ s.
+    /// Why that is enough: each coverage grows monotonically with s, so the objective has
+    /// one valley (flat only where no point changes sides), and the grid cannot step over
+    /// it. Why all nine levels rather than 50 % and 90 %: one factor cannot fix a shape
+    /// (e.g. tails heavier than Gaussian); the mean over the curve weighs the whole of it.
+    ///
+    /// Refuses no episodes or horizons, episodes not of the ensemble's system, members that
+    /// agree exactly on every counted point (no spread to scale), and a best scale at a
+    /// bound of the range (the spread does not measure the error).
+    pub fn fit_spread_scale(&self, episodes: &[Episode], horizons: &[usize], sim: &SimilarityConfig) -> Result<f32> {
+        if episodes.is_empty() || horizons.is_empty() || horizons.contains(&0) {
+            return Err(CoreError::Invalid(
+                "fitting a spread scale needs at least one episode and positive horizons".into(),
+            ));
+        }
+        let raw = self.clone().with_spread_scale(1.0)?;
+        let mut runs = Vec::with_capacity(episodes.len() * horizons.len());
+        for &h in horizons {
+            for ep in episodes {
+                let r = raw.rollout(ep, h, sim)?;
+                runs.push((ep, r.mean.resets, r.mean.qpos, r.spread));
+            }
+        }
+        let nq = self.meta().layout.nq;
+        if runs.iter().all(|(_, _, _, sd)| sd.iter().skip(nq).all(|&x| x == 0.0)) {
+            return Err(CoreError::Invalid(
+                "the members agree exactly on every row: there is no spread to scale".into(),
+            ));
+        }
+        let objective = |log2s: f64| -> Result<f64> {
+            let s = log2s.exp2();
+            let mut acc = CalibrationAcc::new(&RELIABILITY_LEVELS);
+            let mut sigma = Vec::new();
+            for (ep, resets, center, sd) in &runs {
+                sigma.clear();
+                sigma.extend(sd.iter().map(|&x| (x as f64 * s) as f32));
+                acc.add(self.meta(), ep, resets, center, &sigma)?;
+            }
+            let c = acc.finish();
+            Ok(c.coverage
+                .iter()
+                .zip(&c.levels)
+                .map(|(c, l)| (c - l).powi(2))
+                .sum::<f64>()
+                / c.levels.len() as f64)
+        };
+        let (lo, hi) = (
+            (SPREAD_SCALE_RANGE.0 as f64).log2(),
+            (SPREAD_SCALE_RANGE.1 as f64).log2(),
+        );
+        const GRID: usize = 81;
+        let step = (hi - lo) / (GRID - 1) as f64;
+        let mut best = (0, f64::INFINITY);
+        for i in 0..GRID {
+            let f = objective(lo + i as f64 * step)?;
+            // ties (a flat stretch) go to the smaller scale: the narrowest band as good
+            if f < best.1 {
+                best = (i, f);
+            }
+        }
+        if best.0 == 0 || best.0 == GRID - 1 {
+            let s = (lo + best.0 as f64 * step).exp2();
+            return Err(CoreError::Invalid(format!(
+                "the best spread scale is at the bound {s} of the search range {:?}: the spread does not measure the error",
+                SPREAD_SCALE_RANGE
+            )));
+        }
+        let center = lo + best.0 as f64 * step;
+        let (mut a, mut b) = (center - step, center + step);
+        let g = (5f64.sqrt() - 1.0) / 2.0;
+        let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+        let (mut f1, mut f2) = (objective(x1)?, objective(x2)?);
+        while b - a > 1e-4 {
+            if f1 <= f2 {
+                b = x2;
+                (x2, f2) = (x1, f1);
+                x1 = b - g * (b - a);
+                f1 = objective(x1)?;
+            } else {
+                a = x1;
+                (x1, f1) = (x2, f2);
+                x2 = a + g * (b - a);
+                f2 = objective(x2)?;
+            }
+        }
+        // the golden section's end point, unless the grid's best was better (a flat objective)
+        let x = if f1.min(f2) <= best.1 {
+            if f1 <= f2 {
+                x1
+            } else {
+                x2
+            }
+        } else {
+            center
+        };
+        Ok(x.exp2() as f32)
     }
 }
 
@@ -270,9 +471,12 @@ pub struct EnsembleRollout {
     /// The members' mean reported positions (and velocities), scored like any model
     /// (Rollout::from_predictions with member 0's meta).
     pub mean: Rollout,
-    /// T x nq, unscaled: the population standard deviation over members of the reported
-    /// positions per row (0 at row 0; 0 everywhere for identical members).
+    /// T x nq, unscaled: `spread_scale` × the population standard deviation over members of
+    /// the reported positions per row (0 at row 0; 0 everywhere for identical members). The
+    /// raw deviation is `spread / spread_scale`, or a rollout of the ensemble at scale 1.
     pub spread: Vec<f32>,
+    /// The ensemble's [`Ensemble::spread_scale`] the spread was multiplied by.
+    pub spread_scale: f32,
     /// Each member's own rollout.
     pub members: Vec<Rollout>,
 }

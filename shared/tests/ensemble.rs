@@ -345,6 +345,7 @@ fn members_of_other_systems_or_scalers_are_refused() {
             m[0].clone(),
             ForwardModel::init(common::meta(&other, 3, vec![8]), 1).unwrap(),
         ],
+        spread_scale: 1.0,
     };
     assert!(bad.to_bytes().unwrap_err().to_string().contains("scalers"));
 }
@@ -421,4 +422,148 @@ fn an_ensemble_needs_episodes_of_its_system() {
     assert!(ens.rollout(&other, 5, &sim()).is_err());
     assert!(ens.rollout(&set.episodes[0], 0, &sim()).is_err());
     let _: &ModelMeta = ens.meta();
+}
+
+/// Two constant members ±u (mean drift m, spread k·w after k steps, per position) and an
+/// episode whose truth is the ensemble's mean plus Gaussian noise of σ = `factor` × the
+/// members' spread, segment by segment at horizon `h`: the prediction of a segment depends
+/// only on the true row where it starts, so the truth can be drawn segment after segment.
+fn under_spread(t: usize, h: usize, factor: f64, seed: u64) -> (Ensemble, Episode) {
+    let set = common::set(&[40]);
+    let meta = common::meta(&set, 3, vec![4]);
+    let u = [0.3f32, -0.4, 0.25, 0.5, -0.35, 0.45];
+    let neg: Vec<f32> = u.iter().map(|x| -x).collect();
+    let (mut dp, mut dm) = (vec![0.0; 6], vec![0.0; 6]);
+    meta.delta.to_delta(&u, &mut dp);
+    meta.delta.to_delta(&neg, &mut dm);
+    let ens = Ensemble::new(vec![
+        common::constant_model(meta.clone(), &u),
+        common::constant_model(meta, &neg),
+    ])
+    .unwrap();
+    let base = common::episode(t, seed as f32);
+    let nq = base.nq;
+    let mut rng = Rng::new(seed);
+    let mut truth = base.qpos.clone();
+    for t0 in (0..t - 1).step_by(h) {
+        for r in t0 + 1..=(t0 + h).min(t - 1) {
+            let k = (r - t0) as f64;
+            for j in 0..nq {
+                let (a, b) = (dp[j] as f64, dm[j] as f64);
+                let mean = truth[t0 * nq + j] as f64 + k * (a + b) / 2.0;
+                let sd = k * (a - b).abs() / 2.0;
+                truth[r * nq + j] = (mean + factor * sd * rng.normal()) as f32;
+            }
+        }
+    }
+    let ep = Episode::new("under", truth, base.qvel, base.actions, (nq, base.nv, base.na)).unwrap();
+    (ens, ep)
+}
+
+#[wasm_bindgen_test(unsupported = test)]
+fn a_spread_half_the_error_is_fitted_to_a_scale_of_two_and_then_covers_honestly() {
+    let h = 20;
+    let (ens, a) = under_spread(2001, h, 2.0, 11);
+    let (_, b) = under_spread(2001, h, 2.0, 12);
+    let eps = [a, b];
+    // the episode is what it claims: the ensemble's truth ± 2 × its spread
+    let before = ens.pooled_calibration(&eps, &[h], &sim(), &RELIABILITY_LEVELS).unwrap();
+    assert_eq!(before.points, 2 * 2000 * 6);
+    // σ half the truth's: P(|N| ≤ z/2) is 0.26 at 0.5 and 0.59 at 0.9
+    assert!((before.coverage[4] - 0.26).abs() < 0.02, "{:?}", before.coverage);
+    assert!((before.coverage[8] - 0.59).abs() < 0.02, "{:?}", before.coverage);
+    let s = ens.fit_spread_scale(&eps, &[h], &sim()).unwrap();
+    assert!((s - 2.0).abs() <= 0.1, "fitted scale {s}");
+    let fitted = ens.clone().with_spread_scale(s).unwrap();
+    let after = fitted
+        .pooled_calibration(&eps, &[h], &sim(), &RELIABILITY_LEVELS)
+        .unwrap();
+    for (cov, level) in after.coverage.iter().zip(RELIABILITY_LEVELS) {
+        assert!((cov - level).abs() <= 0.02, "coverage {cov} at {level} with s = {s}");
+    }
+    // the scale multiplies the spread and nothing else
+    let (r1, r2) = (
+        ens.rollout(&eps[0], h, &sim()).unwrap(),
+        fitted.rollout(&eps[0], h, &sim()).unwrap(),
+    );
+    assert_eq!(
+        (r1.mean.clone(), r1.members.clone()),
+        (r2.mean.clone(), r2.members.clone())
+    );
+    assert_eq!((r1.spread_scale, r2.spread_scale), (1.0, s));
+    for (x, y) in r1.spread.iter().zip(&r2.spread) {
+        assert!(
+            (*y as f64 - s as f64 * *x as f64).abs() <= 1e-6 * (1.0 + *y as f64),
+            "{x} × {s} vs {y}"
+        );
+    }
+    // the fit starts from the raw spread whatever the ensemble's scale
+    let again = ens
+        .clone()
+        .with_spread_scale(5.0)
+        .unwrap()
+        .fit_spread_scale(&eps, &[h], &sim())
+        .unwrap();
+    assert_eq!(again, s);
+    // an honest spread is left alone
+    let (honest, c) = under_spread(1001, h, 1.0, 13);
+    let s1 = honest.fit_spread_scale(&[c], &[h], &sim()).unwrap();
+    assert!((s1 - 1.0).abs() <= 0.05, "fitted scale {s1}");
+}
+
+#[wasm_bindgen_test(unsupported = test)]
+fn a_spread_scale_round_trips_and_a_bad_one_is_refused() {
+    let set = common::set(&[30]);
+    let ens = Ensemble::new(members(&set)).unwrap();
+    let ep = &set.episodes[0];
+    // s = 1: no spread_scale in the file, read back as 1
+    let bytes = ens.to_bytes().unwrap();
+    let meta: serde_json::Value = serde_json::from_str(st::parse(&bytes, "t").unwrap().meta_json()).unwrap();
+    assert!(meta.get("spread_scale").is_none(), "{meta}");
+    assert_eq!(Ensemble::from_bytes(&bytes).unwrap().spread_scale, 1.0);
+    // s = 2.37: stored, read back bit for bit, the same band
+    let scaled = ens.clone().with_spread_scale(2.37).unwrap();
+    let bytes = scaled.to_bytes().unwrap();
+    let meta: serde_json::Value = serde_json::from_str(st::parse(&bytes, "t").unwrap().meta_json()).unwrap();
+    assert_eq!(meta["spread_scale"].as_f64().map(|x| x as f32), Some(2.37));
+    let back = Ensemble::from_bytes(&bytes).unwrap();
+    assert_eq!(back.spread_scale, 2.37);
+    assert_eq!(
+        back.rollout(ep, 7, &sim()).unwrap(),
+        scaled.rollout(ep, 7, &sim()).unwrap()
+    );
+    // refused on reading, in one line, and never written
+    for bad in [
+        serde_json::json!(0.0),
+        serde_json::json!(-1.5),
+        serde_json::Value::Null,
+        serde_json::json!("NaN"),
+        serde_json::json!(1e300),
+    ] {
+        let b = rewrite(&bytes, |m| m["spread_scale"] = bad.clone(), |_| {});
+        let e = err(&b);
+        assert!(e.contains("spread_scale must be a finite number > 0"), "{bad}: {e}");
+    }
+    for s in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        assert!(ens
+            .clone()
+            .with_spread_scale(s)
+            .unwrap_err()
+            .to_string()
+            .contains("finite and > 0"));
+        let hand = Ensemble {
+            spread_scale: s,
+            ..ens.clone()
+        };
+        assert!(hand.to_bytes().is_err() && hand.rollout(ep, 7, &sim()).is_err(), "{s}");
+    }
+    // identical members: nothing to scale
+    let same = Ensemble::new(vec![ens.members[0].clone(); 2]).unwrap();
+    let e = same
+        .fit_spread_scale(&set.episodes, &[7], &sim())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no spread to scale"), "{e}");
+    assert!(ens.fit_spread_scale(&[], &[7], &sim()).is_err());
+    assert!(ens.fit_spread_scale(&set.episodes, &[0], &sim()).is_err());
 }

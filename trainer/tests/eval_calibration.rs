@@ -12,14 +12,18 @@
 //!   for row, so the critic is read along the very rollout that is scored;
 //! - a critic whose quantiles are all the constant c predicts the loss rate −(1 − γ)·c
 //!   (no entropy bonus without the run's metrics), i.e. a per-position RMS error of
-//!   −(1 − γ)·c/√nq: the known answer of the critic's conversion.
+//!   −(1 − γ)·c/√nq: the known answer of the critic's conversion;
+//! - `rlsysid ensemble --calibrate-on` fits a spread scale, stores it, prints it with the
+//!   coverage before and after, and `eval` reports it; a member's training file is refused
+//!   unless `--calibrate-holdout` takes only the episodes its run held out, whose number
+//!   must be the one the member recorded.
 
 mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use common::{bin, data, fresh, load};
+use common::{bin, data, data_arg, fresh, load};
 use rlsysid_core::st::Tensors;
 use rlsysid_core::{
     rollout, EnvConfig, ForwardEnv, ForwardModel, FrozenActor, ModelConfig, ModelMeta, SimilarityConfig,
@@ -335,4 +339,133 @@ fn the_forward_env_steps_through_the_rollout_engines_predictions() {
             assert_eq!(rows, ep.len() - 1);
         }
     }
+}
+
+/// Writes `m` with a training summary saying it trained on `file` and held out `held` episodes.
+fn with_training(m: &ForwardModel, path: &Path, file: &str, held: usize) {
+    let mut m = m.clone();
+    m.meta.training = serde_json::json!({"config": {"data": [data_arg(file)]}, "holdout_episodes": held});
+    std::fs::write(path, m.to_bytes().unwrap()).unwrap();
+}
+
+fn stored_scale(path: &Path) -> Option<f64> {
+    let bytes = std::fs::read(path).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(rlsysid_core::st::parse(&bytes, "t").unwrap().meta_json()).unwrap();
+    meta.get("spread_scale").map(|v| v.as_f64().unwrap())
+}
+
+#[test]
+fn calibrate_on_fits_stores_and_reports_a_spread_scale() {
+    let dir = fresh("cal-scale");
+    let (a, b) = (dir.join("a.safetensors"), dir.join("b.safetensors"));
+    let ma = write_model(&a, "hopper-train-v2.hdf5", 4, 1, "untrained");
+    let mb = write_model(&b, "hopper-train-v2.hdf5", 4, 2, "untrained");
+    let ens = dir.join("ens.safetensors");
+    let o = bin()
+        .arg("ensemble")
+        .arg("--out")
+        .arg(&ens)
+        .args([&a, &b])
+        .arg("--calibrate-on")
+        .arg(data("hopper-test-v2.hdf5"))
+        .args(["--calibrate-horizons", "10,50"])
+        .output()
+        .unwrap();
+    ok(&o, "ensemble --calibrate-on");
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let s = stored_scale(&ens).expect("a fitted scale is stored");
+    assert!(s > 0.0 && s.is_finite() && s != 1.0, "{s}");
+    assert!(out.contains(&format!("spread scale {s:.4}")), "{out}");
+    assert!(
+        out.contains("\n10\t") && out.contains("\n50\t") && out.contains("\npooled\t"),
+        "{out}"
+    );
+    // the pooled 50 % coverage after the fit is nearer 0.5 than before (its own episodes)
+    let pooled: Vec<f64> = out
+        .lines()
+        .find(|l| l.starts_with("pooled\t"))
+        .unwrap()
+        .split('\t')
+        .skip(1)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!((pooled[1] - 0.5).abs() <= (pooled[0] - 0.5).abs(), "{out}");
+    // eval reports the scale; an uncalibrated ensemble of the same members reports 1
+    let raw = dir.join("raw.safetensors");
+    ok(&ensemble(&raw, &[&a, &b]), "ensemble");
+    assert_eq!(stored_scale(&raw), None, "s = 1 is not written");
+    let ev = dir.join("out");
+    ok(&eval(&[&ens, &raw], &ev), "eval");
+    let j = json(&ev);
+    for h in [10, 50] {
+        assert_eq!(
+            entry(&j, "ens", h)["calibration"]["spread_scale"].as_f64(),
+            Some(s as f32 as f64)
+        );
+        assert_eq!(entry(&j, "raw", h)["calibration"]["spread_scale"].as_f64(), Some(1.0));
+        // the same members, the same prediction; only the band differs
+        assert_eq!(entry(&j, "ens", h)["rmse"], entry(&j, "raw", h)["rmse"]);
+        let (pe, pr) = (
+            entry(&j, "ens", h)["calibration"]["mean_predicted_error"]
+                .as_f64()
+                .unwrap(),
+            entry(&j, "raw", h)["calibration"]["mean_predicted_error"]
+                .as_f64()
+                .unwrap(),
+        );
+        assert!((pe / pr - s).abs() < 1e-3 * s, "{pe} / {pr} vs {s}");
+    }
+    let md = std::fs::read_to_string(ev.join("eval.md")).unwrap();
+    assert!(
+        md.contains("Ensemble spread scale") && md.contains(&format!("ens {s:.4}, raw 1.0000")),
+        "{md}"
+    );
+
+    // members that trained on the file: refused without --calibrate-holdout, nothing written
+    let (ta, tb) = (dir.join("ta.safetensors"), dir.join("tb.safetensors"));
+    let held = rlsysid::learn::Data::new(load("hopper-train-v2.hdf5"), None, 0.2)
+        .holdout
+        .unwrap()
+        .episodes
+        .len();
+    with_training(&ma, &ta, "hopper-train-v2.hdf5", held);
+    with_training(&mb, &tb, "hopper-train-v2.hdf5", held);
+    let cal = |extra: &[&str], out: &Path| {
+        bin()
+            .arg("ensemble")
+            .arg("--out")
+            .arg(out)
+            .args([&ta, &tb])
+            .arg("--calibrate-on")
+            .arg(data("hopper-train-v2.hdf5"))
+            .args(["--calibrate-horizons", "10"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let refused = dir.join("refused.safetensors");
+    let o = cal(&[], &refused);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("member 0 trained on"), "{err}");
+    assert!(
+        err.contains("--calibrate-holdout") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    assert!(!refused.exists());
+    // another split than the members' is refused too
+    let o = cal(&["--calibrate-holdout", "0.25"], &refused);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains(&format!("held out {held} episodes")),
+        "{err}"
+    );
+    assert!(!refused.exists());
+    // their own split is taken
+    let good = dir.join("held.safetensors");
+    let o = cal(&["--calibrate-holdout", "0.2"], &good);
+    ok(&o, "ensemble --calibrate-holdout");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains(&format!("fitted on {held} episodes")), "{out}");
+    assert!(stored_scale(&good).is_some());
 }

@@ -48,6 +48,11 @@ pub struct BandCalibration {
     /// return quantiles (mean over the segment) and the actual error.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub return_spread_correlation: Option<f64>,
+    /// Ensemble only: the factor σ is the members' population std times (the file's
+    /// `spread_scale`, 1 for an uncalibrated ensemble), so that a report says which band it
+    /// measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spread_scale: Option<f64>,
 }
 
 /// Accumulates one predictor's band over the episodes of one horizon.
@@ -132,6 +137,7 @@ impl BandAcc {
                 BandSource::Critic => pearson(&self.spread, &self.actual),
                 BandSource::EnsembleSpread => None,
             },
+            spread_scale: None,
         }
     }
 }

@@ -416,7 +416,13 @@ pub fn evaluate(
                 tick();
             }
             let mut entry = summarise(&m.label, &m.predictor.algorithm(), h, &set.qpos_names, per);
-            entry.calibration = band.map(|b| b.finish());
+            entry.calibration = band.map(|b| BandCalibration {
+                spread_scale: match &m.predictor {
+                    Predictor::Ensemble(e) => Some(e.spread_scale as f64),
+                    _ => None,
+                },
+                ..b.finish()
+            });
             entries.push(entry);
         }
     }

@@ -267,6 +267,22 @@ fn calibration_markdown(s: &mut String, r: &EvalReport) {
             c.nominal.segments
         );
     }
+    let mut scales: Vec<(&str, f64)> = Vec::new();
+    for e in r.entries.iter() {
+        if let Some(k) = e.calibration.as_ref().and_then(|c| c.spread_scale) {
+            if !scales.iter().any(|(m, _)| *m == e.model) {
+                scales.push((&e.model, k));
+            }
+        }
+    }
+    if !scales.is_empty() {
+        let list: Vec<String> = scales.iter().map(|(m, k)| format!("{} {k:.4}", cell(m))).collect();
+        let _ = writeln!(
+            s,
+            "\nEnsemble spread scale (σ = scale × the members' population std; 1 is the raw spread, otherwise fitted on held-out episodes by `rlsysid ensemble --calibrate-on`): {}.",
+            list.join(", ")
+        );
+    }
 }
 
 /// `calibration.csv`: one row per predictor with a band × horizon: the coverage at each

@@ -192,35 +192,43 @@ try {
   };
   const png = readPng(shotPath);
   const count = (rect, c, tol = 30) => countIn(png, rect, [c], tol);
-  // Per panel and ensemble run: the band's pixels (either level's on-screen colour) in the
-  // plot area, with what the app reports of it.
+  // Per panel: the pixels of its ensembles' band colours (either level's on-screen colour;
+  // ensembles share a colour, so the count is the panel's, not one run's) in the plot area,
+  // the band areas drawn, and each ensemble's numbers.
   const bandPixels = (shot, st) =>
-    st.panels.flatMap((p, i) =>
-      p.runs
-        .filter((r) => r.band)
-        .map((r) => ({
-          panel: i + 1,
-          horizon: p.horizon,
+    st.panels
+      .map((p, i) => ({ p, i, runs: p.runs.filter((r) => r.band) }))
+      .filter(({ runs }) => runs.length > 0)
+      .map(({ p, i, runs }) => ({
+        panel: i + 1,
+        horizon: p.horizon,
+        plots: p.plots,
+        band_areas: p.band_areas,
+        pixels: p.rect ? countIn(shot, p.rect, runs.flatMap((r) => r.band.colours_on_screen.map((c) => c.slice(0, 3))), BAND_TOL) : 0,
+        ensembles: runs.map((r) => ({
           label: r.label,
-          band_areas: p.band_areas,
-          pixels: p.rect ? countIn(shot, p.rect, r.band.colours_on_screen.map((c) => c.slice(0, 3)), BAND_TOL) : 0,
+          members: r.band.members,
           predicted_error: r.band.predicted_error,
           actual_error: r.band.actual_error,
           coverage: r.band.coverage,
           error_correlation: r.band.error_correlation,
         })),
-    );
-  // The band drawn and its numbers shown, for every ensemble of every panel.
+      }));
+  // The bands drawn (two levels per plot and ensemble) and their numbers shown.
   const checkBandsDrawn = (rows, st, when) => {
     for (const b of rows) {
-      const where = `${when}: panel ${b.panel} (h = ${b.horizon}) ${b.label}`;
-      if (!(b.band_areas > 0)) fail(`${where}: no band areas drawn`);
-      if (b.pixels < MIN_BAND_PIXELS) fail(`${where}: only ${b.pixels} pixels of the band's colours in the plot area`);
-      if (!(b.predicted_error > 0) || !(b.actual_error > 0)) fail(`${where}: predicted/actual error ${b.predicted_error}/${b.actual_error}`);
-      if (b.coverage.length !== 2 || !b.coverage.every((c) => c >= 0 && c <= 1)) fail(`${where}: coverage ${b.coverage}`);
+      const where = `${when}: panel ${b.panel} (h = ${b.horizon})`;
+      const want = 2 * b.plots * b.ensembles.length;
+      if (b.band_areas !== want) fail(`${where}: ${b.band_areas} band areas drawn, expected ${want} (2 levels × ${b.plots} plots × ${b.ensembles.length} ensembles)`);
+      if (b.pixels < MIN_BAND_PIXELS) fail(`${where}: only ${b.pixels} pixels of the band colours in the plot area`);
+      for (const e of b.ensembles) {
+        if (!(e.predicted_error > 0) || !(e.actual_error > 0)) fail(`${where} ${e.label}: predicted/actual error ${e.predicted_error}/${e.actual_error}`);
+        if (e.coverage.length !== 2 || !e.coverage.every((c) => c >= 0 && c <= 1)) fail(`${where} ${e.label}: coverage ${e.coverage}`);
+      }
     }
     if (!st.show_bands) fail(`${when}: the bands are off`);
   };
+
   const pixels = [];
   if (status) {
     if (!timing.title.includes('ready')) fail(`page title is "${timing.title}", expected it to say ready`);
@@ -342,8 +350,8 @@ try {
       const onShot = path.join(outDir, 'playground-bands.png');
       await page.screenshot({ path: onShot });
       bands.dropped = bandPixels(readPng(onShot), on);
-      if (!bands.dropped.some((b) => b.label.includes('×2'))) fail(`the dropped ensemble has no band in the status ("${msg}")`);
-      if (bands.dropped.filter((b) => b.label.includes('×2')).length !== 2) fail('the dropped ensemble is not in both panels');
+      const dropped = bands.dropped.filter((b) => b.ensembles.some((e) => e.label.includes('×2') && e.members === 2));
+      if (dropped.length !== 2) fail(`the dropped ensemble has no band in both panels ("${msg}")`);
       checkBandsDrawn(bands.dropped, on, 'dropped ensemble');
       // the toggle: hover, click, and retry (egui sees the click on a later frame)
       const [x0, y0, x1, y1] = on.bands_toggle;
@@ -365,12 +373,13 @@ try {
       await page.screenshot({ path: offShot });
       bands.toggled_off = bandPixels(readPng(offShot), offStatus);
       for (const b of bands.toggled_off) {
-        const was = bands.dropped.find((x) => x.panel === b.panel && x.label === b.label);
-        const where = `toggled off: panel ${b.panel} (h = ${b.horizon}) ${b.label}`;
+        const was = bands.dropped.find((x) => x.panel === b.panel);
+        const where = `toggled off: panel ${b.panel} (h = ${b.horizon})`;
         if (b.band_areas !== 0) fail(`${where}: ${b.band_areas} band areas still drawn`);
         if (was && b.pixels > MAX_BAND_LEFT * was.pixels) fail(`${where}: ${b.pixels} band pixels left of ${was.pixels}`);
-        if (!(b.predicted_error > 0)) fail(`${where}: the band's numbers are gone with it`);
+        if (!b.ensembles.every((e) => e.predicted_error > 0)) fail(`${where}: the bands' numbers are gone with them`);
       }
+      if (bands.toggled_off.length !== bands.dropped.length) fail('toggling the bands off dropped ensembles from the status');
       if (offStatus.generation !== on.generation) fail('toggling the bands recomputed the rollouts');
     } catch (e) {
       fail(`bands: ${e.message.split('\n')[0]}`);
@@ -430,11 +439,13 @@ try {
   for (const i of interactions) console.log(`  ${i.ok === null ? 'skipped' : i.ok ? 'ok' : 'FAILED'}: ${i.what} -> ${i.message}`);
   for (const [when, rows] of Object.entries(bands)) {
     for (const b of rows ?? []) {
-      console.log(
-        `  band ${when}: panel ${b.panel} (h = ${b.horizon}) ${b.label}: ${b.pixels} px, ${b.band_areas} areas; ` +
-          `predicted error ${b.predicted_error?.toFixed(3)}, actual ${b.actual_error?.toFixed(3)}; ` +
-          `coverage 50 % ${b.coverage?.[0]?.toFixed(2)}, 90 % ${b.coverage?.[1]?.toFixed(2)}; error correlation ${b.error_correlation?.toFixed?.(2) ?? b.error_correlation}`,
-      );
+      console.log(`  bands ${when}: panel ${b.panel} (h = ${b.horizon}): ${b.pixels} px of band colours, ${b.band_areas} band areas over ${b.plots} plots`);
+      for (const e of b.ensembles) {
+        console.log(
+          `    ${e.label} (${e.members} members): predicted error ${e.predicted_error?.toFixed(3)}, actual ${e.actual_error?.toFixed(3)}; ` +
+            `coverage 50 % ${e.coverage?.[0]?.toFixed(2)}, 90 % ${e.coverage?.[1]?.toFixed(2)}; error correlation ${e.error_correlation == null ? 'n/a' : e.error_correlation.toFixed(2)}`,
+        );
+      }
     }
   }
   for (const b of wasmBench ?? []) {

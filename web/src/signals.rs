@@ -99,6 +99,7 @@ impl TestSignals {
                     "rect": self.plot_rects[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
                     "hold_rmse": p.hold().map(|x| x.rmse),
                     "band_areas": self.band_areas[pi],
+                    "plots": if s.episode().is_some() { s.shown_variables().len() } else { 0 },
                     "runs": p.runs.iter().map(|r| serde_json::json!({
                         "label": r.label,
                         "colour": colour(r.kind).to_array(),

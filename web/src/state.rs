@@ -14,8 +14,9 @@
 //! moves" ([`ModelRun::skill`]).
 //!
 //! Every loaded model is an [`Ensemble`] (a plain model file is one of one member, rolled
-//! out exactly as before). An ensemble of several members is rolled out member by member,
-//! a few forward passes at a time like any model, and its finished run carries a [`Band`]:
+//! out exactly as before, a few forward passes at a time). An ensemble of several members
+//! is rolled out by the core ([`Ensemble::rollout`]) when its turn comes, and its finished
+//! run carries a [`Band`]:
 //! the members' spread σ per row and position, the band center ± z·σ at the 50 % and 90 %
 //! levels ([`BandLevel`]), and how honest it was on the panel's episode (the core's
 //! [`CalibrationAcc`]: coverage, predicted against actual error).
@@ -155,10 +156,9 @@ pub enum Loaded {
     Episodes(usize),
 }
 
-/// What owns the data a [`RolloutRun`] borrows: one member of a loaded model.
+/// What owns the data a [`RolloutRun`] borrows: a single model (a one-member ensemble).
 pub struct RunOwner {
     model: Arc<Ensemble>,
-    member: usize,
     set: Arc<EpisodeSet>,
     episode: usize,
 }
@@ -174,25 +174,26 @@ self_cell::self_cell!(
     }
 );
 
-/// A model's rollout in progress: its members one after another, each a few forward
-/// passes at a time (an ensemble's work is that of its members, spread over frames like a
-/// single model's).
-pub struct MembersRun {
+/// A model's rollout still to do.
+pub struct PendingRun {
     model: Arc<Ensemble>,
     set: Arc<EpisodeSet>,
     episode: usize,
     horizon: usize,
     similarity: SimilarityConfig,
-    /// The members not finished yet, the one being advanced first.
-    pending: std::collections::VecDeque<RunCell>,
-    /// The finished members' rollouts, in member order.
-    done: Vec<Rollout>,
+    /// A single model's rollout in progress, a few forward passes per call; None for an
+    /// ensemble, which the core's [`Ensemble::rollout`] does in one call when its turn
+    /// comes. Why not member by member here: the mean and the spread (and any scaling of
+    /// it) are the core's to define, and the core combines only members it rolled out
+    /// itself; one ensemble of Hopper costs about as much as a software-rendered frame (5
+    /// members: 40–110 ms in wasm at h = 50 and 500).
+    single: Option<RunCell>,
 }
 
 /// Where one model's rollout in a panel stands.
 pub enum RunState {
     /// Under way, with the fraction done.
-    Running(Box<MembersRun>, f64),
+    Running(Box<PendingRun>, f64),
     /// Finished: the model's rollout (an ensemble's mean prediction, scored like any model).
     Done(Box<Rollout>),
     Failed(String),
@@ -313,8 +314,9 @@ impl BandLevel {
 pub struct Band {
     pub members: usize,
     pub nq: usize,
-    /// T × nq, unscaled: the members' spread σ (population standard deviation of their
-    /// reported positions; the core's [`EnsembleRollout::spread`]).
+    /// T × nq, unscaled: σ, the members' spread as the core's ensemble rollout gives it
+    /// ([`EnsembleRollout::spread`]: their population standard deviation per row and
+    /// position, 0 at row 0 and for identical members).
     pub spread: Vec<f32>,
     /// The predicted error: RMS over rows 1..T and positions of σ in the metric's scaled
     /// space (σ times each position's scaler gain), beside [`actual_error`](Self::actual_error).
@@ -381,55 +383,6 @@ impl Band {
     pub fn coverage(&self, level: BandLevel) -> Option<f64> {
         self.calibration.coverage.get(level.index()).copied()
     }
-}
-
-/// An ensemble's rollout from its members' rollouts: the mean of their reported positions
-/// and velocities and their population standard deviation, per row and position, in f64.
-///
-/// The same arithmetic as the core's [`Ensemble::rollout`] (the state tests check the two
-/// agree exactly): the playground rolls the members out itself, a few forward passes at a
-/// time, so that a frame never waits on a whole ensemble, and the core offers no way to
-/// combine rollouts made elsewhere.
-pub fn combine_members(
-    meta: &ModelMeta,
-    ep: &Episode,
-    horizon: usize,
-    sim: &SimilarityConfig,
-    members: Vec<Rollout>,
-) -> Result<EnsembleRollout, String> {
-    let first = members.first().ok_or("an ensemble rollout needs at least one member")?;
-    let n = members.len() as f64;
-    let mean_of = |get: fn(&Rollout) -> &Vec<f32>| -> Vec<f64> {
-        let mut acc = vec![0.0f64; get(first).len()];
-        for r in &members {
-            for (a, &x) in acc.iter_mut().zip(get(r)) {
-                *a += x as f64;
-            }
-        }
-        acc.iter_mut().for_each(|a| *a /= n);
-        acc
-    };
-    let qpos_mean = mean_of(|r| &r.qpos);
-    let qvel_mean = mean_of(|r| &r.qvel);
-    let mut var = vec![0.0f64; qpos_mean.len()];
-    for r in &members {
-        for ((v, &x), &mu) in var.iter_mut().zip(&r.qpos).zip(&qpos_mean) {
-            let d = x as f64 - mu;
-            *v += d * d;
-        }
-    }
-    let spread = var.iter().map(|v| (v / n).sqrt() as f32).collect();
-    let mean = Rollout::from_predictions(
-        meta,
-        ep,
-        horizon,
-        sim,
-        first.resets.clone(),
-        qpos_mean.iter().map(|&x| x as f32).collect(),
-        qvel_mean.iter().map(|&x| x as f32).collect(),
-    )
-    .map_err(|e| e.to_string())?;
-    Ok(EnsembleRollout { mean, spread, members })
 }
 
 /// One of the two panels: a horizon and a rollout per loaded model.
@@ -931,108 +884,78 @@ fn start_run(
             ep.len()
         ));
     }
-    let mut pending = std::collections::VecDeque::with_capacity(model.len());
-    for member in 0..model.len() {
+    let single = if model.len() == 1 {
         let owner = RunOwner {
             model: model.clone(),
-            member,
             set: set.clone(),
             episode,
         };
         match RunCell::try_new(owner, |o| {
-            RolloutRun::new(&o.model.members[o.member], &o.set.episodes[o.episode], h, sim).map(Some)
+            RolloutRun::new(&o.model.members[0], &o.set.episodes[o.episode], h, sim).map(Some)
         }) {
-            Ok(cell) => pending.push_back(cell),
-            Err(e) => return RunState::Failed(member_error(model, member, e)),
+            Ok(cell) => Some(cell),
+            Err(e) => return RunState::Failed(e.to_string()),
         }
-    }
+    } else {
+        None
+    };
     RunState::Running(
-        Box::new(MembersRun {
+        Box::new(PendingRun {
             model: model.clone(),
             set: set.clone(),
             episode,
             horizon: h,
             similarity: sim,
-            pending,
-            done: Vec::with_capacity(model.len()),
+            single,
         }),
         0.0,
     )
 }
 
-/// A member's error, naming the member when there are several.
-fn member_error(model: &Ensemble, member: usize, e: impl std::fmt::Display) -> String {
-    if model.len() > 1 {
-        format!("member {member}: {e}")
-    } else {
-        e.to_string()
-    }
-}
-
 fn advance(run: &mut ModelRun) {
     let t0 = Instant::now();
-    let RunState::Running(members, progress) = &mut run.state else {
+    let RunState::Running(pending, progress) = &mut run.state else {
         return;
     };
-    let n = members.model.len();
-    let member = members.done.len();
-    let Some(cell) = members.pending.front_mut() else {
-        return;
-    };
-    let step = cell.with_dependent_mut(|_, r| {
-        let r = r.as_mut().expect("a running cell holds its run");
-        r.advance(CHUNK).map(|done| (done, r.progress()))
-    });
-    let finished = match step {
-        Ok((false, p)) => {
-            *progress = (member as f64 + p) / n as f64;
-            None
-        }
-        Ok((true, _)) => {
-            let mut cell = members.pending.pop_front().expect("the member advanced");
-            Some(cell.with_dependent_mut(|_, r| r.take().expect("a running cell holds its run").finish()))
-        }
-        Err(e) => Some(Err(e)),
-    };
-    match finished {
-        None => {}
-        Some(Err(e)) => {
-            run.state = RunState::Failed(member_error(&members.model, member, e));
-        }
-        Some(Ok(rollout)) => {
-            members.done.push(rollout);
-            *progress = members.done.len() as f64 / n as f64;
-            if members.pending.is_empty() {
-                let (state, hold, band) = finish(members);
-                run.state = state;
-                run.hold = hold;
-                run.band = band;
+    let ep = &pending.set.episodes[pending.episode];
+    let meta = pending.model.meta();
+    let (h, sim) = (pending.horizon, pending.similarity);
+    let finished: Result<(Rollout, Option<Band>), String> = match &mut pending.single {
+        Some(cell) => {
+            let step = cell.with_dependent_mut(|_, r| {
+                let r = r.as_mut().expect("a running cell holds its run");
+                r.advance(CHUNK).map(|done| (done, r.progress()))
+            });
+            match step {
+                Ok((false, p)) => {
+                    *progress = p;
+                    run.work += t0.elapsed();
+                    return;
+                }
+                Ok((true, _)) => cell
+                    .with_dependent_mut(|_, r| r.take().expect("a running cell holds its run").finish())
+                    .map(|r| (r, None))
+                    .map_err(|e| e.to_string()),
+                Err(e) => Err(e.to_string()),
             }
         }
+        None => pending
+            .model
+            .rollout(ep, h, &sim)
+            .map_err(|e| e.to_string())
+            .and_then(|r| Band::of(meta, ep, &r, pending.model.len()).map(|b| (r.mean, Some(b)))),
+    };
+    match finished {
+        Ok((rollout, band)) => {
+            // cheap (no network): copies of the reset rows and the same metrics
+            let hold = trivial_rollout(TrivialPredictor::Hold, meta, ep, h, &sim);
+            run.hold = hold.ok().map(Box::new);
+            run.band = band.map(Box::new);
+            run.state = RunState::Done(Box::new(rollout));
+        }
+        Err(e) => run.state = RunState::Failed(e),
     }
     run.work += t0.elapsed();
-}
-
-/// A model's finished run: its rollout (a single model's own; an ensemble's mean, with its
-/// band), and hold beside it.
-fn finish(members: &mut MembersRun) -> (RunState, Option<Box<Rollout>>, Option<Box<Band>>) {
-    let ep = &members.set.episodes[members.episode];
-    let meta = members.model.meta();
-    let done = std::mem::take(&mut members.done);
-    let (rollout, band) = if done.len() == 1 {
-        (done.into_iter().next().expect("one member"), None)
-    } else {
-        let n = done.len();
-        match combine_members(meta, ep, members.horizon, &members.similarity, done)
-            .and_then(|r| Band::of(meta, ep, &r, n).map(|b| (r.mean, b)))
-        {
-            Ok((mean, band)) => (mean, Some(Box::new(band))),
-            Err(e) => return (RunState::Failed(e), None, None),
-        }
-    };
-    // cheap (no network): copies of the reset rows and the same metrics
-    let hold = trivial_rollout(TrivialPredictor::Hold, meta, ep, members.horizon, &members.similarity);
-    (RunState::Done(Box::new(rollout)), hold.ok().map(Box::new), band)
 }
 
 /// Index of the longest episode (the default shown: the most to compare).

@@ -1,6 +1,6 @@
-//! Ensembles in the playground (issue 14): loading an ensemble file, its rollout member by
-//! member (the same as the core's ensemble rollout), the band around its mean with known
-//! answers, the band's calibration numbers, and the toggle that hides it.
+//! Ensembles in the playground (issue 14): loading an ensemble file, its rollout (the core's
+//! ensemble rollout), the band around its mean with known answers, the band's calibration
+//! numbers, and the toggle that hides it.
 
 use rlsysid_core::calibration::{z_for, CalibrationAcc, LEVELS};
 use rlsysid_core::ensemble::Ensemble;
@@ -87,7 +87,7 @@ fn an_ensemble_file_loads_beside_a_model_of_its_learner() {
 }
 
 #[test]
-fn the_chunked_ensemble_rollout_is_the_cores() {
+fn the_ensemble_rollout_is_the_cores() {
     let ens = two_seeds();
     let mut p = with_ensemble(&ens.to_bytes().unwrap());
     let set = EpisodeSet::from_bytes(EPISODES).unwrap();
@@ -119,14 +119,15 @@ fn the_chunked_ensemble_rollout_is_the_cores() {
             band.predicted_error
         );
     }
-    // the work is chunked across both members: progress passes one half
+    // a single model beside it is still chunked; the ensemble is done in one step on its turn
+    p.load_bytes("single", MODEL).unwrap();
     p.set_horizon(1, 100);
-    let mut seen = Vec::new();
+    let mut calls = 0;
     while p.step(web_time::Duration::ZERO) {
-        seen.push(p.panels[1].progress());
+        calls += 1;
     }
-    assert!(seen.windows(2).all(|w| w[0] <= w[1]), "progress never goes back");
-    assert!(seen.iter().any(|&x| x > 0.25 && x < 0.5) && seen.iter().any(|&x| x > 0.5 && x < 1.0));
+    assert!(calls > 10, "{calls} calls");
+    assert!(p.panels.iter().all(|pa| pa.runs.iter().all(|r| r.rollout().is_some())));
 }
 
 #[test]

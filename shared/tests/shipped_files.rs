@@ -1,5 +1,5 @@
 //! The metadata checks on reading a model or episode file refuse no file the project ships
-//! or writes: every model and episode file under data/models/ and tests/fixtures/ loads
+//! or writes: every model, ensemble and episode file under data/models/ and tests/fixtures/ loads
 //! (through `st::read_file`, as the CLI reads them), and a model fitted on data with a
 //! constant variable, or with a Δ margin of 0, saves and loads.
 #![cfg(not(target_arch = "wasm32"))]
@@ -9,7 +9,7 @@ mod common;
 use std::path::PathBuf;
 
 use rlsysid_core::st;
-use rlsysid_core::{Episode, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
+use rlsysid_core::{Ensemble, Episode, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
 
 fn files() -> Vec<PathBuf> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -35,6 +35,9 @@ fn every_shipped_file_loads() {
         if kind["kind"] == "model" {
             ForwardModel::from_bytes(&bytes).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
             models += 1;
+        } else if kind["kind"] == "ensemble" {
+            let e = Ensemble::from_bytes(&bytes).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            models += e.len();
         } else {
             EpisodeSet::from_bytes(&bytes).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
             sets += 1;

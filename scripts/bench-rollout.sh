@@ -11,19 +11,24 @@ bash scripts/setup.sh wasm >/dev/null
 cargo build -q --release -p rlsysid-tests --bin bench-rollout
 wasm-pack --quiet build shared --release --target web --out-dir ../pkg --out-name rlsysid_core
 out=$(mktemp)
-# rollouts are small matrix products: one thread is fastest (and what the playground uses)
-RAYON_NUM_THREADS=1 ./target/release/bench-rollout "$reps" | tee -a "$out"
+# native and PyTorch on 1 and 2 threads, alternating; wasm has one thread (as the playground)
+for t in 1 2; do
+  RAYON_NUM_THREADS=$t ./target/release/bench-rollout "$reps" | tee -a "$out"
+  if [ -x .venv-torch/bin/python ]; then
+    TORCH_THREADS=$t .venv-torch/bin/python tests/bench/rollout_torch.py "$reps" | tee -a "$out"
+  fi
+done
 node tests/node/bench.mjs "$reps" | tee -a "$out"
-if [ -x .venv-torch/bin/python ]; then
-  .venv-torch/bin/python tests/bench/rollout_torch.py "$reps" | tee -a "$out"
-fi
 python3 - "$out" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.startswith("{")]
 for h in (50, 500):
-    m = {r["runner"]: r["median_ms"] for r in rows if r["horizon"] == h}
-    line = f"h={h}: " + ", ".join(f"{k} {v:.1f} ms" for k, v in m.items())
-    if "wasm-node" in m: line += f"; wasm/native {m['wasm-node'] / m['native']:.2f}"
-    if "pytorch" in m: line += f"; native/pytorch {m['native'] / m['pytorch']:.2f}"
+    m = {(r["runner"], str(r.get("threads", "1"))): r["median_ms"] for r in rows if r["horizon"] == h}
+    line = f"h={h}: " + ", ".join(f"{k}/{t}t {v:.1f} ms" for (k, t), v in m.items())
+    for t in ("1", "2"):
+        if ("pytorch", t) in m and ("native", t) in m:
+            line += f"; native/pytorch {t}t {m[('native', t)] / m[('pytorch', t)]:.2f}"
+    if ("wasm-node", "1") in m and ("native", "1") in m:
+        line += f"; wasm/native 1t {m[('wasm-node', '1')] / m[('native', '1')]:.2f}"
     print(line)
 PY

@@ -18,6 +18,8 @@ from safetensors import safe_open
 root = Path(__file__).resolve().parents[2] / "target" / "bench-rollout"
 reps = int(sys.argv[1]) if len(sys.argv) > 1 else 15
 torch.set_grad_enabled(False)
+if "TORCH_THREADS" in __import__("os").environ:
+    torch.set_num_threads(int(__import__("os").environ["TORCH_THREADS"]))
 
 with safe_open(root / "paper-model.safetensors", "pt") as f:
     meta = json.loads(f.metadata()["rlsysid"])

@@ -208,6 +208,7 @@ try {
         ensembles: runs.map((r) => ({
           label: r.label,
           members: r.band.members,
+          spread_scale: r.band.spread_scale,
           predicted_error: r.band.predicted_error,
           actual_error: r.band.actual_error,
           coverage: r.band.coverage,
@@ -442,7 +443,7 @@ try {
       console.log(`  bands ${when}: panel ${b.panel} (h = ${b.horizon}): ${b.pixels} px of band colours, ${b.band_areas} band areas over ${b.plots} plots`);
       for (const e of b.ensembles) {
         console.log(
-          `    ${e.label} (${e.members} members): predicted error ${e.predicted_error?.toFixed(3)}, actual ${e.actual_error?.toFixed(3)}; ` +
+          `    ${e.label} (${e.members} members, spread scale ${e.spread_scale?.toFixed(3)}): predicted error ${e.predicted_error?.toFixed(3)}, actual ${e.actual_error?.toFixed(3)}; ` +
             `coverage 50 % ${e.coverage?.[0]?.toFixed(2)}, 90 % ${e.coverage?.[1]?.toFixed(2)}; error correlation ${e.error_correlation == null ? 'n/a' : e.error_correlation.toFixed(2)}`,
         );
       }

@@ -262,6 +262,14 @@ impl PlaygroundApp {
                         .calibration
                         .error_correlation
                         .map_or("–".into(), |c| format!("{c:.2}"));
+                    let scale = if b.spread_scale == 1.0 {
+                        "the members' raw spread".to_string()
+                    } else {
+                        format!(
+                            "the members' spread × {:.2}, the file's fitted spread scale",
+                            b.spread_scale
+                        )
+                    };
                     ui.label(format!(
                         "predicted error {:.3}, actual {:.3}   coverage 50 %: {}, 90 %: {}",
                         b.predicted_error,
@@ -270,7 +278,7 @@ impl PlaygroundApp {
                         cov(BandLevel::Ninety)
                     ))
                     .on_hover_text(format!(
-                        "{} members. Predicted error: RMS of the members' spread σ, actual: RMSE of the mean \
+                        "{} members; σ is {scale}. Predicted error: RMS of σ, actual: RMSE of the mean \
                          prediction (both over rows 1..T, scaled like the RMSE). Coverage: fraction of true \
                          points inside mean ± z·σ over {} points (reset rows not counted); honest when within \
                          ±10 points of 50 % and 90 %: {}. Correlation of predicted with actual error over the \

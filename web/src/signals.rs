@@ -114,6 +114,7 @@ impl TestSignals {
                             let fifty = over(band_fill(r.kind, BandLevel::Fifty), ninety);
                             serde_json::json!({
                                 "members": b.members,
+                                "spread_scale": b.spread_scale,
                                 "predicted_error": b.predicted_error,
                                 "actual_error": b.actual_error,
                                 "levels": b.calibration.levels,

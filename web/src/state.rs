@@ -316,8 +316,12 @@ pub struct Band {
     pub nq: usize,
     /// T × nq, unscaled: σ, the members' spread as the core's ensemble rollout gives it
     /// ([`EnsembleRollout::spread`]: their population standard deviation per row and
-    /// position, 0 at row 0 and for identical members).
+    /// position times the file's spread scale; 0 at row 0 and for identical members).
     pub spread: Vec<f32>,
+    /// The ensemble file's spread scale (1: the raw spread; else fitted on held-out
+    /// episodes, `rlsysid ensemble --calibrate-on`), shown so a reader knows the band is
+    /// not the members' raw disagreement.
+    pub spread_scale: f32,
     /// The predicted error: RMS over rows 1..T and positions of σ in the metric's scaled
     /// space (σ times each position's scaler gain), beside [`actual_error`](Self::actual_error).
     pub predicted_error: f64,
@@ -354,6 +358,7 @@ impl Band {
             members,
             nq,
             spread: r.spread.clone(),
+            spread_scale: r.spread_scale,
             predicted_error: (ss / rows as f64).sqrt(),
             actual_error: r.mean.rmse,
             calibration: acc.finish(),

@@ -287,3 +287,25 @@ fn the_bundled_ensemble_when_there_is_one_has_bands_in_both_panels() {
         assert_eq!(pa.bands(m, 0, true).len(), 2);
     }
 }
+
+#[test]
+fn a_fitted_spread_scale_widens_the_band_by_its_factor() {
+    let raw = two_seeds();
+    let scaled = two_seeds().with_spread_scale(2.5).unwrap();
+    let (p, q) = (
+        with_ensemble(&raw.to_bytes().unwrap()),
+        with_ensemble(&scaled.to_bytes().unwrap()),
+    );
+    for (a, b) in p.panels.iter().zip(&q.panels) {
+        let (a, b) = (a.runs[0].band.as_deref().unwrap(), b.runs[0].band.as_deref().unwrap());
+        assert_eq!((a.spread_scale, b.spread_scale), (1.0, 2.5));
+        for (x, y) in a.spread.iter().zip(&b.spread) {
+            assert!(
+                (*y as f64 - 2.5 * *x as f64).abs() <= 1e-5 * (*y as f64).max(1e-6),
+                "{x} × 2.5 vs {y}"
+            );
+        }
+        assert!((b.predicted_error / a.predicted_error - 2.5).abs() < 1e-5);
+        assert_eq!(a.actual_error, b.actual_error, "the mean does not move");
+    }
+}

@@ -17,6 +17,9 @@ cargo fmt --all -- --check
 
 step "native tests (cargo test --workspace)"
 cargo test --workspace --quiet
+# the browser test's ensemble maker, built just now with the workspace's features
+bin="${CARGO_TARGET_DIR:-$PWD/target}/debug/examples/test_ensemble"
+if [ -x "$bin" ]; then export RLSYSID_TEST_ENSEMBLE_BIN="$bin"; fi
 
 step "core crate in wasm32 under Node (wasm-pack test --node shared)"
 wasm-pack test --node shared
@@ -30,4 +33,5 @@ if [ -f tests/browser/run.mjs ]; then
   bash scripts/web-test.sh
 fi
 
+step "target/ holds $(du -sh "${CARGO_TARGET_DIR:-target}" 2>/dev/null | cut -f1); $(df -h . | awk 'NR==2 {print $4}') left on the disk"
 step "all tests passed in $(( $(date +%s) - start )) s"

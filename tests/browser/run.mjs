@@ -81,10 +81,16 @@ const wasmBytes = fs.statSync(path.join(dist, wasmFiles[0])).size;
 const ensemblePath = path.join(outDir, 'test-ensemble.safetensors');
 if (!args.has('--no-bands')) {
   fs.mkdirSync(outDir, { recursive: true });
-  const r = spawnSync('cargo', ['run', '--quiet', '-p', 'rlsysid-web', '--no-default-features', '--example', 'test_ensemble', '--', ensemblePath], {
-    cwd: root,
-    stdio: 'inherit',
-  });
+  // scripts/test.sh names the example it has just built with the native tests
+  // (RLSYSID_TEST_ENSEMBLE_BIN), so that CI does not build the web crate a second time with
+  // other features; run alone, this builds it.
+  const prebuilt = process.env.RLSYSID_TEST_ENSEMBLE_BIN;
+  const r = prebuilt
+    ? spawnSync(prebuilt, [ensemblePath], { cwd: root, stdio: 'inherit' })
+    : spawnSync('cargo', ['run', '--quiet', '-p', 'rlsysid-web', '--no-default-features', '--example', 'test_ensemble', '--', ensemblePath], {
+        cwd: root,
+        stdio: 'inherit',
+      });
   if (r.status !== 0) {
     console.error(`making the test ensemble failed (${r.error ?? `exit ${r.status}`})`);
     process.exit(1);

@@ -64,6 +64,22 @@ pub fn mish_grad(x: f32) -> f32 {
     }
 }
 
+/// (mish(x), mish'(x)) from one exponential: what a training forward pass keeps for its
+/// backward pass (the trainer's dense layers), at the cost of one `mish`.
+#[inline]
+pub fn mish_with_grad(x: f32) -> (f32, f32) {
+    let e = fast_exp(x.min(LINEAR_ABOVE));
+    let n = e * (e + 2.0);
+    let t = n / (n + 2.0);
+    let sig = e / (1.0 + e);
+    let g = t + x * (1.0 - t * t) * sig;
+    if x > LINEAR_ABOVE {
+        (x, 1.0)
+    } else {
+        (x * n / (n + 2.0), g)
+    }
+}
+
 /// Elements per task when the map is split across threads (natively).
 #[cfg(not(target_arch = "wasm32"))]
 const PAR_CHUNK: usize = 16 * 1024;
@@ -168,6 +184,8 @@ mod tests {
                 mish_grad(x)
             );
             assert!(mish(x).is_finite() && mish_grad(x).is_finite());
+            let (v, g) = mish_with_grad(x);
+            assert!(v == mish(x) && g == mish_grad(x), "mish_with_grad({x})");
         }
         assert_eq!(mish(0.0), 0.0);
         assert!((mish(1.0) - 0.865_098_4).abs() < 1e-6);

@@ -8,7 +8,7 @@
 use std::cell::RefCell;
 
 use candle_core::backprop::GradStore;
-use candle_core::{CpuStorage, InplaceOp2, Layout, Var};
+use candle_core::{CpuStorage, InplaceOp1, InplaceOp2, Layout, Var};
 use serde::{Deserialize, Serialize};
 
 use super::ops::{f32_data, f32_data_mut};
@@ -49,7 +49,7 @@ pub struct Adam {
     pub state: AdamState,
 }
 
-struct AdamKernel {
+struct AdamKernel<'g> {
     m: RefCell<Vec<f32>>,
     v: RefCell<Vec<f32>>,
     b1: f32,
@@ -57,15 +57,14 @@ struct AdamKernel {
     step_size: f32,
     inv_sqrt_c2: f32,
     eps: f32,
+    /// The gradient when it is a plain slice ([`Adam::step_slices`]); else it is the
+    /// in-place op's second tensor.
+    grad: Option<&'g [f32]>,
 }
 
-impl InplaceOp2 for AdamKernel {
-    fn name(&self) -> &'static str {
-        "adam-step"
-    }
-    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
-        let p = f32_data_mut(s1, l1, "adam-step")?;
-        let g = f32_data(s2, l2, "adam-step")?;
+impl AdamKernel<'_> {
+    /// The one update of moments and weights, in place.
+    fn apply(&self, p: &mut [f32], g: &[f32]) -> candle_core::Result<()> {
         let mut m = self.m.borrow_mut();
         let mut v = self.v.borrow_mut();
         if p.len() != g.len() || p.len() != m.len() {
@@ -86,6 +85,27 @@ impl InplaceOp2 for AdamKernel {
             p[i] -= self.step_size * mi / (vi.sqrt() * self.inv_sqrt_c2 + self.eps);
         }
         Ok(())
+    }
+}
+
+impl InplaceOp2 for AdamKernel<'_> {
+    fn name(&self) -> &'static str {
+        "adam-step"
+    }
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
+        self.apply(f32_data_mut(s1, l1, "adam-step")?, f32_data(s2, l2, "adam-step")?)
+    }
+}
+
+impl InplaceOp1 for AdamKernel<'_> {
+    fn name(&self) -> &'static str {
+        "adam-step"
+    }
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout) -> candle_core::Result<()> {
+        let g = self
+            .grad
+            .ok_or_else(|| candle_core::Error::Msg("adam-step: no gradient".into()))?;
+        self.apply(f32_data_mut(s1, l1, "adam-step")?, g)
     }
 }
 
@@ -116,30 +136,55 @@ impl Adam {
         Ok(())
     }
 
+    fn kernel<'g>(&mut self, k: usize, grad: Option<&'g [f32]>) -> AdamKernel<'g> {
+        let t = self.state.step as i32;
+        let c1 = 1.0 - self.cfg.beta1.powi(t);
+        let c2 = 1.0 - self.cfg.beta2.powi(t);
+        AdamKernel {
+            m: RefCell::new(std::mem::take(&mut self.state.m[k])),
+            v: RefCell::new(std::mem::take(&mut self.state.v[k])),
+            b1: self.cfg.beta1 as f32,
+            b2: self.cfg.beta2 as f32,
+            step_size: (self.cfg.lr / c1) as f32,
+            inv_sqrt_c2: (1.0 / c2.sqrt()) as f32,
+            eps: self.cfg.eps as f32,
+            grad,
+        }
+    }
+
+    fn restore(&mut self, k: usize, kernel: AdamKernel) {
+        self.state.m[k] = kernel.m.into_inner();
+        self.state.v[k] = kernel.v.into_inner();
+    }
+
     /// One step with the gradients in `grads`; variables without a gradient are left alone
     /// (their moments too, like PyTorch's `p.grad is None`).
     pub fn step(&mut self, grads: &GradStore) -> candle_core::Result<()> {
         self.state.step += 1;
-        let t = self.state.step as i32;
-        let c1 = 1.0 - self.cfg.beta1.powi(t);
-        let c2 = 1.0 - self.cfg.beta2.powi(t);
-        for (k, var) in self.vars.iter().enumerate() {
-            let Some(g) = grads.get(var.as_tensor()) else {
+        for k in 0..self.vars.len() {
+            let Some(g) = grads.get(self.vars[k].as_tensor()) else {
                 continue;
             };
             let g = g.contiguous()?;
-            let kernel = AdamKernel {
-                m: RefCell::new(std::mem::take(&mut self.state.m[k])),
-                v: RefCell::new(std::mem::take(&mut self.state.v[k])),
-                b1: self.cfg.beta1 as f32,
-                b2: self.cfg.beta2 as f32,
-                step_size: (self.cfg.lr / c1) as f32,
-                inv_sqrt_c2: (1.0 / c2.sqrt()) as f32,
-                eps: self.cfg.eps as f32,
-            };
-            let r = var.as_tensor().inplace_op2(&g, &kernel);
-            self.state.m[k] = kernel.m.into_inner();
-            self.state.v[k] = kernel.v.into_inner();
+            let kernel = self.kernel(k, None);
+            let r = self.vars[k].as_tensor().inplace_op2(&g, &kernel);
+            self.restore(k, kernel);
+            r?;
+        }
+        Ok(())
+    }
+
+    /// One step with one plain gradient per variable, in the variables' order (the dense
+    /// path of `dense.rs`): the same arithmetic as [`step`](Self::step).
+    pub fn step_slices(&mut self, grads: &[Vec<f32>]) -> candle_core::Result<()> {
+        if grads.len() != self.vars.len() {
+            candle_core::bail!("adam-step: {} gradients for {} variables", grads.len(), self.vars.len());
+        }
+        self.state.step += 1;
+        for (k, g) in grads.iter().enumerate() {
+            let kernel = self.kernel(k, Some(g));
+            let r = self.vars[k].as_tensor().inplace_op1(&kernel);
+            self.restore(k, kernel);
             r?;
         }
         Ok(())

@@ -14,6 +14,7 @@
 pub mod adam;
 pub mod checkpoint;
 pub mod config;
+pub mod dense;
 pub mod learners;
 pub mod limits;
 pub mod nets;

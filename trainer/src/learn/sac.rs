@@ -19,8 +19,9 @@ use rlsysid_core::{Actor, Rng};
 use serde::{Deserialize, Serialize};
 
 use super::adam::{adam_scalar, polyak, Adam, AdamConfig};
+use super::dense::{backward_trunk, forward_trunk, input_grad, linear, weight_grads, Dense, Held, Mat, Scratch, Tape};
 use super::nets::{actor_heads, QuantileCritic};
-use super::ops::{quantile_huber_loss, tanh_log_det_tensor, taus};
+use super::ops::{quantile_huber, tanh_log_det, tanh_log_det_tensor, taus};
 use super::replay::Batch;
 
 /// SAC's hyperparameters (defaults: d3rlpy's).
@@ -94,6 +95,92 @@ pub struct Sac {
     taus: Arc<Vec<f32>>,
     obs_dim: usize,
     act_dim: usize,
+    /// The dense path's buffers (not state: rebuilt on demand, never saved).
+    work: Work,
+}
+
+/// Buffers of [`Sac::update`] that live across updates, so that an update allocates nothing.
+#[derive(Debug, Default)]
+struct Work {
+    actor: Tape,
+    critics: [Tape; 2],
+    scratch: Scratch,
+    mu: Vec<f32>,
+    ls: Vec<f32>,
+    q: [Vec<f32>; 2],
+    /// observation ‖ action for the critics (the next state's in the TD target, the fresh
+    /// action's in the actor loss).
+    xa: Vec<f32>,
+    dh: Vec<f32>,
+    da: Vec<f32>,
+    actor_grads: Vec<Vec<f32>>,
+    critic_grads: Vec<Vec<f32>>,
+}
+
+/// The (in, out) sizes of a critic's layers: trunk, then head.
+fn critic_dims(c: &QuantileCritic) -> Vec<(usize, usize)> {
+    c.trunk
+        .layers
+        .iter()
+        .chain(std::iter::once(&c.head))
+        .map(|l| l.dims())
+        .collect()
+}
+
+/// The (in, out) sizes of an actor's layers: trunk, then the μ and log σ heads.
+fn actor_dims(a: &Actor) -> Vec<(usize, usize)> {
+    a.trunk
+        .layers
+        .iter()
+        .chain([&a.mu, &a.log_std])
+        .map(|l| l.dims())
+        .collect()
+}
+
+/// Gradient buffers shaped like `vars` (allocated once).
+fn grad_buffers(bufs: &mut Vec<Vec<f32>>, vars: &[candle_core::Var]) {
+    if bufs.len() != vars.len() || bufs.iter().zip(vars).any(|(b, v)| b.len() != v.elem_count()) {
+        *bufs = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
+    }
+}
+
+/// Quantiles θ (rows × n) of a critic for inputs `x`, through the tape (mish′ kept when
+/// `keep_grad`, for a backward pass).
+fn critic_forward(layers: &[Dense], x: Mat, tape: &mut Tape, keep_grad: bool, q: &mut Vec<f32>) {
+    let (trunk, head) = layers.split_at(layers.len() - 1);
+    forward_trunk(trunk, x, tape, keep_grad);
+    linear(&head[0], tape.output(x, trunk), q);
+}
+
+/// y_bj = r_b + γ(1 − done_b)(θ'_{k,bj} − α log π(a'_b|s'_b)), k the target critic with the
+/// lower mean quantile for sample b.
+fn td_values(q1: &[f32], q2: &[f32], logp2: &[f32], b: &Batch, n: usize, alpha: f32, gamma: f32) -> Vec<f32> {
+    let mut y = vec![0.0f32; b.size * n];
+    for r in 0..b.size {
+        let (r1, r2) = (&q1[r * n..(r + 1) * n], &q2[r * n..(r + 1) * n]);
+        let (m1, m2): (f32, f32) = (r1.iter().sum(), r2.iter().sum());
+        let chosen = if m2 < m1 { r2 } else { r1 };
+        let nd = gamma * (1.0 - b.done[r]);
+        for (yj, &th) in y[r * n..(r + 1) * n].iter_mut().zip(chosen) {
+            *yj = b.reward[r] + nd * (th - alpha * logp2[r]);
+        }
+    }
+    y
+}
+
+/// The policy's squashed sample and its gradient terms, per element (docs/method.md §3.2):
+/// u = μ + σε, a = tanh(u), and log π summed per row.
+fn squash(mu: &[f32], ls: &[f32], eps: &[f32], act: &mut [f32], logp: &mut [f32], act_dim: usize) {
+    let half_log_2pi = (0.5 * (2.0 * std::f64::consts::PI).ln()) as f32;
+    for (r, lp) in logp.iter_mut().enumerate() {
+        let mut s = 0.0f32;
+        for d in r * act_dim..(r + 1) * act_dim {
+            let u = mu[d] + ls[d].exp() * eps[d];
+            act[d] = u.tanh();
+            s += -0.5 * eps[d] * eps[d] - ls[d] - half_log_2pi - tanh_log_det(u);
+        }
+        *lp = s;
+    }
 }
 
 impl Sac {
@@ -128,6 +215,7 @@ impl Sac {
             rng: Rng::new(seed ^ 0x5AC0_5AC0),
             obs_dim,
             act_dim,
+            work: Work::default(),
         })
     }
 
@@ -141,8 +229,12 @@ impl Sac {
         self.temp.log_alpha.exp()
     }
 
+    fn noise_vec(&mut self, b: usize) -> Vec<f32> {
+        (0..b * self.act_dim).map(|_| self.rng.normal() as f32).collect()
+    }
+
     fn noise(&mut self, b: usize) -> candle_core::Result<Tensor> {
-        let e: Vec<f32> = (0..b * self.act_dim).map(|_| self.rng.normal() as f32).collect();
+        let e = self.noise_vec(b);
         Tensor::from_vec(e, (b, self.act_dim), &Device::Cpu)
     }
 
@@ -183,46 +275,279 @@ impl Sac {
         -alpha * target
     }
 
-    /// The TD targets y (B × n) of the critic step.
-    fn td_target(&mut self, b: &Batch) -> anyhow::Result<Tensor> {
-        let (bs, n) = (b.size, self.cfg.n_quantiles);
-        let next = Tensor::from_slice(&b.next_obs, (bs, self.obs_dim), &Device::Cpu)?;
-        let (mu, ls) = actor_heads(&self.actor, &next, true)?;
-        let (a2, logp2) = self.sample(&mu, &ls)?;
-        let x2 = Tensor::cat(&[&next, &a2], 1)?;
-        let q1 = self.targets[0].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
-        let q2 = self.targets[1].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
-        let logp2 = logp2.flatten_all()?.to_vec1::<f32>()?;
-        let alpha = self.alpha() as f32;
-        let gamma = self.cfg.gamma as f32;
-        let mut y = vec![0.0f32; bs * n];
-        for r in 0..bs {
-            let (r1, r2) = (&q1[r * n..(r + 1) * n], &q2[r * n..(r + 1) * n]);
-            let (m1, m2): (f32, f32) = (r1.iter().sum(), r2.iter().sum());
-            let chosen = if m2 < m1 { r2 } else { r1 };
-            let nd = gamma * (1.0 - b.done[r]);
-            for (yj, &th) in y[r * n..(r + 1) * n].iter_mut().zip(chosen) {
-                *yj = b.reward[r] + nd * (th - alpha * logp2[r]);
-            }
-        }
-        Ok(Tensor::from_vec(y, (bs, n), &Device::Cpu)?)
+    /// μ and clamped log σ of the actor for `x` into `work.mu`, `work.ls`, through the
+    /// actor's tape (mish′ kept when `keep_grad`).
+    fn actor_heads_dense(&mut self, layers: &[Dense], x: Mat, keep_grad: bool) {
+        let w = &mut self.work;
+        let n = layers.len();
+        let (trunk, heads) = layers.split_at(n - 2);
+        forward_trunk(trunk, x, &mut w.actor, keep_grad);
+        let h = w.actor.output(x, trunk);
+        linear(&heads[0], h, &mut w.mu);
+        linear(&heads[1], h, &mut w.ls);
+        let (lo, hi) = (self.actor.spec.log_std_min as f32, self.actor.spec.log_std_max as f32);
+        w.ls.iter_mut().for_each(|v| *v = v.clamp(lo, hi));
     }
 
-    /// One SAC update on a sampled batch.
+    /// The TD targets y (B × n) of the critic step: the next action from the actor, the
+    /// target critic with the lowest mean quantile per sample.
+    fn td_target(&mut self, b: &Batch) -> anyhow::Result<Vec<f32>> {
+        let (bs, n, od, ad) = (b.size, self.cfg.n_quantiles, self.obs_dim, self.act_dim);
+        let actor_vars = self.actor.vars();
+        let held = Held::new(&actor_vars);
+        let slices = held.slices()?;
+        let layers = Dense::layers(&slices, &actor_dims(&self.actor));
+        self.actor_heads_dense(&layers, Mat::row_major(&b.next_obs, bs, od), false);
+        drop(layers);
+        drop(held);
+        let eps = self.noise_vec(bs);
+        let (mut a2, mut logp2) = (vec![0.0f32; bs * ad], vec![0.0f32; bs]);
+        squash(&self.work.mu, &self.work.ls, &eps, &mut a2, &mut logp2, ad);
+        let w = &mut self.work;
+        w.xa.resize(bs * (od + ad), 0.0);
+        for r in 0..bs {
+            w.xa[r * (od + ad)..r * (od + ad) + od].copy_from_slice(&b.next_obs[r * od..(r + 1) * od]);
+            w.xa[r * (od + ad) + od..(r + 1) * (od + ad)].copy_from_slice(&a2[r * ad..(r + 1) * ad]);
+        }
+        for k in 0..2 {
+            let vars = self.targets[k].vars();
+            let held = Held::new(&vars);
+            let slices = held.slices()?;
+            let layers = Dense::layers(&slices, &critic_dims(&self.targets[k]));
+            let w = &mut self.work;
+            critic_forward(
+                &layers,
+                Mat::row_major(&w.xa, bs, od + ad),
+                &mut w.critics[k],
+                false,
+                &mut w.q[k],
+            );
+        }
+        Ok(td_values(
+            &self.work.q[0],
+            &self.work.q[1],
+            &logp2,
+            b,
+            n,
+            self.alpha() as f32,
+            self.cfg.gamma as f32,
+        ))
+    }
+
+    /// The critics' loss Σ_k L_k and its gradients (into `work.critic_grads`, in
+    /// `critic_opt`'s order: critic 0's variables, then critic 1's).
+    fn critic_grads(&mut self, b: &Batch, y: &[f32]) -> anyhow::Result<f64> {
+        let (bs, n, od, ad) = (b.size, self.cfg.n_quantiles, self.obs_dim, self.act_dim);
+        let x = Mat::row_major(&b.obs_act, bs, od + ad);
+        let mut all = self.critics[0].vars();
+        all.extend(self.critics[1].vars());
+        grad_buffers(&mut self.work.critic_grads, &all);
+        let per = all.len() / 2;
+        let mut loss = 0.0f64;
+        for k in 0..2 {
+            let vars = self.critics[k].vars();
+            let held = Held::new(&vars);
+            let slices = held.slices()?;
+            let layers = Dense::layers(&slices, &critic_dims(&self.critics[k]));
+            let w = &mut self.work;
+            critic_forward(&layers, x, &mut w.critics[k], true, &mut w.q[k]);
+            let (l, dtheta) = quantile_huber(&w.q[k], y, n, &self.taus);
+            loss += l as f64;
+            let (trunk, head) = layers.split_at(layers.len() - 1);
+            let grads = &mut w.critic_grads[k * per..(k + 1) * per];
+            let h = w.critics[k].output(x, trunk);
+            let (tg, hg) = grads.split_at_mut(grads.len() - 2);
+            let (hw, hb) = hg.split_at_mut(1);
+            weight_grads(&head[0], h, &dtheta, &mut hw[0], &mut hb[0]);
+            w.dh.resize(bs * head[0].inp, 0.0);
+            crate::learn::dense::matmul(
+                &mut w.dh,
+                Mat::row_major(&dtheta, bs, n),
+                Mat::row_major(head[0].w, n, head[0].inp),
+                false,
+            );
+            backward_trunk(trunk, x, &w.critics[k], &w.dh, &mut w.scratch, Some(tg), None);
+        }
+        Ok(loss)
+    }
+
+    /// The actor step's forward pass and gradients (into `work.actor_grads`): returns
+    /// (actor loss, mean log π, mean chosen Q). The temperature step runs in between, as in
+    /// d3rlpy, so α here is the updated one.
+    fn actor_grads(&mut self, b: &Batch, st: &mut UpdateStats) -> anyhow::Result<()> {
+        let (bs, n, od, ad) = (b.size, self.cfg.n_quantiles, self.obs_dim, self.act_dim);
+        let obs = Mat::strided(&b.obs_act, bs, od, od + ad);
+        let actor_vars = self.actor.vars();
+        grad_buffers(&mut self.work.actor_grads, &actor_vars);
+        let held = Held::new(&actor_vars);
+        let slices = held.slices()?;
+        let layers = Dense::layers(&slices, &actor_dims(&self.actor));
+        self.actor_heads_dense(&layers, obs, true);
+        let eps = self.noise_vec(bs);
+        let (mut a, mut logp) = (vec![0.0f32; bs * ad], vec![0.0f32; bs]);
+        squash(&self.work.mu, &self.work.ls, &eps, &mut a, &mut logp, ad);
+        st.log_prob = logp.iter().map(|&v| v as f64).sum::<f64>() / bs as f64;
+        st.temp_loss = self.temperature_step(st.log_prob);
+        let alpha = self.alpha();
+        st.alpha = alpha;
+        // the critics at (s, ã): quantile means, the lower of the two per sample
+        let w = &mut self.work;
+        w.xa.resize(bs * (od + ad), 0.0);
+        for r in 0..bs {
+            w.xa[r * (od + ad)..r * (od + ad) + od].copy_from_slice(&b.obs_act[r * (od + ad)..r * (od + ad) + od]);
+            w.xa[r * (od + ad) + od..(r + 1) * (od + ad)].copy_from_slice(&a[r * ad..(r + 1) * ad]);
+        }
+        let critic_vars = [self.critics[0].vars(), self.critics[1].vars()];
+        let critic_held = [Held::new(&critic_vars[0]), Held::new(&critic_vars[1])];
+        let critic_slices = [critic_held[0].slices()?, critic_held[1].slices()?];
+        let critic_layers = [
+            Dense::layers(&critic_slices[0], &critic_dims(&self.critics[0])),
+            Dense::layers(&critic_slices[1], &critic_dims(&self.critics[1])),
+        ];
+        let xa = Mat::row_major(&w.xa, bs, od + ad);
+        let mut qm = [vec![0.0f32; bs], vec![0.0f32; bs]];
+        for k in 0..2 {
+            critic_forward(&critic_layers[k], xa, &mut w.critics[k], true, &mut w.q[k]);
+            for (r, m) in qm[k].iter_mut().enumerate() {
+                *m = w.q[k][r * n..(r + 1) * n].iter().sum::<f32>() / n as f32;
+            }
+        }
+        let chosen: Vec<usize> = (0..bs).map(|r| usize::from(qm[1][r] < qm[0][r])).collect();
+        let q: Vec<f32> = (0..bs).map(|r| qm[chosen[r]][r]).collect();
+        st.q_mean = q.iter().map(|&v| v as f64).sum::<f64>() / bs as f64;
+        st.actor_loss = logp
+            .iter()
+            .zip(&q)
+            .map(|(&lp, &q)| alpha * lp as f64 - q as f64)
+            .sum::<f64>()
+            / bs as f64;
+        // ∂L/∂ã through the chosen critic: ∂L/∂θ_{k,i} = −1/(B n) where k is chosen
+        w.da.clear();
+        w.da.resize(bs * ad, 0.0);
+        for k in 0..2 {
+            if !chosen.iter().any(|&c| c == k) {
+                continue;
+            }
+            let mut dtheta = vec![0.0f32; bs * n];
+            for r in 0..bs {
+                if chosen[r] == k {
+                    dtheta[r * n..(r + 1) * n].fill(-1.0 / (bs * n) as f32);
+                }
+            }
+            let (trunk, head) = critic_layers[k].split_at(critic_layers[k].len() - 1);
+            w.dh.resize(bs * head[0].inp, 0.0);
+            crate::learn::dense::matmul(
+                &mut w.dh,
+                Mat::row_major(&dtheta, bs, n),
+                Mat::row_major(head[0].w, n, head[0].inp),
+                false,
+            );
+            let mut da_k = Vec::new();
+            if trunk.is_empty() {
+                input_grad(&head[0], &dtheta, bs, od..od + ad, &mut da_k, false);
+            } else {
+                backward_trunk(
+                    trunk,
+                    xa,
+                    &w.critics[k],
+                    &w.dh,
+                    &mut w.scratch,
+                    None,
+                    Some((od..od + ad, &mut da_k)),
+                );
+            }
+            w.da.iter_mut().zip(&da_k).for_each(|(d, v)| *d += v);
+        }
+        drop(critic_layers);
+        drop(critic_slices);
+        drop(critic_held);
+        // through a = tanh(u), u = μ + σε and log π: ∂log π/∂u = 2a (the tanh correction),
+        // ∂log π/∂log σ = −1 directly, ∂u/∂log σ = σε; the clamp passes gradient inside its range
+        let c = (alpha / bs as f64) as f32;
+        let (lo, hi) = (self.actor.spec.log_std_min as f32, self.actor.spec.log_std_max as f32);
+        let raw_ls = {
+            // the unclamped log σ decides where the clamp passes gradient
+            let mut raw = Vec::new();
+            let (trunk, heads) = layers.split_at(layers.len() - 2);
+            linear(&heads[1], w.actor.output(obs, trunk), &mut raw);
+            raw
+        };
+        let mut dmu = vec![0.0f32; bs * ad];
+        let mut dls = vec![0.0f32; bs * ad];
+        for i in 0..bs * ad {
+            let du = w.da[i] * (1.0 - a[i] * a[i]) + c * 2.0 * a[i];
+            dmu[i] = du;
+            let inside = raw_ls[i] > lo && raw_ls[i] < hi;
+            dls[i] = if inside { du * w.ls[i].exp() * eps[i] - c } else { 0.0 };
+        }
+        let (trunk, heads) = layers.split_at(layers.len() - 2);
+        let h = w.actor.output(obs, trunk);
+        let ng = w.actor_grads.len();
+        let (tg, hg) = w.actor_grads.split_at_mut(ng - 4);
+        {
+            let (mw, rest) = hg.split_at_mut(1);
+            let (mb, rest) = rest.split_at_mut(1);
+            let (lw, lb) = rest.split_at_mut(1);
+            weight_grads(&heads[0], h, &dmu, &mut mw[0], &mut mb[0]);
+            weight_grads(&heads[1], h, &dls, &mut lw[0], &mut lb[0]);
+        }
+        let hin = heads[0].inp;
+        w.dh.resize(bs * hin, 0.0);
+        crate::learn::dense::matmul(
+            &mut w.dh,
+            Mat::row_major(&dmu, bs, ad),
+            Mat::row_major(heads[0].w, ad, hin),
+            false,
+        );
+        crate::learn::dense::matmul(
+            &mut w.dh,
+            Mat::row_major(&dls, bs, ad),
+            Mat::row_major(heads[1].w, ad, hin),
+            true,
+        );
+        backward_trunk(trunk, obs, &w.actor, &w.dh, &mut w.scratch, Some(tg), None);
+        Ok(())
+    }
+
+    /// One SAC update on a sampled batch, on the dense path (`dense.rs`).
     pub fn update(&mut self, b: &Batch) -> anyhow::Result<UpdateStats> {
-        let bs = b.size;
+        anyhow::ensure!(
+            b.obs_act.len() == b.size * (self.obs_dim + self.act_dim) && b.next_obs.len() == b.size * self.obs_dim,
+            "a batch of {} rows does not fit observations of {} and actions of {}",
+            b.size,
+            self.obs_dim,
+            self.act_dim
+        );
         let mut st = UpdateStats::default();
         // 1. critics
         let y = self.td_target(b)?;
-        let x = Tensor::from_slice(&b.obs_act, (bs, self.obs_dim + self.act_dim), &Device::Cpu)?;
-        let l1 = quantile_huber_loss(&self.critics[0].forward(&x, false)?, &y, &self.taus)?;
-        let l2 = quantile_huber_loss(&self.critics[1].forward(&x, false)?, &y, &self.taus)?;
-        let closs = (l1 + l2)?;
-        st.critic_loss = closs.to_scalar::<f32>()? as f64;
-        let grads = closs.backward()?;
-        self.critic_opt.step(&grads)?;
-        drop(grads);
+        st.critic_loss = self.critic_grads(b, &y)?;
+        self.critic_opt.step_slices(&self.work.critic_grads)?;
         // 2. temperature, 3. actor
+        self.actor_grads(b, &mut st)?;
+        self.actor_opt.step_slices(&self.work.actor_grads)?;
+        // 4. targets
+        for k in 0..2 {
+            polyak(&self.targets[k].vars(), &self.critics[k].vars(), self.cfg.tau)?;
+        }
+        Ok(st)
+    }
+
+    /// The critics' loss through candle's autograd: the reference the dense path is tested
+    /// against (same formula as `critic_grads`).
+    #[cfg(test)]
+    fn critic_loss_candle(&self, b: &Batch, y: &Tensor) -> anyhow::Result<Tensor> {
+        let x = Tensor::from_slice(&b.obs_act, (b.size, self.obs_dim + self.act_dim), &Device::Cpu)?;
+        let l1 = super::ops::quantile_huber_loss(&self.critics[0].forward(&x, false)?, y, &self.taus)?;
+        let l2 = super::ops::quantile_huber_loss(&self.critics[1].forward(&x, false)?, y, &self.taus)?;
+        Ok((l1 + l2)?)
+    }
+
+    /// The actor's loss through candle's autograd (temperature step included, as in
+    /// `actor_grads`), with the same noise draws.
+    #[cfg(test)]
+    fn actor_loss_candle(&mut self, b: &Batch, st: &mut UpdateStats) -> anyhow::Result<Tensor> {
+        let x = Tensor::from_slice(&b.obs_act, (b.size, self.obs_dim + self.act_dim), &Device::Cpu)?;
         let obs = x.narrow(1, 0, self.obs_dim)?;
         let (mu, ls) = actor_heads(&self.actor, &obs, false)?;
         let (a, logp) = self.sample(&mu, &ls)?;
@@ -237,14 +562,21 @@ impl Sac {
         st.q_mean = q.mean_all()?.to_scalar::<f32>()? as f64;
         let aloss = ((logp * alpha)? - q)?.mean_all()?;
         st.actor_loss = aloss.to_scalar::<f32>()? as f64;
-        let grads = aloss.backward()?;
-        self.actor_opt.step(&grads)?;
-        drop(grads);
-        // 4. targets
-        for k in 0..2 {
-            polyak(&self.targets[k].vars(), &self.critics[k].vars(), self.cfg.tau)?;
-        }
-        Ok(st)
+        Ok(aloss)
+    }
+
+    #[cfg(test)]
+    fn td_target_candle(&mut self, b: &Batch) -> anyhow::Result<Tensor> {
+        let (bs, n) = (b.size, self.cfg.n_quantiles);
+        let next = Tensor::from_slice(&b.next_obs, (bs, self.obs_dim), &Device::Cpu)?;
+        let (mu, ls) = actor_heads(&self.actor, &next, true)?;
+        let (a2, logp2) = self.sample(&mu, &ls)?;
+        let x2 = Tensor::cat(&[&next, &a2], 1)?;
+        let q1 = self.targets[0].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
+        let q2 = self.targets[1].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
+        let logp2 = logp2.flatten_all()?.to_vec1::<f32>()?;
+        let y = td_values(&q1, &q2, &logp2, b, n, self.alpha() as f32, self.cfg.gamma as f32);
+        Ok(Tensor::from_vec(y, (bs, n), &Device::Cpu)?)
     }
 }
 
@@ -262,6 +594,150 @@ mod tests {
             ..Default::default()
         };
         Sac::new(actor, cfg, 2).unwrap()
+    }
+
+    fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-6);
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!((x - y).abs() <= tol * scale, "{what}[{i}]: {x} vs {y} (scale {scale})");
+        }
+    }
+
+    /// The dense path (`update`'s parts) against candle's autograd on the same agent state
+    /// and noise: TD targets, critic loss and every critic gradient, then (after the same
+    /// critic step on both) the actor loss, its statistics and every actor gradient. Two
+    /// agents from the same seeds stay in lockstep because both draw the same noise.
+    #[test]
+    fn dense_update_matches_candle_autograd() {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let make = || {
+                    let actor = Actor::init(&NetworkSpec::new(7, vec![16, 12], 3), 4, &Device::Cpu).unwrap();
+                    let cfg = SacConfig {
+                        critic_hidden: vec![14, 10],
+                        n_quantiles: 8,
+                        batch_size: 33,
+                        ..Default::default()
+                    };
+                    Sac::new(actor, cfg, 5).unwrap()
+                };
+                let (mut dense, mut reference) = (make(), make());
+                let mut rng = Rng::new(11);
+                let bs = 33;
+                let mut u = |lo: f64, hi: f64, k: usize| -> Vec<f32> {
+                    (0..k).map(|_| rng.uniform_range(lo, hi) as f32).collect()
+                };
+                let batch = Batch {
+                    size: bs,
+                    obs_act: u(-2.0, 2.0, bs * 10),
+                    next_obs: u(-2.0, 2.0, bs * 7),
+                    reward: u(-1.0, 1.0, bs),
+                    done: (0..bs).map(|i| if i % 7 == 0 { 1.0 } else { 0.0 }).collect(),
+                };
+                for round in 0..3 {
+                    // critics
+                    let y = dense.td_target(&batch).unwrap();
+                    let y_ref = reference.td_target_candle(&batch).unwrap();
+                    close(&y, &y_ref.flatten_all().unwrap().to_vec1::<f32>().unwrap(), 1e-5, "y");
+                    let loss = dense.critic_grads(&batch, &y).unwrap();
+                    let closs = reference.critic_loss_candle(&batch, &y_ref).unwrap();
+                    let want = closs.to_scalar::<f32>().unwrap() as f64;
+                    assert!(
+                        (loss - want).abs() < 1e-5 * want.abs().max(1.0),
+                        "critic loss {loss} vs {want}"
+                    );
+                    let grads = closs.backward().unwrap();
+                    let mut vars = reference.critics[0].vars();
+                    vars.extend(reference.critics[1].vars());
+                    for (k, v) in vars.iter().enumerate() {
+                        let g = grads
+                            .get(v.as_tensor())
+                            .unwrap()
+                            .flatten_all()
+                            .unwrap()
+                            .to_vec1::<f32>()
+                            .unwrap();
+                        close(
+                            &dense.work.critic_grads[k],
+                            &g,
+                            1e-4,
+                            &format!("round {round} critic grad {k}"),
+                        );
+                    }
+                    let step = dense.work.critic_grads.clone();
+                    dense.critic_opt.step_slices(&step).unwrap();
+                    reference.critic_opt.step_slices(&step).unwrap();
+                    // actor
+                    let (mut st, mut st_ref) = (UpdateStats::default(), UpdateStats::default());
+                    dense.actor_grads(&batch, &mut st).unwrap();
+                    let aloss = reference.actor_loss_candle(&batch, &mut st_ref).unwrap();
+                    for (what, x, y) in [
+                        ("actor loss", st.actor_loss, st_ref.actor_loss),
+                        ("log π", st.log_prob, st_ref.log_prob),
+                        ("q", st.q_mean, st_ref.q_mean),
+                        ("α", st.alpha, st_ref.alpha),
+                    ] {
+                        assert!(
+                            (x - y).abs() < 1e-5 * y.abs().max(1.0),
+                            "round {round} {what}: {x} vs {y}"
+                        );
+                    }
+                    let grads = aloss.backward().unwrap();
+                    for (k, v) in reference.actor.vars().iter().enumerate() {
+                        let g = grads
+                            .get(v.as_tensor())
+                            .unwrap()
+                            .flatten_all()
+                            .unwrap()
+                            .to_vec1::<f32>()
+                            .unwrap();
+                        close(
+                            &dense.work.actor_grads[k],
+                            &g,
+                            1e-4,
+                            &format!("round {round} actor grad {k}"),
+                        );
+                    }
+                    let step = dense.work.actor_grads.clone();
+                    dense.actor_opt.step_slices(&step).unwrap();
+                    reference.actor_opt.step_slices(&step).unwrap();
+                    for k in 0..2 {
+                        polyak(&dense.targets[k].vars(), &dense.critics[k].vars(), dense.cfg.tau).unwrap();
+                        polyak(
+                            &reference.targets[k].vars(),
+                            &reference.critics[k].vars(),
+                            reference.cfg.tau,
+                        )
+                        .unwrap();
+                    }
+                }
+            });
+        }
+    }
+
+    /// Same seed, same batch, one thread: two agents' updates are bit-identical.
+    #[test]
+    fn update_is_bit_reproducible() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        pool.install(|| {
+            let run = || {
+                let mut s = agent();
+                let b = Batch {
+                    size: 4,
+                    obs_act: (0..24).map(|i| (i as f32 * 0.37).sin()).collect(),
+                    next_obs: (0..16).map(|i| (i as f32 * 0.11).cos()).collect(),
+                    reward: vec![-0.5, 0.1, 0.0, 1.0],
+                    done: vec![0.0, 0.0, 1.0, 0.0],
+                };
+                for _ in 0..3 {
+                    s.update(&b).unwrap();
+                }
+                s.actor.to_vecs().unwrap()
+            };
+            assert_eq!(run(), run());
+        });
     }
 
     #[test]

@@ -362,10 +362,20 @@ impl FrozenActor {
             out.clear();
             out.resize(batch * o, 0.0);
             matmul(batch, *i, *o, &h, wt, &mut out);
-            for row in out.chunks_exact_mut(*o) {
-                for (y, bj) in row.iter_mut().zip(b) {
-                    let z = *y + bj;
-                    *y = if li == last { z.tanh() } else { crate::mish::mish(z) };
+            // two loops, not one with a branch inside: the Mish loop is branch-free
+            // straight-line arithmetic that the compiler vectorises (SSE/AVX natively,
+            // simd128 in wasm); a per-element `if` kept it scalar
+            if li == last {
+                for row in out.chunks_exact_mut(*o) {
+                    for (y, bj) in row.iter_mut().zip(b) {
+                        *y = (*y + bj).tanh();
+                    }
+                }
+            } else {
+                for row in out.chunks_exact_mut(*o) {
+                    for (y, bj) in row.iter_mut().zip(b) {
+                        *y = crate::mish::mish(*y + bj);
+                    }
                 }
             }
             std::mem::swap(&mut h, &mut out);

@@ -12,6 +12,7 @@ use candle_core::{CpuStorage, InplaceOp1, InplaceOp2, Layout, Var};
 use serde::{Deserialize, Serialize};
 
 use super::ops::{f32_data, f32_data_mut};
+use super::simd::multiversion;
 
 /// Adam's hyperparameters (d3rlpy/PyTorch defaults except the learning rate).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -75,16 +76,29 @@ impl AdamKernel<'_> {
                 m.len()
             );
         }
-        let (b1, b2) = (self.b1, self.b2);
-        for i in 0..p.len() {
-            let gi = g[i];
-            let mi = b1 * m[i] + (1.0 - b1) * gi;
-            let vi = b2 * v[i] + (1.0 - b2) * gi * gi;
-            m[i] = mi;
-            v[i] = vi;
-            p[i] -= self.step_size * mi / (vi.sqrt() * self.inv_sqrt_c2 + self.eps);
-        }
+        adam_update(
+            p,
+            g,
+            &mut m,
+            &mut v,
+            [self.b1, self.b2, self.step_size, self.inv_sqrt_c2, self.eps],
+        );
         Ok(())
+    }
+}
+
+multiversion! {
+    /// The update of one variable's moments and weights (`c` = β₁, β₂, lr/(1 − β₁ᵗ),
+    /// 1/√(1 − β₂ᵗ), ε), compiled for the running CPU (`simd.rs`).
+    fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: [f32; 5]) {
+        let [b1, b2, step_size, inv_sqrt_c2, eps] = c;
+        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+            let mi = b1 * *m + (1.0 - b1) * g;
+            let vi = b2 * *v + (1.0 - b2) * g * g;
+            *m = mi;
+            *v = vi;
+            *p -= step_size * mi / (vi.sqrt() * inv_sqrt_c2 + eps);
+        }
     }
 }
 
@@ -175,9 +189,11 @@ impl Adam {
     }
 
     /// One step with one plain gradient per variable, in the variables' order (the dense
-    /// path of `dense.rs`): the same arithmetic as [`step`](Self::step).
+    /// path of `dense.rs`): the same arithmetic as [`step`](Self::step). Variables past the
+    /// end of `grads` get no step, like variables without a gradient in `step` (the
+    /// supervised learner's log σ head, which comes last).
     pub fn step_slices(&mut self, grads: &[Vec<f32>]) -> candle_core::Result<()> {
-        if grads.len() != self.vars.len() {
+        if grads.len() > self.vars.len() {
             candle_core::bail!("adam-step: {} gradients for {} variables", grads.len(), self.vars.len());
         }
         self.state.step += 1;

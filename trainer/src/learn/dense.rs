@@ -15,9 +15,9 @@
 //! The results equal candle's autograd up to the order of floating-point sums (tests below
 //! and in `sac.rs`), and with a fixed thread count they are bit-reproducible.
 
+use super::simd::{bias_mish_grad_row, bias_mish_row};
 use candle_core::{CpuStorage, Layout, Storage, StorageRef, Var};
 use rayon::prelude::*;
-use rlsysid_core::mish::{mish, mish_with_grad};
 
 /// Elements per task above which an elementwise pass is split across rayon's threads.
 const PAR_ELEMS: usize = 32 * 1024;
@@ -267,18 +267,10 @@ pub fn forward_trunk(layers: &[Dense], x: Mat, tape: &mut Tape, keep_grad: bool)
             let g = &mut tape.g[l];
             g.resize(rows * d.out, 0.0);
             rows2(&mut out[..rows * d.out], &mut g[..rows * d.out], d.out, |h, g| {
-                for ((h, g), &b) in h.iter_mut().zip(g.iter_mut()).zip(bias) {
-                    let (v, dv) = mish_with_grad(*h + b);
-                    *h = v;
-                    *g = dv;
-                }
+                bias_mish_grad_row(h, g, bias)
             });
         } else {
-            rows1(&mut out[..rows * d.out], d.out, |h| {
-                for (h, &b) in h.iter_mut().zip(bias) {
-                    *h = mish(*h + b);
-                }
-            });
+            rows1(&mut out[..rows * d.out], d.out, |h| bias_mish_row(h, bias));
         }
     }
 }

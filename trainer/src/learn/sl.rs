@@ -32,6 +32,7 @@ use rlsysid_core::{Actor, EpisodeSet, ModelMeta, Rng};
 use serde::{Deserialize, Serialize};
 
 use super::adam::{Adam, AdamConfig};
+use super::dense::{self, backward_trunk, forward_trunk, matmul, weight_grads, Dense, Held, Mat, Scratch, Tape};
 use super::nets::{linear, trunk};
 use super::rollout_loss::{rollout_loss, RolloutBatch};
 
@@ -136,13 +137,24 @@ pub struct Sl {
     pub cfg: SlConfig,
     pub actor: Actor,
     pub opt: Adam,
+    /// The dense path's buffers (not state).
+    tape: Tape,
+    scratch: Scratch,
+    grads: Vec<Vec<f32>>,
 }
 
 impl Sl {
     /// A learner around `actor` with fresh Adam moments.
     pub fn new(actor: Actor, cfg: SlConfig) -> Self {
         let opt = Adam::new(actor.vars(), AdamConfig::with_lr(cfg.lr));
-        Sl { cfg, actor, opt }
+        Sl {
+            cfg,
+            actor,
+            opt,
+            tape: Tape::default(),
+            scratch: Scratch::default(),
+            grads: Vec::new(),
+        }
     }
 
     /// The MSE of tanh(μ(x)) against `y` for a batch of `b` rows (a graph to differentiate).
@@ -153,13 +165,67 @@ impl Sl {
         (u - y)?.sqr()?.mean_all()
     }
 
-    /// One Adam step on a batch; returns the batch's loss before the step.
+    /// One Adam step on a batch; returns the batch's loss before the step. On the dense
+    /// path (`dense.rs`): L = mean (u − y)², u = tanh(μ(x)), so ∂L/∂μ = 2(u − y)(1 − u²)/(B·nq);
+    /// the trunk and the μ head get gradients, the log σ head none (equal to [`loss`](Self::loss)'s
+    /// autograd, tested below).
     pub fn update(&mut self, x: &[f32], y: &[f32], b: usize) -> anyhow::Result<f64> {
-        let loss = self.loss(x, y, b)?;
-        let v = loss.to_scalar::<f32>()? as f64;
-        let grads = loss.backward()?;
-        self.opt.step(&grads)?;
-        Ok(v)
+        let (d, nq) = (self.actor.spec.input_dim, self.actor.spec.output_dim);
+        anyhow::ensure!(
+            x.len() == b * d && y.len() == b * nq,
+            "a batch of {b} rows needs {} inputs and {} targets, got {} and {}",
+            b * d,
+            b * nq,
+            x.len(),
+            y.len()
+        );
+        let vars = self.actor.vars();
+        // every variable but the log σ head (the last two)
+        let trained = vars.len() - 2;
+        if self.grads.len() != trained {
+            self.grads = vars[..trained].iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        }
+        let loss = {
+            let held = Held::new(&vars[..trained]);
+            let slices = held.slices()?;
+            let dims: Vec<(usize, usize)> = self
+                .actor
+                .trunk
+                .layers
+                .iter()
+                .chain(std::iter::once(&self.actor.mu))
+                .map(|l| l.dims())
+                .collect();
+            let layers = Dense::layers(&slices, &dims);
+            let (trunk, head) = layers.split_at(layers.len() - 1);
+            let x = Mat::row_major(x, b, d);
+            forward_trunk(trunk, x, &mut self.tape, true);
+            let h = self.tape.output(x, trunk);
+            let mut u = Vec::new();
+            dense::linear(&head[0], h, &mut u);
+            let scale = 2.0 / (b * nq) as f32;
+            let mut sum = 0.0f64;
+            for (v, &t) in u.iter_mut().zip(y) {
+                let a = v.tanh();
+                let e = a - t;
+                sum += (e * e) as f64;
+                *v = scale * e * (1.0 - a * a);
+            }
+            let (tg, hg) = self.grads.split_at_mut(trained - 2);
+            let (hw, hb) = hg.split_at_mut(1);
+            weight_grads(&head[0], h, &u, &mut hw[0], &mut hb[0]);
+            let mut dh = vec![0.0f32; b * head[0].inp];
+            matmul(
+                &mut dh,
+                Mat::row_major(&u, b, nq),
+                Mat::row_major(head[0].w, nq, head[0].inp),
+                false,
+            );
+            backward_trunk(trunk, x, &self.tape, &dh, &mut self.scratch, Some(tg), None);
+            sum / (b * nq) as f64
+        };
+        self.opt.step_slices(&self.grads)?;
+        Ok(loss)
     }
 
     /// One Adam step on a batch of K-step rollouts (the `rollout` learner); returns the
@@ -185,5 +251,49 @@ impl Sl {
             sum += u.iter().zip(y).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>();
         }
         Ok(sum / (n * nq) as f64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rlsysid_core::NetworkSpec;
+
+    /// The dense step's loss and gradients equal candle's autograd of [`Sl::loss`] on the
+    /// same actor, and the log σ head is left alone.
+    #[test]
+    fn dense_step_matches_candle_autograd() {
+        let spec = NetworkSpec::new(9, vec![13, 11], 4);
+        let make = || Sl::new(Actor::init(&spec, 3, &Device::Cpu).unwrap(), SlConfig::default());
+        let (mut dense, reference) = (make(), make());
+        let mut rng = Rng::new(1);
+        let b = 21;
+        let x: Vec<f32> = (0..b * 9).map(|_| rng.uniform_range(-2.0, 2.0) as f32).collect();
+        let y: Vec<f32> = (0..b * 4).map(|_| rng.uniform_range(-0.9, 0.9) as f32).collect();
+        let loss = reference.loss(&x, &y, b).unwrap();
+        let want = loss.to_scalar::<f32>().unwrap() as f64;
+        let grads = loss.backward().unwrap();
+        let before = dense.actor.to_vecs().unwrap();
+        let got = dense.update(&x, &y, b).unwrap();
+        assert!((got - want).abs() < 1e-6 * want.max(1.0), "loss {got} vs {want}");
+        let vars = reference.actor.vars();
+        assert_eq!(dense.grads.len(), vars.len() - 2);
+        for (k, (g, v)) in dense.grads.iter().zip(&vars).enumerate() {
+            let w = grads
+                .get(v.as_tensor())
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
+            let scale = w.iter().fold(1e-6f32, |m, v| m.max(v.abs()));
+            for (i, (a, c)) in g.iter().zip(&w).enumerate() {
+                assert!((a - c).abs() <= 1e-4 * scale, "grad {k}[{i}]: {a} vs {c}");
+            }
+        }
+        let after = dense.actor.to_vecs().unwrap();
+        let n = after.len();
+        assert_eq!(after[n - 2..], before[n - 2..], "the log σ head moved");
+        assert_ne!(after[0], before[0], "the first layer did not move");
     }
 }

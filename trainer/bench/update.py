@@ -1,16 +1,19 @@
-"""PyTorch reference of one SAC update at the paper's configuration (docs/method.md §3), for
-comparison with `cargo run --release -p rlsysid --example bench_sac`.
+"""PyTorch reference of one training update, for comparison with
+`cargo run --release -p rlsysid --example bench_update` (scripts/bench-train.sh runs both).
 
-Same sizes and losses as trainer/src/learn/sac.rs (d3rlpy's formulation): Hopper inputs
-(window w = 20 rows of 14 features, 6 actions), actor and twin critics 6 × 512 Mish,
-64 quantiles, batch 1024, quantile Huber loss κ = 1, temperature step, Adam lr 3e-4,
-Polyak τ = 0.005. Prints the median wall time of one update.
+--algo sac (default): one SAC update, same sizes and losses as trainer/src/learn/sac.rs
+(d3rlpy's formulation): Hopper inputs (window w = 20 rows of 14 features, 6 actions), actor
+and twin critics 6 × 512 Mish, 64 quantiles, batch 1024, quantile Huber loss κ = 1,
+temperature step, Adam lr 3e-4, Polyak τ = 0.005.
+--algo sl: one supervised step as trainer/src/learn/sl.rs: MSE of tanh(μ(x)), Adam on the
+trunk and the μ head.
 
-Run by hand (never in CI), e.g. with the venv of scripts/torch/setup.sh (docs/toolchain.md):
-    LD_PRELOAD=/usr/lib/x86_64-linux-gnu/libtcmalloc_minimal.so.4 \
-    .venv-torch/bin/python trainer/bench/sac_update.py --threads 2
+Prints one JSON line: median and minimum wall time of one update, total of the timed ones.
+Run by hand (never in CI) with the venv of scripts/torch/setup.sh (docs/toolchain.md):
+    .venv-torch/bin/python trainer/bench/update.py --threads 2
 """
 import argparse
+import json
 import math
 import statistics
 import time
@@ -64,6 +67,7 @@ def quantile_huber(theta, y, taus):
 
 def main():
     p = argparse.ArgumentParser()
+    p.add_argument("--algo", choices=["sac", "sl"], default="sac")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--iters", type=int, default=20)
     p.add_argument("--warmup", type=int, default=3)
@@ -122,15 +126,30 @@ def main():
             for pt, ps in zip(targets.parameters(), critics.parameters()):
                 pt.mul_(1 - tau).add_(ps, alpha=tau)
 
+    opt_sl = torch.optim.Adam(list(actor.trunk.parameters()) + list(actor.mu.parameters()), lr=3e-4)
+    y_sl = torch.rand(b, act_dim) * 1.8 - 0.9
+
+    def sl_step():
+        u = torch.tanh(actor.mu(actor.trunk(obs)))
+        loss = F.mse_loss(u, y_sl)
+        opt_sl.zero_grad()
+        loss.backward()
+        opt_sl.step()
+
+    step = update if a.algo == "sac" else sl_step
     for _ in range(a.warmup):
-        update()
+        step()
     times = []
     for _ in range(a.iters):
         t0 = time.perf_counter()
-        update()
+        step()
         times.append(time.perf_counter() - t0)
-    print(f"pytorch {torch.__version__} threads={a.threads} batch={b} hidden={hidden} quantiles={n}")
-    print(f"median_ms {statistics.median(times) * 1e3:.1f} min_ms {min(times) * 1e3:.1f}")
+    print(json.dumps({
+        "runner": "pytorch", "version": torch.__version__, "algo": a.algo, "threads": a.threads,
+        "batch": b, "hidden": hidden, "quantiles": n, "window": a.window, "iters": a.iters,
+        "median_ms": round(statistics.median(times) * 1e3, 2), "min_ms": round(min(times) * 1e3, 2),
+        "total_s": round(sum(times), 3),
+    }))
 
 
 if __name__ == "__main__":

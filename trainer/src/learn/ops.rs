@@ -11,6 +11,8 @@ use std::sync::{Arc, Mutex};
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
+use super::simd::multiversion;
+
 /// The contiguous f32 data of a CPU storage.
 pub(crate) fn f32_data<'a>(s: &'a CpuStorage, l: &Layout, name: &str) -> candle_core::Result<&'a [f32]> {
     let (a, b) = l
@@ -51,23 +53,38 @@ pub fn huber(d: f32) -> f32 {
 
 /// One batch row of the quantile Huber loss: Σ_i mean_j |τ_i − 1{y_j − θ_i < 0}| ·
 /// Huber(y_j − θ_i); writes ∂/∂θ_i of that row's loss (times `scale`) into `grad`.
+///
+/// The loop runs over j outside and i inside, so the inner loop updates n independent
+/// accumulators (vectorised; a sum over j inside could not be, as float sums are not
+/// reassociated) while each θ_i still sums its terms in the order j = 0, 1, …: the same
+/// result bit for bit.
 #[inline]
 fn row_loss(theta: &[f32], y: &[f32], taus: &[f32], scale: f32, grad: &mut [f32]) -> f64 {
     let inv_m = 1.0 / y.len() as f32;
+    let mut l = vec![0.0f32; theta.len()];
+    grad.fill(0.0);
+    pair_terms(theta, y, taus, &mut l, grad);
     let mut total = 0.0f64;
-    for ((&th, &tau), g) in theta.iter().zip(taus).zip(grad.iter_mut()) {
-        let (mut l, mut dl) = (0.0f32, 0.0f32);
-        for &yj in y {
-            let d = yj - th;
-            let w = if d < 0.0 { 1.0 - tau } else { tau };
-            l += w * huber(d);
-            // ∂Huber(y − θ)/∂θ = −clamp(d, −1, 1)
-            dl -= w * d.clamp(-1.0, 1.0);
-        }
-        total += (l * inv_m) as f64;
-        *g = dl * inv_m * scale;
+    for (li, g) in l.iter().zip(grad.iter_mut()) {
+        total += (li * inv_m) as f64;
+        *g = *g * inv_m * scale;
     }
     total
+}
+
+multiversion! {
+    /// Adds, for every target y_j in turn, each quantile's weighted Huber term to `l` and
+    /// its θ-derivative to `dl` (∂Huber(y − θ)/∂θ = −clamp(y − θ, −1, 1)).
+    fn pair_terms(theta: &[f32], y: &[f32], taus: &[f32], l: &mut [f32], dl: &mut [f32]) {
+        for &yj in y {
+            for (((&th, &tau), l), dl) in theta.iter().zip(taus).zip(l.iter_mut()).zip(dl.iter_mut()) {
+                let d = yj - th;
+                let w = if d < 0.0 { 1.0 - tau } else { tau };
+                *l += w * huber(d);
+                *dl -= w * d.clamp(-1.0, 1.0);
+            }
+        }
+    }
 }
 
 /// Quantile Huber loss (κ = 1) of quantiles θ (B × n) against targets y (B × m), as d3rlpy:

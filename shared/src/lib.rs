@@ -28,6 +28,7 @@ pub mod network;
 pub mod rng;
 pub mod rollout;
 pub mod scaler;
+pub mod simd;
 pub mod st;
 pub mod trivial;
 #[cfg(target_arch = "wasm32")]

@@ -86,6 +86,26 @@ pub fn mish_with_grad(x: f32) -> (f32, f32) {
     }
 }
 
+crate::multiversion! {
+    /// h ← mish(h + b) and g ← mish′(h + b) for one row (b: the layer's bias).
+    pub fn bias_mish_grad_row(h: &mut [f32], g: &mut [f32], b: &[f32]) {
+        for ((h, g), &b) in h.iter_mut().zip(g.iter_mut()).zip(b) {
+            let (v, dv) = mish_with_grad(*h + b);
+            *h = v;
+            *g = dv;
+        }
+    }
+}
+
+crate::multiversion! {
+    /// h ← mish(h + b) for one row.
+    pub fn bias_mish_row(h: &mut [f32], b: &[f32]) {
+        for (h, &b) in h.iter_mut().zip(b) {
+            *h = mish(*h + b);
+        }
+    }
+}
+
 /// Elements per task when the map is split across threads (natively).
 #[cfg(not(target_arch = "wasm32"))]
 const PAR_CHUNK: usize = 16 * 1024;
@@ -220,6 +240,23 @@ mod tests {
         let gv = g.get(v.as_tensor()).unwrap().to_vec1::<f32>().unwrap();
         for (x, d) in [-2.0f32, 0.5, 100.0].iter().zip(gv) {
             assert!((d - mish_grad(*x)).abs() < 1e-6);
+        }
+    }
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn dispatched_kernels_equal_the_scalar_definition_bit_for_bit() {
+        let n = 1037;
+        let x: Vec<f32> = (0..n).map(|i| (i as f32 - 500.0) * 0.047).collect();
+        let b: Vec<f32> = (0..n).map(|i| ((i * 7) % 13) as f32 * 0.1 - 0.6).collect();
+        let (mut h, mut g) = (x.clone(), vec![0.0f32; n]);
+        bias_mish_grad_row(&mut h, &mut g, &b);
+        let mut h2 = x.clone();
+        bias_mish_row(&mut h2, &b);
+        for i in 0..n {
+            let (v, dv) = mish_with_grad(x[i] + b[i]);
+            assert_eq!(h[i].to_bits(), v.to_bits(), "mish at {i}");
+            assert_eq!(g[i].to_bits(), dv.to_bits(), "mish′ at {i}");
+            assert_eq!(h2[i].to_bits(), mish(x[i] + b[i]).to_bits(), "mish (no grad) at {i}");
         }
     }
 }

@@ -362,9 +362,8 @@ impl FrozenActor {
             out.clear();
             out.resize(batch * o, 0.0);
             matmul(batch, *i, *o, &h, wt, &mut out);
-            // two loops, not one with a branch inside: the Mish loop is branch-free
-            // straight-line arithmetic that the compiler vectorises (SSE/AVX natively,
-            // simd128 in wasm); a per-element `if` kept it scalar
+            // the Mish rows through the kernel compiled for the running CPU (simd.rs);
+            // the tanh head is a handful of outputs
             if li == last {
                 for row in out.chunks_exact_mut(*o) {
                     for (y, bj) in row.iter_mut().zip(b) {
@@ -373,9 +372,7 @@ impl FrozenActor {
                 }
             } else {
                 for row in out.chunks_exact_mut(*o) {
-                    for (y, bj) in row.iter_mut().zip(b) {
-                        *y = crate::mish::mish(*y + bj);
-                    }
+                    crate::mish::bias_mish_row(row, b);
                 }
             }
             std::mem::swap(&mut h, &mut out);

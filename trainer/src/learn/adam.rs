@@ -12,7 +12,7 @@ use candle_core::{CpuStorage, InplaceOp1, InplaceOp2, Layout, Var};
 use serde::{Deserialize, Serialize};
 
 use super::ops::{f32_data, f32_data_mut};
-use super::simd::multiversion;
+use rlsysid_core::multiversion;
 
 /// Adam's hyperparameters (d3rlpy/PyTorch defaults except the learning rate).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

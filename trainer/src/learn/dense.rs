@@ -15,9 +15,9 @@
 //! The results equal candle's autograd up to the order of floating-point sums (tests below
 //! and in `sac.rs`), and with a fixed thread count they are bit-reproducible.
 
-use super::simd::{bias_mish_grad_row, bias_mish_row};
 use candle_core::{CpuStorage, Layout, Storage, StorageRef, Var};
 use rayon::prelude::*;
+use rlsysid_core::mish::{bias_mish_grad_row, bias_mish_row};
 
 /// Elements per task above which an elementwise pass is split across rayon's threads.
 const PAR_ELEMS: usize = 32 * 1024;

@@ -24,7 +24,6 @@ pub mod rollout_loss;
 pub mod run;
 pub mod run_dir;
 pub mod sac;
-pub mod simd;
 pub mod sl;
 
 pub use config::{Algo, Preset, TrainConfig};

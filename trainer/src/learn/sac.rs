@@ -11,17 +11,29 @@
 //!
 //! log π(a|s) for a = tanh(u), u = μ + σε: Σ_d [−ε²/2 − log σ − ½ log 2π] − Σ_d 2(log 2 − u −
 //! softplus(−2u)) (change of variables through tanh, stable form).
+//!
+//! The update and the collection's actions run on the dense path (`dense.rs`: gemm, fused
+//! Mish, reused buffers) with the gradients written out by hand: through the critics
+//! ∂L/∂θ_{k,i} = −1/(B n) for the chosen critic k, then ∂L/∂u = ∂L/∂a (1 − a²) + (α/B) 2a
+//! (∂ log π/∂u = 2 tanh u), ∂L/∂μ = ∂L/∂u and ∂L/∂log σ = ∂L/∂u σε − α/B inside the clamp.
+//! candle's autograd of the same losses is kept, in the tests, as the reference they are
+//! checked against.
 
 use std::sync::Arc;
 
+#[cfg(test)]
 use candle_core::{Device, Tensor, D};
 use rlsysid_core::{Actor, Rng};
 use serde::{Deserialize, Serialize};
 
 use super::adam::{adam_scalar, polyak, Adam, AdamConfig};
 use super::dense::{backward_trunk, forward_trunk, input_grad, linear, weight_grads, Dense, Held, Mat, Scratch, Tape};
-use super::nets::{actor_heads, QuantileCritic};
-use super::ops::{quantile_huber, tanh_log_det, tanh_log_det_tensor, taus};
+#[cfg(test)]
+use super::nets::actor_heads;
+use super::nets::QuantileCritic;
+#[cfg(test)]
+use super::ops::tanh_log_det_tensor;
+use super::ops::{quantile_huber, tanh_log_det, taus};
 use super::replay::Batch;
 
 /// SAC's hyperparameters (defaults: d3rlpy's).
@@ -233,14 +245,16 @@ impl Sac {
         (0..b * self.act_dim).map(|_| self.rng.normal() as f32).collect()
     }
 
+    #[cfg(test)]
     fn noise(&mut self, b: usize) -> candle_core::Result<Tensor> {
         let e = self.noise_vec(b);
         Tensor::from_vec(e, (b, self.act_dim), &Device::Cpu)
     }
 
     /// Reparameterised sample a = tanh(μ + σε) and log π(a) (B × 1), differentiable
-    /// through μ and log σ.
-    pub fn sample(&mut self, mu: &Tensor, log_std: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+    /// through μ and log σ: candle's form, the reference the dense path is tested against.
+    #[cfg(test)]
+    pub(crate) fn sample(&mut self, mu: &Tensor, log_std: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
         let b = mu.dims()[0];
         let eps = self.noise(b)?;
         let u = (mu + (log_std.exp()? * &eps)?)?;
@@ -251,16 +265,31 @@ impl Sac {
         Ok((a, logp))
     }
 
-    /// The policy's action for one observation: stochastic (exploration) or tanh(μ).
+    /// The policy's action for one observation: stochastic (exploration) or tanh(μ). On the
+    /// dense path: the collection of a SAC episode calls this once per step.
     pub fn act(&mut self, obs: &[f32], stochastic: bool) -> anyhow::Result<Vec<f32>> {
-        let x = Tensor::from_slice(obs, (1, self.obs_dim), &Device::Cpu)?;
-        let (mu, ls) = actor_heads(&self.actor, &x, true)?;
-        let a = if stochastic {
-            self.sample(&mu, &ls)?.0
+        anyhow::ensure!(
+            obs.len() == self.obs_dim,
+            "an observation of {} values for an actor of {} inputs",
+            obs.len(),
+            self.obs_dim
+        );
+        let vars = self.actor.vars();
+        {
+            let held = Held::new(&vars);
+            let slices = held.slices()?;
+            let layers = Dense::layers(&slices, &actor_dims(&self.actor));
+            self.actor_heads_dense(&layers, Mat::row_major(obs, 1, self.obs_dim), false);
+        }
+        let ad = self.act_dim;
+        if stochastic {
+            let eps = self.noise_vec(1);
+            let (mut a, mut logp) = (vec![0.0f32; ad], [0.0f32]);
+            squash(&self.work.mu, &self.work.ls, &eps, &mut a, &mut logp, ad);
+            Ok(a)
         } else {
-            mu.tanh()?
-        };
-        Ok(a.flatten_all()?.to_vec1()?)
+            Ok(self.work.mu[..ad].iter().map(|m| m.tanh()).collect())
+        }
     }
 
     /// The temperature step for a batch whose mean log π is `mean_log_prob`:
@@ -715,6 +744,37 @@ mod tests {
                 }
             });
         }
+    }
+
+    /// The collection's action (dense path) equals candle's sample from the same noise,
+    /// and the deterministic one tanh(μ).
+    #[test]
+    fn act_matches_candle_sample() {
+        let (mut dense, mut reference) = (agent(), agent());
+        let obs = [0.3f32, -1.2, 0.7, 2.0];
+        let x = Tensor::from_slice(&obs, (1, 4), &Device::Cpu).unwrap();
+        for _ in 0..3 {
+            let a = dense.act(&obs, true).unwrap();
+            let (mu, ls) = actor_heads(&reference.actor, &x, true).unwrap();
+            let want = reference
+                .sample(&mu, &ls)
+                .unwrap()
+                .0
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
+            close(&a, &want, 1e-5, "stochastic action");
+        }
+        let a = dense.act(&obs, false).unwrap();
+        let (mu, _) = actor_heads(&reference.actor, &x, true).unwrap();
+        close(
+            &a,
+            &mu.tanh().unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+            1e-5,
+            "deterministic action",
+        );
+        assert!(dense.act(&obs[..3], true).is_err());
     }
 
     /// Same seed, same batch, one thread: two agents' updates are bit-identical.

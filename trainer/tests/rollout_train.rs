@@ -10,7 +10,7 @@ use std::path::Path;
 use common::{bin, data, fresh, tensors};
 
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::rollout_loss::{rollout_loss, Starts};
+use rlsysid::learn::rollout_loss::{rollout_loss, rollout_loss_grads, RolloutWork, Starts};
 use rlsysid_core::{Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng};
 
 /// A model whose policy output is `u` whatever its input.
@@ -76,6 +76,65 @@ fn rollout_loss_matches_the_core_integration() {
             (got - want).abs() < 1e-4 * want.max(1e-6),
             "{dynamics:?}: candle {got} vs integrate {want}"
         );
+    }
+}
+
+/// The dense K-step loss and its gradients (the `rollout` learner's path) equal candle's
+/// autograd of the same loss, for both dynamics, a window of 3 and rootx left out, with a
+/// random (not constant) network so that every path of the backpropagation carries.
+#[test]
+fn dense_rollout_gradients_match_candle_autograd() {
+    let set = load_datasets(
+        &[data("hopper-train-v2.hdf5")],
+        &LoadOptions {
+            min_len: 100,
+            ..LoadOptions::default()
+        },
+    )
+    .unwrap();
+    for dynamics in [Dynamics::StateDelta, Dynamics::PositionDelta] {
+        let cfg = ModelConfig {
+            window: 3,
+            hidden: vec![16, 12],
+            dynamics,
+            ..ModelConfig::default()
+        };
+        let meta = ModelMeta::fit(&set, &cfg, "untrained").unwrap();
+        let model = ForwardModel::init(meta.clone(), 4).unwrap();
+        let k = 4;
+        let starts = Starts::new(&set, k).unwrap();
+        let batch = starts.sample(&meta, &set, 7, &mut Rng::new(2));
+        let loss = rollout_loss(&model.actor, &meta, &batch).unwrap();
+        let want = loss.to_scalar::<f32>().unwrap() as f64;
+        let store = loss.backward().unwrap();
+        let vars = model.actor.vars();
+        let trained = vars.len() - 2;
+        let mut grads: Vec<Vec<f32>> = vars[..trained].iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        let mut work = RolloutWork::default();
+        // twice through the same buffers: the second call must not see the first's state
+        for _ in 0..2 {
+            let got = rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads).unwrap();
+            assert!(
+                (got - want).abs() < 1e-5 * want.max(1e-6),
+                "{dynamics:?}: loss {got} vs {want}"
+            );
+            for (n, (g, v)) in grads.iter().zip(&vars).enumerate() {
+                let r = store
+                    .get(v.as_tensor())
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1::<f32>()
+                    .unwrap();
+                let scale = r.iter().fold(1e-9f32, |m, x| m.max(x.abs()));
+                for (i, (a, c)) in g.iter().zip(&r).enumerate() {
+                    assert!(
+                        (a - c).abs() <= 1e-4 * scale,
+                        "{dynamics:?} grad {n}[{i}]: {a} vs {c} (scale {scale})"
+                    );
+                }
+            }
+        }
     }
 }
 

@@ -287,12 +287,15 @@ pub fn linear(d: &Dense, x: Mat, out: &mut Vec<f32>) {
     });
 }
 
-/// The weight and bias gradients of one layer, z = x Wᵀ + b: ∂W = ∂zᵀ x, ∂b = Σ_rows ∂z
-/// (overwritten, not accumulated).
-pub fn weight_grads(d: &Dense, x: Mat, dz: &[f32], dw: &mut [f32], db: &mut [f32]) {
+/// The weight and bias gradients of one layer, z = x Wᵀ + b: ∂W = ∂zᵀ x, ∂b = Σ_rows ∂z,
+/// written over `dw`, `db`, or added to them with `accumulate` (a network used at several
+/// steps of one loss, as the K-step rollout loss does).
+pub fn weight_grads(d: &Dense, x: Mat, dz: &[f32], dw: &mut [f32], db: &mut [f32], accumulate: bool) {
     let rows = x.rows;
-    matmul(dw, Mat::row_major(&dz[..rows * d.out], rows, d.out).t(), x, false);
-    db.fill(0.0);
+    matmul(dw, Mat::row_major(&dz[..rows * d.out], rows, d.out).t(), x, accumulate);
+    if !accumulate {
+        db.fill(0.0);
+    }
     for r in dz[..rows * d.out].chunks_exact(d.out) {
         for (s, &v) in db.iter_mut().zip(r) {
             *s += v;
@@ -326,16 +329,23 @@ pub struct Scratch {
     b: Vec<f32>,
 }
 
+/// Where a backward pass puts the weight gradients: each layer's (∂W, ∂b) into
+/// `grads[2l]`, `grads[2l + 1]`, written over them or added to them.
+pub struct WeightGrads<'g> {
+    pub grads: &'g mut [Vec<f32>],
+    pub accumulate: bool,
+}
+
 /// Backpropagates `dh` (∂loss/∂ of the trunk's output, rows × last width) through the Mish
-/// layers of a [`forward_trunk`] run with `keep_grad`. Writes each layer's (∂W, ∂b) into
-/// `grads[2l]`, `grads[2l + 1]` when given, and ∂x[:, cols] into `dx` when given.
+/// layers of a [`forward_trunk`] run with `keep_grad`: the weight gradients into `grads`
+/// when given, ∂x[:, cols] into `dx` when given.
 pub fn backward_trunk(
     layers: &[Dense],
     x: Mat,
     tape: &Tape,
     dh: &[f32],
     scratch: &mut Scratch,
-    mut grads: Option<&mut [Vec<f32>]>,
+    mut grads: Option<WeightGrads>,
     dx: Option<(std::ops::Range<usize>, &mut Vec<f32>)>,
 ) {
     let rows = x.rows;
@@ -357,9 +367,9 @@ pub fn backward_trunk(
         } else {
             Mat::row_major(&tape.h[l - 1][..rows * d.inp], rows, d.inp)
         };
-        if let Some(gr) = grads.as_deref_mut() {
-            let (w, b) = gr[2 * l..2 * l + 2].split_at_mut(1);
-            weight_grads(d, input, cur, &mut w[0], &mut b[0]);
+        if let Some(gr) = grads.as_mut() {
+            let (w, b) = gr.grads[2 * l..2 * l + 2].split_at_mut(1);
+            weight_grads(d, input, cur, &mut w[0], &mut b[0], gr.accumulate);
         }
         if l > 0 {
             next.resize(rows * d.inp, 0.0);
@@ -470,7 +480,7 @@ mod tests {
         };
         let d = Dense { w: &w, b: &b, inp, out };
         let (mut dw, mut db) = (vec![0.0; out * inp], vec![0.0; out]);
-        weight_grads(&d, Mat::row_major(&x, rows, inp), &c, &mut dw, &mut db);
+        weight_grads(&d, Mat::row_major(&x, rows, inp), &c, &mut dw, &mut db, false);
         let h = 1e-2f32;
         for i in 0..w.len() {
             let (mut p, mut m) = (w.clone(), w.clone());

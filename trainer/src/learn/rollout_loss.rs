@@ -28,6 +28,7 @@ use candle_core::{Device, Tensor};
 use rlsysid_core::mdp::true_window;
 use rlsysid_core::{Actor, Dynamics, EpisodeSet, ModelMeta, Rng};
 
+use super::dense::{self, backward_trunk, forward_trunk, Dense, Held, Mat, Scratch, Tape, WeightGrads};
 use super::nets::{linear, trunk};
 
 /// Every (episode, row) a K-step rollout can start from: rows t with t + K ≤ T − 1.
@@ -125,24 +126,23 @@ pub struct RolloutBatch {
     pub targets: Vec<f32>,
 }
 
-/// The constants of the affine step in scaled space (see the module docs), as 1 × n rows.
+/// The constants of the affine step in scaled space (see the module docs).
 struct StepMaps {
-    /// γ_q ⊙ c_q and γ_q ⊙ g_q (1 × nq).
-    q_off: Tensor,
-    q_gain: Tensor,
+    /// γ_q ⊙ c_q and γ_q ⊙ g_q (nq).
+    q_off: Vec<f32>,
+    q_gain: Vec<f32>,
     /// State delta: γ_v ⊙ c_v, γ_v ⊙ g_v; position delta: lo + γ_v ⊙ (c_q/dt − min_v),
-    /// γ_v ⊙ g_q / dt (1 × nv).
-    v_off: Tensor,
-    v_gain: Tensor,
+    /// γ_v ⊙ g_q / dt (nv).
+    v_off: Vec<f32>,
+    v_gain: Vec<f32>,
 }
 
 impl StepMaps {
-    fn new(meta: &ModelMeta) -> candle_core::Result<Self> {
+    fn new(meta: &ModelMeta) -> Self {
         let (nq, nv) = (meta.layout.nq, meta.layout.nv);
         let (d, s) = (&meta.delta, &meta.scalers);
         let c = |j: usize| 0.5 * (d.lo[j] + d.hi[j]);
         let g = |j: usize| 0.5 * (d.hi[j] - d.lo[j]);
-        let row = |v: Vec<f32>| Tensor::from_vec(v.clone(), (1, v.len()), &Device::Cpu);
         let q_off = (0..nq).map(|j| s.qpos.gain(j) * c(j)).collect();
         let q_gain = (0..nq).map(|j| s.qpos.gain(j) * g(j)).collect();
         let (v_off, v_gain): (Vec<f32>, Vec<f32>) = match meta.dynamics {
@@ -162,23 +162,249 @@ impl StepMaps {
                     .unzip()
             }
         };
-        Ok(StepMaps {
-            q_off: row(q_off)?,
-            q_gain: row(q_gain)?,
-            v_off: row(v_off)?,
-            v_gain: row(v_gain)?,
-        })
+        StepMaps {
+            q_off,
+            q_gain,
+            v_off,
+            v_gain,
+        }
     }
 }
 
-/// The K-step rollout loss of `actor` on `batch` (a graph to differentiate).
+/// Buffers of [`rollout_loss_grads`], reused across batches.
+#[derive(Debug, Default)]
+pub struct RolloutWork {
+    tapes: Vec<Tape>,
+    /// The network's input at each step (b × input_dim).
+    xs: Vec<Vec<f32>>,
+    /// tanh(μ) at each step (b × output_dim).
+    us: Vec<Vec<f32>>,
+    /// ∂loss/∂(predicted state) of each step's own term (b × (nq + nv)).
+    dpred: Vec<Vec<f32>>,
+    scratch: Scratch,
+}
+
+/// The K-step rollout loss of `actor` on `batch`, and its gradient with respect to the
+/// trunk and the μ head (into `grads`, in `Actor::vars` order without the log σ head), on
+/// the dense path (`dense.rs`): K forward passes kept on K tapes, then backpropagation
+/// through the K steps by hand. Going back from step K − 1, the gradient of each predicted
+/// state collects its own loss term, the next step's state (sq' = sq + …, and sv' = sv + …
+/// for state-delta dynamics) and the next window's newest row; the window's older rows pass
+/// their gradient one row back. Equal to candle's autograd of [`rollout_loss`] (tested in
+/// `trainer/tests/rollout_train.rs`).
+pub fn rollout_loss_grads(
+    actor: &Actor,
+    meta: &ModelMeta,
+    batch: &RolloutBatch,
+    work: &mut RolloutWork,
+    grads: &mut [Vec<f32>],
+) -> anyhow::Result<f64> {
+    let (nq, nv) = (meta.layout.nq, meta.layout.nv);
+    let (b, k, sd) = (batch.b, batch.k, nq + nv);
+    let skip = usize::from(!meta.layout.include_rootx);
+    let d = meta.layout.dim();
+    let (in_dim, out) = (meta.network.input_dim, meta.network.output_dim);
+    let state_delta = meta.dynamics == Dynamics::StateDelta;
+    let loss_dim = if state_delta { sd } else { nq };
+    let maps = StepMaps::new(meta);
+    let vars = actor.vars();
+    let trained = vars.len() - 2;
+    anyhow::ensure!(
+        grads.len() == trained,
+        "{} gradient buffers for {trained} variables",
+        grads.len()
+    );
+    let held = Held::new(&vars[..trained]);
+    let slices = held.slices()?;
+    let dims: Vec<(usize, usize)> = actor
+        .trunk
+        .layers
+        .iter()
+        .chain(std::iter::once(&actor.mu))
+        .map(|l| l.dims())
+        .collect();
+    let layers = Dense::layers(&slices, &dims);
+    let (trunk, head) = layers.split_at(layers.len() - 1);
+    let head = &head[0];
+    let w = work;
+    w.tapes.resize_with(k, Tape::default);
+    w.xs.resize_with(k, Vec::new);
+    w.us.resize_with(k, Vec::new);
+    w.dpred.resize_with(k, Vec::new);
+    w.xs[0].clear();
+    w.xs[0].extend_from_slice(&batch.x0);
+    let (mut sq, mut sv) = (vec![0.0f32; b * nq], vec![0.0f32; b * nv]);
+    for i in 0..b {
+        sq[i * nq..(i + 1) * nq].copy_from_slice(&batch.s0[i * sd..i * sd + nq]);
+        sv[i * nv..(i + 1) * nv].copy_from_slice(&batch.s0[i * sd + nq..(i + 1) * sd]);
+    }
+    let scale = 2.0 / (k * b * loss_dim) as f32;
+    let mut total = 0.0f64;
+    // forward: K steps
+    for s in 0..k {
+        let x = Mat::row_major(&w.xs[s], b, in_dim);
+        forward_trunk(trunk, x, &mut w.tapes[s], true);
+        dense::linear(head, w.tapes[s].output(x, trunk), &mut w.us[s]);
+        w.us[s].iter_mut().for_each(|u| *u = u.tanh());
+        let u = &w.us[s];
+        w.dpred[s].resize(b * sd, 0.0);
+        let mut term = 0.0f64;
+        for i in 0..b {
+            let ur = &u[i * out..(i + 1) * out];
+            let (q, v) = (&mut sq[i * nq..(i + 1) * nq], &mut sv[i * nv..(i + 1) * nv]);
+            for j in 0..nq {
+                q[j] = q[j] + (ur[j] * maps.q_gain[j] + maps.q_off[j]);
+            }
+            for j in 0..nv {
+                v[j] = if state_delta {
+                    v[j] + (ur[nq + j] * maps.v_gain[j] + maps.v_off[j])
+                } else {
+                    ur[j] * maps.v_gain[j] + maps.v_off[j]
+                };
+            }
+            let truth = &batch.targets[(s * b + i) * sd..(s * b + i + 1) * sd];
+            let dp = &mut w.dpred[s][i * sd..(i + 1) * sd];
+            dp.fill(0.0);
+            for j in 0..loss_dim {
+                let p = if j < nq { q[j] } else { v[j - nq] };
+                let e = p - truth[j];
+                term += (e * e) as f64;
+                dp[j] = scale * e;
+            }
+        }
+        total += term / (b * loss_dim) as f64;
+        if s + 1 < k {
+            let (done, rest) = w.xs.split_at_mut(s + 1);
+            let (prev, next) = (&done[s], &mut rest[0]);
+            next.resize(b * in_dim, 0.0);
+            let a = &batch.actions[s * b * meta.layout.na..(s + 1) * b * meta.layout.na];
+            let na = meta.layout.na;
+            for i in 0..b {
+                let (src, dst) = (
+                    &prev[i * in_dim..(i + 1) * in_dim],
+                    &mut next[i * in_dim..(i + 1) * in_dim],
+                );
+                dst[..in_dim - d].copy_from_slice(&src[d..]);
+                let row = &mut dst[in_dim - d..];
+                row[..nq - skip].copy_from_slice(&sq[i * nq + skip..(i + 1) * nq]);
+                row[nq - skip..nq - skip + nv].copy_from_slice(&sv[i * nv..(i + 1) * nv]);
+                row[nq - skip + nv..].copy_from_slice(&a[i * na..(i + 1) * na]);
+            }
+        }
+    }
+    // backward through the K steps
+    let (mut gsq, mut gsv) = (vec![0.0f32; b * nq], vec![0.0f32; b * nv]);
+    let mut gx_next: Vec<f32> = Vec::new();
+    let mut gx = Vec::new();
+    let mut du = vec![0.0f32; b * out];
+    let mut dh = Vec::new();
+    let r0 = in_dim - d;
+    for s in (0..k).rev() {
+        let has_next = s + 1 < k;
+        for i in 0..b {
+            let dp = &w.dpred[s][i * sd..(i + 1) * sd];
+            let (q, v) = (&mut gsq[i * nq..(i + 1) * nq], &mut gsv[i * nv..(i + 1) * nv]);
+            for j in 0..nq {
+                q[j] += dp[j];
+            }
+            for j in 0..nv {
+                v[j] += dp[nq + j];
+            }
+            if has_next {
+                let g = &gx_next[i * in_dim + r0..(i + 1) * in_dim];
+                for j in skip..nq {
+                    q[j] += g[j - skip];
+                }
+                for j in 0..nv {
+                    v[j] += g[nq - skip + j];
+                }
+            }
+            let ur = &w.us[s][i * out..(i + 1) * out];
+            let dr = &mut du[i * out..(i + 1) * out];
+            for j in 0..nq {
+                dr[j] = q[j] * maps.q_gain[j];
+            }
+            for j in 0..nv {
+                if state_delta {
+                    dr[nq + j] = v[j] * maps.v_gain[j];
+                } else {
+                    dr[j] += v[j] * maps.v_gain[j];
+                }
+            }
+            for (g, &u) in dr.iter_mut().zip(ur) {
+                *g *= 1.0 - u * u;
+            }
+            if !state_delta {
+                // sv' does not depend on sv: nothing of it carries back
+                v.fill(0.0);
+            }
+        }
+        let accumulate = has_next;
+        let x = Mat::row_major(&w.xs[s], b, in_dim);
+        let h = w.tapes[s].output(x, trunk);
+        {
+            let (tg, hg) = grads.split_at_mut(trained - 2);
+            let (hw, hb) = hg.split_at_mut(1);
+            dense::weight_grads(head, h, &du, &mut hw[0], &mut hb[0], accumulate);
+            dh.resize(b * head.inp, 0.0);
+            dense::matmul(
+                &mut dh,
+                Mat::row_major(&du, b, out),
+                Mat::row_major(head.w, out, head.inp),
+                false,
+            );
+            let want_dx = s > 0;
+            if trunk.is_empty() {
+                if want_dx {
+                    dense::input_grad(head, &du, b, 0..in_dim, &mut gx, false);
+                }
+            } else {
+                backward_trunk(
+                    trunk,
+                    x,
+                    &w.tapes[s],
+                    &dh,
+                    &mut w.scratch,
+                    Some(WeightGrads { grads: tg, accumulate }),
+                    if want_dx { Some((0..in_dim, &mut gx)) } else { None },
+                );
+            }
+        }
+        if s > 0 {
+            if has_next {
+                // x_{s+1}[:, ..in − d] = x_s[:, d..]
+                for i in 0..b {
+                    let (g, n) = (
+                        &mut gx[i * in_dim..(i + 1) * in_dim],
+                        &gx_next[i * in_dim..(i + 1) * in_dim],
+                    );
+                    for j in d..in_dim {
+                        g[j] += n[j - d];
+                    }
+                }
+            }
+            std::mem::swap(&mut gx_next, &mut gx);
+        }
+    }
+    Ok(total / k as f64)
+}
+
+/// The K-step rollout loss of `actor` on `batch` through candle (a graph to differentiate):
+/// the reference [`rollout_loss_grads`] is tested against.
 pub fn rollout_loss(actor: &Actor, meta: &ModelMeta, batch: &RolloutBatch) -> candle_core::Result<Tensor> {
     let dev = &Device::Cpu;
     let (nq, nv, na) = (meta.layout.nq, meta.layout.nv, meta.layout.na);
     let (b, k, sd) = (batch.b, batch.k, nq + nv);
     let skip = usize::from(!meta.layout.include_rootx);
     let d = meta.layout.dim();
-    let maps = StepMaps::new(meta)?;
+    let maps = StepMaps::new(meta);
+    let row = |v: &[f32]| Tensor::from_slice(v, (1, v.len()), dev);
+    let (q_gain, q_off, v_gain, v_off) = (
+        row(&maps.q_gain)?,
+        row(&maps.q_off)?,
+        row(&maps.v_gain)?,
+        row(&maps.v_off)?,
+    );
     let actions = Tensor::from_slice(&batch.actions, (k, b, na), dev)?;
     let targets = Tensor::from_slice(&batch.targets, (k, b, sd), dev)?;
     let mut x = Tensor::from_slice(&batch.x0, (b, meta.network.input_dim), dev)?;
@@ -193,13 +419,13 @@ pub fn rollout_loss(actor: &Actor, meta: &ModelMeta, batch: &RolloutBatch) -> ca
     for s in 0..k {
         let u = linear(&trunk(&x, &actor.trunk, false)?, &actor.mu, false)?.tanh()?;
         let uq = u.narrow(1, 0, nq)?;
-        sq = (sq + uq.broadcast_mul(&maps.q_gain)?.broadcast_add(&maps.q_off)?)?;
+        sq = (sq + uq.broadcast_mul(&q_gain)?.broadcast_add(&q_off)?)?;
         sv = match meta.dynamics {
             Dynamics::StateDelta => {
                 let uv = u.narrow(1, nq, nv)?;
-                (sv + uv.broadcast_mul(&maps.v_gain)?.broadcast_add(&maps.v_off)?)?
+                (sv + uv.broadcast_mul(&v_gain)?.broadcast_add(&v_off)?)?
             }
-            Dynamics::PositionDelta => uq.broadcast_mul(&maps.v_gain)?.broadcast_add(&maps.v_off)?,
+            Dynamics::PositionDelta => uq.broadcast_mul(&v_gain)?.broadcast_add(&v_off)?,
         };
         let pred = Tensor::cat(&[&sq, &sv], 1)?.narrow(1, 0, loss_dim)?;
         let truth = targets.get(s)?.narrow(1, 0, loss_dim)?;

@@ -27,7 +27,9 @@ use rlsysid_core::{Actor, Rng};
 use serde::{Deserialize, Serialize};
 
 use super::adam::{adam_scalar, polyak, Adam, AdamConfig};
-use super::dense::{backward_trunk, forward_trunk, input_grad, linear, weight_grads, Dense, Held, Mat, Scratch, Tape};
+use super::dense::{
+    backward_trunk, forward_trunk, input_grad, linear, weight_grads, Dense, Held, Mat, Scratch, Tape, WeightGrads,
+};
 #[cfg(test)]
 use super::nets::actor_heads;
 use super::nets::QuantileCritic;
@@ -387,7 +389,7 @@ impl Sac {
             let h = w.critics[k].output(x, trunk);
             let (tg, hg) = grads.split_at_mut(grads.len() - 2);
             let (hw, hb) = hg.split_at_mut(1);
-            weight_grads(&head[0], h, &dtheta, &mut hw[0], &mut hb[0]);
+            weight_grads(&head[0], h, &dtheta, &mut hw[0], &mut hb[0], false);
             w.dh.resize(bs * head[0].inp, 0.0);
             crate::learn::dense::matmul(
                 &mut w.dh,
@@ -395,7 +397,18 @@ impl Sac {
                 Mat::row_major(head[0].w, n, head[0].inp),
                 false,
             );
-            backward_trunk(trunk, x, &w.critics[k], &w.dh, &mut w.scratch, Some(tg), None);
+            backward_trunk(
+                trunk,
+                x,
+                &w.critics[k],
+                &w.dh,
+                &mut w.scratch,
+                Some(WeightGrads {
+                    grads: tg,
+                    accumulate: false,
+                }),
+                None,
+            );
         }
         Ok(loss)
     }
@@ -517,8 +530,8 @@ impl Sac {
             let (mw, rest) = hg.split_at_mut(1);
             let (mb, rest) = rest.split_at_mut(1);
             let (lw, lb) = rest.split_at_mut(1);
-            weight_grads(&heads[0], h, &dmu, &mut mw[0], &mut mb[0]);
-            weight_grads(&heads[1], h, &dls, &mut lw[0], &mut lb[0]);
+            weight_grads(&heads[0], h, &dmu, &mut mw[0], &mut mb[0], false);
+            weight_grads(&heads[1], h, &dls, &mut lw[0], &mut lb[0], false);
         }
         let hin = heads[0].inp;
         w.dh.resize(bs * hin, 0.0);
@@ -534,7 +547,18 @@ impl Sac {
             Mat::row_major(heads[1].w, ad, hin),
             true,
         );
-        backward_trunk(trunk, obs, &w.actor, &w.dh, &mut w.scratch, Some(tg), None);
+        backward_trunk(
+            trunk,
+            obs,
+            &w.actor,
+            &w.dh,
+            &mut w.scratch,
+            Some(WeightGrads {
+                grads: tg,
+                accumulate: false,
+            }),
+            None,
+        );
         Ok(())
     }
 

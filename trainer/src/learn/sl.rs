@@ -32,9 +32,11 @@ use rlsysid_core::{Actor, EpisodeSet, ModelMeta, Rng};
 use serde::{Deserialize, Serialize};
 
 use super::adam::{Adam, AdamConfig};
-use super::dense::{self, backward_trunk, forward_trunk, matmul, weight_grads, Dense, Held, Mat, Scratch, Tape};
+use super::dense::{
+    self, backward_trunk, forward_trunk, matmul, weight_grads, Dense, Held, Mat, Scratch, Tape, WeightGrads,
+};
 use super::nets::{linear, trunk};
-use super::rollout_loss::{rollout_loss, RolloutBatch};
+use super::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork};
 
 /// The supervised baseline's hyperparameters (defaults: the paper's).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -141,6 +143,7 @@ pub struct Sl {
     tape: Tape,
     scratch: Scratch,
     grads: Vec<Vec<f32>>,
+    rollout_work: RolloutWork,
 }
 
 impl Sl {
@@ -154,6 +157,7 @@ impl Sl {
             tape: Tape::default(),
             scratch: Scratch::default(),
             grads: Vec::new(),
+            rollout_work: RolloutWork::default(),
         }
     }
 
@@ -213,7 +217,7 @@ impl Sl {
             }
             let (tg, hg) = self.grads.split_at_mut(trained - 2);
             let (hw, hb) = hg.split_at_mut(1);
-            weight_grads(&head[0], h, &u, &mut hw[0], &mut hb[0]);
+            weight_grads(&head[0], h, &u, &mut hw[0], &mut hb[0], false);
             let mut dh = vec![0.0f32; b * head[0].inp];
             matmul(
                 &mut dh,
@@ -221,7 +225,18 @@ impl Sl {
                 Mat::row_major(head[0].w, nq, head[0].inp),
                 false,
             );
-            backward_trunk(trunk, x, &self.tape, &dh, &mut self.scratch, Some(tg), None);
+            backward_trunk(
+                trunk,
+                x,
+                &self.tape,
+                &dh,
+                &mut self.scratch,
+                Some(WeightGrads {
+                    grads: tg,
+                    accumulate: false,
+                }),
+                None,
+            );
             sum / (b * nq) as f64
         };
         self.opt.step_slices(&self.grads)?;
@@ -231,10 +246,13 @@ impl Sl {
     /// One Adam step on a batch of K-step rollouts (the `rollout` learner); returns the
     /// batch's loss before the step.
     pub fn update_rollout(&mut self, meta: &ModelMeta, batch: &RolloutBatch) -> anyhow::Result<f64> {
-        let loss = rollout_loss(&self.actor, meta, batch)?;
-        let v = loss.to_scalar::<f32>()? as f64;
-        let grads = loss.backward()?;
-        self.opt.step(&grads)?;
+        let vars = self.actor.vars();
+        let trained = vars.len() - 2;
+        if self.grads.len() != trained {
+            self.grads = vars[..trained].iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        }
+        let v = rollout_loss_grads(&self.actor, meta, batch, &mut self.rollout_work, &mut self.grads)?;
+        self.opt.step_slices(&self.grads)?;
         Ok(v)
     }
 

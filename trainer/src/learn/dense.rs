@@ -1,6 +1,6 @@
 //! Dense layers (z = x Wᵀ + b, h = mish(z)) forward and backward straight on the gemm
 //! kernels, into buffers that live across updates: the hot path of the SAC update
-//! (docs/method.md §3, §6).
+//! (docs/method.md §3.7).
 //!
 //! Why not candle's autograd here: at the paper's size an update through it took 522 ms
 //! against PyTorch's 389 ms, and a profile put only 37 % of that in the matrix kernels; the
@@ -445,7 +445,10 @@ mod tests {
                     &tape,
                     &c,
                     &mut Scratch::default(),
-                    Some(&mut grads),
+                    Some(WeightGrads {
+                        grads: &mut grads,
+                        accumulate: false,
+                    }),
                     Some((2..7, &mut dx)),
                 );
                 for (k, v) in vars.iter().enumerate() {

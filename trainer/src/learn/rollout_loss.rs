@@ -253,7 +253,7 @@ pub fn rollout_loss_grads(
             let ur = &u[i * out..(i + 1) * out];
             let (q, v) = (&mut sq[i * nq..(i + 1) * nq], &mut sv[i * nv..(i + 1) * nv]);
             for j in 0..nq {
-                q[j] = q[j] + (ur[j] * maps.q_gain[j] + maps.q_off[j]);
+                q[j] += ur[j] * maps.q_gain[j] + maps.q_off[j];
             }
             for j in 0..nv {
                 v[j] = if state_delta {

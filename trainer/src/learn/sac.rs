@@ -316,7 +316,7 @@ impl Sac {
         let h = w.actor.output(x, trunk);
         linear(&heads[0], h, &mut w.mu);
         linear(&heads[1], h, &mut w.ls);
-        let (lo, hi) = (self.actor.spec.log_std_min as f32, self.actor.spec.log_std_max as f32);
+        let (lo, hi) = (self.actor.spec.log_std_min, self.actor.spec.log_std_max);
         w.ls.iter_mut().for_each(|v| *v = v.clamp(lo, hi));
     }
 
@@ -466,8 +466,8 @@ impl Sac {
         // ∂L/∂ã through the chosen critic: ∂L/∂θ_{k,i} = −1/(B n) where k is chosen
         w.da.clear();
         w.da.resize(bs * ad, 0.0);
-        for k in 0..2 {
-            if !chosen.iter().any(|&c| c == k) {
+        for (k, layers_k) in critic_layers.iter().enumerate() {
+            if !chosen.contains(&k) {
                 continue;
             }
             let mut dtheta = vec![0.0f32; bs * n];
@@ -476,7 +476,7 @@ impl Sac {
                     dtheta[r * n..(r + 1) * n].fill(-1.0 / (bs * n) as f32);
                 }
             }
-            let (trunk, head) = critic_layers[k].split_at(critic_layers[k].len() - 1);
+            let (trunk, head) = layers_k.split_at(layers_k.len() - 1);
             w.dh.resize(bs * head[0].inp, 0.0);
             crate::learn::dense::matmul(
                 &mut w.dh,
@@ -506,7 +506,7 @@ impl Sac {
         // through a = tanh(u), u = μ + σε and log π: ∂log π/∂u = 2a (the tanh correction),
         // ∂log π/∂log σ = −1 directly, ∂u/∂log σ = σε; the clamp passes gradient inside its range
         let c = (alpha / bs as f64) as f32;
-        let (lo, hi) = (self.actor.spec.log_std_min as f32, self.actor.spec.log_std_max as f32);
+        let (lo, hi) = (self.actor.spec.log_std_min, self.actor.spec.log_std_max);
         let raw_ls = {
             // the unclamped log σ decides where the clamp passes gradient
             let mut raw = Vec::new();

@@ -69,10 +69,16 @@ impl<'a> Mat<'a> {
     }
 }
 
-fn parallelism() -> gemm::Parallelism {
+/// Products below this many multiply-adds run on the calling thread: splitting them costs
+/// more than it saves (measured: the quick preset's SAC update, 3 × 128 at batch 256, took
+/// 9.0 ms on 2 threads against 5.8 ms on one).
+const PAR_MIN_MACS: usize = 1 << 24;
+
+fn parallelism(m: usize, n: usize, k: usize) -> gemm::Parallelism {
     match rayon::current_num_threads() {
         0 | 1 => gemm::Parallelism::None,
-        n => gemm::Parallelism::Rayon(n),
+        _ if m * n * k < PAR_MIN_MACS => gemm::Parallelism::None,
+        t => gemm::Parallelism::Rayon(t),
     }
 }
 
@@ -122,7 +128,7 @@ pub fn matmul(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool) {
             false,
             false,
             false,
-            parallelism(),
+            parallelism(m, n, k),
         );
     }
 }

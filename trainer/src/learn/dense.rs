@@ -57,6 +57,19 @@ impl<'a> Mat<'a> {
         m
     }
 
+    /// Rows r0 … r0 + rows − 1 (a view).
+    pub fn row_block(self, r0: usize, rows: usize) -> Self {
+        assert!(r0 + rows <= self.rows, "rows {r0}..{} of {}", r0 + rows, self.rows);
+        if rows == 0 {
+            return Mat { rows: 0, ..self };
+        }
+        Mat {
+            data: &self.data[r0 * self.rs..],
+            rows,
+            ..self
+        }
+    }
+
     /// The transpose (a view).
     pub fn t(self) -> Self {
         Mat {
@@ -74,16 +87,13 @@ impl<'a> Mat<'a> {
 /// 9.0 ms on 2 threads against 5.8 ms on one).
 const PAR_MIN_MACS: usize = 1 << 24;
 
-fn parallelism(m: usize, n: usize, k: usize) -> gemm::Parallelism {
-    match rayon::current_num_threads() {
-        0 | 1 => gemm::Parallelism::None,
-        _ if m * n * k < PAR_MIN_MACS => gemm::Parallelism::None,
-        t => gemm::Parallelism::Rayon(t),
-    }
-}
-
 /// dst (m × n, contiguous row-major) = a (m × k) · b (k × n), or dst += a · b when
-/// `accumulate`. Runs on rayon's threads (gemm splits the work; one thread: none).
+/// `accumulate`. On rayon's threads for large products: dst's rows are split into one
+/// block per thread, each a single-threaded gemm of a's matching rows (a row block of the
+/// product needs only the same rows of a). Why not gemm's own threading: it scaled a
+/// supervised step by 1.47× on 2 threads where PyTorch scales by 1.84×; blocks of whole
+/// rows need no synchronisation but the join. Each element is computed by one call either
+/// way, so a fixed thread count gives the same bits every run.
 pub fn matmul(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool) {
     assert_eq!(
         a.cols, b.rows,
@@ -105,9 +115,27 @@ pub fn matmul(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool) {
         }
         return;
     }
-    // SAFETY: dst holds m·n floats (checked above) written row-major, and the views' bounds
-    // were checked when they were made (the largest index of each lies inside its slice);
-    // dst is a `&mut` and so aliases neither input.
+    let threads = rayon::current_num_threads();
+    if threads > 1 && m * n * k >= PAR_MIN_MACS && m >= 16 * threads {
+        // blocks of whole rows, a multiple of 16 rows each (gemm's register tile)
+        let per = m.div_ceil(threads).div_ceil(16) * 16;
+        dst[..m * n].par_chunks_mut(per * n).enumerate().for_each(|(i, d)| {
+            let r0 = i * per;
+            let rows = d.len() / n;
+            gemm_block(d, a.row_block(r0, rows), b, accumulate);
+        });
+    } else {
+        gemm_block(&mut dst[..m * n], a, b, accumulate);
+    }
+}
+
+/// One single-threaded gemm call (shapes checked by [`matmul`]).
+fn gemm_block(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    debug_assert!(dst.len() >= m * n && a.cols == b.rows);
+    // SAFETY: dst holds m·n floats (checked by the caller) written row-major, and the
+    // views' bounds were checked when they were made (the largest index of each lies inside
+    // its slice); dst is a `&mut` and so aliases neither input.
     unsafe {
         gemm::gemm(
             m,
@@ -128,7 +156,7 @@ pub fn matmul(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool) {
             false,
             false,
             false,
-            parallelism(m, n, k),
+            gemm::Parallelism::None,
         );
     }
 }
@@ -471,6 +499,44 @@ mod tests {
                 close(&dx, &want.flatten_all().unwrap().to_vec1::<f32>().unwrap(), 1e-5, "dx");
             });
         }
+    }
+
+    /// A product large enough to be split into row blocks across threads (and one whose
+    /// left operand is a transposed view, as ∂W = ∂zᵀ x is) equals the naive sum in f64, and
+    /// two runs on the same thread count give the same bits.
+    #[test]
+    fn split_matmul_matches_naive_product() {
+        let (m, k, n) = (72, 512, 480);
+        assert!(m * n * k >= PAR_MIN_MACS);
+        let mut rng = Rng::new(5);
+        let a: Vec<f32> = (0..k * m).map(|_| rng.uniform_range(-1.0, 1.0) as f32).collect();
+        let b: Vec<f32> = (0..k * n).map(|_| rng.uniform_range(-1.0, 1.0) as f32).collect();
+        // a is stored k × m and used transposed (m × k)
+        let at = Mat::row_major(&a, k, m).t();
+        let bm = Mat::row_major(&b, k, n);
+        let run = |threads: usize, accumulate: bool| -> Vec<f32> {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut d = vec![1.0f32; m * n];
+            pool.install(|| matmul(&mut d, at, bm, accumulate));
+            d
+        };
+        let two = run(2, false);
+        assert_eq!(two, run(2, false), "not reproducible on 2 threads");
+        let acc = run(2, true);
+        for i in 0..m {
+            for j in 0..n {
+                let want: f64 = (0..k).map(|p| a[p * m + i] as f64 * b[p * n + j] as f64).sum();
+                let got = two[i * n + j] as f64;
+                assert!((got - want).abs() < 1e-3, "({i}, {j}): {got} vs {want}");
+                assert!(
+                    (acc[i * n + j] as f64 - want - 1.0).abs() < 1e-3,
+                    "accumulate at ({i}, {j})"
+                );
+            }
+        }
+        let one = run(1, false);
+        let worst = one.iter().zip(&two).fold(0.0f32, |w, (x, y)| w.max((x - y).abs()));
+        assert!(worst < 1e-3, "1 vs 2 threads differ by {worst}");
     }
 
     /// A linear layer's gradients against central finite differences in f64 of

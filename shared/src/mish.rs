@@ -42,37 +42,22 @@ pub fn fast_exp(x: f32) -> f32 {
 }
 
 /// mish(x) for one value. Branch-free (the linear tail is a select), so loops over it
-/// vectorise.
+/// vectorise. The value of [`mish_with_grad`]: inlined, the gradient's extra arithmetic is
+/// dead code and compiles away.
 #[inline]
 pub fn mish(x: f32) -> f32 {
-    let e = fast_exp(x.min(LINEAR_ABOVE));
-    let n = e * (e + 2.0);
-    let y = x * n / (n + 2.0);
-    if x > LINEAR_ABOVE {
-        x
-    } else {
-        y
-    }
+    mish_with_grad(x).0
 }
 
 /// mish'(x) for one value (branch-free like [`mish`]).
 #[inline]
 pub fn mish_grad(x: f32) -> f32 {
-    let e = fast_exp(x.min(LINEAR_ABOVE));
-    let n = e * (e + 2.0);
-    let t = n / (n + 2.0);
-    let sig = e / (1.0 + e);
-    let g = t + x * (1.0 - t * t) * sig;
-    if x > LINEAR_ABOVE {
-        1.0
-    } else {
-        g
-    }
+    mish_with_grad(x).1
 }
 
 /// (mish(x), mish'(x)) from one exponential: what a training forward pass keeps for its
 /// backward pass (the trainer's dense layers), at the cost of one `mish`.
-#[inline]
+#[inline(always)]
 pub fn mish_with_grad(x: f32) -> (f32, f32) {
     let e = fast_exp(x.min(LINEAR_ABOVE));
     let n = e * (e + 2.0);

@@ -649,12 +649,10 @@ mod tests {
         Sac::new(actor, cfg, 2).unwrap()
     }
 
+    use crate::learn::dense::testing::{assert_close, assert_grads};
+
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
-        assert_eq!(a.len(), b.len(), "{what}: lengths");
-        let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-6);
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!((x - y).abs() <= tol * scale, "{what}[{i}]: {x} vs {y} (scale {scale})");
-        }
+        assert_close(a, b, tol, 1e-6, what)
     }
 
     /// The dense path (`update`'s parts) against candle's autograd on the same agent state
@@ -704,21 +702,13 @@ mod tests {
                     let grads = closs.backward().unwrap();
                     let mut vars = reference.critics[0].vars();
                     vars.extend(reference.critics[1].vars());
-                    for (k, v) in vars.iter().enumerate() {
-                        let g = grads
-                            .get(v.as_tensor())
-                            .unwrap()
-                            .flatten_all()
-                            .unwrap()
-                            .to_vec1::<f32>()
-                            .unwrap();
-                        close(
-                            &dense.work.critic_grads[k],
-                            &g,
-                            1e-4,
-                            &format!("round {round} critic grad {k}"),
-                        );
-                    }
+                    assert_grads(
+                        &dense.work.critic_grads,
+                        &grads,
+                        &vars,
+                        1e-4,
+                        &format!("round {round} critic grad"),
+                    );
                     let step = dense.work.critic_grads.clone();
                     dense.critic_opt.step_slices(&step).unwrap();
                     reference.critic_opt.step_slices(&step).unwrap();
@@ -738,21 +728,13 @@ mod tests {
                         );
                     }
                     let grads = aloss.backward().unwrap();
-                    for (k, v) in reference.actor.vars().iter().enumerate() {
-                        let g = grads
-                            .get(v.as_tensor())
-                            .unwrap()
-                            .flatten_all()
-                            .unwrap()
-                            .to_vec1::<f32>()
-                            .unwrap();
-                        close(
-                            &dense.work.actor_grads[k],
-                            &g,
-                            1e-4,
-                            &format!("round {round} actor grad {k}"),
-                        );
-                    }
+                    assert_grads(
+                        &dense.work.actor_grads,
+                        &grads,
+                        &reference.actor.vars(),
+                        1e-4,
+                        &format!("round {round} actor grad"),
+                    );
                     let step = dense.work.actor_grads.clone();
                     dense.actor_opt.step_slices(&step).unwrap();
                     reference.actor_opt.step_slices(&step).unwrap();

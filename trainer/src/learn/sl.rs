@@ -296,19 +296,7 @@ mod tests {
         assert!((got - want).abs() < 1e-6 * want.max(1.0), "loss {got} vs {want}");
         let vars = reference.actor.vars();
         assert_eq!(dense.grads.len(), vars.len() - 2);
-        for (k, (g, v)) in dense.grads.iter().zip(&vars).enumerate() {
-            let w = grads
-                .get(v.as_tensor())
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1::<f32>()
-                .unwrap();
-            let scale = w.iter().fold(1e-6f32, |m, v| m.max(v.abs()));
-            for (i, (a, c)) in g.iter().zip(&w).enumerate() {
-                assert!((a - c).abs() <= 1e-4 * scale, "grad {k}[{i}]: {a} vs {c}");
-            }
-        }
+        crate::learn::dense::testing::assert_grads(&dense.grads, &grads, &vars, 1e-4, "grad");
         let after = dense.actor.to_vecs().unwrap();
         let n = after.len();
         assert_eq!(after[n - 2..], before[n - 2..], "the log σ head moved");

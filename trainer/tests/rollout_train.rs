@@ -13,6 +13,18 @@ use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::rollout_loss::{rollout_loss, rollout_loss_grads, RolloutWork, Starts};
 use rlsysid_core::{Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng};
 
+/// The bundled Hopper training file, episodes of ≥ 100 rows.
+fn hopper_train() -> rlsysid_core::EpisodeSet {
+    load_datasets(
+        &[data("hopper-train-v2.hdf5")],
+        &LoadOptions {
+            min_len: 100,
+            ..LoadOptions::default()
+        },
+    )
+    .unwrap()
+}
+
 /// A model whose policy output is `u` whatever its input.
 fn constant(meta: ModelMeta, u: &[f32]) -> ForwardModel {
     let actor = Actor::constant(&meta.network, u).unwrap();
@@ -23,14 +35,7 @@ fn constant(meta: ModelMeta, u: &[f32]) -> ForwardModel {
 /// squared error of the states that `ModelMeta::integrate` steps to, for both dynamics.
 #[test]
 fn rollout_loss_matches_the_core_integration() {
-    let set = load_datasets(
-        &[data("hopper-train-v2.hdf5")],
-        &LoadOptions {
-            min_len: 100,
-            ..LoadOptions::default()
-        },
-    )
-    .unwrap();
+    let set = hopper_train();
     for dynamics in [Dynamics::StateDelta, Dynamics::PositionDelta] {
         let cfg = ModelConfig {
             window: 2,
@@ -84,14 +89,7 @@ fn rollout_loss_matches_the_core_integration() {
 /// random (not constant) network so that every path of the backpropagation carries.
 #[test]
 fn dense_rollout_gradients_match_candle_autograd() {
-    let set = load_datasets(
-        &[data("hopper-train-v2.hdf5")],
-        &LoadOptions {
-            min_len: 100,
-            ..LoadOptions::default()
-        },
-    )
-    .unwrap();
+    let set = hopper_train();
     for dynamics in [Dynamics::StateDelta, Dynamics::PositionDelta] {
         let cfg = ModelConfig {
             window: 3,

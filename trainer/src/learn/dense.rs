@@ -6,9 +6,10 @@
 //! against PyTorch's 389 ms, and a profile put only 37 % of that in the matrix kernels; the
 //! rest was per-op elementwise passes and fresh zeroed allocations for every intermediate
 //! and gradient. Here a layer costs its gemm plus one fused pass (bias, Mish, and Mish′
-//! kept for the backward pass from the same exponential), nothing is allocated after the
-//! first update, and a backward pass that only needs the input's gradient (the critics
-//! inside the actor loss) skips the weight products.
+//! kept for the backward pass from the same exponential), the activation and gradient
+//! buffers are allocated once and reused (what is still allocated per update is a few
+//! vectors of batch × actions or quantiles), and a backward pass that only needs the
+//! input's gradient (the critics inside the actor loss) skips the weight products.
 //!
 //! Weights are read in place from candle's storage ([`Held`]); gradients come back as plain
 //! vectors in the variables' order, for [`Adam::step_slices`](super::adam::Adam::step_slices).
@@ -241,6 +242,12 @@ impl<'a> Held<'a> {
         }
     }
 
+    /// The layers stored in these variables as (weight, bias) pairs, with their (in, out)
+    /// sizes.
+    pub fn layers(&self, dims: &[(usize, usize)]) -> candle_core::Result<Vec<Dense<'_>>> {
+        Ok(Dense::layers(&self.slices()?, dims))
+    }
+
     /// Each variable's contiguous f32 data.
     pub fn slices(&self) -> candle_core::Result<Vec<&[f32]>> {
         self.guards
@@ -384,6 +391,14 @@ pub fn backward_trunk(
 ) {
     let rows = x.rows;
     if layers.is_empty() {
+        // no layers: the trunk's output is x itself, so ∂x = ∂h
+        if let Some((cols, out)) = dx {
+            let w = x.cols;
+            out.clear();
+            for r in dh[..rows * w].chunks_exact(w) {
+                out.extend_from_slice(&r[cols.clone()]);
+            }
+        }
         return;
     }
     let last = layers.len() - 1;
@@ -491,9 +506,8 @@ mod tests {
                     .flat_map(|l| [l.weight.clone(), l.bias.clone()])
                     .collect();
                 let held = Held::new(&vars);
-                let slices = held.slices().unwrap();
                 let dims: Vec<(usize, usize)> = mlp.layers.iter().map(|l| l.dims()).collect();
-                let layers = Dense::layers(&slices, &dims);
+                let layers = held.layers(&dims).unwrap();
                 let x = Mat::strided(&data, rows, inp, wide);
                 let mut tape = Tape::default();
                 forward_trunk(&layers, x, &mut tape, true);
@@ -569,6 +583,24 @@ mod tests {
         let one = run(1, false);
         let worst = one.iter().zip(&two).fold(0.0f32, |w, (x, y)| w.max((x - y).abs()));
         assert!(worst < 1e-3, "1 vs 2 threads differ by {worst}");
+    }
+
+    /// With no layers the trunk's output is its input: ∂x[:, cols] is ∂h[:, cols].
+    #[test]
+    fn empty_trunk_passes_the_gradient_through() {
+        let x: Vec<f32> = (0..12).map(|i| i as f32).collect();
+        let dh: Vec<f32> = (0..12).map(|i| 0.5 * i as f32 - 1.0).collect();
+        let mut dx = vec![9.0; 3];
+        backward_trunk(
+            &[],
+            Mat::row_major(&x, 3, 4),
+            &Tape::default(),
+            &dh,
+            &mut Scratch::default(),
+            None,
+            Some((1..3, &mut dx)),
+        );
+        assert_eq!(dx, vec![-0.5, 0.0, 1.5, 2.0, 3.5, 4.0]);
     }
 
     /// A linear layer's gradients against central finite differences in f64 of

@@ -38,6 +38,18 @@ pub fn actor_heads(actor: &Actor, x: &Tensor, detach: bool) -> candle_core::Resu
     Ok((mu, ls))
 }
 
+/// The (in, out) sizes of the layers of an actor's deterministic path: its trunk, then the
+/// μ head (what the supervised and rollout learners train; the dense path's layer list).
+pub fn mean_path_dims(actor: &Actor) -> Vec<(usize, usize)> {
+    actor
+        .trunk
+        .layers
+        .iter()
+        .chain(std::iter::once(&actor.mu))
+        .map(|l| l.dims())
+        .collect()
+}
+
 /// A critic with quantile-regression output (QR-DQN style, as d3rlpy's `QRQFunction`):
 /// (observation ‖ action) → MLP (Mish) → n quantiles θ_1 … θ_n of the return.
 #[derive(Clone, Debug)]

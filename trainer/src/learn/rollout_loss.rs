@@ -28,8 +28,8 @@ use candle_core::{Device, Tensor};
 use rlsysid_core::mdp::true_window;
 use rlsysid_core::{Actor, Dynamics, EpisodeSet, ModelMeta, Rng};
 
-use super::dense::{self, backward_trunk, forward_trunk, Dense, Held, Mat, Scratch, Tape, WeightGrads};
-use super::nets::{linear, trunk};
+use super::dense::{self, backward_trunk, forward_trunk, Held, Mat, Scratch, Tape, WeightGrads};
+use super::nets::{linear, mean_path_dims, trunk};
 
 /// Every (episode, row) a K-step rollout can start from: rows t with t + K ≤ T − 1.
 #[derive(Clone, Debug, PartialEq)]
@@ -215,15 +215,7 @@ pub fn rollout_loss_grads(
         grads.len()
     );
     let held = Held::new(&vars[..trained]);
-    let slices = held.slices()?;
-    let dims: Vec<(usize, usize)> = actor
-        .trunk
-        .layers
-        .iter()
-        .chain(std::iter::once(&actor.mu))
-        .map(|l| l.dims())
-        .collect();
-    let layers = Dense::layers(&slices, &dims);
+    let layers = held.layers(&mean_path_dims(actor))?;
     let (trunk, head) = layers.split_at(layers.len() - 1);
     let head = &head[0];
     let w = work;
@@ -346,29 +338,16 @@ pub fn rollout_loss_grads(
             let (tg, hg) = grads.split_at_mut(trained - 2);
             let (hw, hb) = hg.split_at_mut(1);
             dense::weight_grads(head, h, &du, &mut hw[0], &mut hb[0], accumulate);
-            dh.resize(b * head.inp, 0.0);
-            dense::matmul(
-                &mut dh,
-                Mat::row_major(&du, b, out),
-                Mat::row_major(head.w, out, head.inp),
-                false,
+            dense::input_grad(head, &du, b, 0..head.inp, &mut dh, false);
+            backward_trunk(
+                trunk,
+                x,
+                &w.tapes[s],
+                &dh,
+                &mut w.scratch,
+                Some(WeightGrads { grads: tg, accumulate }),
+                if s > 0 { Some((0..in_dim, &mut gx)) } else { None },
             );
-            let want_dx = s > 0;
-            if trunk.is_empty() {
-                if want_dx {
-                    dense::input_grad(head, &du, b, 0..in_dim, &mut gx, false);
-                }
-            } else {
-                backward_trunk(
-                    trunk,
-                    x,
-                    &w.tapes[s],
-                    &dh,
-                    &mut w.scratch,
-                    Some(WeightGrads { grads: tg, accumulate }),
-                    if want_dx { Some((0..in_dim, &mut gx)) } else { None },
-                );
-            }
         }
         if s > 0 {
             if has_next {

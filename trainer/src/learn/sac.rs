@@ -113,7 +113,8 @@ pub struct Sac {
     work: Work,
 }
 
-/// Buffers of [`Sac::update`] that live across updates, so that an update allocates nothing.
+/// Buffers of [`Sac::update`] that live across updates: activations, their gradients and the
+/// parameter gradients are allocated once.
 #[derive(Debug, Default)]
 struct Work {
     actor: Tape,
@@ -155,6 +156,16 @@ fn actor_dims(a: &Actor) -> Vec<(usize, usize)> {
 fn grad_buffers(bufs: &mut Vec<Vec<f32>>, vars: &[candle_core::Var]) {
     if bufs.len() != vars.len() || bufs.iter().zip(vars).any(|(b, v)| b.len() != v.elem_count()) {
         *bufs = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
+    }
+}
+
+/// The critics' input rows observation ‖ action into `dst`: the first `od` values of each
+/// `stride`-long row of `obs`, then that row's `ad` actions.
+fn obs_action_rows(dst: &mut Vec<f32>, obs: &[f32], stride: usize, od: usize, act: &[f32], ad: usize) {
+    dst.clear();
+    for (o, a) in obs.chunks_exact(stride).zip(act.chunks_exact(ad)) {
+        dst.extend_from_slice(&o[..od]);
+        dst.extend_from_slice(a);
     }
 }
 
@@ -279,8 +290,7 @@ impl Sac {
         let vars = self.actor.vars();
         {
             let held = Held::new(&vars);
-            let slices = held.slices()?;
-            let layers = Dense::layers(&slices, &actor_dims(&self.actor));
+            let layers = held.layers(&actor_dims(&self.actor))?;
             self.actor_heads_dense(&layers, Mat::row_major(obs, 1, self.obs_dim), false);
         }
         let ad = self.act_dim;
@@ -326,8 +336,7 @@ impl Sac {
         let (bs, n, od, ad) = (b.size, self.cfg.n_quantiles, self.obs_dim, self.act_dim);
         let actor_vars = self.actor.vars();
         let held = Held::new(&actor_vars);
-        let slices = held.slices()?;
-        let layers = Dense::layers(&slices, &actor_dims(&self.actor));
+        let layers = held.layers(&actor_dims(&self.actor))?;
         self.actor_heads_dense(&layers, Mat::row_major(&b.next_obs, bs, od), false);
         drop(layers);
         drop(held);
@@ -335,16 +344,11 @@ impl Sac {
         let (mut a2, mut logp2) = (vec![0.0f32; bs * ad], vec![0.0f32; bs]);
         squash(&self.work.mu, &self.work.ls, &eps, &mut a2, &mut logp2, ad);
         let w = &mut self.work;
-        w.xa.resize(bs * (od + ad), 0.0);
-        for r in 0..bs {
-            w.xa[r * (od + ad)..r * (od + ad) + od].copy_from_slice(&b.next_obs[r * od..(r + 1) * od]);
-            w.xa[r * (od + ad) + od..(r + 1) * (od + ad)].copy_from_slice(&a2[r * ad..(r + 1) * ad]);
-        }
+        obs_action_rows(&mut w.xa, &b.next_obs, od, od, &a2, ad);
         for k in 0..2 {
             let vars = self.targets[k].vars();
             let held = Held::new(&vars);
-            let slices = held.slices()?;
-            let layers = Dense::layers(&slices, &critic_dims(&self.targets[k]));
+            let layers = held.layers(&critic_dims(&self.targets[k]))?;
             let w = &mut self.work;
             critic_forward(
                 &layers,
@@ -378,8 +382,7 @@ impl Sac {
         for k in 0..2 {
             let vars = self.critics[k].vars();
             let held = Held::new(&vars);
-            let slices = held.slices()?;
-            let layers = Dense::layers(&slices, &critic_dims(&self.critics[k]));
+            let layers = held.layers(&critic_dims(&self.critics[k]))?;
             let w = &mut self.work;
             critic_forward(&layers, x, &mut w.critics[k], true, &mut w.q[k]);
             let (l, dtheta) = quantile_huber(&w.q[k], y, n, &self.taus);
@@ -390,13 +393,7 @@ impl Sac {
             let (tg, hg) = grads.split_at_mut(grads.len() - 2);
             let (hw, hb) = hg.split_at_mut(1);
             weight_grads(&head[0], h, &dtheta, &mut hw[0], &mut hb[0], false);
-            w.dh.resize(bs * head[0].inp, 0.0);
-            crate::learn::dense::matmul(
-                &mut w.dh,
-                Mat::row_major(&dtheta, bs, n),
-                Mat::row_major(head[0].w, n, head[0].inp),
-                false,
-            );
+            input_grad(&head[0], &dtheta, bs, 0..head[0].inp, &mut w.dh, false);
             backward_trunk(
                 trunk,
                 x,
@@ -422,8 +419,7 @@ impl Sac {
         let actor_vars = self.actor.vars();
         grad_buffers(&mut self.work.actor_grads, &actor_vars);
         let held = Held::new(&actor_vars);
-        let slices = held.slices()?;
-        let layers = Dense::layers(&slices, &actor_dims(&self.actor));
+        let layers = held.layers(&actor_dims(&self.actor))?;
         self.actor_heads_dense(&layers, obs, true);
         let eps = self.noise_vec(bs);
         let (mut a, mut logp) = (vec![0.0f32; bs * ad], vec![0.0f32; bs]);
@@ -434,17 +430,12 @@ impl Sac {
         st.alpha = alpha;
         // the critics at (s, ã): quantile means, the lower of the two per sample
         let w = &mut self.work;
-        w.xa.resize(bs * (od + ad), 0.0);
-        for r in 0..bs {
-            w.xa[r * (od + ad)..r * (od + ad) + od].copy_from_slice(&b.obs_act[r * (od + ad)..r * (od + ad) + od]);
-            w.xa[r * (od + ad) + od..(r + 1) * (od + ad)].copy_from_slice(&a[r * ad..(r + 1) * ad]);
-        }
+        obs_action_rows(&mut w.xa, &b.obs_act, od + ad, od, &a, ad);
         let critic_vars = [self.critics[0].vars(), self.critics[1].vars()];
         let critic_held = [Held::new(&critic_vars[0]), Held::new(&critic_vars[1])];
-        let critic_slices = [critic_held[0].slices()?, critic_held[1].slices()?];
         let critic_layers = [
-            Dense::layers(&critic_slices[0], &critic_dims(&self.critics[0])),
-            Dense::layers(&critic_slices[1], &critic_dims(&self.critics[1])),
+            critic_held[0].layers(&critic_dims(&self.critics[0]))?,
+            critic_held[1].layers(&critic_dims(&self.critics[1]))?,
         ];
         let xa = Mat::row_major(&w.xa, bs, od + ad);
         let mut qm = [vec![0.0f32; bs], vec![0.0f32; bs]];
@@ -477,49 +468,32 @@ impl Sac {
                 }
             }
             let (trunk, head) = layers_k.split_at(layers_k.len() - 1);
-            w.dh.resize(bs * head[0].inp, 0.0);
-            crate::learn::dense::matmul(
-                &mut w.dh,
-                Mat::row_major(&dtheta, bs, n),
-                Mat::row_major(head[0].w, n, head[0].inp),
-                false,
-            );
+            input_grad(&head[0], &dtheta, bs, 0..head[0].inp, &mut w.dh, false);
             let mut da_k = Vec::new();
-            if trunk.is_empty() {
-                input_grad(&head[0], &dtheta, bs, od..od + ad, &mut da_k, false);
-            } else {
-                backward_trunk(
-                    trunk,
-                    xa,
-                    &w.critics[k],
-                    &w.dh,
-                    &mut w.scratch,
-                    None,
-                    Some((od..od + ad, &mut da_k)),
-                );
-            }
+            backward_trunk(
+                trunk,
+                xa,
+                &w.critics[k],
+                &w.dh,
+                &mut w.scratch,
+                None,
+                Some((od..od + ad, &mut da_k)),
+            );
             w.da.iter_mut().zip(&da_k).for_each(|(d, v)| *d += v);
         }
         drop(critic_layers);
-        drop(critic_slices);
         drop(critic_held);
         // through a = tanh(u), u = μ + σε and log π: ∂log π/∂u = 2a (the tanh correction),
-        // ∂log π/∂log σ = −1 directly, ∂u/∂log σ = σε; the clamp passes gradient inside its range
+        // ∂log π/∂log σ = −1 directly, ∂u/∂log σ = σε; the clamp passes gradient inside its
+        // range, which the clamped value tells: lo < clamp(v) < hi exactly when lo < v < hi
         let c = (alpha / bs as f64) as f32;
         let (lo, hi) = (self.actor.spec.log_std_min, self.actor.spec.log_std_max);
-        let raw_ls = {
-            // the unclamped log σ decides where the clamp passes gradient
-            let mut raw = Vec::new();
-            let (trunk, heads) = layers.split_at(layers.len() - 2);
-            linear(&heads[1], w.actor.output(obs, trunk), &mut raw);
-            raw
-        };
         let mut dmu = vec![0.0f32; bs * ad];
         let mut dls = vec![0.0f32; bs * ad];
         for i in 0..bs * ad {
             let du = w.da[i] * (1.0 - a[i] * a[i]) + c * 2.0 * a[i];
             dmu[i] = du;
-            let inside = raw_ls[i] > lo && raw_ls[i] < hi;
+            let inside = w.ls[i] > lo && w.ls[i] < hi;
             dls[i] = if inside { du * w.ls[i].exp() * eps[i] - c } else { 0.0 };
         }
         let (trunk, heads) = layers.split_at(layers.len() - 2);
@@ -534,19 +508,8 @@ impl Sac {
             weight_grads(&heads[1], h, &dls, &mut lw[0], &mut lb[0], false);
         }
         let hin = heads[0].inp;
-        w.dh.resize(bs * hin, 0.0);
-        crate::learn::dense::matmul(
-            &mut w.dh,
-            Mat::row_major(&dmu, bs, ad),
-            Mat::row_major(heads[0].w, ad, hin),
-            false,
-        );
-        crate::learn::dense::matmul(
-            &mut w.dh,
-            Mat::row_major(&dls, bs, ad),
-            Mat::row_major(heads[1].w, ad, hin),
-            true,
-        );
+        input_grad(&heads[0], &dmu, bs, 0..hin, &mut w.dh, false);
+        input_grad(&heads[1], &dls, bs, 0..hin, &mut w.dh, true);
         backward_trunk(
             trunk,
             obs,

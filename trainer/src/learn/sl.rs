@@ -33,9 +33,9 @@ use serde::{Deserialize, Serialize};
 
 use super::adam::{Adam, AdamConfig};
 use super::dense::{
-    self, backward_trunk, forward_trunk, matmul, weight_grads, Dense, Held, Mat, Scratch, Tape, WeightGrads,
+    self, backward_trunk, forward_trunk, input_grad, weight_grads, Held, Mat, Scratch, Tape, WeightGrads,
 };
-use super::nets::{linear, trunk};
+use super::nets::{linear, mean_path_dims, trunk};
 use super::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork};
 
 /// The supervised baseline's hyperparameters (defaults: the paper's).
@@ -191,16 +191,7 @@ impl Sl {
         }
         let loss = {
             let held = Held::new(&vars[..trained]);
-            let slices = held.slices()?;
-            let dims: Vec<(usize, usize)> = self
-                .actor
-                .trunk
-                .layers
-                .iter()
-                .chain(std::iter::once(&self.actor.mu))
-                .map(|l| l.dims())
-                .collect();
-            let layers = Dense::layers(&slices, &dims);
+            let layers = held.layers(&mean_path_dims(&self.actor))?;
             let (trunk, head) = layers.split_at(layers.len() - 1);
             let x = Mat::row_major(x, b, d);
             forward_trunk(trunk, x, &mut self.tape, true);
@@ -218,13 +209,8 @@ impl Sl {
             let (tg, hg) = self.grads.split_at_mut(trained - 2);
             let (hw, hb) = hg.split_at_mut(1);
             weight_grads(&head[0], h, &u, &mut hw[0], &mut hb[0], false);
-            let mut dh = vec![0.0f32; b * head[0].inp];
-            matmul(
-                &mut dh,
-                Mat::row_major(&u, b, nq),
-                Mat::row_major(head[0].w, nq, head[0].inp),
-                false,
-            );
+            let mut dh = Vec::new();
+            input_grad(&head[0], &u, b, 0..head[0].inp, &mut dh, false);
             backward_trunk(
                 trunk,
                 x,

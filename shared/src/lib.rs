@@ -25,6 +25,7 @@ pub mod metrics;
 pub mod mish;
 pub mod model;
 pub mod network;
+pub mod panels;
 pub mod rng;
 pub mod rollout;
 pub mod scaler;

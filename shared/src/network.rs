@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result};
 use crate::mish::mish_tensor;
+use crate::panels::{self, Panels, PANEL};
 use crate::rng::Rng;
 
 /// Hidden-layer activation. Only Mish is implemented: it is what the paper used.
@@ -280,25 +281,64 @@ impl Actor {
     }
 }
 
-/// An inference-only copy of an actor's deterministic path, with every weight stored
-/// transposed (in × out, row-major) as plain floats, evaluated by the gemm kernels on one
-/// thread into reused buffers. Why: at the small batches of rollouts (one row per segment)
-/// candle's per-op allocations and a strided x · Wᵀ cost more than the arithmetic (measured:
-/// 16 µs vs 200 µs per 512 × 512 layer at batch 2 for contiguous vs strided weights), and
-/// threads do not pay at this size. Built per rollout, so it never goes stale while a
-/// trainer updates the actor.
+/// An inference-only copy of an actor's deterministic path as plain floats, evaluated into
+/// reused buffers. Why: at the small batches of rollouts (one row per segment) candle's
+/// per-op allocations and a strided x · Wᵀ cost more than the arithmetic (measured: 16 µs vs
+/// 200 µs per 512 × 512 layer at batch 2 for contiguous vs strided weights). Each weight is
+/// stored transposed (in × out, row-major) for gemm, which takes batches of more than
+/// [`panels::MAX_ROWS`] rows, and packed in [`Panels`] for one or two rows. Built per
+/// rollout, so it never goes stale while a trainer updates the actor.
+///
+/// Natively, on a rayon worker (a rollout enters the pool once per [`advance`]), a layer
+/// of at least [`PAR_MIN_WEIGHTS`] weights is split by output columns across the threads:
+/// each thread multiplies every row by its own share of the weights. At two rows the step
+/// is the traffic of streaming the weights from L3, and two cores stream them at twice one
+/// core's rate (5.8 MB 500 times: 95–130 ms on one core, 48–55 ms on two halves); splitting
+/// rows instead would make both threads read all of them. Each output is still the same
+/// sum, so the split changes no bit (tested), and the shipped models' 128-wide layers stay
+/// on one thread.
+///
+/// [`advance`]: crate::rollout::RolloutRun::advance
 #[derive(Clone, Debug)]
 pub struct FrozenActor {
-    /// (W' = Wᵀ as in × out row-major, bias, in, out) per layer; the last is the μ head.
-    layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
+    /// The trunk's layers, then the μ head.
+    layers: Vec<FrozenLayer>,
     input_dim: usize,
 }
 
-/// dst (m × n) = lhs (m × k) · rhs (k × n), all row-major, on the calling thread.
-fn matmul(m: usize, k: usize, n: usize, lhs: &[f32], rhs: &[f32], dst: &mut [f32]) {
-    assert!(lhs.len() >= m * k && rhs.len() >= k * n && dst.len() >= m * n);
-    // SAFETY: the three buffers hold at least m·k, k·n and m·n floats (checked above), the
-    // strides describe row-major layouts inside them, and dst does not alias the inputs.
+#[derive(Clone, Debug)]
+struct FrozenLayer {
+    /// W' = Wᵀ, in × out row-major.
+    wt: Vec<f32>,
+    panels: Panels,
+    bias: Vec<f32>,
+    inp: usize,
+    out: usize,
+}
+
+/// What follows a layer's product and bias.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Squash {
+    /// the trunk's activation
+    Mish,
+    /// the μ head: the model's prediction in [−1, 1]
+    Tanh,
+}
+
+/// Weights (in · out) from which a rollout layer is split across threads (natively): a
+/// 256 × 256 layer. Below it a column block is a few microseconds of work, about what
+/// handing it to another thread costs.
+pub const PAR_MIN_WEIGHTS: usize = 1 << 16;
+
+/// dst (m × n, row-major) = lhs (m × k, row-major) · rhs (k × n, row stride `rhs_rs`), on
+/// the calling thread. With a stride wider than n, rhs is a column block of a wider matrix.
+fn matmul(m: usize, k: usize, n: usize, lhs: &[f32], rhs: &[f32], rhs_rs: usize, dst: &mut [f32]) {
+    assert!(n <= rhs_rs);
+    assert!(m == 0 || k == 0 || n == 0 || (lhs.len() >= m * k && rhs.len() >= (k - 1) * rhs_rs + n));
+    assert!(dst.len() >= m * n);
+    // SAFETY: the three buffers hold every element the strides address (checked above:
+    // the last row of each ends inside its slice), and dst does not alias the inputs
+    // (it is a `&mut`).
     unsafe {
         gemm::gemm(
             m,
@@ -313,7 +353,7 @@ fn matmul(m: usize, k: usize, n: usize, lhs: &[f32], rhs: &[f32], dst: &mut [f32
             k as isize,
             rhs.as_ptr(),
             1,
-            n as isize,
+            rhs_rs as isize,
             0.0,
             1.0,
             false,
@@ -324,22 +364,113 @@ fn matmul(m: usize, k: usize, n: usize, lhs: &[f32], rhs: &[f32], dst: &mut [f32
     }
 }
 
+/// Into how many column blocks a layer of `weights` is split: one per thread natively
+/// when it is large and the caller is a rayon worker (entering the pool from outside costs
+/// tens of microseconds a time, more than the layer), else one.
+fn column_blocks(weights: usize) -> usize {
+    #[cfg(not(target_arch = "wasm32"))]
+    if weights >= PAR_MIN_WEIGHTS && rayon::current_thread_index().is_some() {
+        return rayon::current_num_threads();
+    }
+    let _ = weights;
+    1
+}
+
+impl FrozenLayer {
+    fn new(l: &Linear) -> Result<Self> {
+        let (inp, out) = l.dims();
+        let wt = l
+            .weight
+            .as_tensor()
+            .t()?
+            .contiguous()?
+            .flatten_all()?
+            .to_vec1::<f32>()?;
+        Ok(FrozenLayer {
+            panels: Panels::new(&wt, inp, out),
+            wt,
+            bias: l.bias.as_tensor().to_vec1::<f32>()?,
+            inp,
+            out,
+        })
+    }
+
+    /// out (batch × out) = squash(x · W' + b).
+    fn forward(&self, batch: usize, x: &[f32], out: &mut [f32], squash: Squash) {
+        let (i, o) = (self.inp, self.out);
+        if batch == 0 {
+            return;
+        }
+        let blocks = column_blocks(i * o);
+        if blocks == 1 {
+            if batch <= panels::MAX_ROWS {
+                let mut rows: Vec<&mut [f32]> = out.chunks_exact_mut(o).collect();
+                self.panels.matmul(x, &mut rows, 0..o);
+            } else {
+                matmul(batch, i, o, x, &self.wt, o, out);
+            }
+            for row in out.chunks_exact_mut(o) {
+                self.squash_row(row, 0, squash);
+            }
+            return;
+        }
+        // column blocks of whole panels (a multiple of 16 columns: whole AVX-512 registers
+        // for gemm too), each block with its slice of every row
+        let per = o.div_ceil(blocks).div_ceil(PANEL) * PANEL;
+        let mut parts: Vec<Vec<&mut [f32]>> = (0..o.div_ceil(per)).map(|_| Vec::with_capacity(batch)).collect();
+        for row in out.chunks_exact_mut(o) {
+            let mut rest = row;
+            for part in parts.iter_mut() {
+                let (a, b) = rest.split_at_mut(per.min(rest.len()));
+                part.push(a);
+                rest = b;
+            }
+        }
+        let work = |(j, mut rows): (usize, Vec<&mut [f32]>)| {
+            let c0 = j * per;
+            let n = rows[0].len();
+            if batch <= panels::MAX_ROWS {
+                self.panels.matmul(x, &mut rows, c0..c0 + n);
+            } else {
+                let mut d = vec![0.0f32; batch * n];
+                matmul(batch, i, n, x, &self.wt[c0..], o, &mut d);
+                for (r, s) in rows.iter_mut().zip(d.chunks_exact(n)) {
+                    r.copy_from_slice(s);
+                }
+            }
+            for r in rows {
+                self.squash_row(r, c0, squash);
+            }
+        };
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            use rayon::prelude::*;
+            parts.into_par_iter().enumerate().for_each(work);
+        }
+        #[cfg(target_arch = "wasm32")]
+        parts.into_iter().enumerate().for_each(work);
+    }
+
+    /// Bias and squash of one row's columns from `c0` on.
+    fn squash_row(&self, row: &mut [f32], c0: usize, squash: Squash) {
+        let b = &self.bias[c0..c0 + row.len()];
+        match squash {
+            // through the kernel compiled for the running CPU (simd.rs)
+            Squash::Mish => crate::mish::bias_mish_row(row, b),
+            Squash::Tanh => {
+                for (y, bj) in row.iter_mut().zip(b) {
+                    *y = (*y + bj).tanh();
+                }
+            }
+        }
+    }
+}
+
 impl FrozenActor {
     /// Copies the actor's current weights.
     pub fn new(actor: &Actor) -> Result<Self> {
-        let t = |l: &Linear| -> Result<(Vec<f32>, Vec<f32>, usize, usize)> {
-            let (i, o) = l.dims();
-            let wt = l
-                .weight
-                .as_tensor()
-                .t()?
-                .contiguous()?
-                .flatten_all()?
-                .to_vec1::<f32>()?;
-            Ok((wt, l.bias.as_tensor().to_vec1::<f32>()?, i, o))
-        };
-        let mut layers: Vec<_> = actor.trunk.layers.iter().map(t).collect::<Result<_>>()?;
-        layers.push(t(&actor.mu)?);
+        let mut layers: Vec<_> = actor.trunk.layers.iter().map(FrozenLayer::new).collect::<Result<_>>()?;
+        layers.push(FrozenLayer::new(&actor.mu)?);
         Ok(FrozenActor {
             layers,
             input_dim: actor.spec.input_dim,
@@ -358,23 +489,11 @@ impl FrozenActor {
         let last = self.layers.len() - 1;
         let mut h = x.to_vec();
         let mut out = Vec::new();
-        for (li, (wt, b, i, o)) in self.layers.iter().enumerate() {
+        for (li, layer) in self.layers.iter().enumerate() {
             out.clear();
-            out.resize(batch * o, 0.0);
-            matmul(batch, *i, *o, &h, wt, &mut out);
-            // the Mish rows through the kernel compiled for the running CPU (simd.rs);
-            // the tanh head is a handful of outputs
-            if li == last {
-                for row in out.chunks_exact_mut(*o) {
-                    for (y, bj) in row.iter_mut().zip(b) {
-                        *y = (*y + bj).tanh();
-                    }
-                }
-            } else {
-                for row in out.chunks_exact_mut(*o) {
-                    crate::mish::bias_mish_row(row, b);
-                }
-            }
+            out.resize(batch * layer.out, 0.0);
+            let squash = if li == last { Squash::Tanh } else { Squash::Mish };
+            layer.forward(batch, &h, &mut out, squash);
             std::mem::swap(&mut h, &mut out);
         }
         Ok(h)
@@ -410,6 +529,40 @@ mod tests {
         for ((g, f), w) in got.iter().zip(&frozen).zip(&want) {
             assert!((g - w).abs() < 1e-6, "{got:?} vs {want:?}");
             assert!((f - w).abs() < 1e-6, "frozen {frozen:?} vs {want:?}");
+        }
+    }
+
+    /// The column split of large rollout layers across threads changes no bit: 1, 2 and 3
+    /// threads (blocks of 512 / 256 / 192 + 192 + 128 columns, and a width that is no
+    /// multiple of the panel) give identical predictions, on the paper's layer width, for
+    /// one and two rows (panels) and three (gemm); and they equal candle's forward to float
+    /// accuracy.
+    #[cfg(not(target_arch = "wasm32"))]
+    #[test]
+    fn frozen_actor_split_across_threads_is_bit_identical() {
+        for hidden in [vec![512, 512], vec![300, 260]] {
+            let spec = NetworkSpec::new(280, hidden.clone(), 11);
+            let actor = Actor::init(&spec, 7, &Device::Cpu).unwrap();
+            assert!(280 * hidden[0] >= PAR_MIN_WEIGHTS && hidden[0] * hidden[1] >= PAR_MIN_WEIGHTS);
+            let frozen = FrozenActor::new(&actor).unwrap();
+            for batch in 1..=3 {
+                let x: Vec<f32> = (0..batch * 280).map(|i| ((i * 37 % 101) as f32 / 50.0) - 1.0).collect();
+                let run = |threads: usize| {
+                    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                    pool.install(|| frozen.deterministic_rows(&x, batch).unwrap())
+                };
+                let one = run(1);
+                assert!(one.iter().any(|&u| u.abs() > 1e-3), "{one:?}");
+                for t in [2, 3] {
+                    assert_eq!(run(t), one, "{hidden:?}, {batch} rows on {t} threads");
+                }
+                // outside the pool (no split) too
+                assert_eq!(frozen.deterministic_rows(&x, batch).unwrap(), one);
+                let want = actor.deterministic_rows(&x, batch).unwrap();
+                for (a, b) in one.iter().zip(&want) {
+                    assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+                }
+            }
         }
     }
 

@@ -113,7 +113,18 @@ impl<'a> RolloutRun<'a> {
     }
 
     /// Runs up to `max_steps` batched forward passes; true when all predictions are made.
+    /// Natively with more than one thread, the passes run on a rayon worker, entered once
+    /// here, so that each layer's split across the threads (`FrozenActor`) is a cheap join
+    /// between workers rather than a wake-up of the pool from outside.
     pub fn advance(&mut self, max_steps: usize) -> Result<bool> {
+        #[cfg(not(target_arch = "wasm32"))]
+        if rayon::current_thread_index().is_none() && rayon::current_num_threads() > 1 {
+            return rayon::scope(|_| self.advance_here(max_steps));
+        }
+        self.advance_here(max_steps)
+    }
+
+    fn advance_here(&mut self, max_steps: usize) -> Result<bool> {
         let meta = &self.model.meta;
         let (nq, nv) = (self.ep.nq, self.ep.nv);
         let (in_dim, out_dim) = (meta.network.input_dim, meta.network.output_dim);

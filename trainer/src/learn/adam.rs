@@ -76,16 +76,24 @@ impl AdamKernel<'_> {
                 m.len()
             );
         }
-        adam_update(
-            p,
-            g,
-            &mut m,
-            &mut v,
-            [self.b1, self.b2, self.step_size, self.inv_sqrt_c2, self.eps],
-        );
+        let c = [self.b1, self.b2, self.step_size, self.inv_sqrt_c2, self.eps];
+        // elementwise, so splitting a large variable across threads changes no bit
+        if p.len() >= 2 * PAR_CHUNK && rayon::current_num_threads() > 1 {
+            use rayon::prelude::*;
+            p.par_chunks_mut(PAR_CHUNK)
+                .zip(g.par_chunks(PAR_CHUNK))
+                .zip(m.par_chunks_mut(PAR_CHUNK))
+                .zip(v.par_chunks_mut(PAR_CHUNK))
+                .for_each(|(((p, g), m), v)| adam_update(p, g, m, v, c));
+        } else {
+            adam_update(p, g, &mut m, &mut v, c);
+        }
         Ok(())
     }
 }
+
+/// Parameters per task when a variable's update is split across threads.
+const PAR_CHUNK: usize = 64 * 1024;
 
 multiversion! {
     /// The update of one variable's moments and weights (`c` = β₁, β₂, lr/(1 − β₁ᵗ),

@@ -96,6 +96,19 @@ const PAR_MIN_MACS: usize = 1 << 24;
 /// rows need no synchronisation but the join. Each element is computed by one call either
 /// way, so a fixed thread count gives the same bits every run.
 pub fn matmul(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool) {
+    product(dst, a, b, accumulate, Split::Threads)
+}
+
+/// Whether a product may be split across threads, or is one gemm call on this thread
+/// (when the caller runs two large products side by side itself).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Split {
+    Threads,
+    One,
+}
+
+/// [`matmul`], split or not.
+fn product(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool, split: Split) {
     assert_eq!(
         a.cols, b.rows,
         "matmul of {} × {} by {} × {}",
@@ -117,7 +130,7 @@ pub fn matmul(dst: &mut [f32], a: Mat, b: Mat, accumulate: bool) {
         return;
     }
     let threads = rayon::current_num_threads();
-    if threads > 1 && m * n * k >= PAR_MIN_MACS && m >= 16 * threads {
+    if split == Split::Threads && threads > 1 && m * n * k >= PAR_MIN_MACS && m >= 16 * threads {
         // blocks of whole rows, a multiple of 16 rows each (gemm's register tile)
         let per = m.div_ceil(threads).div_ceil(16) * 16;
         dst[..m * n].par_chunks_mut(per * n).enumerate().for_each(|(i, d)| {
@@ -332,15 +345,54 @@ pub fn linear(d: &Dense, x: Mat, out: &mut Vec<f32>) {
 /// written over `dw`, `db`, or added to them with `accumulate` (a network used at several
 /// steps of one loss, as the K-step rollout loss does).
 pub fn weight_grads(d: &Dense, x: Mat, dz: &[f32], dw: &mut [f32], db: &mut [f32], accumulate: bool) {
+    weight_grads_split(d, x, dz, dw, db, accumulate, Split::Threads)
+}
+
+fn weight_grads_split(d: &Dense, x: Mat, dz: &[f32], dw: &mut [f32], db: &mut [f32], accumulate: bool, split: Split) {
     let rows = x.rows;
-    matmul(dw, Mat::row_major(&dz[..rows * d.out], rows, d.out).t(), x, accumulate);
-    if !accumulate {
-        db.fill(0.0);
-    }
-    for r in dz[..rows * d.out].chunks_exact(d.out) {
-        for (s, &v) in db.iter_mut().zip(r) {
-            *s += v;
+    product(
+        dw,
+        Mat::row_major(&dz[..rows * d.out], rows, d.out).t(),
+        x,
+        accumulate,
+        split,
+    );
+    column_sums(&dz[..rows * d.out], d.out, db, accumulate);
+}
+
+/// sums[j] (+)= Σ_r a[r·w + j]: split by columns across threads when `a` is large, so each
+/// column is still summed over the rows in order (the same bits on any thread count).
+fn column_sums(a: &[f32], w: usize, sums: &mut [f32], accumulate: bool) {
+    let add = |c0: usize, s: &mut [f32]| {
+        if !accumulate {
+            s.fill(0.0);
         }
+        for r in a.chunks_exact(w) {
+            for (s, &v) in s.iter_mut().zip(&r[c0..]) {
+                *s += v;
+            }
+        }
+    };
+    let threads = rayon::current_num_threads();
+    if a.len() >= 2 * PAR_ELEMS && threads > 1 && w >= 16 * threads {
+        let per = w.div_ceil(threads).div_ceil(16) * 16;
+        sums[..w]
+            .par_chunks_mut(per)
+            .enumerate()
+            .for_each(|(j, s)| add(j * per, s));
+    } else {
+        add(0, &mut sums[..w]);
+    }
+}
+
+/// a ⊙= b elementwise, split across threads when large.
+fn mul_assign(a: &mut [f32], b: &[f32]) {
+    if a.len() >= 2 * PAR_ELEMS && rayon::current_num_threads() > 1 {
+        a.par_chunks_mut(PAR_ELEMS)
+            .zip(b.par_chunks(PAR_ELEMS))
+            .for_each(|(a, b)| a.iter_mut().zip(b).for_each(|(x, &y)| *x *= y));
+    } else {
+        a.iter_mut().zip(b).for_each(|(x, &y)| *x *= y);
     }
 }
 
@@ -409,13 +461,28 @@ pub fn backward_trunk(
     for l in (0..layers.len()).rev() {
         let d = &layers[l];
         // ∂z = ∂h ⊙ mish′(z)
-        let g = &tape.g[l][..rows * d.out];
-        cur.iter_mut().zip(g).for_each(|(c, &g)| *c *= g);
+        mul_assign(cur, &tape.g[l][..rows * d.out]);
         let input = if l == 0 {
             x
         } else {
             Mat::row_major(&tape.h[l - 1][..rows * d.inp], rows, d.inp)
         };
+        let side_by_side = l > 0 && rayon::current_num_threads() > 1 && rows * d.inp * d.out >= PAR_MIN_MACS;
+        if let (Some(gr), true) = (grads.as_mut(), side_by_side) {
+            // ∂W and ∂x are independent products of the same size: one whole gemm each, on
+            // two threads at once, scales better than splitting each in turn (each half
+            // would pack the shared operand again; measured below in docs/benchmarks.md)
+            let (w, b) = gr.grads[2 * l..2 * l + 2].split_at_mut(1);
+            let acc = gr.accumulate;
+            next.resize(rows * d.inp, 0.0);
+            let dz: &[f32] = cur;
+            rayon::join(
+                || weight_grads_split(d, input, dz, &mut w[0], &mut b[0], acc, Split::One),
+                || product(next, Mat::row_major(dz, rows, d.out), d.weight(), false, Split::One),
+            );
+            std::mem::swap(cur, next);
+            continue;
+        }
         if let Some(gr) = grads.as_mut() {
             let (w, b) = gr.grads[2 * l..2 * l + 2].split_at_mut(1);
             weight_grads(d, input, cur, &mut w[0], &mut b[0], gr.accumulate);
@@ -545,6 +612,56 @@ mod tests {
                 close(&dx, &want.flatten_all().unwrap().to_vec1::<f32>().unwrap(), 1e-5, "dx");
             });
         }
+    }
+
+    /// A backward pass large enough for ∂W and ∂x to run side by side on two threads (and
+    /// for the forward's products to be split into row blocks) gives the gradients of one
+    /// thread, which the test above checks against candle's autograd.
+    #[test]
+    fn large_backward_on_two_threads_matches_one() {
+        let (rows, inp, hidden) = (128, 384, [384, 384]);
+        assert!(rows * hidden[0] * hidden[1] >= PAR_MIN_MACS);
+        let mut rng = Rng::new(11);
+        let mlp = Mlp::init(inp, &hidden, &mut rng, &Device::Cpu).unwrap();
+        let data: Vec<f32> = (0..rows * inp).map(|_| rng.uniform_range(-2.0, 2.0) as f32).collect();
+        let c: Vec<f32> = (0..rows * 384).map(|_| rng.uniform_range(-1.0, 1.0) as f32).collect();
+        let vars: Vec<Var> = mlp
+            .layers
+            .iter()
+            .flat_map(|l| [l.weight.clone(), l.bias.clone()])
+            .collect();
+        let dims: Vec<(usize, usize)> = mlp.layers.iter().map(|l| l.dims()).collect();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let held = Held::new(&vars);
+                let layers = held.layers(&dims).unwrap();
+                let x = Mat::row_major(&data, rows, inp);
+                let mut tape = Tape::default();
+                forward_trunk(&layers, x, &mut tape, true);
+                let mut grads: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
+                let mut dx = Vec::new();
+                backward_trunk(
+                    &layers,
+                    x,
+                    &tape,
+                    &c,
+                    &mut Scratch::default(),
+                    Some(WeightGrads {
+                        grads: &mut grads,
+                        accumulate: false,
+                    }),
+                    Some((0..inp, &mut dx)),
+                );
+                grads.push(dx);
+                grads
+            })
+        };
+        let (one, two) = (run(1), run(2));
+        for (k, (a, b)) in two.iter().zip(&one).enumerate() {
+            close(a, b, 1e-5, &format!("gradient {k}"));
+        }
+        assert_eq!(two, run(2), "not reproducible on 2 threads");
     }
 
     /// A product large enough to be split into row blocks across threads (and one whose

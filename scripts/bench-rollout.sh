@@ -2,7 +2,10 @@
 # The rollout benchmark of the core crate: one 1000-step episode at h = 50 and h = 500 with
 # the paper's network (6 × 512 Mish, w = 20, Hopper dimensions), natively, in wasm (Node)
 # and, where a PyTorch venv exists (.venv-torch, made by scripts/torch/setup.sh), the PyTorch reference
-# of the same batched rollout, all in one run. Prints medians and the ratios.
+# of the same batched rollout, all in one run; then wasm in headless Chromium (where Chromium
+# and tests/browser's npm packages are installed: bash scripts/setup.sh browser), and the
+# shipped Hopper models (3 × 128) on the playground's episode natively, in Node and in
+# Chromium. Prints medians and the ratios.
 #   bash scripts/bench-rollout.sh [REPS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,16 +22,41 @@ for t in 1 2; do
   fi
 done
 node tests/node/bench.mjs "$reps" | tee -a "$out"
+if [ -x "${CHROMIUM:-/usr/bin/chromium}" ] && [ -d tests/browser/node_modules/playwright-core ]; then
+  node tests/browser/bench-rollout.mjs "$reps" | tee -a "$out"
+fi
+# the shipped models natively, one thread (the playground's own timing example)
+RAYON_NUM_THREADS=1 cargo run -q --release -p rlsysid-web --no-default-features --example bench_rollout \
+  | tee /dev/stderr | python3 -c '
+import json, re, sys
+for l in sys.stdin:
+    m = re.match(r"native rollout\s+(SAC|SL)\s+h =\s*(\d+): best\s+([\d.]+) ms, median\s+([\d.]+) ms", l)
+    if m:
+        print(json.dumps({"runner": "native", "model": "hopper-" + m[1].lower(), "horizon": int(m[2]),
+                          "threads": "1", "median_ms": float(m[4]), "min_ms": float(m[3])}))
+' >> "$out"
 python3 - "$out" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.startswith("{")]
 for h in (50, 500):
-    m = {(r["runner"], str(r.get("threads", "1"))): r["median_ms"] for r in rows if r["horizon"] == h}
+    m = {(r["runner"], str(r.get("threads", "1"))): r["median_ms"] for r in rows if r["horizon"] == h and "model" not in r}
     line = f"h={h}: " + ", ".join(f"{k}/{t}t {v:.1f} ms" for (k, t), v in m.items())
     for t in ("1", "2"):
         if ("pytorch", t) in m and ("native", t) in m:
             line += f"; native/pytorch {t}t {m[('native', t)] / m[('pytorch', t)]:.2f}"
     if ("wasm-node", "1") in m and ("native", "1") in m:
         line += f"; wasm/native 1t {m[('wasm-node', '1')] / m[('native', '1')]:.2f}"
+    if ("wasm-chromium", "1") in m and ("native", "1") in m:
+        line += f"; chromium/native 1t {m[('wasm-chromium', '1')] / m[('native', '1')]:.2f}"
     print(line)
+for name in ("hopper-sac", "hopper-sl"):
+    for h in (50, 500):
+        m = {r["runner"]: r["median_ms"] for r in rows if r.get("model") == name and r["horizon"] == h}
+        if "native" not in m:
+            continue
+        line = f"{name} h={h}: " + ", ".join(f"{k} {v:.1f} ms" for k, v in m.items())
+        for k in ("wasm-node", "wasm-chromium"):
+            if k in m:
+                line += f"; {k}/native {m[k] / m['native']:.2f}"
+        print(line)
 PY

@@ -285,9 +285,10 @@ impl Actor {
 /// reused buffers. Why: at the small batches of rollouts (one row per segment) candle's
 /// per-op allocations and a strided x · Wᵀ cost more than the arithmetic (measured: 16 µs vs
 /// 200 µs per 512 × 512 layer at batch 2 for contiguous vs strided weights). Each weight is
-/// stored transposed (in × out, row-major) for gemm, which takes batches of more than
-/// [`panels::MAX_ROWS`] rows, and packed in [`Panels`] for one or two rows. Built per
-/// rollout, so it never goes stale while a trainer updates the actor.
+/// stored transposed (in × out, row-major) for gemm, which natively takes batches of more
+/// than [`panels::MAX_ROWS`] rows, and packed in [`Panels`], which take the rest natively
+/// and every batch in wasm ([`panels::takes`]). Built per rollout, so it never goes stale
+/// while a trainer updates the actor.
 ///
 /// Natively, on a rayon worker (a rollout enters the pool once per [`advance`]), a layer
 /// of at least [`PAR_MIN_WEIGHTS`] weights is split by output columns across the threads:
@@ -403,7 +404,7 @@ impl FrozenLayer {
         }
         let blocks = column_blocks(i * o);
         if blocks == 1 {
-            if batch <= panels::MAX_ROWS {
+            if panels::takes(batch) {
                 let mut rows: Vec<&mut [f32]> = out.chunks_exact_mut(o).collect();
                 self.panels.matmul(x, &mut rows, 0..o);
             } else {
@@ -429,7 +430,7 @@ impl FrozenLayer {
         let work = |(j, mut rows): (usize, Vec<&mut [f32]>)| {
             let c0 = j * per;
             let n = rows[0].len();
-            if batch <= panels::MAX_ROWS {
+            if panels::takes(batch) {
                 self.panels.matmul(x, &mut rows, c0..c0 + n);
             } else {
                 let mut d = vec![0.0f32; batch * n];

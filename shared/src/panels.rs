@@ -1,4 +1,5 @@
-//! A layer's weights packed in column panels, for products with one or two rows.
+//! A layer's weights packed in column panels, for products with few rows (natively one or
+//! two; in wasm all).
 //!
 //! Why: a rollout with a long horizon batches few segments (two at h = 500 on a 1000-step
 //! episode), so each step multiplies two rows by every weight. That is memory traffic, not
@@ -19,9 +20,17 @@ use crate::multiversion;
 /// registers (16 for simd128 in V8: 2 × 4 accumulators; AVX-512 and AVX2: 2 × 2 and 2 × 4).
 pub const PANEL: usize = if cfg!(target_arch = "wasm32") { 16 } else { 32 };
 
-/// The most rows [`Panels::matmul`] takes; larger batches reuse weights across rows
-/// enough for gemm's tiles to win.
+/// Natively, the most rows that go through panels; larger batches reuse weights across
+/// rows enough for gemm's AVX-512 tiles to win. In wasm every batch does: a pair of rows
+/// per pass over a panel (32 KB at 512 inputs, so it stays in L1 across the pairs) ran the
+/// paper-size rollout at h = 50 (20 rows) in 110–121 ms in Node against 208 ms for gemm's
+/// simd128 kernel.
 pub const MAX_ROWS: usize = 2;
+
+/// Whether a batch of `rows` goes through panels rather than gemm.
+pub fn takes(rows: usize) -> bool {
+    rows <= MAX_ROWS || cfg!(target_arch = "wasm32")
+}
 
 /// W' (k × n, row-major) repacked as ⌈n / PANEL⌉ panels of k × PANEL, the last padded with
 /// zero columns.
@@ -53,27 +62,29 @@ impl Panels {
         self.n.div_ceil(PANEL)
     }
 
-    /// Output columns `cols` of x · W' for one or two rows: `x` holds the rows (rows × k,
-    /// row-major) and `out[r]` receives row r's columns; `cols` must start on a panel
-    /// boundary, and each `out[r]` is `cols.len()` long.
+    /// Output columns `cols` of x · W': `x` holds the rows (rows × k, row-major) and
+    /// `out[r]` receives row r's columns; `cols` must start on a panel boundary, and each
+    /// `out[r]` is `cols.len()` long. Rows go in pairs, one pass over a panel per pair.
     pub fn matmul(&self, x: &[f32], out: &mut [&mut [f32]], cols: std::ops::Range<usize>) {
         let (k, rows) = (self.k, out.len());
-        assert!((1..=MAX_ROWS).contains(&rows) && x.len() == rows * k);
+        assert!(rows >= 1 && x.len() == rows * k);
         assert!(cols.start.is_multiple_of(PANEL) && cols.end <= self.n);
         assert!(out.iter().all(|o| o.len() == cols.len()));
-        let mut acc = [[0.0f32; PANEL]; MAX_ROWS];
+        let (mut a0, mut a1) = ([0.0f32; PANEL], [0.0f32; PANEL]);
         for c0 in cols.clone().step_by(PANEL) {
             let p = c0 / PANEL;
             let panel = &self.data[p * k * PANEL..(p + 1) * k * PANEL];
-            let [a0, a1] = &mut acc;
-            if rows == 2 {
-                panel_two_rows(panel, &x[..k], &x[k..], a0, a1);
-            } else {
-                panel_one_row(panel, x, a0);
-            }
             let (lo, hi) = (c0 - cols.start, (c0 + PANEL).min(cols.end) - cols.start);
-            for (o, a) in out.iter_mut().zip(&acc) {
-                o[lo..hi].copy_from_slice(&a[..hi - lo]);
+            for (r, pair) in out.chunks_mut(2).enumerate() {
+                let x = &x[2 * r * k..];
+                if let [o0, o1] = pair {
+                    panel_two_rows(panel, &x[..k], &x[k..2 * k], &mut a0, &mut a1);
+                    o0[lo..hi].copy_from_slice(&a0[..hi - lo]);
+                    o1[lo..hi].copy_from_slice(&a1[..hi - lo]);
+                } else {
+                    panel_one_row(panel, &x[..k], &mut a0);
+                    pair[0][lo..hi].copy_from_slice(&a0[..hi - lo]);
+                }
             }
         }
     }
@@ -131,6 +142,14 @@ mod tests {
             let mut one = vec![0.0; n];
             p.matmul(&x[k..], &mut [&mut one], 0..n);
             assert_eq!(one, o1, "row 1 alone");
+            // five rows (two pairs and a single): each row as when it went alone
+            let x5: Vec<f32> = x[k..].iter().chain(&x).chain(&x).copied().collect();
+            let mut o5 = vec![vec![0.0; n]; 5];
+            let mut views: Vec<&mut [f32]> = o5.iter_mut().map(|o| &mut o[..]).collect();
+            p.matmul(&x5, &mut views, 0..n);
+            for (r, want) in [&o1, &o0, &o1, &o0, &o1].into_iter().enumerate() {
+                assert_eq!(&o5[r], want, "row {r} of five");
+            }
             if n > PANEL {
                 let mut tail = vec![0.0; n - PANEL];
                 p.matmul(&x[..k], &mut [&mut tail], PANEL..n);

@@ -1,9 +1,8 @@
-// Benchmark: the same wasm rollouts as tests/node/bench.mjs, in headless Chromium instead
-// of Node: the npm build of the core crate (pkg/) on the paper-size model and 1000-step
-// episode that `bench-rollout` wrote to target/bench-rollout/, and on the shipped Hopper
-// models (data/models) on the longest bundled test episode. Serves the repository's pkg/,
-// target/bench-rollout/ and data/models/ on 127.0.0.1 and prints the same JSON lines as the
-// Node benchmark, with runner "wasm-chromium".
+// Benchmark: the wasm rollouts of tests/node/bench-cases.mjs (the paper-size model and
+// the shipped Hopper models) in headless Chromium instead of Node, through the npm build of
+// the core crate (pkg/). Serves the repository's pkg/, target/bench-rollout/, data/models/
+// and tests/node/ on 127.0.0.1 and prints the same JSON lines as the Node benchmark, with
+// runner "wasm-chromium".
 //
 //   node tests/browser/bench-rollout.mjs [REPS (default 15)]
 //
@@ -20,40 +19,17 @@ import { chromium } from 'playwright-core';
 
 const root = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
 const reps = Number(process.argv[2] ?? 15);
-const served = ['pkg', 'target/bench-rollout', 'data/models'].map((d) => path.join(root, d));
-const types = { '.js': 'text/javascript; charset=utf-8', '.wasm': 'application/wasm', '.html': 'text/html; charset=utf-8' };
+const served = ['pkg', 'target/bench-rollout', 'data/models', 'tests/node'].map((d) => path.join(root, d));
+const types = { '.js': 'text/javascript; charset=utf-8', '.mjs': 'text/javascript; charset=utf-8', '.wasm': 'application/wasm', '.html': 'text/html; charset=utf-8' };
 
-// The page: the same timing loop as the Node benchmark, results posted to window.result.
+// The page: the cases of tests/node/bench-cases.mjs, results posted to window.result.
 const page = `<!doctype html><script type="module">
-import init, * as core from '/pkg/rlsysid_core.js';
-await init();
-const bytes = async (u) => new Uint8Array(await (await fetch(u)).arrayBuffer());
-const reps = ${reps};
-function time(model, eps, i, h) {
-  core.rollout(model, eps, i, h).free();
-  const t = [];
-  for (let k = 0; k < reps; k++) {
-    const s = performance.now();
-    const r = core.rollout(model, eps, i, h);
-    t.push(performance.now() - s);
-    r.free();
-  }
-  t.sort((a, b) => a - b);
-  return { reps, median_ms: +t[reps >> 1].toFixed(2), min_ms: +t[0].toFixed(2) };
-}
-const out = [];
 try {
-  const paper = new core.Model(await bytes('/target/bench-rollout/paper-model.safetensors'));
-  const ep = new core.Episodes(await bytes('/target/bench-rollout/episode-1000.safetensors'));
-  for (const h of [50, 500]) out.push({ runner: 'wasm-chromium', horizon: h, steps: 1000, ...time(paper, ep, 0, h) });
-  const test = new core.Episodes(await bytes('/data/models/hopper-test-episodes.safetensors'));
-  let longest = 0;
-  for (let i = 1; i < test.count; i++) if (test.length(i) > test.length(longest)) longest = i;
-  for (const name of ['hopper-sac', 'hopper-sl']) {
-    const model = new core.Model(await bytes('/data/models/' + name + '.safetensors'));
-    for (const h of [50, 500]) out.push({ runner: 'wasm-chromium', model: name, episode: test.name(longest), horizon: h, steps: test.length(longest), ...time(model, test, longest, h) });
-  }
-  window.result = JSON.stringify(out);
+  const core = await import('/pkg/rlsysid_core.js');
+  await core.default();
+  const { benchRollouts } = await import('/tests/node/bench-cases.mjs');
+  const bytes = async (p) => new Uint8Array(await (await fetch('/' + p)).arrayBuffer());
+  window.result = JSON.stringify(await benchRollouts(core, bytes, ${reps}, 'wasm-chromium'));
 } catch (e) {
   window.result = JSON.stringify({ error: String(e) });
 }

@@ -545,6 +545,35 @@ mod tests {
         testing::assert_close(a, b, tol, 1e-3, what)
     }
 
+    /// The dense pass of a loss Σ c ⊙ h through `layers`: the trunk's output, then one
+    /// gradient per variable (`sizes` their lengths) and ∂x[:, cols].
+    fn dense_backprop(
+        layers: &[Dense],
+        x: Mat,
+        c: &[f32],
+        sizes: &[usize],
+        cols: std::ops::Range<usize>,
+    ) -> (Vec<f32>, Vec<Vec<f32>>, Vec<f32>) {
+        let mut tape = Tape::default();
+        forward_trunk(layers, x, &mut tape, true);
+        let h = tape.output(x, layers).data.to_vec();
+        let mut grads: Vec<Vec<f32>> = sizes.iter().map(|&n| vec![0.0; n]).collect();
+        let mut dx = Vec::new();
+        backward_trunk(
+            layers,
+            x,
+            &tape,
+            c,
+            &mut Scratch::default(),
+            Some(WeightGrads {
+                grads: &mut grads,
+                accumulate: false,
+            }),
+            Some((cols, &mut dx)),
+        );
+        (h, grads, dx)
+    }
+
     /// An MLP, a strided input (the first `inp` columns of a wider batch) and a loss
     /// Σ c ⊙ h with fixed random c: the dense forward, weight gradients and input gradient
     /// must equal candle's autograd.
@@ -576,28 +605,9 @@ mod tests {
                 let dims: Vec<(usize, usize)> = mlp.layers.iter().map(|l| l.dims()).collect();
                 let layers = held.layers(&dims).unwrap();
                 let x = Mat::strided(&data, rows, inp, wide);
-                let mut tape = Tape::default();
-                forward_trunk(&layers, x, &mut tape, true);
-                close(
-                    tape.output(x, &layers).data,
-                    &h.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
-                    1e-5,
-                    "h",
-                );
-                let mut grads: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
-                let mut dx = Vec::new();
-                backward_trunk(
-                    &layers,
-                    x,
-                    &tape,
-                    &c,
-                    &mut Scratch::default(),
-                    Some(WeightGrads {
-                        grads: &mut grads,
-                        accumulate: false,
-                    }),
-                    Some((2..7, &mut dx)),
-                );
+                let sizes: Vec<usize> = vars.iter().map(|v| v.elem_count()).collect();
+                let (out, grads, dx) = dense_backprop(&layers, x, &c, &sizes, 2..7);
+                close(&out, &h.flatten_all().unwrap().to_vec1::<f32>().unwrap(), 1e-5, "h");
                 for (k, v) in vars.iter().enumerate() {
                     let want = gs
                         .get(v.as_tensor())
@@ -636,23 +646,8 @@ mod tests {
             pool.install(|| {
                 let held = Held::new(&vars);
                 let layers = held.layers(&dims).unwrap();
-                let x = Mat::row_major(&data, rows, inp);
-                let mut tape = Tape::default();
-                forward_trunk(&layers, x, &mut tape, true);
-                let mut grads: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
-                let mut dx = Vec::new();
-                backward_trunk(
-                    &layers,
-                    x,
-                    &tape,
-                    &c,
-                    &mut Scratch::default(),
-                    Some(WeightGrads {
-                        grads: &mut grads,
-                        accumulate: false,
-                    }),
-                    Some((0..inp, &mut dx)),
-                );
+                let sizes: Vec<usize> = vars.iter().map(|v| v.elem_count()).collect();
+                let (_, mut grads, dx) = dense_backprop(&layers, Mat::row_major(&data, rows, inp), &c, &sizes, 0..inp);
                 grads.push(dx);
                 grads
             })

@@ -57,11 +57,6 @@ impl Panels {
         Panels { data, k, n }
     }
 
-    /// The number of panels.
-    pub fn count(&self) -> usize {
-        self.n.div_ceil(PANEL)
-    }
-
     /// Output columns `cols` of x · W': `x` holds the rows (rows × k, row-major) and
     /// `out[r]` receives row r's columns; `cols` must start on a panel boundary, and each
     /// `out[r]` is `cols.len()` long. Rows go in pairs, one pass over a panel per pair.

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every test of the project: native (all crates), the core crate in wasm under Node, the
-# npm package (pkg/) from Node, and the playground in a real headless Chromium. Installs
-# what is missing first (scripts/setup.sh), so it runs on a fresh clone.
+# npm package (pkg/, both of its wasm modules) from Node, and the playground in a real
+# headless Chromium. Installs what is missing first (scripts/setup.sh), so it runs on a
+# fresh clone.
 #   bash scripts/test.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,9 +25,13 @@ if [ -x "$bin" ]; then export RLSYSID_TEST_ENSEMBLE_BIN="$bin"; fi
 step "core crate in wasm32 under Node (wasm-pack test --node shared)"
 wasm-pack test --node shared
 
-step "npm package: wasm-pack build of shared/ into pkg/, then Node tests"
-wasm-pack build shared --release --target web --out-dir ../pkg --out-name rlsysid_core
-(cd tests/node && node --test rollout.test.mjs)
+step "npm package: both wasm modules into pkg/ (scripts/build-pkg.sh), then Node tests of each"
+bash scripts/build-pkg.sh
+(cd tests/node && RLSYSID_WASM=simd128 node --test rollout.test.mjs)
+# Node 20 runs relaxed SIMD only behind this flag (later versions by default)
+relaxed=()
+if node --experimental-wasm-relaxed-simd -e 0 2>/dev/null; then relaxed=(--experimental-wasm-relaxed-simd); fi
+(cd tests/node && RLSYSID_WASM=relaxed node "${relaxed[@]}" --test rollout.test.mjs)
 
 if [ -f tests/browser/run.mjs ]; then
   step "playground in headless Chromium"

@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result};
 use crate::mish::mish_tensor;
-use crate::panels::{self, Panels, PANEL};
+#[cfg(not(target_arch = "wasm32"))]
+use crate::panels;
+use crate::panels::{Panels, PANEL};
 use crate::rng::Rng;
 
 /// Hidden-layer activation. Only Mish is implemented: it is what the paper used.
@@ -309,7 +311,10 @@ pub struct FrozenActor {
 
 #[derive(Clone, Debug)]
 struct FrozenLayer {
-    /// W' = Wᵀ, in × out row-major.
+    /// W' = Wᵀ, in × out row-major, for gemm (batches of more rows than panels take;
+    /// natively only: in wasm panels take every batch, so it is not kept, which saves the
+    /// paper-size model's 5.8 MB in a browser).
+    #[cfg(not(target_arch = "wasm32"))]
     wt: Vec<f32>,
     panels: Panels,
     bias: Vec<f32>,
@@ -333,6 +338,7 @@ pub const PAR_MIN_WEIGHTS: usize = 1 << 16;
 
 /// dst (m × n, row-major) = lhs (m × k, row-major) · rhs (k × n, row stride `rhs_rs`), on
 /// the calling thread. With a stride wider than n, rhs is a column block of a wider matrix.
+#[cfg(not(target_arch = "wasm32"))]
 fn matmul(m: usize, k: usize, n: usize, lhs: &[f32], rhs: &[f32], rhs_rs: usize, dst: &mut [f32]) {
     assert!(n <= rhs_rs);
     assert!(m == 0 || k == 0 || n == 0 || (lhs.len() >= m * k && rhs.len() >= (k - 1) * rhs_rs + n));
@@ -380,16 +386,11 @@ fn column_blocks(weights: usize) -> usize {
 impl FrozenLayer {
     fn new(l: &Linear) -> Result<Self> {
         let (inp, out) = l.dims();
-        let wt = l
-            .weight
-            .as_tensor()
-            .t()?
-            .contiguous()?
-            .flatten_all()?
-            .to_vec1::<f32>()?;
+        let w = l.weight.as_tensor();
         Ok(FrozenLayer {
-            panels: Panels::new(&wt, inp, out),
-            wt,
+            panels: Panels::new(&w.flatten_all()?.to_vec1::<f32>()?, inp, out),
+            #[cfg(not(target_arch = "wasm32"))]
+            wt: w.t()?.contiguous()?.flatten_all()?.to_vec1::<f32>()?,
             bias: l.bias.as_tensor().to_vec1::<f32>()?,
             inp,
             out,
@@ -398,18 +399,15 @@ impl FrozenLayer {
 
     /// out (batch × out) = squash(x · W' + b).
     fn forward(&self, batch: usize, x: &[f32], out: &mut [f32], squash: Squash) {
-        let (i, o) = (self.inp, self.out);
+        let o = self.out;
         if batch == 0 {
             return;
         }
-        let blocks = column_blocks(i * o);
-        if blocks == 1 {
-            if panels::takes(batch) {
-                let mut rows: Vec<&mut [f32]> = out.chunks_exact_mut(o).collect();
-                self.panels.matmul(x, &mut rows, 0..o);
-            } else {
-                matmul(batch, i, o, x, &self.wt, o, out);
-            }
+        let blocks = column_blocks(self.inp * o);
+        // gemm on the whole layer writes straight into `out`
+        #[cfg(not(target_arch = "wasm32"))]
+        if blocks == 1 && !panels::takes(batch) {
+            matmul(batch, self.inp, o, x, &self.wt, o, out);
             for row in out.chunks_exact_mut(o) {
                 self.squash_row(row, 0, squash);
             }
@@ -429,27 +427,35 @@ impl FrozenLayer {
         }
         let work = |(j, mut rows): (usize, Vec<&mut [f32]>)| {
             let c0 = j * per;
-            let n = rows[0].len();
-            if panels::takes(batch) {
-                self.panels.matmul(x, &mut rows, c0..c0 + n);
-            } else {
-                let mut d = vec![0.0f32; batch * n];
-                matmul(batch, i, n, x, &self.wt[c0..], o, &mut d);
-                for (r, s) in rows.iter_mut().zip(d.chunks_exact(n)) {
-                    r.copy_from_slice(s);
-                }
-            }
+            self.product(x, &mut rows, c0);
             for r in rows {
                 self.squash_row(r, c0, squash);
             }
         };
         #[cfg(not(target_arch = "wasm32"))]
-        {
+        if parts.len() > 1 {
             use rayon::prelude::*;
             parts.into_par_iter().enumerate().for_each(work);
+            return;
         }
-        #[cfg(target_arch = "wasm32")]
         parts.into_iter().enumerate().for_each(work);
+    }
+
+    /// Columns from `c0` of x · W' into `rows` (row r's slice of them in `rows[r]`; x holds
+    /// the rows too).
+    fn product(&self, x: &[f32], rows: &mut [&mut [f32]], c0: usize) {
+        let n = rows[0].len();
+        #[cfg(not(target_arch = "wasm32"))]
+        if !panels::takes(rows.len()) {
+            let batch = rows.len();
+            let mut d = vec![0.0f32; batch * n];
+            matmul(batch, self.inp, n, x, &self.wt[c0..], self.out, &mut d);
+            for (r, s) in rows.iter_mut().zip(d.chunks_exact(n)) {
+                r.copy_from_slice(s);
+            }
+            return;
+        }
+        self.panels.matmul(x, rows, c0..c0 + n);
     }
 
     /// Bias and squash of one row's columns from `c0` on.

@@ -12,8 +12,10 @@
 //!
 //! Each output is one sum over k in order, the same for every row count and panel split,
 //! so a segment's prediction does not depend on which other segments share its step, and
-//! the body never calls `mul_add` (as `simd.rs`), so every CPU version gives the same bits.
+//! the body never calls `mul_add` (as `simd.rs`), so every CPU version gives the same bits
+//! (all but the npm package's relaxed-SIMD module, which fuses: see `mod fused` below).
 
+#[cfg(not(all(target_arch = "wasm32", target_feature = "relaxed-simd")))]
 use crate::multiversion;
 
 /// Output columns per panel: two rows' accumulators of a panel must fit the vector
@@ -32,8 +34,8 @@ pub fn takes(rows: usize) -> bool {
     rows <= MAX_ROWS || cfg!(target_arch = "wasm32")
 }
 
-/// W' (k × n, row-major) repacked as ⌈n / PANEL⌉ panels of k × PANEL, the last padded with
-/// zero columns.
+/// W' (k × n) repacked as ⌈n / PANEL⌉ panels of k × PANEL, the last padded with zero
+/// columns.
 #[derive(Clone, Debug)]
 pub struct Panels {
     data: Vec<f32>,
@@ -42,16 +44,20 @@ pub struct Panels {
 }
 
 impl Panels {
-    /// Packs `wt`, a k × n row-major matrix.
-    pub fn new(wt: &[f32], k: usize, n: usize) -> Self {
-        assert_eq!(wt.len(), k * n, "panels: {} weights for {k} × {n}", wt.len());
+    /// Packs a layer's weight W (n × k row-major: a linear layer's `weight`, one row per
+    /// output), so that W' = Wᵀ never has to be made (in wasm the rollout keeps nothing
+    /// else: transposing with candle took 6 % of a paper-size rollout there).
+    pub fn new(w: &[f32], k: usize, n: usize) -> Self {
+        assert_eq!(w.len(), k * n, "panels: {} weights for {k} × {n}", w.len());
         let count = n.div_ceil(PANEL);
         let mut data = vec![0.0f32; count * k * PANEL];
         for (p, panel) in data.chunks_exact_mut(k * PANEL).enumerate() {
-            let c0 = p * PANEL;
-            let w = PANEL.min(n - c0);
-            for (dst, src) in panel.chunks_exact_mut(PANEL).zip(wt.chunks_exact(n)) {
-                dst[..w].copy_from_slice(&src[c0..c0 + w]);
+            // output column c0 + j of W' is row c0 + j of W; a panel is 32 KB at k = 512,
+            // so its strided writes stay in L1
+            for (j, row) in w.chunks_exact(k).skip(p * PANEL).take(PANEL).enumerate() {
+                for (i, &v) in row.iter().enumerate() {
+                    panel[i * PANEL + j] = v;
+                }
             }
         }
         Panels { data, k, n }
@@ -85,6 +91,7 @@ impl Panels {
     }
 }
 
+#[cfg(not(all(target_arch = "wasm32", target_feature = "relaxed-simd")))]
 multiversion! {
     /// a0 = x0 · panel and a1 = x1 · panel (panel: k × PANEL), both from one read of it.
     fn panel_two_rows(panel: &[f32], x0: &[f32], x1: &[f32], a0: &mut [f32; PANEL], a1: &mut [f32; PANEL]) {
@@ -100,6 +107,7 @@ multiversion! {
     }
 }
 
+#[cfg(not(all(target_arch = "wasm32", target_feature = "relaxed-simd")))]
 multiversion! {
     /// a0 = x0 · panel, the same sums as [`panel_two_rows`]'s.
     fn panel_one_row(panel: &[f32], x0: &[f32], a0: &mut [f32; PANEL]) {
@@ -110,6 +118,72 @@ multiversion! {
                 a0[j] += u0 * w[j];
             }
         }
+    }
+}
+
+#[cfg(all(target_arch = "wasm32", target_feature = "relaxed-simd"))]
+use fused::{panel_one_row, panel_two_rows};
+
+/// The panel kernels of the relaxed-SIMD build (`scripts/build-pkg.sh`), with
+/// `f32x4.relaxed_madd`, which engines on CPUs with FMA run as one fused multiply-add.
+///
+/// Why: simd128 has no FMA, so a multiply and an add are two instructions on the ports
+/// that an FMA takes alone; that, not the code, is what keeps wasm ≈ 3× native at h = 50
+/// (docs/benchmarks.md). Measured on one core of the project's machine in Node, the same
+/// loop at 20 rows × 512 × 512: 28.8 GFLOP/s with a multiply and an add, 36.4 with
+/// `relaxed_madd`. A fused sum rounds once where the other builds round twice, so this
+/// build's rollouts differ from native in the last bits (they agree to 1e-5, tested); the
+/// two kernels fuse alike, so a row's sums still do not depend on the row paired with it.
+#[cfg(all(target_arch = "wasm32", target_feature = "relaxed-simd"))]
+mod fused {
+    use super::PANEL;
+    use core::arch::wasm32::{f32x4_relaxed_madd, f32x4_splat, v128, v128_load, v128_store};
+
+    const V: usize = PANEL / 4;
+
+    /// One panel row's four vectors.
+    #[inline(always)]
+    fn load(w: &[f32]) -> [v128; V] {
+        assert_eq!(w.len(), PANEL);
+        // SAFETY: w holds PANEL floats (checked), so each of the V loads of 4 floats from
+        // 4c reads inside it; v128_load takes unaligned addresses
+        std::array::from_fn(|c| unsafe { v128_load(w.as_ptr().add(4 * c).cast()) })
+    }
+
+    #[inline(always)]
+    fn store(acc: &[v128; V], out: &mut [f32; PANEL]) {
+        for (c, a) in acc.iter().enumerate() {
+            // SAFETY: out holds PANEL floats, so the 4 floats from 4c are inside it
+            unsafe { v128_store(out.as_mut_ptr().add(4 * c).cast(), *a) }
+        }
+    }
+
+    /// a0 = x0 · panel and a1 = x1 · panel, both from one read of it.
+    pub(super) fn panel_two_rows(panel: &[f32], x0: &[f32], x1: &[f32], a0: &mut [f32; PANEL], a1: &mut [f32; PANEL]) {
+        let (mut s0, mut s1) = ([f32x4_splat(0.0); V], [f32x4_splat(0.0); V]);
+        for ((w, &u0), &u1) in panel.chunks_exact(PANEL).zip(x0).zip(x1) {
+            let w = load(w);
+            let (u0, u1) = (f32x4_splat(u0), f32x4_splat(u1));
+            for c in 0..V {
+                s0[c] = f32x4_relaxed_madd(u0, w[c], s0[c]);
+                s1[c] = f32x4_relaxed_madd(u1, w[c], s1[c]);
+            }
+        }
+        store(&s0, a0);
+        store(&s1, a1);
+    }
+
+    /// a0 = x0 · panel, the same sums as [`panel_two_rows`]'s.
+    pub(super) fn panel_one_row(panel: &[f32], x0: &[f32], a0: &mut [f32; PANEL]) {
+        let mut s0 = [f32x4_splat(0.0); V];
+        for (w, &u0) in panel.chunks_exact(PANEL).zip(x0) {
+            let w = load(w);
+            let u0 = f32x4_splat(u0);
+            for c in 0..V {
+                s0[c] = f32x4_relaxed_madd(u0, w[c], s0[c]);
+            }
+        }
+        store(&s0, a0);
     }
 }
 
@@ -126,7 +200,8 @@ mod tests {
         for (k, n) in [(7, 5), (280, 512), (33, 2 * PANEL + 3)] {
             let wt: Vec<f32> = (0..k * n).map(|i| ((i * 29 % 97) as f32 - 48.0) / 40.0).collect();
             let x: Vec<f32> = (0..2 * k).map(|i| ((i * 13 % 31) as f32 - 15.0) / 16.0).collect();
-            let p = Panels::new(&wt, k, n);
+            let w: Vec<f32> = (0..n * k).map(|i| wt[(i % k) * n + i / k]).collect();
+            let p = Panels::new(&w, k, n);
             let want = |r: usize, c: usize| (0..k).map(|i| x[r * k + i] as f64 * wt[i * n + c] as f64).sum::<f64>();
             let (mut o0, mut o1) = (vec![0.0; n], vec![0.0; n]);
             p.matmul(&x, &mut [&mut o0, &mut o1], 0..n);

@@ -1,6 +1,6 @@
 // Benchmark: the wasm rollouts of tests/node/bench-cases.mjs (the paper-size model and
 // the shipped Hopper models) in headless Chromium instead of Node, through the npm build of
-// the core crate (pkg/). Serves the repository's pkg/, target/bench-rollout/, data/models/
+// the core crate (pkg/), with both of its modules where Chromium runs relaxed SIMD. Serves the repository's pkg/, target/bench-rollout/, data/models/
 // and tests/node/ on 127.0.0.1 and prints the same JSON lines as the Node benchmark, with
 // runner "wasm-chromium".
 //
@@ -25,11 +25,16 @@ const types = { '.js': 'text/javascript; charset=utf-8', '.mjs': 'text/javascrip
 // The page: the cases of tests/node/bench-cases.mjs, results posted to window.result.
 const page = `<!doctype html><script type="module">
 try {
-  const core = await import('/pkg/rlsysid_core.js');
-  await core.default();
+  const { relaxedSimd, wasmFiles } = await import('/pkg/simd.js');
+  const cores = {};
+  for (const v of relaxedSimd ? ['simd128', 'relaxed'] : ['simd128']) {
+    // a query makes each import its own instance of the glue, with its own wasm module
+    cores[v] = await import('/pkg/rlsysid_core.js?' + v);
+    await cores[v].default({ module_or_path: '/pkg/' + wasmFiles[v] });
+  }
   const { benchRollouts } = await import('/tests/node/bench-cases.mjs');
   const bytes = async (p) => new Uint8Array(await (await fetch('/' + p)).arrayBuffer());
-  window.result = JSON.stringify(await benchRollouts(core, bytes, ${reps}, 'wasm-chromium'));
+  window.result = JSON.stringify(await benchRollouts(cores, bytes, ${reps}, 'wasm-chromium'));
 } catch (e) {
   window.result = JSON.stringify({ error: String(e) });
 }

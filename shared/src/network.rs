@@ -386,11 +386,26 @@ fn column_blocks(weights: usize) -> usize {
 impl FrozenLayer {
     fn new(l: &Linear) -> Result<Self> {
         let (inp, out) = l.dims();
-        let w = l.weight.as_tensor();
+        #[cfg(not(target_arch = "wasm32"))]
+        let (panels, wt) = {
+            let wt = l
+                .weight
+                .as_tensor()
+                .t()?
+                .contiguous()?
+                .flatten_all()?
+                .to_vec1::<f32>()?;
+            (Panels::new(inp, out, |i, c| wt[i * out + c]), wt)
+        };
+        #[cfg(target_arch = "wasm32")]
+        let panels = {
+            let w = l.weight.as_tensor().flatten_all()?.to_vec1::<f32>()?;
+            Panels::new(inp, out, |i, c| w[c * inp + i])
+        };
         Ok(FrozenLayer {
-            panels: Panels::new(&w.flatten_all()?.to_vec1::<f32>()?, inp, out),
+            panels,
             #[cfg(not(target_arch = "wasm32"))]
-            wt: w.t()?.contiguous()?.flatten_all()?.to_vec1::<f32>()?,
+            wt,
             bias: l.bias.as_tensor().to_vec1::<f32>()?,
             inp,
             out,

@@ -44,19 +44,21 @@ pub struct Panels {
 }
 
 impl Panels {
-    /// Packs a layer's weight W (n × k row-major: a linear layer's `weight`, one row per
-    /// output), so that W' = Wᵀ never has to be made (in wasm the rollout keeps nothing
-    /// else: transposing with candle took 6 % of a paper-size rollout there).
-    pub fn new(w: &[f32], k: usize, n: usize) -> Self {
-        assert_eq!(w.len(), k * n, "panels: {} weights for {k} × {n}", w.len());
+    /// Packs W' (k × n) given element by element: `at(i, c)` = W'[i][c], input i of
+    /// output c. Natively the rollout keeps W' itself for gemm and packs from it; in wasm
+    /// it keeps only the panels and packs straight from the layer's W (n × k), since
+    /// transposing with candle there took 6 % of a paper-size rollout. Panel by panel, input
+    /// by input: W' is read along its rows, W in PANEL streams (one cache line each), both
+    /// cache-friendly.
+    pub fn new(k: usize, n: usize, at: impl Fn(usize, usize) -> f32) -> Self {
         let count = n.div_ceil(PANEL);
         let mut data = vec![0.0f32; count * k * PANEL];
         for (p, panel) in data.chunks_exact_mut(k * PANEL).enumerate() {
-            // output column c0 + j of W' is row c0 + j of W; a panel is 32 KB at k = 512,
-            // so its strided writes stay in L1
-            for (j, row) in w.chunks_exact(k).skip(p * PANEL).take(PANEL).enumerate() {
-                for (i, &v) in row.iter().enumerate() {
-                    panel[i * PANEL + j] = v;
+            let c0 = p * PANEL;
+            let w = PANEL.min(n - c0);
+            for (i, dst) in panel.chunks_exact_mut(PANEL).enumerate() {
+                for (j, d) in dst[..w].iter_mut().enumerate() {
+                    *d = at(i, c0 + j);
                 }
             }
         }
@@ -200,8 +202,7 @@ mod tests {
         for (k, n) in [(7, 5), (280, 512), (33, 2 * PANEL + 3)] {
             let wt: Vec<f32> = (0..k * n).map(|i| ((i * 29 % 97) as f32 - 48.0) / 40.0).collect();
             let x: Vec<f32> = (0..2 * k).map(|i| ((i * 13 % 31) as f32 - 15.0) / 16.0).collect();
-            let w: Vec<f32> = (0..n * k).map(|i| wt[(i % k) * n + i / k]).collect();
-            let p = Panels::new(&w, k, n);
+            let p = Panels::new(k, n, |i, c| wt[i * n + c]);
             let want = |r: usize, c: usize| (0..k).map(|i| x[r * k + i] as f64 * wt[i * n + c] as f64).sum::<f64>();
             let (mut o0, mut o1) = (vec![0.0; n], vec![0.0; n]);
             p.matmul(&x, &mut [&mut o0, &mut o1], 0..n);

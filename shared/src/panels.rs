@@ -130,10 +130,11 @@ use fused::{panel_one_row, panel_two_rows};
 /// `f32x4.relaxed_madd`, which engines on CPUs with FMA run as one fused multiply-add.
 ///
 /// Why: simd128 has no FMA, so a multiply and an add are two instructions on the ports
-/// that an FMA takes alone; that, not the code, is what keeps wasm ≈ 3× native at h = 50
-/// (docs/benchmarks.md). Measured on one core of the project's machine in Node, the same
-/// loop at 20 rows × 512 × 512: 28.8 GFLOP/s with a multiply and an add, 36.4 with
-/// `relaxed_madd`. A fused sum rounds once where the other builds round twice, so this
+/// that an FMA takes alone; with 4-lane vectors that is what keeps wasm 2.5–3× native at
+/// h = 50 (docs/benchmarks.md). Measured on one core of the project's machine in Node, the
+/// same loop at 20 rows × 512 × 512: 34 GFLOP/s with a multiply and an add, 41 with
+/// `relaxed_madd` (the ceiling of two 4-lane FMA ports); the paper-size rollout at h = 50
+/// is 1.15–1.27× faster than with the simd128 module. A fused sum rounds once where the other builds round twice, so this
 /// build's rollouts differ from native in the last bits (they agree to 1e-5, tested); the
 /// two kernels fuse alike, so a row's sums still do not depend on the row paired with it.
 #[cfg(all(target_arch = "wasm32", target_feature = "relaxed-simd"))]

@@ -25,21 +25,22 @@ if [ -x "$bin" ]; then export RLSYSID_TEST_ENSEMBLE_BIN="$bin"; fi
 step "core crate in wasm32 under Node (wasm-pack test --node shared)"
 wasm-pack test --node shared
 
+step "npm package: both wasm modules into pkg/ (scripts/build-pkg.sh), then Node tests of each"
+bash scripts/build-pkg.sh
 # Node 20 runs relaxed SIMD only behind this flag (later versions by default)
 relaxed=()
 if node --experimental-wasm-relaxed-simd -e 0 2>/dev/null; then relaxed=(--experimental-wasm-relaxed-simd); fi
+(cd tests/node && RLSYSID_WASM=simd128 node --test rollout.test.mjs)
+(cd tests/node && RLSYSID_WASM=relaxed node "${relaxed[@]}" --test rollout.test.mjs)
+
 step "core crate's unit tests in the relaxed-SIMD build (its own panel kernels), under Node"
-# RUSTFLAGS replaces .cargo/config.toml's wasm flags (so getrandom's is repeated); the
-# runner passes NODE_ARGS to node; the build's own target dir, as in scripts/build-pkg.sh
+# the flags and target dir of build-pkg.sh's relaxed build, and its release profile, so
+# that only the tests are compiled on top of it (RUSTFLAGS replaces .cargo/config.toml's
+# wasm flags, so getrandom's is repeated); the runner passes NODE_ARGS to node
 NODE_ARGS="${relaxed[*]}" \
   RUSTFLAGS='--cfg getrandom_backend="wasm_js" -C target-feature=+simd128,+relaxed-simd' \
   CARGO_TARGET_DIR="$(realpath -m "${CARGO_TARGET_DIR:-target}")/wasm-relaxed" \
-  wasm-pack test --node shared --lib
-
-step "npm package: both wasm modules into pkg/ (scripts/build-pkg.sh), then Node tests of each"
-bash scripts/build-pkg.sh
-(cd tests/node && RLSYSID_WASM=simd128 node --test rollout.test.mjs)
-(cd tests/node && RLSYSID_WASM=relaxed node "${relaxed[@]}" --test rollout.test.mjs)
+  wasm-pack test --release --node shared --lib
 
 if [ -f tests/browser/run.mjs ]; then
   step "playground in headless Chromium"

@@ -29,9 +29,11 @@ pub const PANEL: usize = if cfg!(target_arch = "wasm32") { 16 } else { 32 };
 /// simd128 kernel.
 pub const MAX_ROWS: usize = 2;
 
-/// Whether a batch of `rows` goes through panels rather than gemm.
+/// Whether a batch of `rows` goes through panels rather than gemm, natively (wasm has no
+/// gemm path: `FrozenActor` keeps only the panels there).
+#[cfg(not(target_arch = "wasm32"))]
 pub fn takes(rows: usize) -> bool {
-    rows <= MAX_ROWS || cfg!(target_arch = "wasm32")
+    rows <= MAX_ROWS
 }
 
 /// W' (k × n) repacked as ⌈n / PANEL⌉ panels of k × PANEL, the last padded with zero
@@ -134,9 +136,10 @@ use fused::{panel_one_row, panel_two_rows};
 /// h = 50 (docs/benchmarks.md). Measured on one core of the project's machine in Node, the
 /// same loop at 20 rows × 512 × 512: 34 GFLOP/s with a multiply and an add, 41 with
 /// `relaxed_madd` (the ceiling of two 4-lane FMA ports); the paper-size rollout at h = 50
-/// is 1.15–1.27× faster than with the simd128 module. A fused sum rounds once where the other builds round twice, so this
-/// build's rollouts differ from native in the last bits (they agree to 1e-5, tested); the
-/// two kernels fuse alike, so a row's sums still do not depend on the row paired with it.
+/// is 1.15–1.27× faster than with the simd128 module. A fused sum rounds once where the
+/// other builds round twice, so this build's rollouts differ from native in the last bits
+/// (they agree to 1e-5, tested); the two kernels fuse alike, so a row's sums still do not
+/// depend on the row paired with it.
 #[cfg(all(target_arch = "wasm32", target_feature = "relaxed-simd"))]
 mod fused {
     use super::PANEL;

@@ -19,13 +19,14 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use anyhow::{bail, Context};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::learners::{self, Job, Report, Start};
 use rlsysid::learn::limits::{check_threads, parse_bytes};
 use rlsysid::learn::run::Checkpoint;
-use rlsysid::learn::{Algo, Limits, Preset, RunDir, RunOptions, TrainConfig};
-use rlsysid_core::{Dynamics, EpisodeSet, RewardKind};
+use rlsysid::learn::{Algo, Limits, Preset, RunDir, RunOptions, TrainConfig, WarmStart};
+use rlsysid_core::st;
+use rlsysid_core::{Dynamics, Ensemble, EpisodeSet, ForwardModel, RewardKind};
 
 /// Arguments of `rlsysid train`.
 #[derive(clap::Args, Debug)]
@@ -160,6 +161,30 @@ pub struct Args {
     /// above this size, e.g. 8G (default: half of this machine's memory).
     #[arg(long, value_parser = parse_bytes)]
     pub max_memory: Option<u64>,
+    /// Start from a trained model file instead of fresh weights (SAC or rollout): the
+    /// network, scalers, window, Δ range, dynamics and state box are the model's (so
+    /// --window, --hidden, --dynamics, --state-clamp and --include-rootx are refused). The
+    /// run holds out the episodes the model's own training held out (its --min-len, a
+    /// fifth), picks its best evaluation there (every 10 episodes or rounds unless
+    /// --eval-every) and fits a new hedge on them. SAC: the critics are fitted alone for
+    /// --critic-warmup episodes first, the policy's log σ starts at --init-log-std.
+    #[arg(long, value_name = "MODEL")]
+    pub init_from: Option<PathBuf>,
+    /// SAC with --init-from: episodes whose updates fit the critics only, the actor and α
+    /// frozen (20).
+    #[arg(long, requires = "init_from")]
+    pub critic_warmup: Option<usize>,
+    /// SAC with --init-from: the starting policy's log σ, in [−20, 2] (−5: σ ≈ 0.007 of
+    /// each Δ's half-range).
+    #[arg(long, requires = "init_from", allow_hyphen_values = true)]
+    pub init_log_std: Option<f32>,
+    /// SAC with --init-from: weight λ ≥ 0 of the anchor λ·mean‖tanh μ(s) − a₀(s)‖² that
+    /// keeps the policy near the model it started from (0: none).
+    #[arg(long, requires = "init_from", allow_hyphen_values = true)]
+    pub bc_weight: Option<f64>,
+    /// SAC: keep α at --initial-temperature (no temperature updates).
+    #[arg(long)]
+    pub fixed_temperature: bool,
     /// Stop with a checkpoint once this many episodes (SAC) or rounds are complete (continue
     /// with --resume).
     #[arg(long)]
@@ -196,6 +221,62 @@ fn default_data() -> PathBuf {
         return rel.to_path_buf();
     }
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/hopper-train-v2.hdf5")
+}
+
+/// The largest model file `--init-from` reads (as `eval` does).
+const MAX_MODEL_BYTES: u64 = super::eval::MAX_FILE_BYTES;
+
+/// Reads the `--init-from` model: one model file (not an ensemble), checked before any
+/// data are loaded.
+fn read_init(path: &Path) -> anyhow::Result<ForwardModel> {
+    let bytes = st::read_file(path, "model file", MAX_MODEL_BYTES)?;
+    if Ensemble::is_ensemble_file(&bytes) {
+        bail!(
+            "--init-from {} is an ensemble file; give one of its members' model files",
+            path.display()
+        );
+    }
+    ForwardModel::from_bytes(&bytes).with_context(|| format!("reading --init-from {}", path.display()))
+}
+
+/// The flags a warm start takes from its model, with what the user gave.
+fn model_flags_given(a: &Args) -> Vec<&'static str> {
+    [
+        ("--window", a.window.is_some()),
+        ("--hidden", a.hidden.is_some()),
+        ("--dynamics", a.dynamics.is_some()),
+        ("--state-clamp", a.state_clamp.is_some()),
+        ("--include-rootx", a.include_rootx),
+    ]
+    .into_iter()
+    .filter_map(|(f, given)| given.then_some(f))
+    .collect()
+}
+
+/// A warm start's settings and the run defaults it changes: the model's own held-out
+/// episodes (its minimum length, a fifth held out), a hedge, and evaluations every 10
+/// iterations to pick the best one.
+fn warm_start(a: &Args, path: &Path, init: &ForwardModel, c: &mut TrainConfig) -> anyhow::Result<()> {
+    if let Some(f) = model_flags_given(a).first() {
+        bail!(
+            "{f} comes from the --init-from model ({}); leave it out",
+            path.display()
+        );
+    }
+    let model = std::path::absolute(path).with_context(|| format!("--init-from {}", path.display()))?;
+    c.init = Some(WarmStart {
+        model: model.display().to_string(),
+        critic_warmup: a.critic_warmup.unwrap_or(20),
+        init_log_std: a.init_log_std.unwrap_or(WarmStart::DEFAULT_LOG_STD),
+    });
+    if let Some(n) = init.meta.training["config"]["min_len"].as_u64() {
+        c.min_len = n as usize;
+    }
+    c.holdout = 0.2;
+    c.hedge = true;
+    c.eval_every = 10;
+    c.model = rlsysid::learn::run::model_config(&init.meta);
+    Ok(())
 }
 
 /// The preset, the learner's defaults, then every flag given.
@@ -255,6 +336,10 @@ fn build_config(a: &Args) -> TrainConfig {
     if a.target_entropy.is_some() {
         c.sac.target_entropy = a.target_entropy;
     }
+    set!(c.sac.bc_weight, a.bc_weight);
+    if a.fixed_temperature {
+        c.sac.fixed_temperature = true;
+    }
     if a.include_rootx {
         c.model.include_rootx = true;
     }
@@ -266,6 +351,16 @@ fn build_config(a: &Args) -> TrainConfig {
     c.data = data.iter().map(|p| p.display().to_string()).collect();
     c.eval_data = a.eval_data.iter().map(|p| p.display().to_string()).collect();
     c
+}
+
+/// `--eval-every` and `--min-len` over a warm start's defaults.
+fn set_eval_every(c: &mut TrainConfig, a: &Args) {
+    if let Some(n) = a.eval_every {
+        c.eval_every = n;
+    }
+    if let Some(n) = a.min_len {
+        c.min_len = n;
+    }
 }
 
 fn load(paths: &[String], min_len: usize) -> anyhow::Result<EpisodeSet> {
@@ -329,7 +424,17 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         }
         None => {
             let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
-            let cfg = build_config(a);
+            let mut cfg = build_config(a);
+            let init = match &a.init_from {
+                Some(p) => {
+                    let m = read_init(p)?;
+                    warm_start(a, p, &m, &mut cfg)?;
+                    // flags given still win over the warm start's defaults
+                    set_eval_every(&mut cfg, a);
+                    Some(Box::new(m))
+                }
+                None => None,
+            };
             // the cheap checks before the data are loaded
             rlsysid::learn::limits::check_config(&cfg, &lim)?;
             RunDir::check_free(&out)?;
@@ -337,6 +442,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 cfg: Box::new(cfg),
                 out,
                 limits: lim.clone(),
+                init,
             }
         }
     };

@@ -47,7 +47,7 @@ pub trait Checkpointed {
     fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()>;
 }
 
-fn save_vars(vars: Vec<(String, &Var)>, t: &mut Tensors) -> anyhow::Result<()> {
+pub(crate) fn save_vars(vars: Vec<(String, &Var)>, t: &mut Tensors) -> anyhow::Result<()> {
     for (name, v) in vars {
         let x = v.as_tensor();
         t.f32(name, x.dims(), &x.flatten_all()?.to_vec1::<f32>()?);
@@ -55,7 +55,7 @@ fn save_vars(vars: Vec<(String, &Var)>, t: &mut Tensors) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn load_vars(vars: Vec<(String, &Var)>, p: &Parsed) -> anyhow::Result<()> {
+pub(crate) fn load_vars(vars: Vec<(String, &Var)>, p: &Parsed) -> anyhow::Result<()> {
     for (name, v) in vars {
         let shape = v.as_tensor().dims().to_vec();
         let data = p.f32(&name, &shape)?;

@@ -119,6 +119,33 @@ pub struct TrainConfig {
     /// model file.
     #[serde(default)]
     pub hedge: bool,
+    /// Start from a trained model instead of fresh weights (`--init-from`); `None`: fresh.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<WarmStart>,
+}
+
+/// A warm start: the actor begins as a trained model's network, and the run takes that
+/// model's metadata (scalers, window, Δ range, dynamics, state box) instead of fitting
+/// its own, so the starting rollout is the model's, bit for bit. Its hedge is dropped
+/// while training (the network is what is trained) and fitted anew at the end where the
+/// run has a hedge.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WarmStart {
+    /// The model file, as an absolute path (a resumed run re-reads nothing from it: the
+    /// starting weights are in the checkpoint).
+    pub model: String,
+    /// SAC: episodes at the start whose updates fit the critics only, the actor and α
+    /// frozen (the critics first learn the value of the policy they will improve).
+    pub critic_warmup: usize,
+    /// SAC: log σ of the starting policy, the log σ head set to this constant (weights 0):
+    /// a supervised model's head was never trained, and its random σ ≈ 1 would bury
+    /// the model's predictions in noise.
+    pub init_log_std: f32,
+}
+
+impl WarmStart {
+    /// log σ of a warm start unless told: σ = e^−5 ≈ 0.007 of each Δ's half-range.
+    pub const DEFAULT_LOG_STD: f32 = -5.0;
 }
 
 impl TrainConfig {
@@ -147,6 +174,7 @@ impl TrainConfig {
             eval_data: Vec::new(),
             holdout: 0.0,
             hedge: false,
+            init: None,
         }
     }
 

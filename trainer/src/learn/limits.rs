@@ -149,6 +149,16 @@ pub fn check_config(cfg: &TrainConfig, lim: &Limits) -> anyhow::Result<()> {
     if let Some(h) = s.target_entropy {
         real("--target-entropy", h, -1e6, false, 1e6, false)?;
     }
+    real("--bc-weight", s.bc_weight, 0.0, false, 1e6, false)?;
+    if let Some(w) = &cfg.init {
+        int("--critic-warmup", w.critic_warmup, 0, MAX_COUNT)?;
+        real("--init-log-std", w.init_log_std as f64, -20.0, false, 2.0, false)?;
+    } else {
+        ensure!(
+            s.bc_weight == 0.0,
+            "--bc-weight anchors the actor to the model it started from, so it needs --init-from"
+        );
+    }
     int("--horizon", e.horizon, 1, MAX_COUNT)?;
     int("--max-start", e.max_start, 0, MAX_COUNT)?;
     int("--buffer-capacity", cfg.buffer_capacity, 1, MAX_COUNT)?;
@@ -244,16 +254,18 @@ fn mlp_params(input: usize, hidden: &[usize], out: usize) -> f64 {
 pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Estimate {
     let f = 4.0; // bytes per f32
     let (input, nq) = (meta.network.input_dim as f64, meta.layout.nq);
-    let hidden: f64 = cfg.model.hidden.iter().map(|&h| h as f64).sum();
+    // the network's outputs, SAC's actions: nq, or nq + nv for a state-delta model
+    let out = meta.network.output_dim;
+    let hidden: f64 = meta.network.hidden.iter().map(|&h| h as f64).sum();
     // weights, two Adam moments, one gradient
-    let actor = 4.0 * f * mlp_params(meta.network.input_dim, &cfg.model.hidden, 2 * nq);
+    let actor = 4.0 * f * mlp_params(meta.network.input_dim, &meta.network.hidden, 2 * out);
     let rows: f64 = train.episodes.iter().map(|e| e.len() as f64).sum();
     let longest = train.episodes.iter().map(|e| e.len()).max().unwrap_or(0) as f64;
     let mut e = Estimate::default();
     match cfg.algo {
         Algo::Sac => {
             let s = &cfg.sac;
-            let pc = mlp_params(meta.network.input_dim + nq, &s.critic_hidden, s.n_quantiles);
+            let pc = mlp_params(meta.network.input_dim + out, &s.critic_hidden, s.n_quantiles);
             // two critics with moments and gradients, two targets
             e.networks = actor + (2.0 * 4.0 + 2.0) * f * pc;
             let filled = (cfg.buffer_capacity as f64).min(cfg.episodes as f64 * longest);
@@ -261,7 +273,7 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
                 cfg.buffer_capacity,
                 cfg.model.window,
                 meta.layout.dim(),
-                nq,
+                out,
                 cfg.env.horizon,
             );
             e.replay = filled * b.bytes_per_transition();

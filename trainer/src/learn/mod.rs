@@ -26,7 +26,7 @@ pub mod run_dir;
 pub mod sac;
 pub mod sl;
 
-pub use config::{Algo, Preset, TrainConfig};
+pub use config::{Algo, Preset, TrainConfig, WarmStart};
 pub use learners::{SacLearner, Start, Supervised};
 pub use limits::Limits;
 pub use replay::{Batch, ReplayBuffer};

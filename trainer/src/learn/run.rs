@@ -25,7 +25,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use rlsysid_core::st::{self, Parsed, Tensors};
-use rlsysid_core::{rollout, Actor, EpisodeSet, ForwardModel, ModelMeta};
+use rlsysid_core::{rollout, Actor, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
@@ -57,6 +57,9 @@ pub struct Ctx<'a> {
     pub data: &'a Data,
     /// The iteration being run, from 1 (for messages).
     pub iteration: usize,
+    /// A warm start's network, which [`Learner::new`] starts from instead of fresh
+    /// weights (only when a run is created; a resumed one loads its checkpoint).
+    pub start: Option<&'a Actor>,
 }
 
 /// A way of training the actor of a forward model. The loop around it is [`Run`].
@@ -70,8 +73,9 @@ pub trait Learner: Sized {
 
     /// Iterations of a whole run of `cfg`.
     fn total(cfg: &TrainConfig) -> usize;
-    /// A fresh learner (weights from `cfg.seed`). Must not touch the filesystem: the run
-    /// folder is created only once every learner has been built.
+    /// A fresh learner (weights from `cfg.seed`, or `ctx.start`'s where given). Must not
+    /// touch the filesystem: the run folder is created only once every learner has been
+    /// built.
     fn new(ctx: &Ctx) -> anyhow::Result<Self>;
     /// One iteration.
     fn step(&mut self, ctx: &Ctx) -> anyhow::Result<StepOutcome<Self::Log>>;
@@ -263,10 +267,43 @@ impl<L: Learner> Run<L> {
         dir: &Path,
         lim: &Limits,
     ) -> anyhow::Result<Self> {
+        Self::new_from(cfg, None, train, eval, dir, lim)
+    }
+
+    /// [`new`](Self::new), warm-started from `start` where given (`cfg.init` says how):
+    /// the run takes the model's metadata as it is, without its hedge, and the learner
+    /// starts from its network.
+    pub fn new_from(
+        mut cfg: TrainConfig,
+        start: Option<ForwardModel>,
+        train: EpisodeSet,
+        eval: Option<EpisodeSet>,
+        dir: &Path,
+        lim: &Limits,
+    ) -> anyhow::Result<Self> {
+        if start.is_some() != cfg.init.is_some() {
+            bail!("a warm start needs both the starting model and its settings");
+        }
+        if let Some(m) = &start {
+            // the network's shape and features are the model's
+            cfg.model = model_config(&m.meta);
+        }
         limits::check_config(&cfg, lim)?;
         RunDir::check_free(dir)?;
         limits::check_data(&cfg, &train, eval.as_ref())?;
-        let meta = ModelMeta::fit(&train, &cfg.model, cfg.algo.name())?;
+        let meta = match &start {
+            Some(m) => {
+                m.meta
+                    .check_matches(&train)
+                    .context("the --init-from model does not fit the training data")?;
+                let mut meta = m.meta.clone();
+                meta.hedge = None;
+                meta.algorithm = cfg.algo.name().into();
+                meta.training = Value::Null;
+                meta
+            }
+            None => ModelMeta::fit(&train, &cfg.model, cfg.algo.name())?,
+        };
         if let Some(e) = &eval {
             meta.check_matches(e)
                 .context("--eval-data does not fit the training data")?;
@@ -278,6 +315,7 @@ impl<L: Learner> Run<L> {
             meta: &meta,
             data: &data,
             iteration: 0,
+            start: start.as_ref().map(|m| &m.actor),
         })?;
         let dir = RunDir::create(dir)?;
         dir.write(CONFIG_FILE, serde_json::to_string_pretty(&cfg)?.as_bytes())?;
@@ -314,6 +352,7 @@ impl<L: Learner> Run<L> {
             meta: &m.model,
             data: &data,
             iteration: m.counters.done,
+            start: None,
         };
         let mut learner = L::new(&ctx)?;
         let p = st::parse(&ckpt.bytes, "checkpoint")?;
@@ -353,6 +392,7 @@ impl<L: Learner> Run<L> {
             meta: &self.meta,
             data: &self.data,
             iteration,
+            start: None,
         }
     }
 
@@ -413,6 +453,7 @@ impl<L: Learner> Run<L> {
                 meta: &self.meta,
                 data: &self.data,
                 iteration: self.counters.done + 1,
+                start: None,
             };
             let out = self.learner.step(&ctx)?;
             let c = &mut self.counters;
@@ -557,6 +598,20 @@ impl<L: Learner> Run<L> {
             self.cfg.data.join(", ")
         );
         crate::eval::curves::write_curves(self.dir.path(), &title)
+    }
+}
+
+/// The choices that shaped `meta`'s model, as a [`ModelConfig`] (what `config.json` of a
+/// warm-started run records).
+pub fn model_config(meta: &ModelMeta) -> ModelConfig {
+    ModelConfig {
+        window: meta.window,
+        hidden: meta.network.hidden.clone(),
+        include_rootx: meta.layout.include_rootx,
+        scale_range: meta.scalers.qpos.range,
+        delta_margin: meta.delta.margin,
+        dynamics: meta.dynamics,
+        state_clamp: meta.state_clamp,
     }
 }
 

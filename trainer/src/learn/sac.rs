@@ -23,10 +23,13 @@ use std::sync::Arc;
 
 #[cfg(test)]
 use candle_core::{Device, Tensor, D};
-use rlsysid_core::{Actor, Rng};
+use rlsysid_core::{Actor, FrozenActor, Rng};
 use serde::{Deserialize, Serialize};
 
+use rlsysid_core::st::{Parsed, Tensors};
+
 use super::adam::{adam_scalar, polyak, Adam, AdamConfig};
+use super::checkpoint::{load_vars, save_vars, Checkpointed};
 use super::dense::{
     backward_trunk, forward_trunk, input_grad, linear, weight_grads, Dense, Held, Mat, Scratch, Tape, WeightGrads,
 };
@@ -54,6 +57,18 @@ pub struct SacConfig {
     pub initial_temperature: f64,
     /// H̄; `None` means −dim(A).
     pub target_entropy: Option<f64>,
+    /// Keep α at `initial_temperature` (no temperature step). A warm-started model should
+    /// stay nearly deterministic, which a learned α drives it away from: with H̄ = −dim(A)
+    /// the automatic tuning keeps the policy at the entropy of σ ≈ 0.09 per output
+    /// (log σ + ½ log 2πe = −1), i.e. ± 9 % of each Δ's range of noise at every step.
+    #[serde(default)]
+    pub fixed_temperature: bool,
+    /// λ of the anchor term λ·mean‖tanh μ(s) − a₀(s)‖² in the actor loss, a₀ the
+    /// deterministic action of the actor the run started from (TD3+BC's idea, with the
+    /// starting model in place of the dataset's actions: here the data has no actions of
+    /// the agent, only the states it should reach). 0: no anchor (the paper).
+    #[serde(default)]
+    pub bc_weight: f64,
 }
 
 impl Default for SacConfig {
@@ -69,6 +84,8 @@ impl Default for SacConfig {
             batch_size: 1024,
             initial_temperature: 1.0,
             target_entropy: None,
+            fixed_temperature: false,
+            bc_weight: 0.0,
         }
     }
 }
@@ -84,6 +101,9 @@ pub struct UpdateStats {
     pub log_prob: f64,
     /// Mean over the batch of the chosen critic's mean quantile.
     pub q_mean: f64,
+    /// The anchor term's mean squared distance mean‖tanh μ − a₀‖² (0 without an anchor).
+    #[serde(default)]
+    pub anchor_dist: f64,
 }
 
 /// The temperature's optimiser state.
@@ -93,6 +113,54 @@ pub struct TempState {
     pub m: f64,
     pub v: f64,
     pub step: u64,
+}
+
+/// The actor a warm-started run began with: its deterministic action a₀(s) = tanh μ₀(s) is
+/// what the anchor term keeps the trained actor near.
+#[derive(Clone, Debug)]
+pub struct Anchor {
+    /// The weights (what a checkpoint saves).
+    pub actor: Actor,
+    /// The same weights packed for fast batched inference.
+    frozen: FrozenActor,
+}
+
+impl Anchor {
+    /// An anchor at `actor` (its weights are copied: training the actor leaves it alone).
+    pub fn new(actor: &Actor) -> anyhow::Result<Self> {
+        let actor = deep_copy(actor)?;
+        let frozen = FrozenActor::new(&actor)?;
+        Ok(Anchor { actor, frozen })
+    }
+
+}
+
+/// The anchor's weights under `PREFIX.trunk.0.weight`, … (the actor's model-file names with
+/// `actor` replaced, so they sit beside the trained actor's in one checkpoint).
+impl Checkpointed for Anchor {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        save_vars(self.named_vars(prefix), t)
+    }
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        load_vars(self.named_vars(prefix), p)?;
+        self.frozen = FrozenActor::new(&self.actor)?;
+        Ok(())
+    }
+}
+
+impl Anchor {
+    fn named_vars(&self, prefix: &str) -> Vec<(String, &candle_core::Var)> {
+        self.actor
+            .named_vars()
+            .into_iter()
+            .map(|(n, v)| (format!("{prefix}{}", n.trim_start_matches("actor")), v))
+            .collect()
+    }
+}
+
+/// An actor with its own copy of `a`'s weights (`Actor::clone` shares the variables).
+pub fn deep_copy(a: &Actor) -> anyhow::Result<Actor> {
+    Ok(Actor::from_tensors(&a.spec, a.to_vecs()?, &candle_core::Device::Cpu)?)
 }
 
 /// The agent: actor, twin critics, their targets, optimisers, temperature and the noise RNG.
@@ -106,6 +174,9 @@ pub struct Sac {
     pub temp: TempState,
     /// Source of the policy noise ε (collection and updates); saved in checkpoints.
     pub rng: Rng,
+    /// The actor the run started from, for the anchor term (`bc_weight`); saved in
+    /// checkpoints, never trained.
+    pub anchor: Option<Anchor>,
     taus: Arc<Vec<f32>>,
     obs_dim: usize,
     act_dim: usize,
@@ -238,6 +309,7 @@ impl Sac {
             critic_opt,
             temp,
             rng: Rng::new(seed ^ 0x5AC0_5AC0),
+            anchor: None,
             obs_dim,
             act_dim,
             work: Work::default(),
@@ -309,6 +381,9 @@ impl Sac {
     pub fn temperature_step(&mut self, mean_log_prob: f64) -> f64 {
         let alpha = self.alpha();
         let target = mean_log_prob + self.target_entropy();
+        if self.cfg.fixed_temperature {
+            return -alpha * target;
+        }
         let grad = -alpha * target;
         let cfg = AdamConfig::with_lr(self.cfg.temp_lr);
         let t = &mut self.temp;
@@ -496,6 +571,25 @@ impl Sac {
             let inside = w.ls[i] > lo && w.ls[i] < hi;
             dls[i] = if inside { du * w.ls[i].exp() * eps[i] - c } else { 0.0 };
         }
+        // the anchor λ·mean_{b,d}(tanh μ − a₀)²: ∂/∂μ = 2λ/(B·dim A) (tanh μ − a₀)(1 − tanh² μ)
+        let lambda = self.cfg.bc_weight;
+        if let (Some(anchor), true) = (&self.anchor, lambda > 0.0) {
+            let mut rows = Vec::with_capacity(bs * od);
+            for r in b.obs_act.chunks_exact(od + ad) {
+                rows.extend_from_slice(&r[..od]);
+            }
+            let a0 = anchor.frozen.deterministic_rows(&rows, bs)?;
+            let scale = (2.0 * lambda / (bs * ad) as f64) as f32;
+            let mut sq = 0.0f64;
+            for i in 0..bs * ad {
+                let t = w.mu[i].tanh();
+                let d = t - a0[i];
+                sq += (d * d) as f64;
+                dmu[i] += scale * d * (1.0 - t * t);
+            }
+            st.anchor_dist = sq / (bs * ad) as f64;
+            st.actor_loss += lambda * st.anchor_dist;
+        }
         let (trunk, heads) = layers.split_at(layers.len() - 2);
         let h = w.actor.output(obs, trunk);
         let ng = w.actor_grads.len();
@@ -527,6 +621,17 @@ impl Sac {
 
     /// One SAC update on a sampled batch, on the dense path (`dense.rs`).
     pub fn update(&mut self, b: &Batch) -> anyhow::Result<UpdateStats> {
+        self.update_parts(b, true)
+    }
+
+    /// One update of the critics (and their targets) only: the actor and α stay as they
+    /// are. A warm start fits the critics to its starting actor this way first, so the
+    /// actor's first steps follow a critic of its own policy, not of a random one.
+    pub fn update_critics(&mut self, b: &Batch) -> anyhow::Result<UpdateStats> {
+        self.update_parts(b, false)
+    }
+
+    fn update_parts(&mut self, b: &Batch, actor_step: bool) -> anyhow::Result<UpdateStats> {
         anyhow::ensure!(
             b.obs_act.len() == b.size * (self.obs_dim + self.act_dim) && b.next_obs.len() == b.size * self.obs_dim,
             "a batch of {} rows does not fit observations of {} and actions of {}",
@@ -540,8 +645,12 @@ impl Sac {
         st.critic_loss = self.critic_grads(b, &y)?;
         self.critic_opt.step_slices(&self.work.critic_grads)?;
         // 2. temperature, 3. actor
-        self.actor_grads(b, &mut st)?;
-        self.actor_opt.step_slices(&self.work.actor_grads)?;
+        if actor_step {
+            self.actor_grads(b, &mut st)?;
+            self.actor_opt.step_slices(&self.work.actor_grads)?;
+        } else {
+            st.alpha = self.alpha();
+        }
         // 4. targets
         for k in 0..2 {
             polyak(&self.targets[k].vars(), &self.critics[k].vars(), self.cfg.tau)?;

@@ -10,7 +10,7 @@ pub mod supervised;
 
 use std::path::PathBuf;
 
-use rlsysid_core::EpisodeSet;
+use rlsysid_core::{EpisodeSet, ForwardModel};
 
 pub use sac::SacLearner;
 pub use supervised::Supervised;
@@ -27,6 +27,8 @@ pub enum Start {
         cfg: Box<TrainConfig>,
         out: PathBuf,
         limits: Limits,
+        /// The model a warm start (`cfg.init`) begins from.
+        init: Option<Box<ForwardModel>>,
     },
     /// The run in `dir` (held) from its checkpoint.
     Resume { dir: RunDir, checkpoint: Box<Checkpoint> },
@@ -76,7 +78,12 @@ pub fn train(job: Job) -> anyhow::Result<Report> {
 
 fn run<L: Learner>(job: Job) -> anyhow::Result<Report> {
     let mut run = match job.start {
-        Start::New { cfg, out, limits } => Run::<L>::new(*cfg, job.train, job.eval, &out, &limits)?,
+        Start::New {
+            cfg,
+            out,
+            limits,
+            init,
+        } => Run::<L>::new_from(*cfg, init.map(|m| *m), job.train, job.eval, &out, &limits)?,
         Start::Resume { dir, checkpoint } => Run::<L>::resume(dir, *checkpoint, job.train, job.eval)?,
     };
     (job.started)(&run.describe());

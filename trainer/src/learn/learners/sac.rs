@@ -20,7 +20,7 @@ use crate::learn::config::TrainConfig;
 use crate::learn::replay::ReplayBuffer;
 use crate::learn::run::{learner_state, save_parts, Ctx, Learner, StepOutcome};
 use crate::learn::run_dir::{RunDir, CRITICS_FILE};
-use crate::learn::sac::{Sac, TempState, UpdateStats};
+use crate::learn::sac::{Anchor, Sac, TempState, UpdateStats};
 
 /// SAC and its replay buffer, and the generators of episodes and mini-batches.
 pub struct SacLearner {
@@ -58,9 +58,9 @@ struct SacState {
 }
 
 impl SacLearner {
-    fn parts(&self) -> [(&'static str, &dyn Checkpointed); 8] {
+    fn parts(&self) -> Vec<(&'static str, &dyn Checkpointed)> {
         let s = &self.sac;
-        [
+        let mut parts: Vec<(&'static str, &dyn Checkpointed)> = vec![
             ("actor", &s.actor),
             ("critic0", &s.critics[0]),
             ("critic1", &s.critics[1]),
@@ -69,13 +69,35 @@ impl SacLearner {
             ("adam.actor", &s.actor_opt),
             ("adam.critic", &s.critic_opt),
             ("replay", &self.buffer),
-        ]
+        ];
+        if let Some(a) = &s.anchor {
+            parts.push(("anchor", a));
+        }
+        parts
     }
 
     /// The critics and their targets.
     fn critics(&self, t: &mut Tensors) -> anyhow::Result<()> {
         save_parts(t, &self.parts()[1..5])
     }
+}
+
+/// A warm start's first actor: `start`'s trunk and μ head (so its deterministic rollout is
+/// the start's), the log σ head constant at `log_std` (weights 0, bias `log_std`).
+fn warm_actor(start: &Actor, log_std: f32) -> anyhow::Result<Actor> {
+    let spec = &start.spec;
+    if !(spec.log_std_min..=spec.log_std_max).contains(&log_std) {
+        bail!(
+            "the initial log σ must be within the network's clamp [{}, {}], not {log_std}",
+            spec.log_std_min,
+            spec.log_std_max
+        );
+    }
+    let mut v = start.to_vecs()?;
+    let n = v.len();
+    v[n - 2].iter_mut().for_each(|w| *w = 0.0);
+    v[n - 1].iter_mut().for_each(|b| *b = log_std);
+    Ok(Actor::from_tensors(spec, v, &candle_core::Device::Cpu)?)
 }
 
 impl Learner for SacLearner {
@@ -89,14 +111,23 @@ impl Learner for SacLearner {
 
     fn new(ctx: &Ctx) -> anyhow::Result<Self> {
         let (cfg, meta) = (ctx.cfg, ctx.meta);
-        let model = ForwardModel::init(meta.clone(), cfg.seed)?;
+        let fresh = ForwardModel::init(meta.clone(), cfg.seed)?.actor;
+        let actor = match (ctx.start, &cfg.init) {
+            (Some(start), Some(w)) => warm_actor(start, w.init_log_std)?,
+            _ => fresh,
+        };
+        let mut sac = Sac::new(actor, cfg.sac.clone(), cfg.seed.wrapping_add(1))?;
+        if cfg.init.is_some() && cfg.sac.bc_weight > 0.0 {
+            // the anchor is the start; on resume a placeholder the checkpoint overwrites
+            sac.anchor = Some(Anchor::new(ctx.start.unwrap_or(&sac.actor))?);
+        }
         Ok(SacLearner {
-            sac: Sac::new(model.actor, cfg.sac.clone(), cfg.seed.wrapping_add(1))?,
+            sac,
             buffer: ReplayBuffer::new(
                 cfg.buffer_capacity,
                 cfg.model.window,
                 meta.layout.dim(),
-                meta.layout.nq,
+                meta.network.output_dim,
                 cfg.env.horizon,
             ),
             env_rng: Rng::new(cfg.seed.wrapping_add(2)),
@@ -133,14 +164,20 @@ impl Learner for SacLearner {
         let t1 = Instant::now();
         let mut acc = UpdateStats::default();
         let n = cfg.updates_per_episode;
+        let critics_only = cfg.init.as_ref().is_some_and(|w| ctx.iteration <= w.critic_warmup);
         for _ in 0..n {
             let batch = self.buffer.sample(cfg.sac.batch_size, &mut self.sample_rng);
-            let s = self.sac.update(&batch)?;
+            let s = if critics_only {
+                self.sac.update_critics(&batch)?
+            } else {
+                self.sac.update(&batch)?
+            };
             acc.critic_loss += s.critic_loss / n as f64;
             acc.actor_loss += s.actor_loss / n as f64;
             acc.temp_loss += s.temp_loss / n as f64;
             acc.log_prob += s.log_prob / n as f64;
             acc.q_mean += s.q_mean / n as f64;
+            acc.anchor_dist += s.anchor_dist / n as f64;
             acc.alpha = s.alpha;
         }
         let update_s = t1.elapsed().as_secs_f64();
@@ -187,8 +224,15 @@ impl Learner for SacLearner {
 
     fn describe(&self, ctx: &Ctx) -> String {
         let train = &ctx.data.train;
+        let warm = match &ctx.cfg.init {
+            Some(w) => format!(
+                "; warm start from {} (critics alone for {} episodes, log σ {}, anchor λ {})",
+                w.model, w.critic_warmup, w.init_log_std, ctx.cfg.sac.bc_weight
+            ),
+            None => String::new(),
+        };
         format!(
-            "sac training on {} episodes ({} rows) from {}; actor {} parameters; replay {:.0} bytes/transition",
+            "sac training on {} episodes ({} rows) from {}; actor {} parameters; replay {:.0} bytes/transition{warm}",
             train.episodes.len(),
             train.episodes.iter().map(|e| e.len()).sum::<usize>(),
             ctx.cfg.data.join(", "),
@@ -218,6 +262,9 @@ impl Learner for SacLearner {
         s.actor_opt.load("adam.actor", p)?;
         s.critic_opt.load("adam.critic", p)?;
         self.buffer.load("replay", p)?;
+        if let Some(a) = &mut s.anchor {
+            a.load("anchor", p)?;
+        }
         s.temp = st.temp;
         s.rng = st.sac_rng;
         self.env_rng = st.env_rng;
@@ -233,7 +280,7 @@ impl Learner for SacLearner {
             "kind": "critics",
             "n_quantiles": ctx.cfg.sac.n_quantiles,
             "hidden": ctx.cfg.sac.critic_hidden,
-            "input_dim": ctx.meta.network.input_dim + ctx.meta.layout.nq,
+            "input_dim": ctx.meta.network.input_dim + ctx.meta.network.output_dim,
             "activation": "mish",
             "layout": "PyTorch nn.Linear: weight (out, in), y = x Wᵀ + b; input = observation ‖ action",
         });

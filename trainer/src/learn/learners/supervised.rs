@@ -87,9 +87,14 @@ impl Learner for Supervised {
             Algo::Rollout => Samples::Starts(Starts::new(train, cfg.sl.rollout_steps)?),
             _ => Samples::Pairs(Pairs::build(meta, train)?),
         };
-        let model = ForwardModel::init(meta.clone(), cfg.seed)?;
+        let actor = match ctx.start {
+            // more of the same training from a trained model: what a warm-started SAC
+            // run is compared with
+            Some(start) => crate::learn::sac::deep_copy(start)?,
+            None => ForwardModel::init(meta.clone(), cfg.seed)?.actor,
+        };
         Ok(Supervised {
-            sl: Sl::new(model.actor, cfg.sl.clone()),
+            sl: Sl::new(actor, cfg.sl.clone()),
             samples,
             sample_rng: Rng::new(cfg.seed.wrapping_add(3)),
         })

@@ -1,0 +1,204 @@
+//! Warm starts (`train --init-from MODEL`): a SAC run whose actor never leaves its start
+//! (critics only) reproduces the starting model's rollout bit for bit; a warm-started run
+//! that trains its actor resumes bit for bit (the anchor is in the checkpoint); the
+//! supervised `rollout` learner continues from a model too; and every new option is
+//! checked before anything is written.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{bin, data, fresh, load, tensors};
+use rlsysid_core::{rollout, ForwardModel, SimilarityConfig};
+
+/// The shipped D4RL-like Hopper `rollout` model, and the file it was trained on.
+fn start_model() -> PathBuf {
+    data("models/hopper-mixed-rollout.safetensors")
+}
+const TRAIN: &str = "hopper-mixed-train-v2.hdf5";
+
+/// Tiny critics and batches: the actor is the start's 3 × 128 network.
+const SAC_FLAGS: &[&str] = &[
+    "--algo",
+    "sac",
+    "--critic-hidden",
+    "16,16",
+    "--n-quantiles",
+    "8",
+    "--batch-size",
+    "32",
+    "--updates-per-episode",
+    "2",
+    "--eval-every",
+    "2",
+    "--eval-episodes",
+    "1",
+    "--threads",
+    "1",
+    "--no-progress",
+];
+
+fn train(out: &Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .arg("train")
+        .arg("--init-from")
+        .arg(start_model())
+        .arg("--data")
+        .arg(data(TRAIN))
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn read_model(p: &Path) -> ForwardModel {
+    ForwardModel::from_bytes(&std::fs::read(p).unwrap()).unwrap()
+}
+
+/// The model without its hedge: the network's own rollout.
+fn bare(mut m: ForwardModel) -> ForwardModel {
+    m.meta.hedge = None;
+    m
+}
+
+#[test]
+fn frozen_actor_reproduces_the_start_bit_for_bit() {
+    let out = fresh("init-frozen").join("run");
+    let o = train(
+        &out,
+        &[SAC_FLAGS, &["--episodes", "2", "--critic-warmup", "2"]].concat(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (start, got) = (read_model(&start_model()), read_model(&out.join("model.safetensors")));
+    assert_eq!(got.meta.algorithm, "sac", "a warm-started SAC model is a SAC model");
+    assert_eq!(got.meta.scalers, start.meta.scalers);
+    assert_eq!(got.meta.delta, start.meta.delta);
+    assert_eq!(got.meta.dynamics, start.meta.dynamics);
+    assert!(got.meta.hedge.is_some(), "the run fits a hedge on its held-out episodes");
+    // every tensor but the log σ head (set to the start's σ) is the start's
+    let (a, b) = (tensors(&start_model()), tensors(&out.join("model.safetensors")));
+    assert_eq!(a.len(), b.len());
+    for ((na, ta), (nb, tb)) in a.iter().zip(&b) {
+        assert_eq!(na, nb);
+        if !na.starts_with("actor.log_std") {
+            assert!(ta == tb, "{na} changed while the actor was frozen");
+        }
+    }
+    // and the rollouts are the start's, bit for bit
+    let test = load("hopper-mixed-test-v2.hdf5");
+    let sim = SimilarityConfig::default();
+    let (s, g) = (bare(start), bare(got));
+    for e in test.episodes.iter().take(3) {
+        let (rs, rg) = (rollout(&s, e, 50, &sim).unwrap(), rollout(&g, e, 50, &sim).unwrap());
+        assert!(rs.qpos == rg.qpos && rs.qvel == rg.qvel, "a frozen warm start changed the rollout");
+        assert_eq!(rs.rmse.to_bits(), rg.rmse.to_bits());
+    }
+}
+
+#[test]
+fn warm_started_run_resumes_bit_for_bit() {
+    let dir = fresh("init-resume");
+    let (a, b) = (dir.join("full"), dir.join("resumed"));
+    let flags = [
+        SAC_FLAGS,
+        &[
+            "--episodes",
+            "4",
+            "--critic-warmup",
+            "1",
+            "--bc-weight",
+            "10",
+            "--fixed-temperature",
+            "--initial-temperature",
+            "0.001",
+            "--checkpoint-every",
+            "1",
+        ],
+    ]
+    .concat();
+    let o = train(&a, &flags);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = train(&b, &[flags.as_slice(), &["--stop-after", "2"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let st = bin()
+        .args(["train", "--no-progress", "--resume"])
+        .arg(&b)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let (ta, tb) = (tensors(&a.join("model.safetensors")), tensors(&b.join("model.safetensors")));
+    assert!(ta == tb, "the resumed warm start differs from the uninterrupted one");
+    // the actor did train: its network is no longer the start's
+    let start = tensors(&start_model());
+    let mu = |t: &[(String, Vec<u8>)]| t.iter().find(|(n, _)| n == "actor.mu.weight").unwrap().1.clone();
+    assert!(mu(&ta) != mu(&start), "the actor never moved");
+    // the anchor term was active and logged
+    let log = std::fs::read_to_string(a.join("metrics.jsonl")).unwrap();
+    let last: serde_json::Value = serde_json::from_str(log.lines().last().unwrap()).unwrap();
+    assert!(last["anchor_dist"].as_f64().unwrap() > 0.0, "{last}");
+    let alpha = last["alpha"].as_f64().unwrap();
+    assert!((alpha - 0.001).abs() < 1e-15, "a fixed temperature moved: {alpha}");
+}
+
+#[test]
+fn rollout_learner_continues_from_a_model() {
+    let out = fresh("init-rollout").join("run");
+    let o = bin()
+        .args(["train", "--algo", "rollout", "--rounds", "1", "--batches-per-round", "2"])
+        .args(["--eval-every", "1", "--eval-episodes", "1", "--threads", "1", "--no-progress"])
+        .arg("--init-from")
+        .arg(start_model())
+        .arg("--data")
+        .arg(data(TRAIN))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = read_model(&out.join("model.safetensors"));
+    assert_eq!(m.meta.algorithm, "rollout");
+    // the evaluation before the first round is the start's own rollout
+    let start = bare(read_model(&start_model()));
+    let test = load(TRAIN);
+    let untrained = m.meta.training["untrained_eval"]["rmse"].as_f64().unwrap();
+    let r = rollout(&start, &test.episodes[0], 50, &SimilarityConfig::default()).unwrap();
+    assert_eq!(untrained.to_bits(), r.rmse.to_bits(), "the run did not start at the model");
+}
+
+/// A refused warm start: non-zero exit, one line naming the problem, nothing written.
+fn refused(tag: &str, args: &[&str], init: Option<&Path>, want: &str) {
+    let out = fresh(tag).join("run");
+    let mut c = bin();
+    c.args(["train", "--algo", "sac", "--no-progress"])
+        .arg("--data")
+        .arg(data(TRAIN))
+        .arg("--out")
+        .arg(&out)
+        .args(args);
+    if let Some(p) = init {
+        c.arg("--init-from").arg(p);
+    }
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{tag}: accepted");
+    assert!(err.contains(want), "{tag}: {err}");
+    assert!(!out.exists(), "{tag}: left {} behind", out.display());
+}
+
+#[test]
+fn warm_start_options_are_checked_before_anything_is_written() {
+    let m = start_model();
+    let m = Some(m.as_path());
+    refused("init-ensemble", &[], Some(&data("models/hopper-mixed-ensemble.safetensors")), "ensemble file");
+    refused("init-missing", &[], Some(Path::new("/nonexistent/model.safetensors")), "/nonexistent/model.safetensors");
+    refused("init-system", &[], Some(&data("models/walker2d-rollout.safetensors")), "does not fit");
+    refused("init-window", &["--window", "3"], m, "--window comes from the --init-from model");
+    refused("init-hidden", &["--hidden", "8"], m, "--hidden comes from the --init-from model");
+    refused("init-logstd", &["--init-log-std", "5"], m, "--init-log-std");
+    refused("init-bc", &["--bc-weight", "-1"], m, "--bc-weight");
+    refused("init-bc-nan", &["--bc-weight", "NaN"], m, "--bc-weight");
+    // the warm start's own flags need a warm start
+    refused("init-needed", &["--bc-weight", "1"], None, "--init-from");
+    refused("init-needed2", &["--critic-warmup", "3"], None, "--init-from");
+}

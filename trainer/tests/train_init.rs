@@ -75,7 +75,10 @@ fn frozen_actor_reproduces_the_start_bit_for_bit() {
     assert_eq!(got.meta.scalers, start.meta.scalers);
     assert_eq!(got.meta.delta, start.meta.delta);
     assert_eq!(got.meta.dynamics, start.meta.dynamics);
-    assert!(got.meta.hedge.is_some(), "the run fits a hedge on its held-out episodes");
+    assert!(
+        got.meta.hedge.is_some(),
+        "the run fits a hedge on its held-out episodes"
+    );
     // every tensor but the log σ head (set to the start's σ) is the start's
     let (a, b) = (tensors(&start_model()), tensors(&out.join("model.safetensors")));
     assert_eq!(a.len(), b.len());
@@ -91,7 +94,10 @@ fn frozen_actor_reproduces_the_start_bit_for_bit() {
     let (s, g) = (bare(start), bare(got));
     for e in test.episodes.iter().take(3) {
         let (rs, rg) = (rollout(&s, e, 50, &sim).unwrap(), rollout(&g, e, 50, &sim).unwrap());
-        assert!(rs.qpos == rg.qpos && rs.qvel == rg.qvel, "a frozen warm start changed the rollout");
+        assert!(
+            rs.qpos == rg.qpos && rs.qvel == rg.qvel,
+            "a frozen warm start changed the rollout"
+        );
         assert_eq!(rs.rmse.to_bits(), rg.rmse.to_bits());
     }
 }
@@ -127,7 +133,10 @@ fn warm_started_run_resumes_bit_for_bit() {
         .status()
         .unwrap();
     assert!(st.success());
-    let (ta, tb) = (tensors(&a.join("model.safetensors")), tensors(&b.join("model.safetensors")));
+    let (ta, tb) = (
+        tensors(&a.join("model.safetensors")),
+        tensors(&b.join("model.safetensors")),
+    );
     assert!(ta == tb, "the resumed warm start differs from the uninterrupted one");
     // the actor did train: its network is no longer the start's
     let start = tensors(&start_model());
@@ -145,8 +154,24 @@ fn warm_started_run_resumes_bit_for_bit() {
 fn rollout_learner_continues_from_a_model() {
     let out = fresh("init-rollout").join("run");
     let o = bin()
-        .args(["train", "--algo", "rollout", "--rounds", "1", "--batches-per-round", "2"])
-        .args(["--eval-every", "1", "--eval-episodes", "1", "--threads", "1", "--no-progress"])
+        .args([
+            "train",
+            "--algo",
+            "rollout",
+            "--rounds",
+            "1",
+            "--batches-per-round",
+            "2",
+        ])
+        .args([
+            "--eval-every",
+            "1",
+            "--eval-episodes",
+            "1",
+            "--threads",
+            "1",
+            "--no-progress",
+        ])
         .arg("--init-from")
         .arg(start_model())
         .arg("--data")
@@ -163,7 +188,11 @@ fn rollout_learner_continues_from_a_model() {
     let test = load(TRAIN);
     let untrained = m.meta.training["untrained_eval"]["rmse"].as_f64().unwrap();
     let r = rollout(&start, &test.episodes[0], 50, &SimilarityConfig::default()).unwrap();
-    assert_eq!(untrained.to_bits(), r.rmse.to_bits(), "the run did not start at the model");
+    assert_eq!(
+        untrained.to_bits(),
+        r.rmse.to_bits(),
+        "the run did not start at the model"
+    );
 }
 
 /// A refused warm start: non-zero exit, one line naming the problem, nothing written.
@@ -190,11 +219,36 @@ fn refused(tag: &str, args: &[&str], init: Option<&Path>, want: &str) {
 fn warm_start_options_are_checked_before_anything_is_written() {
     let m = start_model();
     let m = Some(m.as_path());
-    refused("init-ensemble", &[], Some(&data("models/hopper-mixed-ensemble.safetensors")), "ensemble file");
-    refused("init-missing", &[], Some(Path::new("/nonexistent/model.safetensors")), "/nonexistent/model.safetensors");
-    refused("init-system", &[], Some(&data("models/walker2d-rollout.safetensors")), "does not fit");
-    refused("init-window", &["--window", "3"], m, "--window comes from the --init-from model");
-    refused("init-hidden", &["--hidden", "8"], m, "--hidden comes from the --init-from model");
+    refused(
+        "init-ensemble",
+        &[],
+        Some(&data("models/hopper-mixed-ensemble.safetensors")),
+        "ensemble file",
+    );
+    refused(
+        "init-missing",
+        &[],
+        Some(Path::new("/nonexistent/model.safetensors")),
+        "/nonexistent/model.safetensors",
+    );
+    refused(
+        "init-system",
+        &[],
+        Some(&data("models/walker2d-rollout.safetensors")),
+        "does not fit",
+    );
+    refused(
+        "init-window",
+        &["--window", "3"],
+        m,
+        "--window comes from the --init-from model",
+    );
+    refused(
+        "init-hidden",
+        &["--hidden", "8"],
+        m,
+        "--hidden comes from the --init-from model",
+    );
     refused("init-logstd", &["--init-log-std", "5"], m, "--init-log-std");
     refused("init-bc", &["--bc-weight", "-1"], m, "--bc-weight");
     refused("init-bc-nan", &["--bc-weight", "NaN"], m, "--bc-weight");

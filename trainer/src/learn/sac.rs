@@ -132,7 +132,6 @@ impl Anchor {
         let frozen = FrozenActor::new(&actor)?;
         Ok(Anchor { actor, frozen })
     }
-
 }
 
 /// The anchor's weights under `PREFIX.trunk.0.weight`, … (the actor's model-file names with

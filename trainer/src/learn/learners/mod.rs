@@ -78,12 +78,9 @@ pub fn train(job: Job) -> anyhow::Result<Report> {
 
 fn run<L: Learner>(job: Job) -> anyhow::Result<Report> {
     let mut run = match job.start {
-        Start::New {
-            cfg,
-            out,
-            limits,
-            init,
-        } => Run::<L>::new_from(*cfg, init.map(|m| *m), job.train, job.eval, &out, &limits)?,
+        Start::New { cfg, out, limits, init } => {
+            Run::<L>::new_from(*cfg, init.map(|m| *m), job.train, job.eval, &out, &limits)?
+        }
         Start::Resume { dir, checkpoint } => Run::<L>::resume(dir, *checkpoint, job.train, job.eval)?,
     };
     (job.started)(&run.describe());

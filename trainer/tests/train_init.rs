@@ -256,3 +256,29 @@ fn warm_start_options_are_checked_before_anything_is_written() {
     refused("init-needed", &["--bc-weight", "1"], None, "--init-from");
     refused("init-needed2", &["--critic-warmup", "3"], None, "--init-from");
 }
+
+/// SAC acts in the model's output space: a state-delta model's actions are (Δqpos, Δqvel),
+/// nq + nv of them, and its critics take them (the replay buffer held only nq before).
+#[test]
+fn sac_trains_a_state_delta_model() {
+    let out = fresh("sac-state-delta").join("run");
+    let o = bin()
+        .args(["train", "--algo", "sac", "--dynamics", "state-delta", "--window", "1"])
+        .args(["--hidden", "8", "--critic-hidden", "8", "--n-quantiles", "4", "--batch-size", "16"])
+        .args(["--episodes", "2", "--updates-per-episode", "2", "--eval-every", "1"])
+        .args(["--eval-episodes", "1", "--threads", "1", "--no-progress"])
+        .arg("--data")
+        .arg(data("hopper-train-v2.hdf5"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = read_model(&out.join("model.safetensors"));
+    let l = &m.meta.layout;
+    assert_eq!(m.meta.network.output_dim, l.nq + l.nv);
+    let critics = std::fs::read(out.join("critics.safetensors")).unwrap();
+    let meta = rlsysid_core::st::parse(&critics, "critics").unwrap();
+    let v: serde_json::Value = serde_json::from_str(meta.meta_json()).unwrap();
+    assert_eq!(v["input_dim"], m.meta.network.input_dim + l.nq + l.nv);
+}

@@ -58,7 +58,8 @@ pub struct Args {
     #[arg(long)]
     pub rollout_steps: Option<usize>,
     /// What the network predicts a change of: `position-delta` (the paper: Δqpos, velocity
-    /// Δqpos/dt) or `state-delta` (Δqpos and Δqvel; `rollout` only).
+    /// Δqpos/dt) or `state-delta` (Δqpos and Δqvel, a Markov state model; `rollout` and
+    /// `sac`).
     #[arg(long, value_enum)]
     pub dynamics: Option<Dynamics>,
     /// Clamp predicted states to the training range widened by this fraction of its span

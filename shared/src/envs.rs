@@ -3,6 +3,19 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The largest magnitude a position, velocity or action of an episode may have. No state of
+/// these systems comes near it (their positions are metres and radians, velocities tens per
+/// second, actions in [−1, 1]); the bound is what keeps every rollout, metric and plot of
+/// the episode finite in f32 (a qpos of 3 × 10³⁸ once made the error plot's axis loop for
+/// ever, and squares of values above ≈ 10¹⁹ overflow f32).
+pub const MAX_ABS_VALUE: f32 = 1e6;
+
+/// The largest magnitude of a number in a model (weights, scaler bounds, Δ ranges, the
+/// hedge): far above any trained model's (|w| < 10³) and the Δ ranges fitted on episodes
+/// within [`MAX_ABS_VALUE`], far below where one layer overflows f32 (a weight of
+/// 3 × 10³⁸ made every prediction NaN).
+pub const MAX_MODEL_ABS: f32 = 1e9;
+
 /// A known MuJoCo locomotion system.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum EnvKind {
@@ -66,6 +79,27 @@ impl EnvKind {
             EnvKind::HalfCheetah => 0.05,
             _ => 0.008,
         }
+    }
+
+    /// The time steps accepted for this env's data and models: a tenth to ten times
+    /// [`dt`](Self::dt) (frame skips of 1 to 40 of MuJoCo's default step). Outside it a file
+    /// is not this env's, or its `dt` is damaged (a dt of 10⁴⁰ made velocities 0 and the
+    /// error plot loop for ever).
+    pub fn dt_range(self) -> (f64, f64) {
+        (self.dt() / 10.0, self.dt() * 10.0)
+    }
+
+    /// Checks `dt` against [`dt_range`](Self::dt_range); the message names the range.
+    pub fn check_dt(self, dt: f64) -> std::result::Result<(), String> {
+        let (lo, hi) = self.dt_range();
+        if dt.is_finite() && dt >= lo && dt <= hi {
+            return Ok(());
+        }
+        Err(format!(
+            "dt {} s is outside the {lo} to {hi} s a {} time step may be",
+            crate::error::shown(dt),
+            self.name()
+        ))
     }
 
     /// Whether D4RL/Gymnasium clip the velocities of the observation to ±10.

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::envs::EnvKind;
+use crate::envs::{EnvKind, MAX_ABS_VALUE};
 use crate::error::{CoreError, Result};
 use crate::st::{self, Tensors};
 
@@ -55,6 +55,14 @@ impl Episode {
         for (key, v, d) in [("qpos", &qpos, nq), ("qvel", &qvel, nv), ("actions", &actions, na)] {
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
                 return Err(CoreError::NonFinite(format!("episode {name}: {key} row {}", i / d)));
+            }
+            if let Some(i) = v.iter().position(|x| x.abs() > MAX_ABS_VALUE) {
+                return Err(CoreError::Invalid(format!(
+                    "episode {name}: {key} row {} column {} is {}, beyond the ±{MAX_ABS_VALUE:e} any state or action of these systems stays within",
+                    i / d,
+                    i % d,
+                    crate::error::shown(v[i])
+                )));
             }
         }
         Ok(Episode {
@@ -214,6 +222,7 @@ impl EpisodeSet {
         if !(meta.dt.is_finite() && meta.dt > 0.0) {
             return Err(bad(format!("dt must be positive, is {}", meta.dt)));
         }
+        meta.env.check_dt(meta.dt).map_err(bad)?;
         let (nq, nv, na) = (meta.qpos_names.len(), meta.qvel_names.len(), meta.action_names.len());
         if nq == 0 || nv == 0 || na == 0 {
             return Err(bad(format!(

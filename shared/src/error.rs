@@ -49,3 +49,14 @@ pub enum CoreError {
 
 /// The core crate's result type.
 pub type Result<T> = std::result::Result<T, CoreError>;
+
+/// A number as messages show it: as written for ordinary magnitudes, in exponent form
+/// beyond them (a dt of 1e300 printed in full took 300 digits of a one-line error).
+pub fn shown<T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp>(x: T) -> String {
+    let v: f64 = x.into();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs()) {
+        x.to_string()
+    } else {
+        format!("{x:e}")
+    }
+}

@@ -19,6 +19,8 @@ pub mod envs;
 pub mod episode;
 pub mod error;
 pub mod features;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod files;
 pub mod hedge;
 pub mod mdp;
 pub mod metrics;

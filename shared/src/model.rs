@@ -5,7 +5,7 @@ use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::dynamics::Dynamics;
-use crate::envs::EnvKind;
+use crate::envs::{EnvKind, MAX_MODEL_ABS};
 use crate::episode::EpisodeSet;
 use crate::error::{CoreError, Result};
 use crate::features::{DeltaRange, RowLayout, Scalers};
@@ -285,6 +285,27 @@ impl ModelMeta {
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad(format!("dt must be positive, is {}", self.dt));
         }
+        self.env.check_dt(self.dt).or_else(bad)?;
+        // finite is not enough: numbers near f32's limit overflow in the first layer or
+        // scaling, and a rollout of NaN must never be measured as a result
+        let big = |v: &[f32]| v.iter().position(|x| x.abs() > MAX_MODEL_ABS);
+        for (key, v) in [
+            ("scalers.qpos.min", &self.scalers.qpos.min),
+            ("scalers.qpos.max", &self.scalers.qpos.max),
+            ("scalers.qvel.min", &self.scalers.qvel.min),
+            ("scalers.qvel.max", &self.scalers.qvel.max),
+            ("scalers.action.min", &self.scalers.action.min),
+            ("scalers.action.max", &self.scalers.action.max),
+            ("delta.lo", &self.delta.lo),
+            ("delta.hi", &self.delta.hi),
+        ] {
+            if let Some(j) = big(v) {
+                return bad(format!(
+                    "{key}[{j}] = {} is beyond ±{MAX_MODEL_ABS:e}",
+                    crate::error::shown(v[j])
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -355,6 +376,17 @@ impl ForwardModel {
                 "{what}: tensor `{prefix}{}` holds NaN or infinity",
                 shapes[k].0
             )));
+        }
+        if let Some((k, _)) = data
+            .iter()
+            .enumerate()
+            .find(|(_, v)| v.iter().any(|x| x.abs() > MAX_MODEL_ABS))
+        {
+            return Err(CoreError::Tensor {
+                what: what.into(),
+                tensor: format!("{prefix}{}", shapes[k].0),
+                detail: format!("holds a weight beyond ±{MAX_MODEL_ABS:e}: not a trained network's"),
+            });
         }
         let actor = Actor::from_tensors(&meta.network, data, &Device::Cpu)?;
         Ok(ForwardModel { meta, actor })

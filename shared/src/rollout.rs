@@ -251,6 +251,38 @@ impl Rollout {
     }
 }
 
+impl Rollout {
+    /// Refuses a rollout whose predictions or metrics are not all finite, naming the
+    /// episode and the first row where a prediction is not: a diverged model (weights,
+    /// inputs or Δ ranges near f32's limit) must be an error, never a result of NaN.
+    pub fn check_finite(&self, episode: &str) -> Result<()> {
+        let bad_row = |v: &[f32], d: usize| v.iter().position(|x| !x.is_finite()).map(|i| i / d.max(1));
+        let nv = self.qvel.len() / self.len.max(1);
+        let row = match (bad_row(&self.qpos, self.nq), bad_row(&self.qvel, nv)) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        if let Some(r) = row {
+            return Err(CoreError::NonFinite(format!(
+                "the rollout of episode `{episode}` at h = {} predicts NaN or infinity at row {r}",
+                self.horizon
+            )));
+        }
+        let metrics = self.rmse_per_var.iter().chain(&self.rollout_rewards).chain([
+            &self.rmse,
+            &self.mean_rollout_reward,
+            &self.mean_sparse_similarity,
+        ]);
+        if metrics.into_iter().any(|x| !x.is_finite()) {
+            return Err(CoreError::NonFinite(format!(
+                "the rollout of episode `{episode}` at h = {} has a metric of NaN or infinity (predictions too large to measure)",
+                self.horizon
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Rolls `model` out over the whole episode `ep` with horizon `h` (reset to the truth every
 /// h steps) and measures it.
 pub fn rollout(model: &ForwardModel, ep: &Episode, horizon: usize, similarity: &SimilarityConfig) -> Result<Rollout> {

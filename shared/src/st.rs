@@ -13,6 +13,26 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use crate::error::{CoreError, Result};
 
+/// The largest model, episode or ensemble file read: 1 GiB. The project's models are
+/// ≤ 270 KB and an episode file of a whole D4RL dataset (10⁶ rows of 24 f32, ≈ 96 MB) fits
+/// ten times over; the limit stops a wrong file (a disk image, a dump) from taking the
+/// machine's or the browser tab's memory. Checkpoints have their own, larger limit.
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
+
+/// Refuses bytes already in memory (the browser's, a host's) longer than
+/// [`MAX_FILE_BYTES`] before they are parsed; `name` and `what` are for the message.
+pub fn check_len(len: usize, name: &str, what: &str) -> Result<()> {
+    if len as u64 > MAX_FILE_BYTES {
+        return Err(CoreError::TooLarge {
+            path: name.to_string(),
+            what: what.to_string(),
+            size: len as u64,
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    Ok(())
+}
+
 /// The `__metadata__` key whose value is the project's JSON description of the file.
 pub const META_KEY: &str = "rlsysid";
 
@@ -207,7 +227,8 @@ fn f32s(bytes: &[u8]) -> Vec<f32> {
 
 /// Reads the safetensors file at `path` (`what` names its kind in errors) with bounded
 /// memory: refuses anything but a regular file (a device such as /dev/zero never ends, a
-/// FIFO blocks) before opening it, refuses a file over `max_bytes`, then reads the 8-byte
+/// FIFO blocks) before opening it and a file over `max_bytes` ([`crate::files::open_regular`],
+/// the one opener every reader uses), then reads the 8-byte
 /// header length and the header and checks both against the file's size before the body
 /// is read. The bytes returned are the whole file, for [`parse`].
 #[cfg(not(target_arch = "wasm32"))]
@@ -224,27 +245,7 @@ pub fn read_file(path: &std::path::Path, what: &str, max_bytes: u64) -> Result<V
         detail,
     };
     let io = |doing: &str, e: std::io::Error| file_err(format!("cannot be {doing}: {e}"));
-    let regular = |m: &std::fs::Metadata| -> Result<()> {
-        if m.is_file() {
-            return Ok(());
-        }
-        let kind = if m.is_dir() { "a directory" } else { file_kind(m) };
-        Err(file_err(format!("is {kind}, not a regular file (expected a {what})")))
-    };
-    // metadata before opening: opening a FIFO waits for a writer
-    regular(&std::fs::metadata(path).map_err(|e| io("read", e))?)?;
-    let mut f = std::fs::File::open(path).map_err(|e| io("opened", e))?;
-    let m = f.metadata().map_err(|e| io("read", e))?;
-    regular(&m)?;
-    let size = m.len();
-    if size > max_bytes {
-        return Err(CoreError::TooLarge {
-            path: shown.clone(),
-            what: what.to_string(),
-            size,
-            limit: max_bytes,
-        });
-    }
+    let (mut f, size) = crate::files::open_regular(path, what, max_bytes)?;
     if size < 8 {
         return Err(not_st(format!(
             "the file has {size} bytes, fewer than the 8-byte header length"
@@ -287,28 +288,6 @@ pub fn read_file(path: &std::path::Path, what: &str, max_bytes: u64) -> Result<V
         )));
     }
     Ok(buf)
-}
-
-#[cfg(all(not(target_arch = "wasm32"), unix))]
-fn file_kind(m: &std::fs::Metadata) -> &'static str {
-    use std::os::unix::fs::FileTypeExt;
-    let t = m.file_type();
-    if t.is_char_device() {
-        "a character device"
-    } else if t.is_block_device() {
-        "a block device"
-    } else if t.is_fifo() {
-        "a FIFO"
-    } else if t.is_socket() {
-        "a socket"
-    } else {
-        "a special file"
-    }
-}
-
-#[cfg(all(not(target_arch = "wasm32"), not(unix)))]
-fn file_kind(_: &std::fs::Metadata) -> &'static str {
-    "a special file"
 }
 
 #[cfg(test)]

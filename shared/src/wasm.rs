@@ -24,6 +24,7 @@ impl Model {
     /// Loads a `.safetensors` model file.
     #[wasm_bindgen(constructor)]
     pub fn new(bytes: &[u8]) -> Result<Model, JsError> {
+        crate::st::check_len(bytes.len(), "the model's bytes", "model file").map_err(js)?;
         Ok(Model {
             inner: ForwardModel::from_bytes(bytes).map_err(js)?,
         })
@@ -65,6 +66,7 @@ impl Episodes {
     /// Loads an episode file (written by `rlsysid export`).
     #[wasm_bindgen(constructor)]
     pub fn new(bytes: &[u8]) -> Result<Episodes, JsError> {
+        crate::st::check_len(bytes.len(), "the episodes' bytes", "episode file").map_err(js)?;
         Ok(Episodes {
             inner: EpisodeSet::from_bytes(bytes).map_err(js)?,
         })

@@ -317,6 +317,56 @@ proptest! {
         prop_assert!(!parse_both(&b));
     }
 
+    /// A number beyond what keeps a rollout finite in f32 (±1e6 for an episode's states and
+    /// actions, ±1e9 for a model's weights), put anywhere in a valid file's tensors, is
+    /// refused on reading.
+    #[test]
+    fn out_of_range_numbers_are_refused(
+        which in 0usize..5,
+        at in any::<prop::sample::Index>(),
+        factor in 1.01f32..1e20,
+        negative in any::<bool>(),
+    ) {
+        let (name, bytes) = valid_files().swap_remove(which);
+        let p = st::parse(&bytes, "test").unwrap();
+        let meta: Value = serde_json::from_str(p.meta_json()).unwrap();
+        let bound = if meta["kind"] == "model" {
+            rlsysid_core::envs::MAX_MODEL_ABS
+        } else {
+            rlsysid_core::envs::MAX_ABS_VALUE
+        };
+        let mut names = p.names();
+        names.sort();
+        let mut tensors: Vec<(String, Vec<usize>, Vec<f32>)> = names
+            .into_iter()
+            .map(|n| {
+                let (shape, data) = p.f32_any(&n).unwrap();
+                (n, shape, data)
+            })
+            .collect();
+        let total: usize = tensors.iter().map(|t| t.2.len()).sum();
+        let mut i = at.index(total);
+        let value = (bound * factor).min(f32::MAX) * if negative { -1.0 } else { 1.0 };
+        for t in tensors.iter_mut() {
+            if i < t.2.len() {
+                t.2[i] = value;
+                break;
+            }
+            i -= t.2.len();
+        }
+        let mut out = Tensors::new();
+        for (n, shape, data) in &tensors {
+            out.f32(n.clone(), shape, data);
+        }
+        let b = out.to_bytes(p.meta_json().to_string()).unwrap();
+        let refused = if meta["kind"] == "model" {
+            ForwardModel::from_bytes(&b).is_err()
+        } else {
+            EpisodeSet::from_bytes(&b).is_err()
+        };
+        prop_assert!(refused, "{name}: {value} accepted");
+    }
+
     /// Up to 8 bytes of a valid file replaced anywhere.
     #[test]
     fn mutated_files_never_panic(

@@ -53,6 +53,8 @@ fn export_round_trips_the_chosen_episodes_exactly() {
         "first:2",
         "--out",
         out.to_str().unwrap(),
+        // the first export's file is replaced: only with --force
+        "--force",
     ]);
     assert!(ok, "{stderr}");
     let back = EpisodeSet::from_bytes(&std::fs::read(&out).unwrap()).unwrap();
@@ -98,6 +100,8 @@ fn out_of_range_selection_fails_cleanly() {
         "0,9",
         "--out",
         out.to_str().unwrap(),
+        // without it the existing file is refused before the selection is looked at
+        "--force",
     ]);
     assert!(!ok);
     assert!(

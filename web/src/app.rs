@@ -132,7 +132,14 @@ impl PlaygroundApp {
                 let enter = field.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
                 if (ui.button("Load").clicked() || enter) && !self.path.trim().is_empty() {
                     let path = self.path.trim().to_string();
-                    let _ = self.state.load_read(&path, std::fs::read(&path));
+                    // the reader every CLI command uses: regular files only (a FIFO would
+                    // block the UI for ever), at most the core's size limit
+                    let read = rlsysid_core::st::read_file(
+                        std::path::Path::new(&path),
+                        "model or episode file",
+                        rlsysid_core::st::MAX_FILE_BYTES,
+                    );
+                    let _ = self.state.load_read(&path, read);
                 }
             }
             ui.label(RichText::new("(or drop files here)").weak());

@@ -570,6 +570,9 @@ impl Playground {
 
     /// Loads without touching the message or recomputing.
     fn load_file(&mut self, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
+        // a dropped file is whole in memory already, but parsing a huge one would take more
+        rlsysid_core::st::check_len(bytes.len(), &format!("`{name}`"), "model or episode file")
+            .map_err(|e| format!("{e}; nothing changed"))?;
         // An ensemble file says so in its metadata: it is read as one, and its reason for
         // a refusal is the ensemble reader's alone (not a model's and an episode file's).
         if Ensemble::is_ensemble_file(bytes) {

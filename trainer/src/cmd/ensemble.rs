@@ -18,7 +18,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use rlsysid::atomic::write_atomic;
+use rlsysid::atomic::{check_output, write_atomic};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::Data;
 use rlsysid_core::calibration::LEVELS;
@@ -29,9 +29,14 @@ use super::eval::MAX_FILE_BYTES;
 /// Arguments of `rlsysid ensemble`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The ensemble file to write (safetensors; tensors `member{m}.actor.…`).
+    /// The ensemble file to write (safetensors; tensors `member{m}.actor.…`). An existing
+    /// file is replaced only with --force; anything but a regular file (a FIFO, a device,
+    /// a symlink, a folder) never.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out file.
+    #[arg(long)]
+    pub force: bool,
     /// The members' model files (at least two), in order: member 0's metadata describes
     /// the ensemble.
     #[arg(required = true, num_args = 1..)]
@@ -117,6 +122,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     if a.models.len() < 2 {
         bail!("an ensemble needs at least two model files, got {}", a.models.len());
     }
+    check_output(&a.out, a.force)?;
     let mut members = Vec::with_capacity(a.models.len());
     for p in &a.models {
         let bytes = st::read_file(p, "model file", MAX_FILE_BYTES)?;
@@ -145,6 +151,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         calibrate(a, e)?
     };
     let bytes = e.to_bytes()?;
+    // again: the file may have appeared while the members were read and calibrated
+    check_output(&a.out, a.force)?;
     write_atomic(&a.out, &bytes).with_context(|| format!("writing {}", a.out.display()))?;
     println!(
         "wrote {} ({} members of {} {}, spread scale {}, {} bytes)",

@@ -19,19 +19,16 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::eval::{
-    check_predictor, default_labels, evaluate, paper_horizons, render, write_files, Critics, EvalOptions, NamedModel,
-    Predictor,
+    check_out_dir, check_predictor, default_labels, evaluate, paper_horizons, render, write_files, Critics,
+    EvalOptions, NamedModel, Predictor,
 };
 use rlsysid::learn::run_dir::CRITICS_FILE;
 use rlsysid_core::{st, Ensemble, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
 
 use super::info::parse_env;
 
-/// The largest model or episode file `eval` reads, checked before reading: 1 GiB. The
-/// project's models are ≤ 270 KB and an episode file of a whole D4RL dataset (10^6 rows of
-/// 24 f32, ≈ 96 MB) fits ten times over; the limit stops a wrong path (a disk image, a
-/// dump) from taking the machine's memory.
-pub const MAX_FILE_BYTES: u64 = 1 << 30;
+/// The largest model or episode file `eval` reads, checked before reading (the core's).
+pub const MAX_FILE_BYTES: u64 = st::MAX_FILE_BYTES;
 
 /// Arguments of `rlsysid eval`.
 #[derive(clap::Args, Debug)]
@@ -205,6 +202,8 @@ fn read_predictor(a: &Args, i: usize, path: &std::path::Path) -> anyhow::Result<
 /// Runs the command. Every flag is checked, then the model files read, before the data is
 /// loaded and long before anything is written.
 pub fn run(a: &Args) -> anyhow::Result<()> {
+    // before anything is computed: a folder that cannot take the outputs costs nothing
+    check_out_dir(&a.out)?;
     let horizons = horizons(a)?;
     let labels = labels(a)?;
     if !a.critics.is_empty() && a.critics.len() != a.model.len() {

@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use rlsysid::data::{load_datasets, parse_selection, select, write_episode_file, LoadOptions};
+use rlsysid::atomic::check_output;
+use rlsysid::data::{load_datasets, parse_selection, select, write_episode_file, DataError, LoadOptions};
 use rlsysid_core::EnvKind;
 
 use super::info::parse_env;
@@ -17,9 +18,14 @@ pub struct Args {
     /// Which episodes, counted after the length filter: `0,3,5-7` or `first:K`.
     #[arg(long)]
     pub episodes: String,
-    /// The episode file to write (written as OUT.tmp, then renamed; nothing on error).
+    /// The episode file to write (written to a temporary file beside it, then renamed;
+    /// nothing on error). An existing file is replaced only with --force; anything but a
+    /// regular file (a FIFO, a device, a symlink, a folder) never.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out file.
+    #[arg(long)]
+    pub force: bool,
     /// Drop episodes shorter than this many rows before numbering.
     #[arg(long, default_value_t = 500)]
     pub min_len: usize,
@@ -33,14 +39,22 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    // before the data are read: a refused --out costs nothing
+    check_output(&args.out, args.force)?;
     let opts = LoadOptions {
         min_len: args.min_len,
         env: args.env,
         check: !args.no_check,
     };
-    let set = load_datasets(&args.data, &opts)?;
+    let set = load_datasets(&args.data, &opts).map_err(|e| match e {
+        // the one command with the flag: only its message advises it
+        e @ DataError::Inconsistent { .. } => anyhow::anyhow!("{e} (use --no-check to export anyway)"),
+        e => e.into(),
+    })?;
     let chosen = parse_selection(&args.episodes, set.episodes.len())?;
     let sub = select(&set, &chosen);
+    // again: the file may have appeared while the data were read
+    check_output(&args.out, args.force)?;
     write_episode_file(&sub, &args.out)?;
     let rows: usize = sub.episodes.iter().map(|e| e.len()).sum();
     println!(

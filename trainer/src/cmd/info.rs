@@ -43,7 +43,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             Err(e) => {
                 if args.json {
                     json.push(serde_json::json!({ "path": path.display().to_string(), "error": e.to_string() }));
-                } else {
+                } else if args.files.len() > 1 {
+                    // with one file the final error is this line; printed here too it came twice
                     eprintln!("error: {e}");
                 }
                 failed.push(e.to_string());
@@ -55,7 +56,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     match failed.len() {
         0 => Ok(()),
-        1 => anyhow::bail!("{}", failed[0]),
+        1 if args.files.len() == 1 => anyhow::bail!("{}", failed[0]),
         n => anyhow::bail!("{n} of {} files could not be read (see above)", args.files.len()),
     }
 }
@@ -131,6 +132,10 @@ fn text(i: &FileInfo) -> String {
         (_, _, Some(p)) => format!("  consistency  FAILED: {p}"),
         _ => "  consistency  not checked".into(),
     });
+    if i.ranges.is_empty() {
+        line("  ranges       none (no rows)".into());
+        return s;
+    }
     line("  ranges".into());
     let w = i.ranges.iter().map(|r| r.name.len()).max().unwrap_or(0);
     for r in &i.ranges {

@@ -39,20 +39,22 @@ pub struct Args {
     /// Run directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Continue the run in this directory from its last checkpoint (other flags but
-    /// --stop-after, --threads and --no-progress are taken from the saved configuration).
+    /// Continue the run in this directory from its last checkpoint, with its saved
+    /// configuration and data (from any directory: the run records absolute paths). Only
+    /// --stop-after, --threads, --force-threads and --no-progress may be given with it;
+    /// any other flag is refused, since it would not apply.
     #[arg(long, conflicts_with = "out")]
     pub resume: Option<PathBuf>,
-    /// The configuration every other flag overrides.
-    #[arg(long, value_enum, default_value_t = Preset::Quick)]
-    pub preset: Preset,
+    /// The configuration every other flag overrides [default: quick].
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
     /// Learner: `sac` (the paper), `sl` (the paper's supervised baseline) or `rollout`
     /// (supervised on K-step bootstrapped rollouts of a Markov state-delta model, best
     /// round picked and hedge fitted on held-out training episodes; its own defaults:
     /// w = 1, 3 × 128 quick / 4 × 200 paper, K = 10, state box 10 %, batch 256, lr 1e-3,
-    /// 40 rounds quick).
-    #[arg(long, value_enum, default_value_t = Algo::Sac)]
-    pub algo: Algo,
+    /// 40 rounds quick) [default: sac].
+    #[arg(long, value_enum)]
+    pub algo: Option<Algo>,
     /// `rollout`: steps K of the bootstrapped rollouts in the loss (1: one-step).
     #[arg(long)]
     pub rollout_steps: Option<usize>,
@@ -135,7 +137,9 @@ pub struct Args {
     /// Replay buffer capacity (transitions).
     #[arg(long)]
     pub buffer_capacity: Option<usize>,
-    /// Write a checkpoint every N episodes (SAC) or rounds (quick 50, paper 100).
+    /// Write a checkpoint every N episodes (SAC) or rounds (quick 50, paper 100, and at most
+    /// a tenth of the run: the quick rollout run's 40 rounds every 4); the end is always
+    /// checkpointed.
     #[arg(long)]
     pub checkpoint_every: Option<usize>,
     /// Rollout evaluation every N episodes or rounds (0: never; rollout 2).
@@ -199,10 +203,10 @@ fn default_data() -> PathBuf {
 }
 
 /// The preset, the learner's defaults, then every flag given.
-fn build_config(a: &Args) -> TrainConfig {
-    let mut c = TrainConfig::preset(a.preset);
-    c.algo = a.algo;
-    if a.algo == Algo::Rollout {
+fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
+    let mut c = TrainConfig::preset(a.preset.unwrap_or(Preset::Quick));
+    c.algo = a.algo.unwrap_or(Algo::Sac);
+    if c.algo == Algo::Rollout {
         c.rollout_defaults();
     }
     macro_rules! set {
@@ -258,14 +262,63 @@ fn build_config(a: &Args) -> TrainConfig {
     if a.include_rootx {
         c.model.include_rootx = true;
     }
+    if a.checkpoint_every.is_none() {
+        c.bound_checkpoint_interval();
+    }
     let data = if a.data.is_empty() {
         vec![default_data()]
     } else {
         a.data.clone()
     };
-    c.data = data.iter().map(|p| p.display().to_string()).collect();
-    c.eval_data = a.eval_data.iter().map(|p| p.display().to_string()).collect();
-    c
+    // absolute, so that `--resume` finds the data from any directory
+    let absolute = |ps: &[PathBuf]| -> anyhow::Result<Vec<String>> {
+        ps.iter()
+            .map(|p| {
+                std::path::absolute(p)
+                    .map(|p| p.display().to_string())
+                    .with_context(|| format!("resolving {}", p.display()))
+            })
+            .collect()
+    };
+    c.data = absolute(&data)?;
+    c.eval_data = absolute(&a.eval_data)?;
+    Ok(c)
+}
+
+/// The flags given that `--resume` would not apply (it continues the saved configuration
+/// on the saved data): all but --stop-after, --threads, --force-threads and --no-progress.
+fn ignored_by_resume(a: &Args) -> Vec<&'static str> {
+    let mut given = Vec::new();
+    if !a.data.is_empty() {
+        given.push("--data");
+    }
+    if !a.eval_data.is_empty() {
+        given.push("--eval-data");
+    }
+    macro_rules! given {
+        ($($flag:literal $field:ident),* $(,)?) => {
+            $(if a.$field.is_some() {
+                given.push($flag);
+            })*
+        };
+    }
+    given!(
+        "--preset" preset, "--algo" algo, "--rollout-steps" rollout_steps, "--dynamics" dynamics,
+        "--state-clamp" state_clamp, "--rounds" rounds, "--batches-per-round" batches_per_round,
+        "--seed" seed, "--episodes" episodes, "--updates-per-episode" updates_per_episode,
+        "--window" window, "--hidden" hidden, "--critic-hidden" critic_hidden,
+        "--n-quantiles" n_quantiles, "--gamma" gamma, "--tau" tau, "--actor-lr" actor_lr,
+        "--critic-lr" critic_lr, "--temp-lr" temp_lr, "--batch-size" batch_size,
+        "--initial-temperature" initial_temperature, "--target-entropy" target_entropy,
+        "--horizon" horizon, "--max-start" max_start, "--reward" reward,
+        "--buffer-capacity" buffer_capacity, "--checkpoint-every" checkpoint_every,
+        "--eval-every" eval_every, "--eval-horizon" eval_horizon, "--eval-episodes" eval_episodes,
+        "--min-len" min_len, "--max-memory" max_memory,
+    );
+    if a.include_rootx {
+        given.push("--include-rootx");
+    }
+    given
 }
 
 fn load(paths: &[String], min_len: usize) -> anyhow::Result<EpisodeSet> {
@@ -322,6 +375,14 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let lim = limits(a);
     let start = match &a.resume {
         Some(dir) => {
+            let ignored = ignored_by_resume(a);
+            if !ignored.is_empty() {
+                anyhow::bail!(
+                    "--resume {} continues the run's saved configuration and data; {} would not apply (only --stop-after, --threads, --force-threads and --no-progress may be given with --resume)",
+                    dir.display(),
+                    ignored.join(", ")
+                );
+            }
             // the lock first: a second --resume of a running run is refused at once
             let dir = RunDir::open(dir)?;
             let checkpoint = Box::new(Checkpoint::read(&dir)?);
@@ -329,7 +390,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         }
         None => {
             let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
-            let cfg = build_config(a);
+            let cfg = build_config(a)?;
             // the cheap checks before the data are loaded
             rlsysid::learn::limits::check_config(&cfg, &lim)?;
             RunDir::check_free(&out)?;

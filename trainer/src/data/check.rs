@@ -4,6 +4,7 @@
 //! states the observations describe (a shifted `infos/qpos`, a wrong env, a corrupted
 //! file), which would silently poison training; so it is checked by default.
 
+use rlsysid_core::envs::MAX_ABS_VALUE;
 use rlsysid_core::EnvKind;
 use serde::Serialize;
 
@@ -48,8 +49,9 @@ pub fn layout(env: EnvKind) -> &'static str {
     }
 }
 
-/// Refuses NaN and infinite values, naming the key and row. Also catches f64 positions
-/// too large for f32 (they would become infinite when converted).
+/// Refuses NaN and infinite values, naming the key and row, then positions, velocities and
+/// actions beyond [`MAX_ABS_VALUE`] (f64 positions too large for f32 among them: they would
+/// become infinite when converted).
 pub(crate) fn finite(t: &Table) -> Result<(), DataError> {
     let bad64 = |v: &[f64], d: usize| {
         v.iter()
@@ -70,6 +72,35 @@ pub(crate) fn finite(t: &Table) -> Result<(), DataError> {
                 key,
                 at: t.locate(row),
                 col,
+            });
+        }
+    }
+    // finite is not enough: a qpos of 3e38 overflowed every rollout and plot
+    let lim = MAX_ABS_VALUE as f64;
+    let big64 = |v: &[f64], d: usize| {
+        v.iter()
+            .position(|x| x.abs() > lim)
+            .map(|i| (i / d, i % d, rlsysid_core::error::shown(v[i])))
+    };
+    let big32 = |v: &[f32], d: usize| {
+        v.iter()
+            .position(|x| x.abs() as f64 > lim)
+            .map(|i| (i / d, i % d, rlsysid_core::error::shown(v[i])))
+    };
+    let found = [
+        ("actions", big32(&t.actions, t.na.max(1))),
+        ("infos/qpos", big64(&t.qpos, t.nq.max(1))),
+        ("infos/qvel", big64(&t.qvel, t.nv.max(1))),
+    ];
+    for (key, hit) in found {
+        if let Some((row, col, value)) = hit {
+            return Err(DataError::OutOfRange {
+                path: t.path.clone(),
+                key: key.into(),
+                at: t.locate(row),
+                col,
+                value,
+                limit: MAX_ABS_VALUE,
             });
         }
     }

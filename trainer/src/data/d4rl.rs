@@ -27,6 +27,7 @@ pub(crate) fn read(path: &Path, file: &hdf5::File) -> Result<Table, DataError> {
     }
     // Lengths first, from the shapes alone: a bad file fails before anything big is read.
     let n = h5::rows(path, &h5::dataset(path, g, "observations", "")?, "observations")?;
+    h5::check_rows(path, n)?;
     let required = ["actions", "terminals", "timeouts", "infos/qpos", "infos/qvel"];
     for key in required {
         let hint = if key == "timeouts" {

@@ -30,6 +30,13 @@ pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64)
             t.nq
         ),
     };
+    if let Some(problem) = &t.hints.dt_problem {
+        return Err(DataError::BadAttribute {
+            path: t.path.clone(),
+            name: "dt".into(),
+            detail: problem.clone(),
+        });
+    }
     let env = if let Some(e) = user {
         if !fits(e) {
             return Err(mismatch("--env".into(), e, "; pass the env the file was recorded with"));
@@ -86,5 +93,11 @@ pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64)
             },
         }
     };
-    Ok((env, t.hints.dt.unwrap_or_else(|| env.dt())))
+    let dt = t.hints.dt.unwrap_or_else(|| env.dt());
+    env.check_dt(dt).map_err(|detail| DataError::BadAttribute {
+        path: t.path.clone(),
+        name: "dt".into(),
+        detail: format!("says {detail}"),
+    })?;
+    Ok((env, dt))
 }

@@ -26,6 +26,12 @@ pub enum DataError {
     /// The file has an HDF5 signature but ends before the data its superblock announces.
     #[error("{}: truncated HDF5 file ({detail}); the copy is incomplete, download or copy it again", .path.display())]
     Truncated { path: PathBuf, detail: String },
+    /// The file's superblock is damaged (an end-of-file address no file could have).
+    #[error("{}: damaged HDF5 file: {detail}; the superblock is corrupt (a complete copy that is damaged: recreate it from its source)", .path.display())]
+    Damaged { path: PathBuf, detail: String },
+    /// More rows than one file may have (they are read whole into memory).
+    #[error("{}: {rows} rows, more than the {limit} one file may have (they are read whole into memory); split it into files of fewer rows", .path.display())]
+    TooManyRows { path: PathBuf, rows: usize, limit: usize },
     /// Any other failure of the HDF5 library, with what we were doing.
     #[error("{}: HDF5 error while {what}: {detail}", .path.display())]
     Hdf5 {
@@ -75,6 +81,26 @@ pub enum DataError {
         at: String,
         col: usize,
     },
+    /// A root attribute the loader needs is unusable (a `dt` that is text, an array, not
+    /// positive, or outside the env's physical range).
+    #[error("{}: attribute `{name}` {detail}; fix or remove it", .path.display())]
+    BadAttribute {
+        path: PathBuf,
+        name: String,
+        detail: String,
+    },
+    /// A value too large for any state or action of these systems (it would overflow the
+    /// rollouts' f32 arithmetic).
+    #[error("{}: `{key}` holds {value} at {at}, column {col}, beyond the ±{limit:e} any state or action of these systems stays within; repair or drop that episode", .path.display())]
+    OutOfRange {
+        path: PathBuf,
+        key: String,
+        at: String,
+        col: usize,
+        /// As shown ([`rlsysid_core::error::shown`]).
+        value: String,
+        limit: f32,
+    },
     /// The dimensions match no known env and none was named.
     #[error("{}: dimensions (obs {obs}, act {act}, nq {nq}, nv {nv}) match no known env (Hopper 11/3/6, Walker2d 17/6/9, HalfCheetah 17/6/9)", .path.display())]
     UnknownEnv {
@@ -105,7 +131,7 @@ pub enum DataError {
         first: String,
     },
     /// The observations do not match the ones rebuilt from qpos/qvel.
-    #[error("{}: consistency check failed at {at}, column {col}: observations has {found} but qpos/qvel give {expected} ({layout}); the file's positions and observations disagree (use --no-check to load anyway)", .path.display())]
+    #[error("{}: consistency check failed at {at}, column {col}: observations has {found} but qpos/qvel give {expected} ({layout}); the file's positions and observations disagree", .path.display())]
     Inconsistent {
         path: PathBuf,
         at: String,

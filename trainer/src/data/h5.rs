@@ -31,7 +31,19 @@ pub(crate) fn open(path: &Path) -> Result<hdf5::File, DataError> {
                 .into(),
         });
     }
-    if !has_signature(path)? {
+    // the HDF5 library opens the path itself, so its type is checked here first, on the
+    // resolved file: open() on a FIFO waits for a writer for ever
+    let (file, _) =
+        rlsysid_core::files::open_regular(path, "D4RL or Minari HDF5 file", MAX_HDF5_BYTES).map_err(|e| {
+            DataError::Io {
+                path: path.to_path_buf(),
+                detail: match e {
+                    rlsysid_core::CoreError::File { detail, .. } => detail,
+                    e => e.to_string(),
+                },
+            }
+        })?;
+    if !has_signature(path, file)? {
         return Err(DataError::NotHdf5 {
             path: path.to_path_buf(),
         });
@@ -41,9 +53,20 @@ pub(crate) fn open(path: &Path) -> Result<hdf5::File, DataError> {
     hdf5::File::open(path).map_err(|e| {
         let msg = one_line(&e.to_string());
         if msg.to_ascii_lowercase().contains("truncated") || msg.contains("eof") {
-            DataError::Truncated {
-                path: path.to_path_buf(),
-                detail: format!("{} bytes on disk; {msg}", meta.len()),
+            match stored_eof(&msg) {
+                // a flipped bit in the superblock's end-of-file address, not a short copy:
+                // no file this program reads is a terabyte
+                Some(end) if end > meta.len().saturating_mul(1 << 10).max(1 << 40) => DataError::Damaged {
+                    path: path.to_path_buf(),
+                    detail: format!(
+                        "its superblock says the file ends at byte {end}, impossible for a file of {} bytes",
+                        meta.len()
+                    ),
+                },
+                _ => DataError::Truncated {
+                    path: path.to_path_buf(),
+                    detail: format!("{} bytes on disk; {msg}", meta.len()),
+                },
             }
         } else {
             DataError::hdf5(path, "opening the file", msg)
@@ -51,13 +74,28 @@ pub(crate) fn open(path: &Path) -> Result<hdf5::File, DataError> {
     })
 }
 
-/// Whether the HDF5 signature sits at offset 0 or at a user-block offset (512, 1024, ...).
-fn has_signature(path: &Path) -> Result<bool, DataError> {
+/// The largest HDF5 file read: 16 GiB, 8 times D4RL's largest MuJoCo file; checked
+/// before the library opens it.
+const MAX_HDF5_BYTES: u64 = 16 << 30;
+
+/// The `stored_eof = N` of HDF5's "truncated file" message.
+fn stored_eof(msg: &str) -> Option<u64> {
+    let rest = &msg[msg.find("stored_eof")? + "stored_eof".len()..];
+    let digits: String = rest
+        .trim_start_matches([' ', '='])
+        .chars()
+        .take_while(|c| c.is_ascii_digit())
+        .collect();
+    digits.parse().ok()
+}
+
+/// Whether the HDF5 signature of the opened file `f` sits at offset 0 or at a user-block
+/// offset (512, 1024, ...).
+fn has_signature(path: &Path, mut f: std::fs::File) -> Result<bool, DataError> {
     let io = |e: std::io::Error| DataError::Io {
         path: path.to_path_buf(),
         detail: one_line(&e.to_string()),
     };
-    let mut f = std::fs::File::open(path).map_err(io)?;
     let mut head = Vec::new();
     // User blocks are powers of two ≥ 512; 64 KiB covers every one seen in practice.
     f.by_ref().take(1 << 16).read_to_end(&mut head).map_err(io)?;
@@ -145,6 +183,44 @@ fn check_storage(path: &Path, ds: &hdf5::Dataset, key: &str, shape: &[usize]) ->
     }
 }
 
+/// The error of reading `key` whole. A compression filter this HDF5 library lacks (LZF,
+/// Blosc, ... are plugins; only deflate, shuffle, Fletcher32 and scale-offset are built
+/// in) fails with a message about the plugin path only, so the filter is named here.
+fn read_error(path: &Path, ds: &hdf5::Dataset, key: &str, e: impl std::fmt::Display) -> DataError {
+    let msg = one_line(&e.to_string());
+    let lower = msg.to_ascii_lowercase();
+    if lower.contains("filter") || lower.contains("plugin") {
+        let filters: Vec<String> = ds.filters().iter().map(|f| format!("{f:?}")).collect();
+        return DataError::hdf5(
+            path,
+            format!("reading `{key}`"),
+            format!(
+                "its compression filter ({}) is not available to this HDF5 library (LZF and Blosc are plugins); re-save the file with gzip compression, e.g. h5py's compression=\"gzip\" ({msg})",
+                if filters.is_empty() { "unknown".to_string() } else { filters.join(", ") }
+            ),
+        );
+    }
+    DataError::hdf5(path, format!("reading `{key}`"), msg)
+}
+
+/// The most rows a file may have: 2²³ ≈ 8.4 × 10⁶, four times D4RL's largest MuJoCo
+/// dataset. Read whole, a row takes ≈ 160–240 bytes in memory (f64 positions and
+/// velocities, f32 observations and actions, flags), so the bound keeps one file under
+/// ≈ 2 GB; 10⁷ rows of zeros compress to 7 MB and took 2 GB before.
+pub(crate) const MAX_ROWS: usize = 1 << 23;
+
+/// Refuses a file of more than [`MAX_ROWS`] rows, before they are read.
+pub(crate) fn check_rows(path: &Path, rows: usize) -> Result<(), DataError> {
+    if rows > MAX_ROWS {
+        return Err(DataError::TooManyRows {
+            path: path.to_path_buf(),
+            rows,
+            limit: MAX_ROWS,
+        });
+    }
+    Ok(())
+}
+
 /// Rows of a dataset without reading it (its first dimension; 1 for scalars).
 pub(crate) fn rows(path: &Path, ds: &hdf5::Dataset, key: &str) -> Result<usize, DataError> {
     let shape = ds
@@ -193,9 +269,7 @@ pub(crate) fn read_matrix<T: hdf5::H5Type + Copy>(
         });
     }
     check_storage(path, &ds, key, &shape)?;
-    let data = ds
-        .read_raw::<T>()
-        .map_err(|e| DataError::hdf5(path, format!("reading `{key}`"), e))?;
+    let data = ds.read_raw::<T>().map_err(|e| read_error(path, &ds, key, e))?;
     Ok(Array { data, cols })
 }
 
@@ -218,18 +292,17 @@ pub(crate) fn read_flags(path: &Path, g: &hdf5::Group, key: &str, hint: &str) ->
         .and_then(|t| t.to_descriptor())
         .map_err(|e| DataError::hdf5(path, format!("reading the type of `{key}`"), e))?;
     check_storage(path, &ds, key, &shape)?;
-    let what = || format!("reading `{key}`");
     let flags = match dtype {
-        TypeDescriptor::Boolean => ds.read_raw::<bool>().map_err(|e| DataError::hdf5(path, what(), e))?,
+        TypeDescriptor::Boolean => ds.read_raw::<bool>().map_err(|e| read_error(path, &ds, key, e))?,
         TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_) | TypeDescriptor::Enum(_) => ds
             .read_raw::<i64>()
-            .map_err(|e| DataError::hdf5(path, what(), e))?
+            .map_err(|e| read_error(path, &ds, key, e))?
             .into_iter()
             .map(|v| v != 0)
             .collect(),
         TypeDescriptor::Float(_) => ds
             .read_raw::<f64>()
-            .map_err(|e| DataError::hdf5(path, what(), e))?
+            .map_err(|e| read_error(path, &ds, key, e))?
             .into_iter()
             .map(|v| v != 0.0)
             .collect(),
@@ -264,13 +337,33 @@ pub(crate) fn attr_string(loc: &hdf5::Location, name: &str) -> Option<String> {
     }
 }
 
-/// A numeric scalar attribute of `loc`.
-pub(crate) fn attr_f64(loc: &hdf5::Location, name: &str) -> Option<f64> {
-    let a = loc.attr(name).ok()?;
-    match a.dtype().ok()?.to_descriptor().ok()? {
-        TypeDescriptor::Float(_) | TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_) => {
-            a.read_scalar::<f64>().ok()
-        }
-        _ => None,
+/// The `dt` attribute of `loc`: `None` when there is none; an error saying what is wrong
+/// with one that is not a single positive finite number.
+pub(crate) fn attr_dt(loc: &hdf5::Location) -> Result<Option<f64>, String> {
+    if !loc.attr_names().is_ok_and(|n| n.iter().any(|a| a == "dt")) {
+        return Ok(None);
     }
+    let a = loc
+        .attr("dt")
+        .map_err(|e| format!("cannot be opened: {}", one_line(&e.to_string())))?;
+    let d = a
+        .dtype()
+        .and_then(|t| t.to_descriptor())
+        .map_err(|e| format!("has an unreadable type: {}", one_line(&e.to_string())))?;
+    if !matches!(
+        d,
+        TypeDescriptor::Float(_) | TypeDescriptor::Integer(_) | TypeDescriptor::Unsigned(_)
+    ) {
+        return Err(format!("is of type {d}, not a number of seconds"));
+    }
+    if a.size() != 1 {
+        return Err(format!("holds {} values, not one number of seconds", a.size()));
+    }
+    let v = a
+        .read_raw::<f64>()
+        .map_err(|e| format!("cannot be read: {}", one_line(&e.to_string())))?[0];
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("is {v}, not a positive number of seconds"));
+    }
+    Ok(Some(v))
 }

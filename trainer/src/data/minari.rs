@@ -46,6 +46,7 @@ pub(crate) fn read(path: &Path, file: &hdf5::File) -> Result<Table, DataError> {
         segments: Vec::new(),
         hints: EnvHints::default(),
     };
+    let mut total_rows = 0usize;
     for (i, name) in episode_groups(file).into_iter().enumerate() {
         let g = file
             .group(&name)
@@ -70,6 +71,8 @@ pub(crate) fn read(path: &Path, file: &hdf5::File) -> Result<Table, DataError> {
         }
         let rows = |k: &str| -> Result<usize, DataError> { h5::rows(path, &h5::dataset(path, &g, k, "")?, &key(k)) };
         let steps = rows("actions")?;
+        total_rows = total_rows.saturating_add(steps);
+        h5::check_rows(path, total_rows)?;
         let mismatch = |k: &str, r: usize, want: &str| DataError::LengthMismatch {
             path: path.to_path_buf(),
             key_a: key("actions"),

@@ -371,6 +371,8 @@ pub fn inspect(path: &Path, env: Option<EnvKind>) -> Result<FileInfo, DataError>
             col_ranges(t.actions.iter().map(|&x| x as f64), t.na),
         ),
     ];
+    // a file without rows has no ranges (not [inf, -inf]) and nothing to check
+    let groups = if t.rows() == 0 { Vec::new() } else { Vec::from(groups) };
     for (group, ns, rs) in groups {
         for (name, (min, max)) in ns.into_iter().zip(rs) {
             ranges.push(VarRange {
@@ -383,6 +385,14 @@ pub fn inspect(path: &Path, env: Option<EnvKind>) -> Result<FileInfo, DataError>
     }
     let tolerance = format!("|obs - rebuilt| <= {} + {} * |rebuilt|", check::ABS_TOL, check::REL_TOL);
     let consistency = match (check::finite(&t), env) {
+        _ if t.rows() == 0 => Consistency {
+            checked: false,
+            passed: false,
+            problem: Some("the file has no rows: nothing to check or train on".into()),
+            first_mismatch: None,
+            layout: env.map(|e| check::layout(e).to_string()),
+            tolerance,
+        },
         (Err(e), _) => Consistency {
             checked: true,
             passed: false,

@@ -63,6 +63,9 @@ pub(crate) struct EnvHints {
     pub names: Vec<(HintSource, String)>,
     /// The root `dt` attribute, if any.
     pub dt: Option<f64>,
+    /// Why a root `dt` attribute is unusable (text, an array, 0, negative, NaN): such a
+    /// file is refused rather than given the env's dt, since its time step is unknown.
+    pub dt_problem: Option<String>,
     /// The root `levels` attribute (JSON: behaviour-policy level → episodes, rows, return,
     /// normalised score), as the D4RL-like generator writes it.
     pub levels: Option<String>,
@@ -105,7 +108,7 @@ impl Table {
 
 /// Adds the env names found in a file's root attributes and its path to `hints`.
 pub(crate) fn collect_hints(file: &hdf5::File, path: &std::path::Path, hints: &mut EnvHints, ancestors: usize) {
-    use super::h5::{attr_f64, attr_string};
+    use super::h5::{attr_dt, attr_string};
     hints.levels = attr_string(file, "levels");
     for key in ["env_name", "env_id", "env"] {
         if let Some(s) = attr_string(file, key) {
@@ -136,5 +139,8 @@ pub(crate) fn collect_hints(file: &hdf5::File, path: &std::path::Path, hints: &m
             hints.names.push((HintSource::DirName, name.to_string()));
         }
     }
-    hints.dt = attr_f64(file, "dt").filter(|d| d.is_finite() && *d > 0.0);
+    match attr_dt(file) {
+        Ok(dt) => hints.dt = dt,
+        Err(problem) => hints.dt_problem = Some(problem),
+    }
 }

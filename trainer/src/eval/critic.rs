@@ -20,7 +20,7 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use candle_core::{Device, Tensor};
 use rlsysid_core::{st, EnvConfig, Episode, ForwardEnv, ForwardModel, FrozenActor, Rng};
 use serde::Deserialize;
@@ -241,17 +241,10 @@ struct Entropy {
 /// paper-scale run's file is about 12 000 lines of ≈ 500 bytes (6 MB); past 256 MiB it is
 /// refused.
 fn last_entropy(path: &Path) -> anyhow::Result<Option<Entropy>> {
-    let Ok(md) = std::fs::metadata(path) else {
+    if std::fs::symlink_metadata(path).is_err() {
         return Ok(None);
-    };
-    if md.len() > 256 << 20 {
-        bail!(
-            "{} is {} bytes, more than a run's metrics should be",
-            path.display(),
-            md.len()
-        );
     }
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = rlsysid_core::files::read_text(path, "metrics log", crate::learn::run::MAX_METRICS_BYTES)?;
     let rows: Vec<(f64, f64, u64)> = text
         .lines()
         .rev()

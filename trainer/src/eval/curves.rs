@@ -26,6 +26,9 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow::anyhow!("drawing the training curves: {e}")
 }
 
+/// The largest magnitude of a value drawn: far beyond any loss, count or second a run logs.
+const MAX_PLOTTED: f64 = 1e15;
+
 /// The PNG of the curves in `metrics` (the text of `metrics.jsonl`); None when no line
 /// holds a series worth drawing.
 pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<u8>>> {
@@ -43,7 +46,10 @@ pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<
             ) else {
                 continue;
             };
-            if y.is_finite() && (!log || y > 0.0) {
+            // a hand-edited or damaged log may hold anything: values this far out would
+            // make the axes' ranges overflow, and plotters' tick loop never ends on those
+            let sane = |x: f64| x.is_finite() && x.abs() <= MAX_PLOTTED;
+            if sane(y) && sane(u) && sane(s) && (!log || y > 0.0) {
                 a.push((u, y));
                 b.push((s, y));
             }
@@ -112,7 +118,11 @@ pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<
 /// Writes `DIR/curves.png` from `DIR/metrics.jsonl` (atomically; nothing when there is
 /// nothing to draw).
 pub fn write_curves(dir: &std::path::Path, title: &str) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(dir.join("metrics.jsonl"))?;
+    let text = rlsysid_core::files::read_text(
+        &dir.join("metrics.jsonl"),
+        "metrics log",
+        crate::learn::run::MAX_METRICS_BYTES,
+    )?;
     if let Some(png) = training_curves(&text, title)? {
         let path = dir.join("curves.png");
         crate::atomic::write_atomic(&path, &png).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;

@@ -36,7 +36,7 @@ pub mod plot;
 pub mod predictor;
 pub mod report;
 
-use anyhow::bail;
+use anyhow::{bail, Context};
 use rlsysid_core::{
     trivial_rollout, Episode, EpisodeSet, ForwardModel, ModelMeta, Rollout, SimilarityConfig, TrivialPredictor,
 };
@@ -408,7 +408,21 @@ pub fn evaluate(
             let mut per = Vec::with_capacity(set.episodes.len());
             let mut band = m.predictor.band_source().map(BandAcc::new);
             for e in &set.episodes {
-                let p = m.predictor.rollout(e, h, &opts.similarity)?;
+                // a model that diverges to NaN or infinity is an error naming the model,
+                // episode and row, never a table of NaN (or nulls in eval.json)
+                let named = || format!("model {} ({})", m.label, m.source);
+                let p = m.predictor.rollout(e, h, &opts.similarity).with_context(named)?;
+                p.rollout.check_finite(&e.name).with_context(named)?;
+                if let Some(b) = &p.band {
+                    if let Some(i) = b.sigma.iter().position(|x| !x.is_finite()) {
+                        bail!(
+                            "{}: its band on episode `{}` at h = {h} is NaN or infinite at row {}",
+                            named(),
+                            e.name,
+                            i / e.nq.max(1)
+                        );
+                    }
+                }
                 per.push(episode_result(e, &p.rollout));
                 if let (Some(acc), Some(b)) = (band.as_mut(), &p.band) {
                     acc.add(m.predictor.meta(), e, &p.rollout, b)?;
@@ -436,6 +450,8 @@ pub fn evaluate(
                     let mut per = Vec::with_capacity(set.episodes.len());
                     for e in &set.episodes {
                         let r = trivial_rollout(p, g.meta, e, h, &opts.similarity)?;
+                        r.check_finite(&e.name)
+                            .with_context(|| format!("the trivial predictor {label}"))?;
                         per.push(episode_result(e, &r));
                     }
                     let mut entry = summarise(&label, TRIVIAL, h, &set.qpos_names, per);
@@ -558,7 +574,17 @@ pub fn trajectories(
     h: usize,
     sim: &SimilarityConfig,
 ) -> anyhow::Result<Vec<PredictedRollout>> {
-    models.iter().map(|m| m.predictor.rollout(ep, h, sim)).collect()
+    models
+        .iter()
+        .map(|m| {
+            // the plots' horizons need not be among the evaluated ones: checked here too,
+            // since a plot of NaN or 10³⁸ never finishes drawing its axes
+            let named = || format!("model {} ({})", m.label, m.source);
+            let p = m.predictor.rollout(ep, h, sim).with_context(named)?;
+            p.rollout.check_finite(&ep.name).with_context(named)?;
+            Ok(p)
+        })
+        .collect()
 }
 
 /// Horizons of the two trajectory plots (paper figures "rollouts of 50 and 500 steps").
@@ -598,14 +624,72 @@ pub fn render(
     Ok(files)
 }
 
-/// Writes rendered files into `dir` (created if needed), each atomically (temporary file
-/// + rename).
-pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
-    use anyhow::Context;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    for (name, bytes) in files {
-        let path = dir.join(name);
-        crate::atomic::write_atomic(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+/// Whether `name` is one of the files [`render`] makes (the names `write_files` clears).
+fn is_output(name: &str) -> bool {
+    const FIXED: [&str; 6] = [
+        "eval.json",
+        "eval.csv",
+        "eval.md",
+        "error_vs_h.png",
+        "calibration.csv",
+        "reliability.png",
+    ];
+    FIXED.contains(&name)
+        || name
+            .strip_prefix("trajectories_h")
+            .and_then(|n| n.strip_suffix(".png"))
+            .is_some_and(|h| !h.is_empty() && h.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Refuses an output folder `dir` that cannot take the outputs: not a folder, or held by
+/// another process. Cheap, without creating anything: checked before the rollouts.
+pub fn check_out_dir(dir: &std::path::Path) -> anyhow::Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("--out {} exists and is not a folder", dir.display());
     }
-    Ok(())
+    crate::learn::run_dir::check_unheld(dir)
+}
+
+/// Writes rendered files into `dir` (created if needed), each atomically (temporary file
+/// + rename), holding the folder's lock (as a training run does), and removes the earlier
+/// outputs of an evaluation into the same folder that this one does not write (a
+/// `calibration.csv` of a run with bands beside the `eval.json` of one without). Two
+/// evaluations into one folder are thus one after the other, never mixed. On a failure
+/// (a full disk) no evaluation's outputs are left (the earlier ones are partly replaced
+/// by then), and where this call created the folder, not the folder either.
+pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
+    check_out_dir(dir)?;
+    let created = !dir.exists();
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let write = || -> anyhow::Result<()> {
+        let _lock = crate::learn::run_dir::lock_folder(dir)?;
+        for (name, bytes) in files {
+            let path = dir.join(name);
+            crate::atomic::write_atomic(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+        }
+        for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
+            let entry = entry?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if is_output(&name) && !files.iter().any(|(n, _)| *n == name) && entry.file_type()?.is_file() {
+                std::fs::remove_file(entry.path())
+                    .with_context(|| format!("removing the earlier {}", entry.path().display()))?;
+            }
+        }
+        Ok(())
+    };
+    let result = write();
+    if result.is_err() {
+        // the earlier evaluation's files are partly replaced by now: a mixed set is worse
+        // than none
+        for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            if is_output(&entry.file_name().to_string_lossy()) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+        if created {
+            let _ = std::fs::remove_file(dir.join(crate::learn::run_dir::LOCK_FILE));
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+    result
 }

@@ -98,6 +98,12 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
             .chain(r.trivial.iter().map(|e| e.rmse.mean))
             .fold(0.0f64, f64::max)
             .max(1e-6);
+        // plotters' axis loop never ends on a range of NaN or infinity (it spun for ever on
+        // a qpos of 3e38); the rollouts are checked before, this is the plot's own guard
+        anyhow::ensure!(
+            top.is_finite(),
+            "drawing error_vs_h.png: an RMSE is not finite (the rollouts were checked; this is a bug)"
+        );
         let bottom = means().fold(f64::INFINITY, f64::min).min(top);
         // a model that diverges would flatten every other curve on a linear axis: past a
         // 20-fold spread of the means the y axis is logarithmic (log10 plotted, labels in

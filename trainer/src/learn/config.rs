@@ -198,6 +198,23 @@ impl TrainConfig {
         self.sl.rounds = if quick { 40 } else { 300 };
     }
 
+    /// Iterations of a whole run: episodes for SAC, rounds for the supervised learners.
+    pub fn iterations(&self) -> usize {
+        match self.algo {
+            Algo::Sac => self.episodes,
+            Algo::Sl | Algo::Rollout => self.sl.rounds,
+        }
+    }
+
+    /// Makes the checkpoint interval at most a tenth of the run (at least 1), so that a run
+    /// killed at any moment loses at most 10 % of its work: the presets' fixed 50 left the
+    /// quick `rollout` run (40 rounds) and the quick `sl` run (60) without any checkpoint
+    /// before their end. For an interval the user did not choose; runs with the presets'
+    /// lengths keep theirs where it is already within the bound (quick SAC: 50 of 600).
+    pub fn bound_checkpoint_interval(&mut self) {
+        self.checkpoint_every = self.checkpoint_every.min((self.iterations() / 10).max(1));
+    }
+
     /// The configuration a preset names.
     pub fn preset(p: Preset) -> Self {
         match p {

@@ -42,6 +42,10 @@ const HEDGE_STRIDE: usize = 25;
 /// replay buffer is ≈ 1 GB; anything much larger is not a checkpoint of this program.
 const MAX_CHECKPOINT_BYTES: u64 = 16 << 30;
 
+/// The largest `metrics.jsonl` a resume reads: a line per iteration of ≈ 300 bytes, so a
+/// paper-size SAC run (12 000 episodes) writes ≈ 4 MB.
+pub const MAX_METRICS_BYTES: u64 = 256 << 20;
+
 /// What one iteration of a learner did, for the loop.
 pub struct StepOutcome<L> {
     /// The learner's own fields of the iteration's `metrics.jsonl` line.
@@ -280,9 +284,14 @@ impl<L: Learner> Run<L> {
             iteration: 0,
         })?;
         let dir = RunDir::create(dir)?;
-        dir.write(CONFIG_FILE, serde_json::to_string_pretty(&cfg)?.as_bytes())?;
-        // a fresh run starts a fresh log
-        dir.write(METRICS_FILE, b"")?;
+        let first = dir
+            .write(CONFIG_FILE, serde_json::to_string_pretty(&cfg)?.as_bytes())
+            // a fresh run starts a fresh log
+            .and_then(|_| dir.write(METRICS_FILE, b""));
+        if let Err(e) = first {
+            dir.abandon();
+            return Err(e);
+        }
         Ok(Run {
             cfg,
             meta,
@@ -321,7 +330,14 @@ impl<L: Learner> Run<L> {
             .load(&ctx, &p, m.learner)
             .with_context(|| format!("restoring {}", path.display()))?;
         let mp = dir.file(METRICS_FILE);
-        if let Ok(text) = std::fs::read_to_string(&mp) {
+        // a missing log is a run killed before its first line; anything else is read only
+        // as a bounded regular file (a symlink to /dev/zero once grew without end, a FIFO
+        // blocked)
+        let text = match std::fs::symlink_metadata(&mp) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            _ => Some(rlsysid_core::files::read_text(&mp, "metrics log", MAX_METRICS_BYTES)?),
+        };
+        if let Some(text) = text {
             let kept: String = text
                 .lines()
                 .filter(|line| {
@@ -443,7 +459,8 @@ impl<L: Learner> Run<L> {
                 }
                 self.last_eval = Some(e);
             }
-            writeln!(metrics, "{}", Value::Object(line))?;
+            writeln!(metrics, "{}", Value::Object(line))
+                .with_context(|| format!("writing {}", self.dir.file(METRICS_FILE).display()))?;
             if let Some(pb) = &pb {
                 pb.set_position(i as u64);
                 let rmse = self
@@ -459,7 +476,9 @@ impl<L: Learner> Run<L> {
             let interrupted = opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
             let stop = opts.stop_after.is_some_and(|n| i >= n) || interrupted;
             if i.is_multiple_of(self.cfg.checkpoint_every.max(1)) || i == total || stop {
-                metrics.flush()?;
+                metrics
+                    .flush()
+                    .with_context(|| format!("writing {}", self.dir.file(METRICS_FILE).display()))?;
                 self.save_checkpoint()?;
             }
             if stop && i < total {

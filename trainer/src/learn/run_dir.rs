@@ -29,6 +29,8 @@ pub struct RunDir {
     path: PathBuf,
     /// Holds the lock until dropped (the process's end at the latest).
     _lock: File,
+    /// Whether this process created the folder (for [`abandon`](Self::abandon)).
+    created: bool,
 }
 
 impl RunDir {
@@ -36,8 +38,22 @@ impl RunDir {
     /// holds a run already (continue that with `--resume`). Creates the folder if needed.
     pub fn create(path: &Path) -> anyhow::Result<Self> {
         Self::check_free(path)?;
+        let created = !path.exists();
         std::fs::create_dir_all(path).with_context(|| format!("creating {}", path.display()))?;
-        let lock = lock(path)?;
+        let had_lock = path.join(LOCK_FILE).exists();
+        let lock = match lock(path) {
+            Ok(l) => l,
+            Err(e) => {
+                // a full disk fails the PID's write: no empty lock or folder is left
+                if !had_lock {
+                    let _ = std::fs::remove_file(path.join(LOCK_FILE));
+                }
+                if created {
+                    let _ = std::fs::remove_dir(path);
+                }
+                return Err(e);
+            }
+        };
         // the check again, under the lock: another process may have started in between
         if path.join(CHECKPOINT_FILE).exists() {
             bail!("{} already holds a run; continue it with --resume {0}", path.display());
@@ -45,7 +61,21 @@ impl RunDir {
         Ok(RunDir {
             path: path.to_path_buf(),
             _lock: lock,
+            created,
         })
+    }
+
+    /// Gives up a new run whose first files could not be written (a full disk): removes
+    /// them, the lock, and the folder where [`create`](Self::create) made it.
+    pub fn abandon(self) {
+        for name in [CONFIG_FILE, METRICS_FILE] {
+            let _ = std::fs::remove_file(self.file(name));
+        }
+        let _ = crate::atomic::remove_stale_temporaries(&self.path);
+        let _ = std::fs::remove_file(self.file(LOCK_FILE));
+        if self.created {
+            let _ = std::fs::remove_dir(&self.path);
+        }
     }
 
     /// Refuses `path` for a new run, without creating anything, when another process holds
@@ -70,9 +100,14 @@ impl RunDir {
             bail!("{} has no {CHECKPOINT_FILE} (is this a run folder?)", path.display());
         }
         let lock = lock(path)?;
+        // a writer killed mid-write (kill -9 during a checkpoint) left its temporary file;
+        // under the lock no other writer can be using one
+        crate::atomic::remove_stale_temporaries(path)
+            .with_context(|| format!("removing stale temporary files in {}", path.display()))?;
         Ok(RunDir {
             path: path.to_path_buf(),
             _lock: lock,
+            created: false,
         })
     }
 
@@ -91,6 +126,22 @@ impl RunDir {
         let path = self.file(name);
         crate::atomic::write_atomic(&path, bytes).with_context(|| format!("writing {}", path.display()))
     }
+}
+
+/// Refuses `dir` when another process holds its lock, without creating anything: the
+/// cheap check an output folder gets before the work that fills it (`eval --out`).
+pub fn check_unheld(dir: &Path) -> anyhow::Result<()> {
+    if let Some(pid) = holder(dir) {
+        bail!("{} is in use by another rlsysid process (PID {pid})", dir.display());
+    }
+    Ok(())
+}
+
+/// Holds `dir`'s lock (created if missing) until the returned file is dropped; refused at
+/// once when another process holds it. What a run holds for its life, `eval --out` while
+/// it replaces its outputs.
+pub fn lock_folder(dir: &Path) -> anyhow::Result<File> {
+    lock(dir)
 }
 
 /// The PID written in `DIR/lock` while another process holds it, without creating
@@ -130,9 +181,12 @@ fn lock(dir: &Path) -> anyhow::Result<File> {
         }
         Err(TryLockError::Error(e)) => return Err(e).with_context(|| format!("locking {}", path.display())),
     }
-    f.set_len(0)?;
-    f.seek(SeekFrom::Start(0))?;
-    writeln!(f, "{}", std::process::id())?;
-    f.flush()?;
+    (|| {
+        f.set_len(0)?;
+        f.seek(SeekFrom::Start(0))?;
+        writeln!(f, "{}", std::process::id())?;
+        f.flush()
+    })()
+    .with_context(|| format!("writing {}", path.display()))?;
     Ok(f)
 }

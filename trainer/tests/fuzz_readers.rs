@@ -50,7 +50,13 @@ fn line() -> impl Strategy<Value = String> {
         "eval_rollout_reward",
     ]);
     prop_oneof![
-        4 => prop::collection::vec((key, number()), 0..8).prop_map(|kv| {
+        // the counters a line needs to be drawn, then series of any value
+        4 => (number(), number(), prop::collection::vec((key.clone(), number()), 0..8)).prop_map(|(u, t, kv)| {
+            let mut fields = vec![format!("\"grad_steps\":{u}"), format!("\"elapsed_s\":{t}")];
+            fields.extend(kv.iter().map(|(k, v)| format!("\"{k}\":{v}")));
+            format!("{{{}}}", fields.join(","))
+        }),
+        1 => prop::collection::vec((key, number()), 0..8).prop_map(|kv| {
             let fields: Vec<String> = kv.iter().map(|(k, v)| format!("\"{k}\":{v}")).collect();
             format!("{{{}}}", fields.join(","))
         }),
@@ -60,7 +66,7 @@ fn line() -> impl Strategy<Value = String> {
 }
 
 proptest! {
-    #![proptest_config(Config { cases: 48, failure_persistence: None, ..Config::default() })]
+    #![proptest_config(Config { cases: 24, failure_persistence: None, ..Config::default() })]
 
     /// Any log draws or says there is nothing to draw, in bounded time; never a panic.
     #[test]

@@ -765,3 +765,41 @@ fn a_damaged_superblock_is_not_called_truncated() {
     assert!(!d.stderr.contains("download"), "{}", d.stderr);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_file_of_too_many_rows_is_refused_before_it_is_read() {
+    let _g = serial();
+    let dir = temp_dir("rows");
+    let f = dir.join("hopper-long.hdf5");
+    {
+        // 10⁷ rows of fill values, stored in chunks never written: a file of a few KB that
+        // took 2 GB of memory to read
+        let h = support::create(&f);
+        h.create_group("infos").unwrap();
+        let n = 10_000_000;
+        for (key, cols) in [
+            ("observations", 11),
+            ("actions", 3),
+            ("infos/qpos", 6),
+            ("infos/qvel", 6),
+        ] {
+            h.new_dataset::<f32>()
+                .chunk((65_536, cols))
+                .deflate(4)
+                .shape((n, cols))
+                .create(key)
+                .unwrap();
+        }
+        for key in ["terminals", "timeouts"] {
+            h.new_dataset::<bool>()
+                .chunk(65_536)
+                .deflate(4)
+                .shape(n)
+                .create(key)
+                .unwrap();
+        }
+    }
+    let d = run(&["info", &s(&f)]);
+    refused(&d, "10000000 rows, more than the 8388608 one file may have");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -65,7 +65,9 @@ pub struct Args {
     /// The env, for files that do not say which.
     #[arg(long, value_parser = parse_env)]
     pub env: Option<EnvKind>,
-    /// Output directory.
+    /// Output directory. Its lock (`DIR/lock`, as a training run's) is held while the
+    /// outputs are written: an evaluation into a folder another process writes is refused.
+    /// Earlier evaluation outputs there that this one does not write are removed.
     #[arg(long)]
     pub out: PathBuf,
     /// No progress bar.

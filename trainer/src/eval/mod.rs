@@ -650,9 +650,9 @@ pub fn check_out_dir(dir: &std::path::Path) -> anyhow::Result<()> {
     crate::learn::run_dir::check_unheld(dir)
 }
 
-/// Writes rendered files into `dir` (created if needed), each atomically (temporary file
-/// + rename), holding the folder's lock (as a training run does), and removes the earlier
-/// outputs of an evaluation into the same folder that this one does not write (a
+/// Writes rendered files into `dir` (created if needed), each atomically (a temporary
+/// file, then a rename), holding the folder's lock (as a training run does), and removes
+/// the earlier outputs of an evaluation into the same folder that this one does not write (a
 /// `calibration.csv` of a run with bands beside the `eval.json` of one without). Two
 /// evaluations into one folder are thus one after the other, never mixed. On a failure
 /// (a full disk) no evaluation's outputs are left (the earlier ones are partly replaced

@@ -264,7 +264,16 @@ fn sac_trains_a_state_delta_model() {
     let out = fresh("sac-state-delta").join("run");
     let o = bin()
         .args(["train", "--algo", "sac", "--dynamics", "state-delta", "--window", "1"])
-        .args(["--hidden", "8", "--critic-hidden", "8", "--n-quantiles", "4", "--batch-size", "16"])
+        .args([
+            "--hidden",
+            "8",
+            "--critic-hidden",
+            "8",
+            "--n-quantiles",
+            "4",
+            "--batch-size",
+            "16",
+        ])
         .args(["--episodes", "2", "--updates-per-episode", "2", "--eval-every", "1"])
         .args(["--eval-episodes", "1", "--threads", "1", "--no-progress"])
         .arg("--data")

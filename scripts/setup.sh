@@ -5,6 +5,7 @@
 #   bash scripts/setup.sh native    # HDF5 (Debian libhdf5-dev), pkg-config, Python safetensors+numpy
 #   bash scripts/setup.sh wasm      # + rustup wasm32 target, wasm-bindgen-cli (Cargo.lock's version), wasm-pack
 #   bash scripts/setup.sh browser   # + trunk, Debian chromium, the browser test's npm packages
+#   bash scripts/setup.sh python    # + the Python package's venv .venv-py: maturin, pytest, numpy, gymnasium, h5py
 #   bash scripts/setup.sh all       # everything (what the test command uses)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -66,11 +67,29 @@ browser() {
   fi
 }
 
+python() {
+  # the Python package's build and tests (scripts/python-test.sh) in a venv of their own
+  if [ ! -x .venv-py/bin/python ]; then
+    command -v python3 >/dev/null || apt_install python3 python3-venv
+    say "creating the venv .venv-py"
+    python3 -m venv .venv-py || { apt_install python3-venv; python3 -m venv .venv-py; }
+  fi
+  local missing=()
+  for m in maturin pytest numpy gymnasium h5py; do
+    .venv-py/bin/python -c "import $m" 2>/dev/null || missing+=("$m")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    say "installing Python packages into .venv-py: ${missing[*]} (pip)"
+    .venv-py/bin/python -m pip install -q "${missing[@]}"
+  fi
+}
+
 case "$what" in
   native) native ;;
   wasm) native; wasm ;;
   browser) wasm; browser ;;
-  all) native; wasm; browser ;;
-  *) echo "usage: $0 native|wasm|browser|all" >&2; exit 2 ;;
+  python) native; python ;;
+  all) native; wasm; browser; python ;;
+  *) echo "usage: $0 native|wasm|browser|python|all" >&2; exit 2 ;;
 esac
 say "ready ($what)"

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every test of the project: native (all crates), the core crate in wasm under Node, the
+# Every test of the project: native (all crates), the Python package (wheel + pytest), the core crate in wasm under Node, the
 # npm package (pkg/, both of its wasm modules) from Node, and the playground in a real
 # headless Chromium. Installs what is missing first (scripts/setup.sh), so it runs on a
 # fresh clone.
@@ -21,6 +21,9 @@ cargo test --workspace --quiet
 # the browser test's ensemble maker, built just now with the workspace's features
 bin="${CARGO_TARGET_DIR:-$PWD/target}/debug/examples/test_ensemble"
 if [ -x "$bin" ]; then export RLSYSID_TEST_ENSEMBLE_BIN="$bin"; fi
+
+step "Python package: the wheel (maturin), pytest (scripts/python-test.sh)"
+bash scripts/python-test.sh
 
 step "core crate in wasm32 under Node (wasm-pack test --node shared)"
 wasm-pack test --node shared

@@ -1,0 +1,18 @@
+from os import PathLike
+from typing import Union
+
+from ._rlsysid import EnsembleModel as Ensemble
+from ._rlsysid import (
+    EnsembleResult as EnsembleResult,
+    Episodes as Episodes,
+    FileError as FileError,
+    FormatError as FormatError,
+    Model as Model,
+    ModelStepper as ModelStepper,
+    Rollout as Rollout,
+    Task as Task,
+    __version__ as __version__,
+)
+
+def load(path: Union[str, PathLike]) -> Union[Model, Ensemble, Episodes]:
+    """Reads a model, ensemble or episode file; FileError (OSError) or FormatError (ValueError) on failure."""

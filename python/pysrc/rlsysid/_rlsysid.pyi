@@ -1,0 +1,170 @@
+"""Typed stubs of the compiled module (python/src/lib.rs)."""
+
+from os import PathLike
+from typing import List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+ArrayLike = npt.ArrayLike
+F32 = npt.NDArray[np.float32]
+F64 = npt.NDArray[np.float64]
+Bools = npt.NDArray[np.bool_]
+
+__version__: str
+
+class FileError(OSError):
+    """A path that cannot be read as a model, ensemble or episode file."""
+
+class FormatError(ValueError):
+    """A file, array or argument the core refuses (one-line reason)."""
+
+class Rollout:
+    """A finished rollout of one episode and its metrics (as `rlsysid eval` reports them)."""
+
+    @property
+    def qpos(self) -> F32:
+        """Predicted positions (T, nq); row 0 the truth."""
+    @property
+    def qvel(self) -> F32:
+        """Predicted velocities (T, nv)."""
+    @property
+    def horizon(self) -> int: ...
+    @property
+    def resets(self) -> List[int]:
+        """Rows where the prediction restarts from the truth: 0, h, 2h, ..."""
+    @property
+    def rmse(self) -> float:
+        """RMSE over the scaled targets, rows 1..T."""
+    @property
+    def rmse_per_var(self) -> F64: ...
+    @property
+    def rollout_rewards(self) -> F64:
+        """Per segment, 1 - Z_E."""
+    @property
+    def mean_rollout_reward(self) -> float: ...
+    @property
+    def mean_sparse_similarity(self) -> float: ...
+    def to_json(self) -> str: ...
+
+class EnsembleResult:
+    """An ensemble's rollout of one episode."""
+
+    @property
+    def mean(self) -> Rollout:
+        """The members' mean, scored as one rollout."""
+    @property
+    def spread(self) -> F32:
+        """Band half-width (T, nq): population std of the members x spread_scale."""
+    @property
+    def spread_scale(self) -> float: ...
+    @property
+    def members(self) -> List[Rollout]: ...
+
+class Episodes:
+    """Recorded episodes (an episode file, as `rlsysid export` writes)."""
+
+    @staticmethod
+    def from_bytes(bytes: bytes) -> Episodes: ...
+    @staticmethod
+    def from_arrays(env: str, episodes: Sequence[Tuple[ArrayLike, ArrayLike, ArrayLike]]) -> Episodes:
+        """Episodes of `env` from (qpos (T, nq), qvel (T, nv), actions (T, na)) arrays."""
+    @property
+    def env(self) -> str: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def lengths(self) -> List[int]: ...
+    @property
+    def names(self) -> List[str]: ...
+    def episode(self, index: int) -> Tuple[F32, F32, F32]:
+        """(qpos (T, nq), qvel (T, nv), actions (T, na))."""
+    def __len__(self) -> int: ...
+
+class Model:
+    """A forward model (a model file)."""
+
+    @staticmethod
+    def from_bytes(bytes: bytes) -> Model: ...
+    @property
+    def env(self) -> str:
+        """"Hopper", "Walker2d" or "HalfCheetah"."""
+    @property
+    def algorithm(self) -> str: ...
+    @property
+    def window(self) -> int:
+        """Rows of the input window; 1 is a Markov model, which `step` needs."""
+    @property
+    def dt(self) -> float: ...
+    @property
+    def nq(self) -> int: ...
+    @property
+    def nv(self) -> int: ...
+    @property
+    def na(self) -> int: ...
+    @property
+    def qpos_names(self) -> List[str]: ...
+    @property
+    def qvel_names(self) -> List[str]: ...
+    @property
+    def action_names(self) -> List[str]: ...
+    @property
+    def has_hedge(self) -> bool:
+        """Whether rollouts report hedged positions (the state itself is never hedged)."""
+    def metadata_json(self) -> str: ...
+    def rollout(self, qpos0: ArrayLike, qvel0: ArrayLike, actions: ArrayLike) -> Tuple[F32, F32]:
+        """Open-loop rollout(s): qpos0 (nq,) | (N, nq), qvel0 (nv,) | (N, nv), actions
+        (H, na) | (N, H, na) -> (qpos, qvel) of H + 1 rows (row 0 the start; positions
+        hedged where the model has a hedge, as the engine reports them)."""
+    def step(self, qpos: ArrayLike, qvel: ArrayLike, action: ArrayLike) -> Tuple[F32, F32]:
+        """One step of a window-1 model from (nq,) | (N, nq) states: the next (qpos, qvel)."""
+    def rollout_episode(self, episodes: Episodes, index: int, h: int) -> Rollout:
+        """The core's rollout engine over one episode, reset to the truth every h rows."""
+
+class EnsembleModel:
+    """A PETS-style ensemble (an ensemble file); exported as `rlsysid.Ensemble`."""
+
+    @staticmethod
+    def from_bytes(bytes: bytes) -> EnsembleModel: ...
+    @property
+    def members(self) -> List[Model]: ...
+    @property
+    def spread_scale(self) -> float: ...
+    @property
+    def env(self) -> str: ...
+    @property
+    def dt(self) -> float: ...
+    def __len__(self) -> int: ...
+    def rollout_episode(self, episodes: Episodes, index: int, h: int) -> EnsembleResult: ...
+
+class Task:
+    """The Gymnasium v5 reward, termination and observation of a system."""
+
+    def __init__(self, env: str) -> None: ...
+    @property
+    def env(self) -> str: ...
+    @property
+    def gym_id(self) -> str: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def terminate_when_unhealthy(self) -> bool: ...
+    def score(
+        self, qpos_before: ArrayLike, qpos_after: ArrayLike, qvel_after: ArrayLike, actions: ArrayLike
+    ) -> Tuple[F64, Bools, F64]:
+        """(rewards (N,), terminated (N,), observations (N, obs_dim)) of N transitions."""
+
+class ModelStepper:
+    """N states of a system stepped by a window-1 model, scored by the v5 task."""
+
+    def __init__(self, model: Model, n: int) -> None: ...
+    @property
+    def n(self) -> int: ...
+    def set_state(self, qpos: ArrayLike, qvel: ArrayLike, i: Optional[int] = None) -> F64: ...
+    def state(self) -> Tuple[F32, F32]: ...
+    def step(self, actions: ArrayLike) -> Tuple[F64, F64, Bools]:
+        """(observations (N, obs_dim), rewards (N,), terminated (N,))."""
+
+def load(path: Union[str, PathLike]) -> Tuple[str, Union[Model, EnsembleModel, Episodes]]: ...

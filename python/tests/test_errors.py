@@ -1,7 +1,5 @@
 """Bad files and arguments raise Python exceptions with the CLI's one-line reasons."""
 
-import os
-
 import numpy as np
 import pytest
 
@@ -12,8 +10,10 @@ MODEL = MODELS / "hopper-mixed-rollout.safetensors"
 EPISODES = MODELS / "hopper-test-episodes.safetensors"
 
 
-def _cli_error(cli, path) -> str:
-    r = run_cli(cli, "eval", "--model", str(path), "--data", str(EPISODES), "--horizons", "50", "--out", os.devnull + "-none")
+def _cli_error(cli, path, tmp_path) -> str:
+    """What `rlsysid eval` says of the model file `path`."""
+    out = tmp_path / "eval-out"
+    r = run_cli(cli, "eval", "--model", str(path), "--data", str(EPISODES), "--horizons", "50", "--out", str(out))
     assert r.returncode != 0
     return r.stderr
 
@@ -23,7 +23,7 @@ def test_missing_file_and_directory_are_file_errors(tmp_path, cli):
     with pytest.raises(rlsysid.FileError, match="nope.safetensors cannot be read") as e:
         rlsysid.load(missing)
     assert isinstance(e.value, OSError)
-    assert str(e.value) in _cli_error(cli, missing)
+    assert str(e.value) in _cli_error(cli, missing, tmp_path)
     with pytest.raises(OSError, match="is a directory, not a regular file"):
         rlsysid.load(tmp_path)
 
@@ -45,7 +45,7 @@ def test_garbage_is_a_format_error_with_the_cli_message(tmp_path, cli, content, 
     msg = str(e.value)
     assert "\n" not in msg
     # the CLI names the same reason (after its own prefix)
-    assert msg.split(": ", 1)[1] in _cli_error(cli, p)
+    assert msg.split(": ", 1)[1] in _cli_error(cli, p, tmp_path)
 
 
 def test_truncated_and_corrupted_models(tmp_path):

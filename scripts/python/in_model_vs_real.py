@@ -17,7 +17,9 @@ What it does, with one torch thread:
    episodes of data/hopper-mixed-train-v2.hdf5), then evaluated for --episodes episodes
    in the real Hopper-v5;
 3. the same PPO for the same steps in the real Hopper-v5, evaluated the same way;
-4. where the model misleads the in-model policy: for the real evaluation episodes, the
+4. the dataset's behaviour policies (random, medium, expert; data/policies, run in numpy)
+   in both envs from the same start states: how well the model predicts their returns;
+5. where the model misleads the in-model policy: for the real evaluation episodes, the
    return the model predicts for the same policy from the same start state (closed loop
    in `LearnedEnv`), and along the real trajectories the model's one-step errors of the
    reward, of rootz / rooty (the health test's variables) and of its termination.
@@ -189,6 +191,31 @@ def evaluate(label, act, episodes, seed0):
     }
 
 
+def behaviour(episodes):
+    """The dataset's behaviour policies (data/policies, numpy) in the real env and, from the
+    same start states, in the learned env: how well the model predicts their returns."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "scripts/datagen"))
+    from policy_np import load_policy
+
+    out = {}
+    for level in ("random", "medium", "expert"):
+        pol = load_policy(str(ROOT / f"data/policies/hopper-{level}.safetensors"))
+        rng = np.random.default_rng(7)
+
+        def act(obs, pol=pol, rng=rng):
+            a, _ = pol.act(obs, rng=rng, deterministic=False)
+            return np.asarray(a, dtype=np.float32)
+
+        ev = evaluate(f"behaviour-{level}", act, episodes, seed0=2000)
+        out[level] = {k: v for k, v in ev.items() if k != "episodes"} | {
+            "model_len_mean": float(np.mean([r["model_len_same_start"] for r in ev["episodes"]])),
+            "one_step_reward_mae": float(np.mean([r["one_step_reward_mae"] for r in ev["episodes"]])),
+        }
+    return out
+
+
 def train(env_kind, steps, seed):
     import gymnasium as gym
 
@@ -209,19 +236,23 @@ def main():
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=ROOT / "runs/in-model-vs-real")
-    ap.add_argument("--only", choices=["bench", "learned", "real", "all"], default="all")
+    ap.add_argument("--only", choices=["bench", "behaviour", "learned", "real", "all"], default="all")
     args = ap.parse_args()
     import torch
 
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "result.json"
+    # parts run separately (--only) share one result file
     result = json.loads(path.read_text()) if path.exists() else {}
     result.update({"steps": args.steps, "seed": args.seed, "algo": "PPO (SB3 defaults, VecNormalize)",
                    "model": str(MODEL.relative_to(ROOT)), "starts": str(DATA.relative_to(ROOT))})
     if args.only in ("bench", "all"):
         result["steps_per_s"] = bench()
         print("steps/s:", json.dumps(result["steps_per_s"], indent=1), flush=True)
+    if args.only in ("behaviour", "all"):
+        result["behaviour_policies"] = behaviour(args.episodes)
+        path.write_text(json.dumps(result, indent=1))
     for kind in ("learned", "real"):
         if args.only not in (kind, "all"):
             continue

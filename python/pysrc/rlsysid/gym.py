@@ -25,10 +25,16 @@ import numpy as np
 try:
     import gymnasium as gym
     from gymnasium import spaces
-    from gymnasium.vector import AutoresetMode, VectorEnv
+    from gymnasium.vector import VectorEnv
     from gymnasium.vector.utils import batch_space
 except ImportError as e:  # pragma: no cover - the message is the point
     raise ImportError("rlsysid.gym needs gymnasium: pip install gymnasium (or rlsysid[gym])") from e
+try:  # gymnasium >= 1.1 names the autoreset modes; 1.0 has none
+    from gymnasium.vector import AutoresetMode
+
+    _SAME_STEP: Any = AutoresetMode.SAME_STEP
+except ImportError:  # pragma: no cover - depends on the installed gymnasium
+    _SAME_STEP = "SameStep"
 
 from . import Episodes, FormatError, Model, ModelStepper, Task, load
 
@@ -198,7 +204,7 @@ class LearnedVecEnv(VectorEnv):
     of the finished episode is in ``info["final_obs"]`` (mask ``info["_final_obs"]``).
     """
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata = {"render_modes": [], "autoreset_mode": _SAME_STEP}
 
     def __init__(
         self,

@@ -212,6 +212,13 @@ def behaviour(episodes):
         out[level] = {k: v for k, v in ev.items() if k != "episodes"} | {
             "model_len_mean": float(np.mean([r["model_len_same_start"] for r in ev["episodes"]])),
             "one_step_reward_mae": float(np.mean([r["one_step_reward_mae"] for r in ev["episodes"]])),
+            "one_step_rootz_mae": float(np.mean([r["one_step_rootz_mae"] for r in ev["episodes"]])),
+            "one_step_rooty_mae": float(np.mean([r["one_step_rooty_mae"] for r in ev["episodes"]])),
+            # of the real falls, how many the model's one-step prediction from the state
+            # before the fall also calls a fall; and its falls where the real state is healthy
+            "real_falls": int(sum(r["term_real"] for r in ev["episodes"])),
+            "model_one_step_agrees_on_falls": int(sum(r["term_real"] and r["term_model_one_step_at_real_end"] for r in ev["episodes"])),
+            "model_one_step_false_falls": int(sum(r["term_model_one_step_false_alarms"] for r in ev["episodes"])),
         }
     return out
 

@@ -206,10 +206,11 @@ mod tests {
     #[wasm_bindgen_test(unsupported = test)]
     fn walker_and_cheetah_by_hand() {
         let w = GymTask::v5(EnvKind::Walker2d);
-        let q = [1.0f32, 1.2, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let v = [0.0f32; 9];
+        // f64 states: the bounds are f64 (0.8f32 is 0.800000012, inside the range)
+        let q = [1.0f64, 1.2, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let v = [0.0f64; 9];
         assert!(w.is_healthy(&q, &v));
-        for (j, x) in [(1, 0.8f32), (1, 2.0), (2, 1.0), (2, -1.0)] {
+        for (j, x) in [(1, 0.8), (1, 2.0), (2, 1.0), (2, -1.0)] {
             let mut b = q;
             b[j] = x;
             assert!(!w.is_healthy(&b, &v), "{j} = {x}");

@@ -85,7 +85,8 @@ def test_bad_arguments():
         m.rollout(q, q, np.zeros((10, 2)))
     bad = q.copy()
     bad[2] = np.nan
-    with pytest.raises(rlsysid.FormatError, match="NaN"):
+    with pytest.raises(rlsysid.FormatError, match=r"non-finite value: qpos\[2\]"):
         m.step(bad, q, np.zeros(3, np.float32))
-    with pytest.raises(TypeError):
+    # numpy's own conversion error, as an exception, not a crash
+    with pytest.raises((TypeError, ValueError)):
         m.step("not an array", q, np.zeros(3))

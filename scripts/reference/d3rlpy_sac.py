@@ -806,6 +806,68 @@ def train(args):
     print(f"wrote {path}; d3rlpy predict vs model file: max |Δ| {dev:.1e}; process CPU {cpu:.1f} s, wall {summary['wall_s']:.1f} s")
 
 
+# ----------------------------------------------------------------------------- comparison of two runs
+
+def read_jsonl(path):
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def compare(args):
+    """Markdown tables: rlsysid eval's RMSE and skill per h for every model and trivial
+    predictor, and the training curves of the two runs (means over blocks of episodes)."""
+    with open(args.eval_json) as f:
+        ev = json.load(f)
+    L = []
+    hs = ev["horizons"]
+    rows = {}
+    for e in ev["entries"] + ev.get("trivial", []):
+        rows.setdefault(e["model"], {})[e["horizon"]] = e
+    L += ["| predictor | " + " | ".join(f"h = {h}" for h in hs) + " |", "|---|" + "---|" * len(hs)]
+    for name, byh in rows.items():
+        cells = []
+        for h in hs:
+            e = byh.get(h)
+            if e is None:
+                cells.append("")
+                continue
+            sk = e.get("skill")
+            cells.append(f"{e['rmse']['mean']:.4f}" + (f" ({sk:+.3f})" if sk is not None else ""))
+        L.append(f"| {name} | " + " | ".join(cells) + " |")
+    L.append("")
+    L.append("RMSE: mean over episodes of the episode RMSE of the scaled positions; in brackets the skill "
+             "1 − RMSE/RMSE_hold. 1 − Z_E (mean rollout-end reward):")
+    L.append("")
+    L += ["| predictor | " + " | ".join(f"h = {h}" for h in hs) + " |", "|---|" + "---|" * len(hs)]
+    for name, byh in rows.items():
+        L.append(f"| {name} | " + " | ".join(f"{byh[h]['rollout_reward']['mean']:.2f}" if h in byh else "" for h in hs) + " |")
+    L.append("")
+    runs = [(lab, read_jsonl(p)) for lab, p in zip(args.labels.split(","), args.metrics)]
+    blk = args.block
+    n = min(len(r) for _, r in runs)
+    keys = [("reward_mean", "reward/step"), ("rollout_end_reward", "1 − Z_E at ends"), ("alpha", "α"),
+            ("critic_loss", "critic loss"), ("actor_loss", "actor loss")]
+    L += ["| episodes | " + " | ".join(f"{k[1]} {lab}" for k in keys for lab, _ in runs) + " |",
+          "|---|" + "---|" * (len(keys) * len(runs))]
+    for a in range(0, n, blk):
+        cells = []
+        for k, _ in keys:
+            for _, r in runs:
+                vals = [x[k] for x in r[a:a + blk] if x.get(k) is not None]
+                cells.append(f"{np.mean(vals):.4g}" if vals else "")
+        L.append(f"| {a + 1}–{min(a + blk, n)} | " + " | ".join(cells) + " |")
+    L.append("")
+    L += ["| episode | " + " | ".join(f"eval RMSE h=50 {lab}" for lab, _ in runs) + " |", "|---|" + "---|" * len(runs)]
+    evals = {lab: {x.get("episode", i + 1): x["eval_rmse"] for i, x in enumerate(r) if "eval_rmse" in x} for lab, r in runs}
+    for ep in sorted(set().union(*[set(v) for v in evals.values()])):
+        L.append(f"| {ep} | " + " | ".join(f"{evals[lab][ep]:.4f}" if ep in evals[lab] else "" for lab, _ in runs) + " |")
+    text = "\n".join(L) + "\n"
+    print(text)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(text)
+
+
 # ----------------------------------------------------------------------------- main
 
 def main(argv=None):
@@ -849,6 +911,13 @@ def main(argv=None):
     t.add_argument("--threads", type=int, default=1)
     t.add_argument("--seed", type=int, default=0)
     t.set_defaults(func=train)
+    cp = sub.add_parser("compare", help="tables of an rlsysid eval.json and of two runs' metrics.jsonl")
+    cp.add_argument("--eval-json", required=True)
+    cp.add_argument("--metrics", action="append", required=True, help="metrics.jsonl of each run (repeatable)")
+    cp.add_argument("--labels", required=True, help="comma-separated labels of the --metrics runs")
+    cp.add_argument("--block", type=int, default=50, help="episodes per row of the curves table")
+    cp.add_argument("--out", help="write the tables (Markdown) here")
+    cp.set_defaults(func=compare)
     a = p.parse_args(argv)
     a.func(a)
 

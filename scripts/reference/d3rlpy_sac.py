@@ -567,7 +567,7 @@ def check(args):
                     continue
                 py = res[h]["per_episode"]
                 rs = entry["per_episode"]
-                assert [p["episode"].split("#")[-1] for p in py] == [r["episode"].split("#")[-1] for r in rs] or True
+                assert len(py) == len(rs), f"{len(py)} episodes here, {len(rs)} in eval.json"
                 d_rmse = max(abs(p["rmse"] - r["rmse"]) for p, r in zip(py, rs))
                 d_rew = max(abs(p["mean_rollout_reward"] - r["mean_rollout_reward"]) for p, r in zip(py, rs))
                 rel_rew = max(abs(p["mean_rollout_reward"] - r["mean_rollout_reward"]) / max(1.0, abs(r["mean_rollout_reward"]))

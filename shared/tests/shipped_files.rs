@@ -57,14 +57,17 @@ fn a_constant_variable_is_fitted_to_a_span_the_file_keeps() {
             e.qpos[r * nq + 3] = 0.25;
             e.actions[r * na + 1] = -2.0e8; // min + 1 rounds back to min in f32
         }
-        *e = Episode::new(
+        // set in place: `Episode::new` refuses values beyond ±1e6 since they overflow
+        // rollouts, but the scalers' fallback for |min| ≥ 2^24 is still what fitting does
+        // with such numbers, and a model file may hold them
+        assert!(Episode::new(
             e.name.clone(),
             e.qpos.clone(),
             e.qvel.clone(),
             e.actions.clone(),
-            (nq, e.nv, na),
+            (nq, e.nv, na)
         )
-        .unwrap();
+        .is_err());
     }
     for margin in [0.05, 0.0] {
         let cfg = ModelConfig {

@@ -691,6 +691,14 @@ fn eval_out_is_locked_and_holds_only_its_own_outputs() {
         assert!(!out.join(stale).exists(), "{stale} of the earlier evaluation stayed");
     }
     assert_eq!(std::fs::read_to_string(out.join("notes.txt")).unwrap(), "mine");
+    // a FIFO as the folder's lock: refused, not waited on
+    let fifo_dir = dir.join("fifo-lock");
+    std::fs::create_dir_all(&fifo_dir).unwrap();
+    mkfifo(&fifo_dir.join("lock"));
+    refused(
+        &eval(&model, &eps, &fifo_dir, &[]),
+        "is a FIFO, not a regular file; remove it",
+    );
     // --out that is not a folder: refused before the rollouts
     let file = dir.join("file");
     std::fs::write(&file, "x").unwrap();

@@ -74,8 +74,8 @@ pub(crate) fn open(path: &Path) -> Result<hdf5::File, DataError> {
     })
 }
 
-/// The largest HDF5 file read: 16 GiB, 8 times D4RL's largest MuJoCo file; checked
-/// before the library opens it.
+/// The largest HDF5 file handed to the library: 16 GiB, checked before it opens it (what
+/// is read of it is bounded further by [`MAX_ROWS`]).
 const MAX_HDF5_BYTES: u64 = 16 << 30;
 
 /// The `stored_eof = N` of HDF5's "truncated file" message.
@@ -184,8 +184,9 @@ fn check_storage(path: &Path, ds: &hdf5::Dataset, key: &str, shape: &[usize]) ->
 }
 
 /// The error of reading `key` whole. A compression filter this HDF5 library lacks (LZF,
-/// Blosc, ... are plugins; only deflate, shuffle, Fletcher32 and scale-offset are built
-/// in) fails with a message about the plugin path only, so the filter is named here.
+/// Blosc, ... are plugins; the library has deflate, shuffle, Fletcher32, N-bit,
+/// scale-offset and, where built with it, szip) fails with a message about the plugin path
+/// only, so the filter is named here.
 fn read_error(path: &Path, ds: &hdf5::Dataset, key: &str, e: impl std::fmt::Display) -> DataError {
     let msg = one_line(&e.to_string());
     let lower = msg.to_ascii_lowercase();
@@ -203,8 +204,8 @@ fn read_error(path: &Path, ds: &hdf5::Dataset, key: &str, e: impl std::fmt::Disp
     DataError::hdf5(path, format!("reading `{key}`"), msg)
 }
 
-/// The most rows a file may have: 2²³ ≈ 8.4 × 10⁶, four times D4RL's largest MuJoCo
-/// dataset. Read whole, a row takes ≈ 160–240 bytes in memory (f64 positions and
+/// The most rows a file may have: 2²³ ≈ 8.4 × 10⁶, four times a D4RL MuJoCo
+/// medium-expert dataset (2 × 10⁶). Read whole, a row takes ≈ 160–240 bytes in memory (f64 positions and
 /// velocities, f32 observations and actions, flags), so the bound keeps one file under
 /// ≈ 2 GB; 10⁷ rows of zeros compress to 7 MB and took 2 GB before.
 pub(crate) const MAX_ROWS: usize = 1 << 23;

@@ -147,6 +147,10 @@ pub fn lock_folder(dir: &Path) -> anyhow::Result<File> {
 /// The PID written in `DIR/lock` while another process holds it, without creating
 /// anything.
 fn holder(dir: &Path) -> Option<String> {
+    // only a regular file is opened: opening a FIFO put there for reading would block
+    if !std::fs::symlink_metadata(dir.join(LOCK_FILE)).is_ok_and(|m| m.file_type().is_file()) {
+        return None;
+    }
     let f = File::open(dir.join(LOCK_FILE)).ok()?;
     match f.try_lock() {
         Ok(()) => None,
@@ -166,6 +170,15 @@ fn read_pid(mut f: File) -> String {
 /// Locks `DIR/lock` (created if missing) and writes this process's PID into it.
 fn lock(dir: &Path) -> anyhow::Result<File> {
     let path = dir.join(LOCK_FILE);
+    if let Ok(m) = std::fs::symlink_metadata(&path) {
+        if !m.file_type().is_file() {
+            bail!(
+                "{} is {}, not a regular file; remove it (it is the folder's lock)",
+                path.display(),
+                rlsysid_core::files::kind(&m)
+            );
+        }
+    }
     let mut f = OpenOptions::new()
         .read(true)
         .write(true)

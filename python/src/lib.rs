@@ -47,6 +47,9 @@ fn bad(msg: String) -> PyErr {
     FormatError::new_err(msg)
 }
 
+/// Positions and velocities returned together.
+type Pair<'py> = (Bound<'py, PyArrayDyn<f32>>, Bound<'py, PyArrayDyn<f32>>);
+
 /// Any array-like of numbers, converted to float32 (numpy's rules) on the way in.
 type Arr<'py> = PyArrayLike<'py, f32, IxDyn, AllowTypeChange>;
 
@@ -175,7 +178,7 @@ impl Model {
         qpos0: Arr<'py>,
         qvel0: Arr<'py>,
         actions: Arr<'py>,
-    ) -> PyResult<(Bound<'py, PyArrayDyn<f32>>, Bound<'py, PyArrayDyn<f32>>)> {
+    ) -> PyResult<Pair<'py>> {
         let (qs, q) = view(&qpos0, "qpos0")?;
         let (vs, v) = view(&qvel0, "qvel0")?;
         let (as_, a) = view(&actions, "actions")?;
@@ -201,13 +204,7 @@ impl Model {
 
     /// One step of a Markov model (window 1) from state(s) `qpos` (nq,) or (N, nq), `qvel`,
     /// under `action` (na,) or (N, na): the model's next (qpos, qvel), without the hedge.
-    fn step<'py>(
-        &self,
-        py: Python<'py>,
-        qpos: Arr<'py>,
-        qvel: Arr<'py>,
-        action: Arr<'py>,
-    ) -> PyResult<(Bound<'py, PyArrayDyn<f32>>, Bound<'py, PyArrayDyn<f32>>)> {
+    fn step<'py>(&self, py: Python<'py>, qpos: Arr<'py>, qvel: Arr<'py>, action: Arr<'py>) -> PyResult<Pair<'py>> {
         let (qs, q) = view(&qpos, "qpos")?;
         let (vs, v) = view(&qvel, "qvel")?;
         let (as_, a) = view(&action, "action")?;
@@ -711,7 +708,7 @@ impl ModelStepper {
     }
 
     /// The states, (qpos (N, nq), qvel (N, nv)).
-    fn state<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArrayDyn<f32>>, Bound<'py, PyArrayDyn<f32>>)> {
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Pair<'py>> {
         let (nq, nv) = (self.task.env.nq(), self.task.env.nq());
         Ok((
             array(py, self.qpos.clone(), &[self.n, nq])?,

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The Python package's tests: builds the wheel (maturin; the dev profile, whose
-# dependencies `cargo test --workspace` has already compiled, so only the core and the
-# bindings compile here), installs it into .venv-py and runs pytest on python/tests.
+# The Python package's tests: builds the wheel (maturin, the dev profile: much quicker to
+# compile than release, and fast enough for the tests), installs it into .venv-py and
+# runs pytest on python/tests.
 # The stable-baselines3 smoke test needs torch, which .venv-py does not hold (it is
 # gigabytes): it runs with the PyTorch venv .venv-torch (scripts/torch/setup.sh) where
 # there is one, with the wheel and pytest installed into it, and is skipped otherwise,

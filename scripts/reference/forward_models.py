@@ -1,4 +1,4 @@
-"""PyTorch reference forward models, scored on rlsysid's own metric (issue 9, item 2).
+"""PyTorch reference forward models, scored on rlsysid's own metric, so every rlsysid learner compares with them side by side.
 
 Trains, on one D4RL v2 training file, and scores on one or more test files:
 

@@ -27,7 +27,7 @@ def main(root):
          "[scripts/reference/README.md](../../../scripts/reference/README.md). RMSE of the scaled qpos "
          "(`rlsysid eval`'s metric: whole episodes, reset to the truth every h rows, mean over episodes "
          "of the test episodes with at least `--min-len` rows)."
-         + (" What the numbers mean and where they differ from issue 9's: [NOTES.md](NOTES.md)."
+         + (" What the numbers mean and where they differ from the goals they were measured for: [NOTES.md](NOTES.md)."
             if os.path.exists(os.path.join(root, "NOTES.md")) else ""), "",
          "## h = 50, every env and test file", "",
          "| env | test file | episodes | " + " | ".join(preds) + " |", "|---|---|---|" + "---|" * len(preds)]

@@ -1,4 +1,4 @@
-//! Calibration of predicted bands (issue 14; docs/method.md §4.1): does the band a model
+//! Calibration of predicted bands (docs/method.md §4.1): does the band a model
 //! draws around its prediction hold the truth as often as it says?
 //!
 //! A source of uncertainty (an [ensemble](crate::ensemble)'s spread, a critic's predicted

@@ -1,4 +1,4 @@
-//! Ensembles of forward models (PETS-style, issue 14; docs/method.md §4.1, §5.5): models of
+//! Ensembles of forward models (PETS-style; docs/method.md §4.1, §5.5): models of
 //! one system, each rolled out on its own trajectory from the same true start (PETS's
 //! "TS-∞" propagation: a member never sees another member's predictions), the prediction
 //! being the members' mean and the uncertainty their spread.

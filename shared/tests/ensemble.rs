@@ -1,4 +1,4 @@
-//! Ensembles and the calibration of their bands, with known answers (issue 14 item 4): equal
+//! Ensembles and the calibration of their bands, with known answers: equal
 //! members have no spread, two constant members a closed-form one, Gaussian noise of a known
 //! σ the nominal coverage; the ensemble file round-trips and refuses what it must. Run
 //! natively (`cargo test`) and in wasm (`wasm-pack test --node shared`).

@@ -6,7 +6,7 @@
 // panel's plot area), that each panel reports hold's RMSE, each model's skill and a
 // similarity in [0, 1], and that the console shows no error. Then it gives
 // the app files the browser's ways (file dialog, drag and drop): a non-model file must
-// change nothing and say so, a matching model must be added. Then the bands (issue 14): it
+// change nothing and say so, a matching model must be added. Then the bands: it
 // drops a two-member ensemble (made by `cargo run -p rlsysid-web --example test_ensemble`
 // from the test fixture) and checks that each panel draws its band (pixels of the band's
 // on-screen colours inside the plot area, band areas reported) and its numbers (predicted
@@ -332,7 +332,7 @@ try {
     }
   }
 
-  // 7b. The bands (issue 14): a bundled ensemble's on the first screenshot; then a
+  // 7b. The bands: a bundled ensemble's on the first screenshot; then a
   // two-member ensemble dropped on the page, drawn in both panels, then toggled off.
   const bands = { bundled: null, dropped: null, toggled_off: null };
   if (status && !args.has('--no-bands')) {

@@ -1,4 +1,4 @@
-//! Bands and their calibration in `rlsysid eval` (issue 14), with small untrained models
+//! Bands and their calibration in `rlsysid eval` with small untrained models
 //! fitted on the bundled Hopper data:
 //! - `rlsysid ensemble` combines two models; `eval` of the ensemble writes a `calibration`
 //!   object (coverage of the 50 % and 90 % bands in [0, 1]), `calibration.csv`, a section

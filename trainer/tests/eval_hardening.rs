@@ -1,4 +1,4 @@
-//! `rlsysid eval` rows of the hardening table (issue 11): each input is refused with one
+//! `rlsysid eval` rows of the hardening table: each input is refused with one
 //! line on stderr and a non-zero exit, in under a second and under 100 MB of peak memory,
 //! with nothing created in `--out`.
 //!

@@ -1,5 +1,5 @@
 //! `rlsysid train` as a careless or hostile user runs it: every row of the hardening table
-//! (issue 11) gets one clear line, a non-zero exit, in under a second and under 100 MB of
+//! (docs/method.md §3.6) gets one clear line, a non-zero exit, in under a second and under 100 MB of
 //! peak memory, and leaves nothing behind. Two writers of one run folder: the second is
 //! refused at once, naming the first's PID.
 

@@ -1,4 +1,4 @@
-//! Ensembles in the playground (issue 14): loading an ensemble file, its rollout (the core's
+//! Ensembles in the playground: loading an ensemble file, its rollout (the core's
 //! ensemble rollout), the band around its mean with known answers, the band's calibration
 //! numbers, and the toggle that hides it.
 

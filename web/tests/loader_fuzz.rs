@@ -371,7 +371,7 @@ proptest! {
     }
 }
 
-/// An ensemble file (issue 14) of the fixture model and a second member: the loader reads
+/// An ensemble file of the fixture model and a second member: the loader reads
 /// it with the core's ensemble reader, a path of its own, so it gets the deterministic
 /// sweeps too: truncations through the header and into the data, and every number of
 /// member 1's metadata set to each extreme (member 0's metadata is a model file's, swept

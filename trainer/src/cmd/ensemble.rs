@@ -1,5 +1,5 @@
-//! `rlsysid ensemble`: combine model files of one system into one ensemble file (PETS-style,
-//! issue 14), which `rlsysid eval` and the playground read like a model: the prediction is
+//! `rlsysid ensemble`: combine model files of one system into one ensemble file (PETS-style),
+//! which `rlsysid eval` and the playground read like a model: the prediction is
 //! the members' mean, the uncertainty their spread.
 //!
 //! Every member is read and checked (one system, one set of scalers: the core's

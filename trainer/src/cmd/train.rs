@@ -280,7 +280,7 @@ fn warm_start(a: &Args, path: &Path, init: &ForwardModel, c: &mut TrainConfig) -
     c.holdout = 0.2;
     c.hedge = true;
     c.eval_every = 10;
-    c.model = rlsysid::learn::run::model_config(&init.meta);
+    // the network's shape and features: `Run::new_from` takes them from the model
     Ok(())
 }
 
@@ -411,8 +411,8 @@ fn ignored_by_resume(a: &Args) -> Vec<&'static str> {
     given
 }
 
-/// `--eval-every` and `--min-len` over a warm start's defaults.
-fn set_eval_every(c: &mut TrainConfig, a: &Args) {
+/// `--eval-every` and `--min-len` as given, over a warm start's defaults.
+fn reapply_user_flags(c: &mut TrainConfig, a: &Args) {
     if let Some(n) = a.eval_every {
         c.eval_every = n;
     }
@@ -496,7 +496,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                     let m = read_init(p)?;
                     warm_start(a, p, &m, &mut cfg)?;
                     // flags given still win over the warm start's defaults
-                    set_eval_every(&mut cfg, a);
+                    reapply_user_flags(&mut cfg, a);
                     Some(Box::new(m))
                 }
                 None => None,

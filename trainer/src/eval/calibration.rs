@@ -1,5 +1,4 @@
-//! Calibration of a predictor's band at one horizon, over the evaluated episodes (issue 14
-//! item 2): the core's [`CalibrationAcc`] at the nominal 50 % and 90 % levels (coverage,
+//! Calibration of a predictor's band at one horizon, over the evaluated episodes: the core's [`CalibrationAcc`] at the nominal 50 % and 90 % levels (coverage,
 //! the error correlation over segments, honest or not) and at the reliability plot's
 //! levels 10 %, …, 90 %, plus two numbers the core does not give: the mean predicted and
 //! mean actual error over segments (their ratio says how much wider or narrower the band
@@ -13,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::predictor::{Band, BandSource};
 
 /// How far a coverage may be from its level for the core to call a band honest (±10
-/// points, issue 14); drawn as the grey area of the reliability plot.
+/// points); drawn as the grey area of the reliability plot.
 pub const HONEST_TOLERANCE: f64 = 0.10;
 
 /// Observed coverage at each nominal level, for the reliability plot.

@@ -1,4 +1,4 @@
-//! The SAC critics as a source of uncertainty (issue 14 item 1a; docs/method.md §4.2): along
+//! The SAC critics as a source of uncertainty (docs/method.md §4.2): along
 //! the model's deterministic rollout, the twin quantile critics' return at each step is
 //! turned into a predicted future error, and that error is the band's σ.
 //!

@@ -1,5 +1,5 @@
 //! What `rlsysid eval` can score: a single model, a model with its SAC critics, or an
-//! ensemble (issue 14). Each is rolled out by the core's engine and scored the same way;
+//! ensemble. Each is rolled out by the core's engine and scored the same way;
 //! the last two also give a band (a σ per row and position) whose calibration
 //! [`super::calibration`] measures.
 

@@ -6,6 +6,7 @@
 #   bash scripts/setup.sh wasm      # + rustup wasm32 target, wasm-bindgen-cli (Cargo.lock's version), wasm-pack
 #   bash scripts/setup.sh browser   # + trunk, Debian chromium, the browser test's npm packages
 #   bash scripts/setup.sh python    # + the Python package's venv .venv-py: maturin, pytest, numpy, gymnasium, h5py
+#   bash scripts/setup.sh sweep     # + Ray in .venv-py (scripts/sweep/: sweeps of seeds x systems x learners)
 #   bash scripts/setup.sh all       # everything (what the test command uses)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -84,12 +85,22 @@ python() {
   fi
 }
 
+sweep() {
+  # Ray for scripts/sweep/sweep.py and its test; the plain package (no dashboard extras):
+  # the sweep prints a line per finished run instead
+  if ! .venv-py/bin/python -c "import ray" 2>/dev/null; then
+    say "installing Ray into .venv-py (pip)"
+    .venv-py/bin/python -m pip install -q ray
+  fi
+}
+
 case "$what" in
   native) native ;;
   wasm) native; wasm ;;
   browser) wasm; browser ;;
   python) native; python ;;
-  all) native; wasm; browser; python ;;
-  *) echo "usage: $0 native|wasm|browser|python|all" >&2; exit 2 ;;
+  sweep) native; python; sweep ;;
+  all) native; wasm; browser; python; sweep ;;
+  *) echo "usage: $0 native|wasm|browser|python|sweep|all" >&2; exit 2 ;;
 esac
 say "ready ($what)"

@@ -25,6 +25,9 @@ if [ -x "$bin" ]; then export RLSYSID_TEST_ENSEMBLE_BIN="$bin"; fi
 step "Python package: the wheel (maturin), pytest (scripts/python-test.sh)"
 bash scripts/python-test.sh
 
+step "sweeps on Ray: 4 tiny runs on a local 2-CPU instance, one worker killed mid-run (scripts/sweep/test_sweep.py)"
+bash scripts/sweep-test.sh
+
 step "core crate in wasm32 under Node (wasm-pack test --node shared)"
 wasm-pack test --node shared
 

@@ -37,6 +37,13 @@ enum Command {
     Ensemble(cmd::ensemble::Args),
     /// Draw a run's training curves (DIR/curves.png) from its metrics.jsonl.
     Curves(cmd::curves::Args),
+    /// Results over seeds: a sweep's run folders as one table and plot per system.
+    ///
+    /// Mean ± std and min / max over seeds of RMSE and skill per h and learner, with hold
+    /// and constvel, from each run's eval/eval.json (scripts/sweep/sweep.py writes them).
+    ///
+    /// Example: rlsysid report --out runs/sweep/report runs/sweep
+    Report(cmd::report::Args),
 }
 
 fn main() {
@@ -48,6 +55,7 @@ fn main() {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Ensemble(a) => cmd::ensemble::run(a),
         Command::Curves(a) => cmd::curves::run(a),
+        Command::Report(a) => cmd::report::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

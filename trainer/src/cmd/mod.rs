@@ -5,4 +5,5 @@ pub mod ensemble;
 pub mod eval;
 pub mod export;
 pub mod info;
+pub mod report;
 pub mod train;

@@ -35,6 +35,7 @@ pub mod curves;
 pub mod plot;
 pub mod predictor;
 pub mod report;
+pub mod seeds;
 
 use anyhow::{bail, Context};
 use rlsysid_core::{

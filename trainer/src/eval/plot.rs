@@ -18,7 +18,7 @@ use super::{EvalReport, NamedModel, PredictedRollout};
 
 static FONT: &[u8] = include_bytes!("fonts/DejaVuSansMono.ttf");
 static REGISTER: Once = Once::new();
-const FONT_NAME: &str = "sans-serif";
+pub(crate) const FONT_NAME: &str = "sans-serif";
 
 pub(crate) fn font() {
     REGISTER.call_once(|| {

@@ -36,12 +36,14 @@ pub mod plot;
 pub mod predictor;
 pub mod report;
 pub mod seeds;
+pub mod simulator;
 
 use anyhow::{bail, Context};
 use rlsysid_core::{
     trivial_rollout, Episode, EpisodeSet, ForwardModel, ModelMeta, Rollout, SimilarityConfig, TrivialPredictor,
 };
 use serde::{Deserialize, Serialize};
+use simulator::{sim_episode, summarise_sim, TrueMotion};
 
 pub use calibration::{BandAcc, BandCalibration, Reliability};
 pub use critic::Critics;
@@ -239,6 +241,11 @@ pub struct EvalReport {
     /// Kept apart from `entries` so that `entries` stays one per model × horizon.
     #[serde(default)]
     pub trivial: Vec<EvalEntry>,
+    /// The model as a simulator ([`simulator`]): predicted return, termination and motion
+    /// per predictor (models, then trivial predictors) and h, then the whole episode
+    /// without resets (`horizon: null`). Empty in files written before it existed.
+    #[serde(default)]
+    pub simulator: Vec<simulator::SimEntry>,
 }
 
 impl EvalReport {
@@ -403,9 +410,27 @@ pub fn evaluate(
             );
         }
     }
+    let truths: Vec<TrueMotion> = set.episodes.iter().map(|e| TrueMotion::of(e, set.dt)).collect();
+    let sim = |e: &Episode, k: usize, r: &Rollout| sim_episode(set.env, set.dt, e, &truths[k], r);
     let mut entries = Vec::new();
+    let mut sims = Vec::new();
     for m in models {
-        for &h in &opts.horizons {
+        // the horizons, then the whole episode from its first row (None)
+        for h in opts.horizons.iter().map(|&h| Some(h)).chain([None]) {
+            if h.is_none() {
+                let mut per = Vec::with_capacity(set.episodes.len());
+                for (k, e) in set.episodes.iter().enumerate() {
+                    let named = || format!("model {} ({})", m.label, m.source);
+                    let p = m.predictor.rollout(e, e.len(), &opts.similarity).with_context(named)?;
+                    p.rollout.check_finite(&e.name).with_context(named)?;
+                    per.push(sim(e, k, &p.rollout));
+                    tick();
+                }
+                sims.push(summarise_sim(&m.label, &m.predictor.algorithm(), None, per));
+                continue;
+            }
+            let h = h.expect("a horizon");
+            let mut per_sim = Vec::with_capacity(set.episodes.len());
             let mut per = Vec::with_capacity(set.episodes.len());
             let mut band = m.predictor.band_source().map(BandAcc::new);
             for e in &set.episodes {
@@ -425,6 +450,7 @@ pub fn evaluate(
                     }
                 }
                 per.push(episode_result(e, &p.rollout));
+                per_sim.push(sim(e, per_sim.len(), &p.rollout));
                 if let (Some(acc), Some(b)) = (band.as_mut(), &p.band) {
                     acc.add(m.predictor.meta(), e, &p.rollout, b)?;
                 }
@@ -439,6 +465,7 @@ pub fn evaluate(
                 ..b.finish()
             });
             entries.push(entry);
+            sims.push(summarise_sim(&m.label, &m.predictor.algorithm(), Some(h), per_sim));
         }
     }
     let mut trivial = Vec::new();
@@ -447,17 +474,30 @@ pub fn evaluate(
         for g in &groups {
             for p in TrivialPredictor::ALL {
                 let label = trivial_label(p, g, groups.len());
-                for &h in &opts.horizons {
+                let mut trivial_sims = Vec::new();
+                for h in opts.horizons.iter().map(|&h| Some(h)).chain([None]) {
                     let mut per = Vec::with_capacity(set.episodes.len());
-                    for e in &set.episodes {
-                        let r = trivial_rollout(p, g.meta, e, h, &opts.similarity)?;
+                    let mut per_sim = Vec::with_capacity(set.episodes.len());
+                    for (k, e) in set.episodes.iter().enumerate() {
+                        let r = trivial_rollout(p, g.meta, e, h.unwrap_or(e.len()), &opts.similarity)?;
                         r.check_finite(&e.name)
                             .with_context(|| format!("the trivial predictor {label}"))?;
-                        per.push(episode_result(e, &r));
+                        per_sim.push(sim(e, k, &r));
+                        if h.is_some() {
+                            per.push(episode_result(e, &r));
+                        }
                     }
-                    let mut entry = summarise(&label, TRIVIAL, h, &set.qpos_names, per);
-                    entry.scaled_as = Some(g.first.to_string());
-                    trivial.push(entry);
+                    trivial_sims.push(summarise_sim(&label, TRIVIAL, h, per_sim));
+                    if let Some(h) = h {
+                        let mut entry = summarise(&label, TRIVIAL, h, &set.qpos_names, per);
+                        entry.scaled_as = Some(g.first.to_string());
+                        trivial.push(entry);
+                    }
+                }
+                // the trivial predictors' simulator rows after the models' (one scaling's
+                // hold is another's: their states do not depend on the scalers)
+                if std::ptr::eq(g, &groups[0]) {
+                    sims.extend(trivial_sims);
                 }
             }
             // every entry measured in this scaling gets hold's RMSE and its skill
@@ -508,6 +548,7 @@ pub fn evaluate(
             .collect(),
         entries,
         trivial,
+        simulator: sims,
     })
 }
 
@@ -605,6 +646,7 @@ pub fn render(
         ("eval.json".to_string(), serde_json::to_vec_pretty(report)?),
         ("eval.csv".to_string(), report::csv(report).into_bytes()),
         ("eval.md".to_string(), report::markdown(report).into_bytes()),
+        ("simulator.csv".to_string(), report::simulator_csv(report).into_bytes()),
         ("error_vs_h.png".to_string(), plot::error_vs_h(report)?),
     ];
     if report.entries.iter().any(|e| e.calibration.is_some()) {
@@ -627,8 +669,9 @@ pub fn render(
 
 /// Whether `name` is one of the files [`render`] makes (the names `write_files` clears).
 fn is_output(name: &str) -> bool {
-    const FIXED: [&str; 6] = [
+    const FIXED: [&str; 7] = [
         "eval.json",
+        "simulator.csv",
         "eval.csv",
         "eval.md",
         "error_vs_h.png",

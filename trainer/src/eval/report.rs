@@ -203,6 +203,69 @@ pub fn markdown(r: &EvalReport) -> String {
         }
         s.push('\n');
     }
+    simulator_markdown(&mut s, r);
+    s
+}
+
+/// The model-as-a-simulator section of `eval.md` ([`super::simulator`]): per predictor and
+/// h (then the whole episode), the true and predicted return, the relative return error,
+/// the terminations and the spectral similarity of the motion.
+fn simulator_markdown(s: &mut String, r: &EvalReport) {
+    if r.simulator.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "\n## The model as a simulator\n");
+    let _ = writeln!(
+        s,
+        "From the predicted states and the recorded actions, Gymnasium v5's reward and termination. Return: the sum of rewards over the episode (the prediction's up to its first unhealthy state); rel. error: mean over episodes of |R̂ − R| / |R|. Terminations: agree = both or neither terminate; early = the prediction terminates where the truth does not, or before it; missed = the truth terminates and the prediction runs on; Δt = mean steps between the two where both do. Spectral similarity: Σ min / Σ max of the amplitude spectra (≤ 10 Hz) of each position but rootx, predicted against true, mean over positions and episodes (1: the same motion, 0: no motion). `episode`: one rollout from the first row without resets.\n"
+    );
+    s.push_str("| model | h | return true | return pred. | rel. error mean ± std | agree | early | missed | Δt | spectral sim. mean ± std | dominant freq. error (Hz) |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for e in &r.simulator {
+        let h = e.horizon.map_or("episode".to_string(), |h| h.to_string());
+        let _ = writeln!(
+            s,
+            "| {} | {h} | {:.1} | {:.1} | {:.3} ± {:.3} | {}/{} | {} | {} | {} | {:.3} ± {:.3} | {:.2} |",
+            cell(&e.model),
+            e.return_true_mean,
+            e.return_pred_mean,
+            e.return_rel_error.mean,
+            e.return_rel_error.std,
+            (e.termination_agreement * e.episodes as f64).round() as usize,
+            e.episodes,
+            e.early_terminations,
+            e.missed_terminations,
+            e.termination_step_error.map_or("–".to_string(), |d| format!("{d:.0}")),
+            e.spectral_similarity.mean,
+            e.spectral_similarity.std,
+            e.dominant_freq_error_hz.mean,
+        );
+    }
+}
+
+/// `simulator.csv`: a row per predictor × h (empty h: the whole episode).
+pub fn simulator_csv(r: &EvalReport) -> String {
+    let mut s = String::from("model,algorithm,horizon,episodes,return_true_mean,return_pred_mean,return_rel_error_mean,return_rel_error_std,termination_agreement,early_terminations,missed_terminations,termination_step_error,spectral_similarity_mean,spectral_similarity_std,dominant_freq_error_hz_mean\n");
+    for e in &r.simulator {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            e.model,
+            e.algorithm,
+            e.horizon.map_or(String::new(), |h| h.to_string()),
+            e.episodes,
+            e.return_true_mean,
+            e.return_pred_mean,
+            e.return_rel_error.mean,
+            e.return_rel_error.std,
+            e.termination_agreement,
+            e.early_terminations,
+            e.missed_terminations,
+            e.termination_step_error.map_or(String::new(), |d| d.to_string()),
+            e.spectral_similarity.mean,
+            e.spectral_similarity.std,
+            e.dominant_freq_error_hz.mean,
+        );
+    }
     s
 }
 

@@ -125,11 +125,14 @@ fn means_and_spreads_over_seeds_are_the_known_ones() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// Makes a bad sweep folder.
+type Maker<'a> = Box<dyn Fn(&Path) + 'a>;
+
 #[test]
 fn bad_sweeps_are_refused_with_nothing_written() {
     let root = fresh("report-bad");
     let eval = real_eval(&root);
-    let cases: Vec<(&str, Box<dyn Fn(&Path)>, &str)> = vec![
+    let cases: Vec<(&str, Maker, &str)> = vec![
         (
             "empty",
             Box::new(|d: &Path| std::fs::create_dir_all(d).unwrap()),

@@ -9,13 +9,13 @@
 //!   the files read outside a frame (the browser reads asynchronously).
 //! - `palette`, `host`, `signals` (with the `app` feature): the colours; what the app
 //!   asks of its platform ([`host::Host`]); the test signals, what only the browser test
-//!   reads ([`signals::TestSignals`]).
-//! - `app`: the drawing ([`PlaygroundApp`]).
+//!   reads ([`signals::TestSignals`]), gathered from what the views drew after the frame.
+//! - `views`: the drawing, one file per part of the window; no view touches the signals.
+//! - `wrap_app`: the app ([`PlaygroundApp`]): what is persisted (the user's settings)
+//!   apart from the runtime state, the frame (rollouts, views, then signals).
 //! - `web` (wasm32): the browser glue, which starts the app and is its host; nothing in
 //!   the crate imports it.
 
-#[cfg(feature = "app")]
-pub mod app;
 pub mod bundled;
 #[cfg(feature = "app")]
 pub mod host;
@@ -25,9 +25,13 @@ pub mod palette;
 #[cfg(feature = "app")]
 pub mod signals;
 pub mod state;
+#[cfg(feature = "app")]
+pub mod views;
 #[cfg(all(target_arch = "wasm32", feature = "app"))]
 pub mod web;
-
 #[cfg(feature = "app")]
-pub use app::PlaygroundApp;
+pub mod wrap_app;
+
 pub use state::{Playground, Settings};
+#[cfg(feature = "app")]
+pub use wrap_app::PlaygroundApp;

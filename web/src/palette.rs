@@ -1,5 +1,5 @@
 //! The colours the app draws with. A module of their own because two parts need them: the
-//! drawing ([`crate::app`]) and the test signals ([`crate::signals`]), which tell the
+//! drawing ([`crate::views`]) and the test signals ([`crate::signals`]), which tell the
 //! browser test which colours to count in the screenshot's pixels.
 
 use eframe::egui::Color32;

@@ -1,10 +1,11 @@
 //! The test signals: what only the browser test (`tests/browser/run.mjs`) reads, kept out
-//! of the app's own state. The app records where it drew (the plot areas, to count the
-//! curves' pixels; the file button and the bands toggle, to click them; how many band
-//! areas each panel drew, over which background) and counts frames; [`TestSignals::publish`]
-//! turns that and the playground's state into the status JSON (`window.rlsysidStatus`),
-//! the console line when rollouts finish and the optional wasm benchmark, through the
-//! [`Host`].
+//! of the app's own state and of the drawing. The views return where they drew (the plot
+//! areas, to count the curves' pixels; the file button and the bands toggle, to click
+//! them; how many band areas each panel drew, over which background); the app gathers that
+//! into a [`Drawn`] after the frame and hands it to [`TestSignals::after_frame`], the one
+//! place that counts frames and turns what was drawn and the playground's state into the
+//! status JSON (`window.rlsysidStatus`), the console line when rollouts finish and the
+//! optional wasm benchmark, through the [`Host`].
 
 use eframe::egui;
 use web_time::Duration;
@@ -13,19 +14,29 @@ use crate::host::Host;
 use crate::palette::{band_fill, colour, over, HOLD_COLOUR, TRUE_COLOUR};
 use crate::state::{BandLevel, Playground};
 
+/// Where a frame drew what the browser test looks for: the views return these (they never
+/// see the signals), the app gathers them after drawing and hands them over once per frame
+/// ([`TestSignals::after_frame`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Drawn {
+    /// The panels' plot areas (union of their plots), in points; None: no plots drawn.
+    pub plot_areas: [Option<egui::Rect>; 2],
+    /// The band areas (one per ensemble, level and plotted variable) each panel drew.
+    pub band_areas: [usize; 2],
+    /// The plots' background, under the translucent bands.
+    pub plot_background: egui::Color32,
+    /// Where the file-dialog button is (the browser's; natively there is none).
+    pub open_button: Option<egui::Rect>,
+    /// Where the bands toggle is.
+    pub bands_toggle: Option<egui::Rect>,
+}
+
 /// The state behind the signals (none of it changes what the user sees).
 #[derive(Clone, Debug, Default)]
 pub struct TestSignals {
-    /// The panels' plot areas (union of their plots), in points.
-    plot_rects: [Option<egui::Rect>; 2],
-    /// Where the file-dialog button is (the browser's; natively there is none).
-    open_button: Option<egui::Rect>,
-    /// Where the bands toggle is.
-    bands_toggle: Option<egui::Rect>,
-    /// The band areas (one per ensemble, level and plotted variable) each panel drew.
-    band_areas: [usize; 2],
-    /// The plots' background, under the translucent bands.
-    plot_background: egui::Color32,
+    /// What the last frame drew (a button keeps its last known place in a frame that did
+    /// not draw it, so the test can still click where it was).
+    drawn: Drawn,
     frames: u64,
     /// The status last published: it is published again only when it changes.
     last_status: String,
@@ -34,35 +45,22 @@ pub struct TestSignals {
 }
 
 impl TestSignals {
-    /// Panel `panel`'s plot area this frame (None: no plots drawn).
-    pub fn set_plot_area(&mut self, panel: usize, rect: Option<egui::Rect>) {
-        self.plot_rects[panel] = rect;
-    }
-
-    /// Where the file-dialog button was drawn.
-    pub fn set_open_button(&mut self, rect: egui::Rect) {
-        self.open_button = Some(rect);
-    }
-
-    /// Where the bands toggle was drawn.
-    pub fn set_bands_toggle(&mut self, rect: egui::Rect) {
-        self.bands_toggle = Some(rect);
-    }
-
-    /// Panel `panel` drew `n` band areas this frame over plots of background `bg`.
-    pub fn set_band_areas(&mut self, panel: usize, n: usize, bg: egui::Color32) {
-        self.band_areas[panel] = n;
-        self.plot_background = bg;
-    }
-
-    /// Counts a frame.
-    pub fn frame(&mut self) {
+    /// Once per frame, after drawing: counts the frame, takes what it drew, and publishes
+    /// through `host` what changed.
+    pub fn after_frame(&mut self, drawn: &Drawn, state: &mut Playground, host: &dyn Host) {
         self.frames += 1;
+        let (open_button, bands_toggle) = (self.drawn.open_button, self.drawn.bands_toggle);
+        self.drawn = Drawn {
+            open_button: drawn.open_button.or(open_button),
+            bands_toggle: drawn.bands_toggle.or(bands_toggle),
+            ..*drawn
+        };
+        self.publish(state, host);
     }
 
     /// Tells the host how the rollouts stand: once per finished batch the timings (and the
     /// benchmark, if the page asked for it), and the status whenever it changed.
-    pub fn publish(&mut self, state: &mut Playground, host: &dyn Host) {
+    fn publish(&mut self, state: &mut Playground, host: &dyn Host) {
         if let Some(ev) = state.take_done_event() {
             if let Some(repeats) = host.bench_requested().filter(|_| !self.bench_done) {
                 // `?bench=N`: time the core's rollout in wasm, as the native example does.
@@ -90,15 +88,15 @@ impl TestSignals {
     /// (90 % over the plot's background, 50 % over the 90 % band), to count its pixels.
     pub fn status_json(&self, s: &Playground) -> String {
         let ms = |d: Duration| (d.as_secs_f64() * 1e4).round() / 10.0;
-        let bg = self.plot_background;
+        let bg = self.drawn.plot_background;
         let panels: Vec<serde_json::Value> = (0..2)
             .map(|pi| {
                 let p = &s.panels[pi];
                 serde_json::json!({
                     "horizon": p.horizon,
-                    "rect": self.plot_rects[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+                    "rect": self.drawn.plot_areas[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
                     "hold_rmse": p.hold().map(|x| x.rmse),
-                    "band_areas": self.band_areas[pi],
+                    "band_areas": self.drawn.band_areas[pi],
                     "plots": if s.episode().is_some() { s.shown_variables().len() } else { 0 },
                     "runs": p.runs.iter().map(|r| serde_json::json!({
                         "label": r.label,
@@ -138,11 +136,11 @@ impl TestSignals {
             "hold_colour": HOLD_COLOUR.to_array(),
             "show_hold": s.settings.show_hold,
             "show_bands": s.settings.show_bands,
-            "bands_toggle": self.bands_toggle.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+            "bands_toggle": self.drawn.bands_toggle.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
             "panels": panels,
             "message": s.message.as_ref().map(|m| m.text.clone()),
             "message_is_error": s.message.as_ref().map(|m| m.error),
-            "open_button": self.open_button.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+            "open_button": self.drawn.open_button.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
             "generation": s.generation,
         })
         .to_string()

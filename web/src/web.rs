@@ -9,9 +9,9 @@
 use eframe::egui;
 use eframe::wasm_bindgen::{closure::Closure, JsCast, JsValue};
 
-use crate::app::PlaygroundApp;
 use crate::host::Host;
 use crate::inbox::Inbox;
+use crate::wrap_app::PlaygroundApp;
 
 /// Starts the app on the page's `the_canvas_id` canvas, with the browser as its host.
 pub fn start() {

@@ -1,0 +1,65 @@
+//! The ensembles' bands as controls and numbers: the toggle that shows or hides them, and
+//! under each ensemble's scores the line that says how far to trust its band (predicted
+//! against actual error, coverage). The bands themselves are drawn by [`super::plots`].
+
+use eframe::egui::{self, RichText};
+
+use crate::palette::{colour, ENSEMBLE_COLOUR};
+use crate::state::{Band, BandLevel, ModelRun, Playground};
+
+/// The bands toggle; returns where it is (the browser test clicks it).
+pub fn toggle(ui: &mut egui::Ui, state: &mut Playground) -> egui::Rect {
+    let mut show_bands = state.settings.show_bands;
+    let bands = ui
+        .checkbox(
+            &mut show_bands,
+            RichText::new("▒ bands (50 % / 90 %)").color(ENSEMBLE_COLOUR),
+        )
+        .on_hover_text(
+            "around each ensemble's mean prediction: mean ± z·σ, σ the members' spread, z = 0.674 \
+             (50 %) and 1.645 (90 %); a single model has none",
+        );
+    if bands.changed() {
+        state.set_show_bands(show_bands);
+    }
+    bands.rect
+}
+
+/// The band line of `run` (an ensemble), `b` its band: its numbers are shown whether or not
+/// the bands are drawn, since they say whether the band is worth drawing.
+pub fn stats(ui: &mut egui::Ui, run: &ModelRun, b: &Band) {
+    ui.horizontal(|ui| {
+        ui.label(RichText::new(format!("  {} band", run.label)).color(colour(run.kind)));
+        let cov = |l: BandLevel| b.coverage(l).map_or("–".into(), |c| format!("{:.0} %", 100.0 * c));
+        let corr = b
+            .calibration
+            .error_correlation
+            .map_or("–".into(), |c| format!("{c:.2}"));
+        let scale = if b.spread_scale == 1.0 {
+            "the members' raw spread".to_string()
+        } else {
+            format!(
+                "the members' spread × {:.2}, the file's fitted spread scale",
+                b.spread_scale
+            )
+        };
+        ui.label(format!(
+            "predicted error {:.3}, actual {:.3}   coverage 50 %: {}, 90 %: {}",
+            b.predicted_error,
+            b.actual_error,
+            cov(BandLevel::Fifty),
+            cov(BandLevel::Ninety)
+        ))
+        .on_hover_text(format!(
+            "{} members; σ is {scale}. Predicted error: RMS of σ, actual: RMSE of the mean \
+             prediction (both over rows 1..T, scaled like the RMSE). Coverage: fraction of true \
+             points inside mean ± z·σ over {} points (reset rows not counted); honest when within \
+             ±10 points of 50 % and 90 %: {}. Correlation of predicted with actual error over the \
+             {} segments: {corr}",
+            b.members,
+            b.calibration.points,
+            if b.calibration.honest { "yes" } else { "no" },
+            b.calibration.segments
+        ));
+    });
+}

@@ -1,0 +1,25 @@
+//! The views: one file per part of the window, each a function (or, where it keeps
+//! something between frames, a small struct) that draws from the [`Playground`] and
+//! changes it only through its setters, the way a user would.
+//!
+//! A view returns where it drew what the browser test looks for (a button's rect, the
+//! plots' area) instead of recording it: the app gathers those into the test signals once,
+//! after the frame ([`crate::signals::Drawn`]), so no view knows the test exists.
+//!
+//! The window: [`controls`] at the top ([`episode`], [`files`], [`variables`], [`legend`]
+//! with the [`bands`] toggle, and the last load's message), then two [`panel`]s side by side
+//! (the horizon, the [`scores`] with each ensemble's band numbers from [`bands`], and the
+//! [`plots`]), and the [`drop_overlay`] while files hover over the window.
+//!
+//! [`Playground`]: crate::state::Playground
+
+pub mod bands;
+pub mod controls;
+pub mod drop_overlay;
+pub mod episode;
+pub mod files;
+pub mod legend;
+pub mod panel;
+pub mod plots;
+pub mod scores;
+pub mod variables;

@@ -1,0 +1,138 @@
+//! The app, after the pattern of egui's demo app: one struct that owns the state, the
+//! views' own state and what the platform gives it, says what is persisted, and each frame
+//! steps the rollouts, draws the views and only then gathers the test signals.
+//!
+//! Persisted: the user's [`Settings`] alone (episode, horizons, hidden variables, the hold
+//! and bands toggles), under eframe's [`eframe::APP_KEY`] as they always were, so settings
+//! saved by an earlier build still load. Everything else is runtime state, rebuilt at every
+//! start: what is loaded and computed (the rest of [`Playground`]), the files waiting in
+//! the [`Inbox`], the views' own state, the frame timing and the [`TestSignals`].
+
+use eframe::egui;
+use web_time::{Duration, Instant};
+
+use crate::host::Host;
+use crate::inbox::Inbox;
+use crate::signals::{Drawn, TestSignals};
+use crate::state::{Playground, Settings};
+use crate::views::{self, files::FilesView};
+
+/// Rollout work per frame while rollouts run is about as long as the rest of the frame
+/// (drawing), within these bounds: half the time computes, and a slow renderer (software
+/// WebGL draws a frame of 12 plots in hundreds of ms) does not starve the rollouts.
+const MIN_WORK_PER_FRAME: Duration = Duration::from_millis(15);
+const MAX_WORK_PER_FRAME: Duration = Duration::from_millis(250);
+/// Rollout work before the first frame.
+const HEAD_START: Duration = Duration::from_millis(300);
+
+/// The storage key of the persisted [`Settings`]: eframe's app key, the one every earlier
+/// build used (a new key would drop every user's saved settings).
+const SETTINGS_KEY: &str = eframe::APP_KEY;
+
+/// The stored settings, or the defaults when there are none (or they do not parse: a
+/// stored file may be old or edited by hand; [`Playground::new`] brings them into range).
+fn load_settings(storage: Option<&dyn eframe::Storage>) -> Settings {
+    storage
+        .and_then(|s| eframe::get_value(s, SETTINGS_KEY))
+        .unwrap_or_default()
+}
+
+/// The eframe app: [`Playground`] (state, with the persisted settings in it) plus what
+/// only the interface needs.
+pub struct PlaygroundApp {
+    pub state: Playground,
+    host: Box<dyn Host>,
+    /// Files read but not loaded yet (the browser reads asynchronously).
+    inbox: Inbox,
+    /// The file controls' own state (natively the path being typed).
+    files: FilesView,
+    /// Start of the previous frame and the rollout work done in it.
+    last_frame: Option<(Instant, Duration)>,
+    signals: TestSignals,
+}
+
+impl PlaygroundApp {
+    /// The app as it opens: stored settings, the bundled content, rollouts under way.
+    pub fn new(cc: &eframe::CreationContext<'_>, host: Box<dyn Host>) -> Self {
+        cc.egui_ctx.set_theme(egui::Theme::Dark);
+        let mut state = Playground::with_bundled(load_settings(cc.storage));
+        // Before the first frame (which is slow to draw in a software renderer), a head
+        // start: the first panel's rollouts usually finish here.
+        state.step(HEAD_START);
+        PlaygroundApp::from_state(state, host)
+    }
+
+    /// The app over a given state (nothing loaded from storage or bundled).
+    pub fn from_state(state: Playground, host: Box<dyn Host>) -> Self {
+        PlaygroundApp {
+            state,
+            host,
+            inbox: Inbox::default(),
+            files: FilesView::default(),
+            last_frame: None,
+            signals: TestSignals::default(),
+        }
+    }
+
+    /// Dropped files go to the host to read (at once natively, later in the browser);
+    /// whatever was read by now is loaded.
+    fn receive_files(&mut self, ctx: &egui::Context) {
+        let dropped = ctx.input(|i| i.raw.dropped_files.clone());
+        for f in dropped {
+            let name = f
+                .path()
+                .file_name()
+                .map_or_else(|| f.path().display().to_string(), |n| n.to_string_lossy().into_owned());
+            self.host.read_dropped(f, name, &self.inbox, ctx);
+        }
+        self.inbox.deliver_to(&mut self.state);
+    }
+
+    /// While rollouts run, as much work as the previous frame spent drawing (within
+    /// bounds), and another frame after this one.
+    fn advance_rollouts(&mut self, ctx: &egui::Context) {
+        let now = Instant::now();
+        let mut work = Duration::ZERO;
+        if self.state.is_running() {
+            let drawing = self
+                .last_frame
+                .map_or(Duration::ZERO, |(t, w)| now.duration_since(t).saturating_sub(w));
+            self.state.step(drawing.clamp(MIN_WORK_PER_FRAME, MAX_WORK_PER_FRAME));
+            work = now.elapsed();
+            ctx.request_repaint();
+        }
+        self.last_frame = Some((now, work));
+    }
+}
+
+impl eframe::App for PlaygroundApp {
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, SETTINGS_KEY, &self.state.settings);
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        self.receive_files(&ctx);
+        self.advance_rollouts(&ctx);
+        let mut drawn = Drawn::default();
+        egui::Panel::top("controls").show(ui, |ui| {
+            ui.add_space(4.0);
+            let c = views::controls::show(ui, &mut self.state, &mut self.files, self.host.as_ref(), &self.inbox);
+            drawn.open_button = c.open_button;
+            drawn.bands_toggle = Some(c.bands_toggle);
+            ui.add_space(4.0);
+        });
+        egui::CentralPanel::default().show(ui, |ui| {
+            ui.columns(2, |cols| {
+                for (pi, col) in cols.iter_mut().enumerate() {
+                    let p = views::panel::show(col, &mut self.state, pi);
+                    drawn.plot_areas[pi] = p.rect;
+                    drawn.band_areas[pi] = p.band_areas;
+                    drawn.plot_background = p.background;
+                }
+            });
+        });
+        self.signals.after_frame(&drawn, &mut self.state, self.host.as_ref());
+        views::drop_overlay::show(&ctx);
+    }
+}

@@ -16,9 +16,12 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyIndexError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 
+use rlsysid_core::engine::metrics::SimilarityConfig;
 use rlsysid_core::error::CoreError;
-use rlsysid_core::metrics::SimilarityConfig;
-use rlsysid_core::{rollout, st, Ensemble, EnsembleRollout, EnvKind, EpisodeSet, ForwardModel, GymTask, OpenLoop};
+use rlsysid_core::io::st;
+use rlsysid_core::{
+    open_file, rollout, Ensemble, EnsembleRollout, EnvKind, EpisodeSet, ForwardModel, GymTask, Loaded, OpenLoop,
+};
 
 /// The size limit of a file `load` reads: the CLI's (`rlsysid eval`).
 const MAX_FILE_BYTES: u64 = 1 << 30;
@@ -117,7 +120,7 @@ impl Model {
     /// How it was trained: "rollout", "sac", "sl", "untrained".
     #[getter]
     fn algorithm(&self) -> String {
-        self.model.meta.algorithm.clone()
+        self.model.meta.algorithm.to_string()
     }
     /// Rows of the input window (1: a Markov model, which `step` needs).
     #[getter]
@@ -772,24 +775,13 @@ fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<(String, Py<PyAny>
             _ => FormatError::new_err(msg),
         }
     };
-    let kind = st::parse(&bytes, "rlsysid file")
-        .ok()
-        .and_then(|p| serde_json::from_str::<serde_json::Value>(&p.meta_json).ok())
-        .and_then(|v| v.get("kind").and_then(|k| k.as_str()).map(str::to_string));
-    Ok(match kind.as_deref() {
-        Some("ensemble") => {
-            let e = EnsembleModel::new(py, Ensemble::from_bytes(&bytes).map_err(ctx)?)?;
+    Ok(match open_file(&bytes).map_err(ctx)? {
+        Loaded::Ensemble(e) => {
+            let e = EnsembleModel::new(py, e)?;
             ("ensemble".into(), Py::new(py, e)?.into_any())
         }
-        Some("episodes") => {
-            let set = EpisodeSet::from_bytes(&bytes).map_err(ctx)?;
-            ("episodes".into(), Py::new(py, Episodes { set })?.into_any())
-        }
-        _ => {
-            // a model file, or anything else: the model reader says what is wrong with it
-            let m = ForwardModel::from_bytes(&bytes).map_err(ctx)?;
-            ("model".into(), Py::new(py, Model::new(m)?)?.into_any())
-        }
+        Loaded::Episodes(set) => ("episodes".into(), Py::new(py, Episodes { set })?.into_any()),
+        Loaded::Model(m) => ("model".into(), Py::new(py, Model::new(m)?)?.into_any()),
     })
 }
 

@@ -3,7 +3,7 @@ stack, as the reference for rlsysid's own SAC (by hand, never in CI).
 
 Three parts, each usable alone:
 
-* **The forward-model MDP M_F** (docs/method.md §2, shared/src/mdp.rs), ported to numpy and
+* **The forward-model MDP M_F** (docs/method.md §2, shared/src/engine/mdp.rs), ported to numpy and
   wrapped as a Gymnasium env: the observation is a window of w feature rows (scaled qpos
   without rootx, scaled qvel, scaled dataset action; oldest first), the action u in
   [-1, 1]^nq is mapped onto the Δqpos range, the state integrates
@@ -11,8 +11,8 @@ Three parts, each usable alone:
   (reward 1 - Z_E over the rollout, the window and state reset to the truth), the reward
   at ordinary steps is -||s - ŝ||_2 over the scaled positions (eq. (14)); a reset picks a
   uniformly random episode and a start in [0, min(max_start, T - 2)]. The scalers and the
-  Δ range are fitted as ModelMeta::fit does (shared/src/model.rs, features.rs, scaler.rs),
-  in float32 where the core is float32, the metrics in float64 (shared/src/metrics.rs).
+  Δ range are fitted as ModelMeta::fit does (shared/src/model/forward.rs, features.rs, scaler.rs),
+  in float32 where the core is float32, the metrics in float64 (shared/src/engine/metrics.rs).
 * **The check of the port** against the Rust engine (`check` command): a model file rolled
   out deterministically in this env (reset to row 0, horizon h: the same segments as the
   rollout engine) gives per-episode RMSEs and rollout-end rewards 1 - Z_E that must match
@@ -111,7 +111,7 @@ def load_d4rl(path, min_len):
 # ----------------------------------------------------------------------------- scalers, Δ range, model metadata
 
 class MinMaxScaler:
-    """shared/src/scaler.rs with the [-1, 1] range: x' = -1 + (x - min) * gain, gain =
+    """shared/src/model/scaler.rs with the [-1, 1] range: x' = -1 + (x - min) * gain, gain =
     2 / (max - min), all in float32."""
 
     def __init__(self, mn, mx):
@@ -209,7 +209,7 @@ class Meta:
                    margin=F32(m["delta"]["margin"]), include_rootx=bool(lay["include_rootx"]))
 
     def to_json(self, hidden, algorithm, training):
-        """The model file's metadata (shared/src/model.rs ModelMeta)."""
+        """The model file's metadata (shared/src/model/forward.rs ModelMeta)."""
         qn = QPOS_NAMES[self.env]
         vn = [f"{n}_vel" for n in qn]
         an = [f"a{i}" for i in range(self.na)]
@@ -240,7 +240,7 @@ class Meta:
         return (self.delta_lo + (F32(0.5) * (u + F32(1.0))) * (self.delta_hi - self.delta_lo)).astype(F32)
 
 
-# ----------------------------------------------------------------------------- metrics (shared/src/metrics.rs)
+# ----------------------------------------------------------------------------- metrics (shared/src/engine/metrics.rs)
 
 FLAT = 1e-14
 
@@ -293,10 +293,10 @@ def z_e(y, yh, bins=10, pc=0.5):
     return (1.0 + l2) * (1.0 + corr) * (1.0 + kl)
 
 
-# ----------------------------------------------------------------------------- the MDP (shared/src/mdp.rs)
+# ----------------------------------------------------------------------------- the MDP (shared/src/engine/mdp.rs)
 
 class ForwardMDP:
-    """ForwardEnv of shared/src/mdp.rs with the dense reward. `rng` is a numpy Generator
+    """ForwardEnv of shared/src/engine/mdp.rs with the dense reward. `rng` is a numpy Generator
     (the Rust env's own generator is not reproduced: the episode and start choices are
     uniform in the same ranges)."""
 
@@ -402,7 +402,7 @@ def make_gym_env(meta, episodes, horizon=50, max_start=30, seed=0):
 # ----------------------------------------------------------------------------- model files and deterministic rollouts
 
 def mish(x):
-    """shared/src/mish.rs: x n/(n + 2), n = e^x (e^x + 2); x above 20."""
+    """shared/src/nn/mish.rs: x n/(n + 2), n = e^x (e^x + 2); x above 20."""
     e = np.exp(np.minimum(x, 20.0))
     n = e * (e + 2.0)
     return np.where(x > 20.0, x, x * n / (n + 2.0))
@@ -436,7 +436,7 @@ def read_model(path):
 
 def write_model(path, meta_json, tensors):
     """An rlsysid model file: the actor's tensors (f32, PyTorch layout) and the metadata
-    under __metadata__["rlsysid"] (shared/src/model.rs)."""
+    under __metadata__["rlsysid"] (shared/src/model/forward.rs)."""
     from safetensors.numpy import save_file
 
     save_file({k: np.ascontiguousarray(v, F32) for k, v in tensors.items()}, path,
@@ -446,7 +446,7 @@ def write_model(path, meta_json, tensors):
 def rollout_in_env(meta, policy, ep, h):
     """The deterministic rollout of one episode at horizon h through the MDP: reset to row 0,
     every step the policy's output; the rollout ends reset to the truth every h steps, so the
-    segments are the rollout engine's (shared/src/rollout.rs). Returns the predicted qpos
+    segments are the rollout engine's (shared/src/engine/rollout.rs). Returns the predicted qpos
     (T x nq, row 0 the truth), the rewards of every step and which were rollout ends."""
     env = ForwardMDP(meta, [ep], horizon=h, max_start=0)
     obs = env.reset_to(0, 0)

@@ -19,7 +19,7 @@ They are scored next to two trivial predictors computed here with the same code:
 ``hold`` (q stays at the segment's true start) and ``constvel``
 (q_{t0+k} = q_{t0} + k dt qvel_{t0}).
 
-The metric is rlsysid's (`rlsysid eval`, shared/src/rollout.rs, trainer/src/eval/):
+The metric is rlsysid's (`rlsysid eval`, shared/src/engine/rollout.rs, trainer/src/eval/):
 an episode of T rows is cut into segments starting at rows 0, h, 2h, ... < T-1; each
 segment starts from the true state at its start row t0 and predicts rows
 t0+1 .. min(t0+h, T-1) by bootstrapping; row 0 is the truth, and a reset row t0 > 0 is
@@ -156,7 +156,7 @@ def load_d4rl(path, min_len, dt=None):
 
 
 class MinMaxScaler:
-    """shared/src/scaler.rs: x' = -1 + (x - min) * 2/(max - min), a constant column's span
+    """shared/src/model/scaler.rs: x' = -1 + (x - min) * 2/(max - min), a constant column's span
     taken as 1; in float32 like the core."""
 
     def __init__(self, rows):
@@ -172,7 +172,7 @@ class MinMaxScaler:
 # ----------------------------------------------------------------------------- metric
 
 def episode_rmse(true_qpos, pred_qpos, scaler):
-    """shared/src/metrics.rs::rmse over rows 1..T-1: per-variable RMSE, then the root of
+    """shared/src/engine/metrics.rs::rmse over rows 1..T-1: per-variable RMSE, then the root of
     their mean square. Non-finite predictions give inf."""
     if not np.all(np.isfinite(pred_qpos[1:])):
         return math.inf
@@ -205,7 +205,7 @@ def rollout_constvel(ep, h, dt):
 
 
 def rollout_model(step, ep, h):
-    """The rollout engine of shared/src/rollout.rs for a Markov one-step model: all segments
+    """The rollout engine of shared/src/engine/rollout.rs for a Markov one-step model: all segments
     advance together, one batched call of `step(qpos, qvel, action) -> (qpos, qvel)` per
     step of the horizon. Returns the predicted qpos, T x nq (row 0 the truth)."""
     T = len(ep.qpos)
@@ -538,7 +538,7 @@ def markdown(rep):
          f"{len(rep['train']['train_episodes'])} train, {len(rep['train']['val_episodes'])} held out for early stopping.", "",
          "Metric: RMSE of the min-max scaled qpos (all nq positions, rootx included) over rows 1..T−1 of whole "
          "episodes, reset to the truth every h rows, bootstrapped in between (the rollout engine of "
-         "`shared/src/rollout.rs`); mean over episodes of the per-episode RMSE (eval.json's `rmse.mean`).", ""]
+         "`shared/src/engine/rollout.rs`); mean over episodes of the per-episode RMSE (eval.json's `rmse.mean`).", ""]
     for res in rep["results"]:
         hs = res["horizons"]
         L += [f"## `{res['file']}`: {len(res['episodes'])} episodes with ≥ {rep['args']['min_len']} rows "
@@ -687,7 +687,7 @@ def main(argv=None):
                   "train_episodes": [e.name for e in train_eps], "val_episodes": [e.name for e in val_eps]},
         "scaler": {"qpos_min": scaler.min.tolist(), "qpos_max": scaler.max.tolist(), "range": "minus_one_one"},
         "metric": "mean over episodes of the episode RMSE of min-max scaled qpos (rows 1..T-1, all nq), "
-                  "segments at 0, h, 2h, ... < T-1 bootstrapped from the truth at their start (shared/src/rollout.rs)",
+                  "segments at 0, h, 2h, ... < T-1 bootstrapped from the truth at their start (shared/src/engine/rollout.rs)",
         "models": records,
         "results": results,
         "wall_s": round(time.time() - t_start, 1),

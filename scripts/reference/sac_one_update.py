@@ -28,7 +28,7 @@ MASK = (1 << 64) - 1
 
 
 class RustRng:
-    """shared/src/rng.rs: xorshift128+; uniform from the top 53 bits; Lemire's `below`;
+    """shared/src/nn/rng.rs: xorshift128+; uniform from the top 53 bits; Lemire's `below`;
     Box–Muller keeping the cosine."""
 
     def __init__(self, s0, s1):

@@ -4,10 +4,10 @@
 
 use wasm_bindgen::prelude::*;
 
-use crate::episode::EpisodeSet;
-use crate::metrics::SimilarityConfig;
-use crate::model::ForwardModel;
-use crate::rollout::{rollout, Rollout};
+use crate::engine::metrics::SimilarityConfig;
+use crate::engine::rollout::{rollout, Rollout};
+use crate::io::episode::EpisodeSet;
+use crate::model::forward::ForwardModel;
 
 fn js(e: crate::error::CoreError) -> JsError {
     JsError::new(&e.to_string())
@@ -24,7 +24,7 @@ impl Model {
     /// Loads a `.safetensors` model file.
     #[wasm_bindgen(constructor)]
     pub fn new(bytes: &[u8]) -> Result<Model, JsError> {
-        crate::st::check_len(bytes.len(), "the model's bytes", "model file").map_err(js)?;
+        crate::io::st::check_len(bytes.len(), "the model's bytes", "model file").map_err(js)?;
         Ok(Model {
             inner: ForwardModel::from_bytes(bytes).map_err(js)?,
         })
@@ -39,7 +39,7 @@ impl Model {
     /// "sac", "sl" or "untrained".
     #[wasm_bindgen(getter)]
     pub fn algorithm(&self) -> String {
-        self.inner.meta.algorithm.clone()
+        self.inner.meta.algorithm.to_string()
     }
 
     /// The system's name ("Hopper", ...).
@@ -66,7 +66,7 @@ impl Episodes {
     /// Loads an episode file (written by `rlsysid export`).
     #[wasm_bindgen(constructor)]
     pub fn new(bytes: &[u8]) -> Result<Episodes, JsError> {
-        crate::st::check_len(bytes.len(), "the episodes' bytes", "episode file").map_err(js)?;
+        crate::io::st::check_len(bytes.len(), "the episodes' bytes", "episode file").map_err(js)?;
         Ok(Episodes {
             inner: EpisodeSet::from_bytes(bytes).map_err(js)?,
         })

@@ -14,7 +14,7 @@ fn state_meta(set: &rlsysid_core::EpisodeSet, window: usize, clamp: Option<f32>)
         state_clamp: clamp,
         ..ModelConfig::default()
     };
-    ModelMeta::fit(set, &cfg, "untrained").unwrap()
+    ModelMeta::fit(set, &cfg, rlsysid_core::Algorithm::Untrained).unwrap()
 }
 
 /// A constant (Δqpos, Δqvel): positions follow q0 + k Δq and velocities v0 + k Δv from

@@ -6,8 +6,8 @@
 
 mod common;
 
-use rlsysid_core::calibration::{z_for, LEVELS, RELIABILITY_LEVELS};
-use rlsysid_core::st::{self, Tensors};
+use rlsysid_core::io::st::{self, Tensors};
+use rlsysid_core::uncertainty::calibration::{z_for, LEVELS, RELIABILITY_LEVELS};
 use rlsysid_core::{
     rollout, CalibrationAcc, Ensemble, Episode, EpisodeSet, ForwardModel, ModelMeta, Rng, SimilarityConfig,
 };
@@ -566,4 +566,48 @@ fn a_spread_scale_round_trips_and_a_bad_one_is_refused() {
     assert!(e.contains("no spread to scale"), "{e}");
     assert!(ens.fit_spread_scale(&[], &[7], &sim()).is_err());
     assert!(ens.fit_spread_scale(&set.episodes, &[0], &sim()).is_err());
+}
+
+/// The one reader says what each file is, reads it as its own reader does, and refuses a
+/// kind that holds neither a model nor episodes with the name the file gives.
+#[wasm_bindgen_test(unsupported = test)]
+fn open_file_tells_every_kind_apart() {
+    use rlsysid_core::{open_file, FileKind, Loaded};
+    let set = common::set(&[30]);
+    let ms = members(&set);
+    let model = ms[0].to_bytes().unwrap();
+    let ens = Ensemble::new(ms.clone()).unwrap().to_bytes().unwrap();
+    let eps = set.to_bytes().unwrap();
+    match open_file(&model).unwrap() {
+        Loaded::Model(m) => assert_eq!(m.to_bytes().unwrap(), model),
+        other => panic!("a model file read as {:?}", other.kind()),
+    }
+    match open_file(&ens).unwrap() {
+        Loaded::Ensemble(e) => assert_eq!(e.to_bytes().unwrap(), ens),
+        other => panic!("an ensemble file read as {:?}", other.kind()),
+    }
+    match open_file(&eps).unwrap() {
+        Loaded::Episodes(s) => assert_eq!(s, set),
+        other => panic!("an episode file read as {:?}", other.kind()),
+    }
+    let mut t = Tensors::new();
+    t.f32("x", &[1], &[0.0]);
+    let critics = t.to_bytes(format!("{{\"kind\":\"{}\"}}", FileKind::Critics)).unwrap();
+    let e = open_file(&critics).unwrap_err().to_string();
+    assert!(
+        e.contains("this is a `critics` file, not a model, ensemble or episode file"),
+        "{e}"
+    );
+    let e = open_file(&t.to_bytes("{\"kind\":\"sac-checkpoint\"}".into()).unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`sac-checkpoint` file"), "{e}");
+    // a file that does not say what it is gets the model reader's reason
+    let e = open_file(b"not a safetensors file").unwrap_err().to_string();
+    assert_eq!(
+        e,
+        ForwardModel::from_bytes(b"not a safetensors file")
+            .unwrap_err()
+            .to_string()
+    );
 }

@@ -13,7 +13,7 @@ mod common;
 
 use proptest::prelude::*;
 use proptest::test_runner::Config;
-use rlsysid_core::st::{self, Tensors};
+use rlsysid_core::io::st::{self, Tensors};
 use rlsysid_core::{EpisodeSet, ForwardModel, SimilarityConfig};
 use serde_json::Value;
 

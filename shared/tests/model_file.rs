@@ -5,7 +5,7 @@ mod common;
 
 use std::collections::HashMap;
 
-use rlsysid_core::st::Tensors;
+use rlsysid_core::io::st::Tensors;
 use rlsysid_core::{ForwardModel, ModelMeta};
 use safetensors::tensor::{Dtype, TensorView};
 use wasm_bindgen_test::wasm_bindgen_test;

@@ -8,7 +8,7 @@ mod common;
 
 use std::path::PathBuf;
 
-use rlsysid_core::st;
+use rlsysid_core::io::st;
 use rlsysid_core::{Ensemble, Episode, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
 
 fn files() -> Vec<PathBuf> {
@@ -76,7 +76,7 @@ fn a_constant_variable_is_fitted_to_a_span_the_file_keeps() {
             delta_margin: margin,
             ..ModelConfig::default()
         };
-        let meta = ModelMeta::fit(&set, &cfg, "untrained").unwrap();
+        let meta = ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Untrained).unwrap();
         let s = &meta.scalers;
         assert_eq!((s.qpos.min[3], s.qpos.max[3]), (0.25, 1.25));
         assert!(s.action.max[1] > s.action.min[1], "{:?}", s.action);
@@ -96,6 +96,8 @@ fn a_negative_delta_margin_is_refused_at_fit_time() {
         delta_margin: -0.5,
         ..ModelConfig::default()
     };
-    let e = ModelMeta::fit(&set, &cfg, "untrained").unwrap_err().to_string();
+    let e = ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Untrained)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("delta"), "{e}");
 }

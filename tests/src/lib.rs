@@ -58,7 +58,7 @@ pub fn fixture_model(set: &EpisodeSet) -> ForwardModel {
         hidden: vec![64, 64],
         ..ModelConfig::default()
     };
-    let mut meta = ModelMeta::fit(set, &cfg, "untrained").expect("fit");
+    let mut meta = ModelMeta::fit(set, &cfg, rlsysid_core::Algorithm::Untrained).expect("fit");
     meta.training = serde_json::json!({"note": "untrained fixture for native-vs-wasm tests", "seed": 2024});
     ForwardModel::init(meta, 2024).expect("init")
 }

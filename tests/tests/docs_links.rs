@@ -253,7 +253,10 @@ fn the_checks_see_what_they_should() {
     assert_eq!(refs("x.rs", "// SPECIAL, spectral, env_spec"), 0);
     assert_eq!(refs("x.rs", concat!("// (TOOL", "CHAIN.md)")), 1);
     assert_eq!(refs("README.md", concat!("[m](..", "/shared/SPEC_X.md)")), 1);
-    assert_eq!(refs("docs/models.md", concat!("[d](..", "/shared/src/dynamics.rs)")), 0);
+    assert_eq!(
+        refs("docs/models.md", concat!("[d](..", "/shared/src/model/dynamics.rs)")),
+        0
+    );
     assert_eq!(refs("docs/models.md", concat!("[d](..", "/shared/src/missing.rs)")), 1);
     assert_eq!(refs("x.md", concat!("/work/..", "/shared/src")), 1);
     assert_eq!(

@@ -54,7 +54,7 @@ fn replaceable(path: &Path) -> std::io::Result<()> {
     match std::fs::symlink_metadata(path) {
         Ok(m) if !m.file_type().is_file() => Err(std::io::Error::other(format!(
             "is {}, not a regular file; refusing to replace it",
-            rlsysid_core::files::kind(&m)
+            rlsysid_core::io::files::kind(&m)
         ))),
         _ => Ok(()),
     }
@@ -74,7 +74,7 @@ pub fn check_output(path: &Path, force: bool) -> anyhow::Result<()> {
         }
         Ok(m) => anyhow::bail!(
             "{shown} is {}, not a regular file; refusing to replace it",
-            rlsysid_core::files::kind(&m)
+            rlsysid_core::io::files::kind(&m)
         ),
         Err(_) => {}
     }

@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 use common::{bin, data, data_arg, fresh, load};
-use rlsysid_core::st::Tensors;
+use rlsysid_core::io::st::Tensors;
 use rlsysid_core::{
     rollout, EnvConfig, ForwardEnv, ForwardModel, FrozenActor, ModelConfig, ModelMeta, SimilarityConfig,
 };
@@ -38,7 +38,7 @@ fn write_model(path: &Path, file: &str, w: usize, seed: u64, algorithm: &str) ->
         hidden: vec![16, 16],
         ..ModelConfig::default()
     };
-    let m = ForwardModel::init(ModelMeta::fit(&set, &cfg, algorithm).unwrap(), seed).unwrap();
+    let m = ForwardModel::init(ModelMeta::fit(&set, &cfg, algorithm.into()).unwrap(), seed).unwrap();
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
     std::fs::write(path, m.to_bytes().unwrap()).unwrap();
     m
@@ -351,7 +351,7 @@ fn with_training(m: &ForwardModel, path: &Path, file: &str, held: usize) {
 fn stored_scale(path: &Path) -> Option<f64> {
     let bytes = std::fs::read(path).unwrap();
     let meta: serde_json::Value =
-        serde_json::from_str(rlsysid_core::st::parse(&bytes, "t").unwrap().meta_json()).unwrap();
+        serde_json::from_str(rlsysid_core::io::st::parse(&bytes, "t").unwrap().meta_json()).unwrap();
     meta.get("spread_scale").map(|v| v.as_f64().unwrap())
 }
 

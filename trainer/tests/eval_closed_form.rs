@@ -9,7 +9,7 @@
 use std::process::Command;
 
 use rlsysid::eval::{evaluate, EvalOptions, NamedModel, Predictor, Stats};
-use rlsysid_core::features::DeltaRange;
+use rlsysid_core::model::features::DeltaRange;
 use rlsysid_core::{Actor, EnvKind, Episode, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
 
 const T: usize = 11;
@@ -42,7 +42,7 @@ fn model(set: &EpisodeSet) -> ForwardModel {
         hidden: vec![8, 8],
         ..ModelConfig::default()
     };
-    let mut meta = ModelMeta::fit(set, &cfg, "sl").unwrap();
+    let mut meta = ModelMeta::fit(set, &cfg, rlsysid_core::Algorithm::Sl).unwrap();
     meta.delta = DeltaRange {
         lo: vec![-1.0; 6],
         hi: vec![1.0; 6],

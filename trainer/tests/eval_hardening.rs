@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use common::{fresh, Outcome};
 
-use rlsysid_core::st::{self, Tensors};
+use rlsysid_core::io::st::{self, Tensors};
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -38,7 +38,11 @@ fn write_model(dir: &Path, name: &str, file: &str, w: usize, edit: impl Fn(&mut 
         hidden: vec![16, 16],
         ..ModelConfig::default()
     };
-    let mut m = ForwardModel::init(ModelMeta::fit(&set, &cfg, "untrained").unwrap(), 3).unwrap();
+    let mut m = ForwardModel::init(
+        ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Untrained).unwrap(),
+        3,
+    )
+    .unwrap();
     edit(&mut m);
     let p = dir.join(format!("{name}.safetensors"));
     std::fs::write(&p, m.to_bytes().unwrap()).unwrap();

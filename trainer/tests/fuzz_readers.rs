@@ -9,7 +9,7 @@ use std::io::Write;
 use proptest::prelude::*;
 use proptest::test_runner::Config;
 use rlsysid::eval::curves::training_curves;
-use rlsysid_core::files::read_regular;
+use rlsysid_core::io::files::read_regular;
 
 fn temp(tag: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("rlsysid-fuzz-{tag}-{}", std::process::id()));

@@ -1,4 +1,4 @@
-//! The core's Gymnasium v5 reward and termination (`rlsysid_core::gym`) against what the
+//! The core's Gymnasium v5 reward and termination (`rlsysid_core::engine::gym`) against what the
 //! real simulator recorded in the bundled D4RL-like files (`data/<env>-mixed-*-v2.hdf5`,
 //! simulated by Gymnasium 1.4's `Hopper-v5`, `Walker2d-v5`, `HalfCheetah-v5`).
 //!

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use rlsysid_core::st::{self, Tensors};
+use rlsysid_core::io::st::{self, Tensors};
 use support::{serial, temp_dir, Raw};
 
 /// A finished command: exit code, stdout, stderr.

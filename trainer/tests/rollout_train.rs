@@ -43,7 +43,7 @@ fn rollout_loss_matches_the_core_integration() {
             dynamics,
             ..ModelConfig::default()
         };
-        let meta = ModelMeta::fit(&set, &cfg, "untrained").unwrap();
+        let meta = ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Untrained).unwrap();
         let (nq, nv, od) = (6, 6, meta.network.output_dim);
         let u: Vec<f32> = (0..od).map(|j| 0.1 * j as f32 - 0.45).collect();
         let model = constant(meta.clone(), &u);
@@ -97,7 +97,7 @@ fn dense_rollout_gradients_match_candle_autograd() {
             dynamics,
             ..ModelConfig::default()
         };
-        let meta = ModelMeta::fit(&set, &cfg, "untrained").unwrap();
+        let meta = ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Untrained).unwrap();
         let model = ForwardModel::init(meta.clone(), 4).unwrap();
         let k = 4;
         let starts = Starts::new(&set, k).unwrap();

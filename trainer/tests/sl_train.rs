@@ -9,7 +9,7 @@ use std::path::Path;
 
 use common::{bin, data, fresh, load, tensors};
 use rlsysid::learn::{Limits, Pairs, Run, RunOptions, Supervised, TrainConfig};
-use rlsysid_core::mdp::true_window;
+use rlsysid_core::engine::mdp::true_window;
 use rlsysid_core::ForwardModel;
 
 /// A run of a few seconds: w = 4, 2 × 32, 8 rounds of 10 batches of 256.

@@ -287,7 +287,7 @@ fn sac_trains_a_state_delta_model() {
     let l = &m.meta.layout;
     assert_eq!(m.meta.network.output_dim, l.nq + l.nv);
     let critics = std::fs::read(out.join("critics.safetensors")).unwrap();
-    let meta = rlsysid_core::st::parse(&critics, "critics").unwrap();
+    let meta = rlsysid_core::io::st::parse(&critics, "critics").unwrap();
     let v: serde_json::Value = serde_json::from_str(meta.meta_json()).unwrap();
     assert_eq!(v["input_dim"], m.meta.network.input_dim + l.nq + l.nv);
 }

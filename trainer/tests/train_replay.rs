@@ -62,7 +62,7 @@ fn rebuilt_windows_equal_env_observations() {
         hidden: vec![4],
         ..ModelConfig::default()
     };
-    let meta = ModelMeta::fit(&set, &cfg, "sac").unwrap();
+    let meta = ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Sac).unwrap();
     let d = meta.layout.dim();
     let h = 7; // many rollout-end resets
     let mut buf = ReplayBuffer::new(100_000, 6, d, meta.layout.nq, h);
@@ -101,7 +101,7 @@ fn ring_wrap_keeps_the_newest_transitions_exact() {
         hidden: vec![4],
         ..ModelConfig::default()
     };
-    let meta = ModelMeta::fit(&set, &cfg, "sac").unwrap();
+    let meta = ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Sac).unwrap();
     let mut buf = ReplayBuffer::new(300, 5, meta.layout.dim(), meta.layout.nq, 10);
     let (seen, _) = collect(&meta, &set, 10, &mut buf, 4);
     assert!(seen.len() > 1000);

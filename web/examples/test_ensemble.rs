@@ -5,7 +5,7 @@
 //!
 //!   cargo run -p rlsysid-web --no-default-features --example test_ensemble -- OUT.safetensors
 
-use rlsysid_core::ensemble::Ensemble;
+use rlsysid_core::uncertainty::ensemble::Ensemble;
 use rlsysid_core::ForwardModel;
 
 const MODEL: &[u8] = include_bytes!("../../tests/fixtures/fixture-model.safetensors");

@@ -134,10 +134,10 @@ impl PlaygroundApp {
                     let path = self.path.trim().to_string();
                     // the reader every CLI command uses: regular files only (a FIFO would
                     // block the UI for ever), at most the core's size limit
-                    let read = rlsysid_core::st::read_file(
+                    let read = rlsysid_core::io::st::read_file(
                         std::path::Path::new(&path),
                         "model or episode file",
-                        rlsysid_core::st::MAX_FILE_BYTES,
+                        rlsysid_core::io::st::MAX_FILE_BYTES,
                     );
                     let _ = self.state.load_read(&path, read);
                 }

@@ -24,8 +24,8 @@
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
-use rlsysid_core::calibration::{z_for, Calibration, CalibrationAcc, LEVELS};
-use rlsysid_core::ensemble::{Ensemble, EnsembleRollout};
+use rlsysid_core::uncertainty::calibration::{z_for, Calibration, CalibrationAcc, LEVELS};
+use rlsysid_core::uncertainty::ensemble::{Ensemble, EnsembleRollout};
 use rlsysid_core::{
     trivial_rollout, CoreError, Episode, EpisodeSet, ForwardModel, ModelMeta, Rollout, RolloutRun, SimilarityConfig,
     TrivialPredictor,
@@ -571,7 +571,7 @@ impl Playground {
     /// Loads without touching the message or recomputing.
     fn load_file(&mut self, name: &str, bytes: &[u8]) -> Result<Loaded, String> {
         // a dropped file is whole in memory already, but parsing a huge one would take more
-        rlsysid_core::st::check_len(bytes.len(), &format!("`{name}`"), "model or episode file")
+        rlsysid_core::io::st::check_len(bytes.len(), &format!("`{name}`"), "model or episode file")
             .map_err(|e| format!("{e}; nothing changed"))?;
         // An ensemble file says so in its metadata: it is read as one, and its reason for
         // a refusal is the ensemble reader's alone (not a model's and an episode file's).

@@ -2,8 +2,8 @@
 //! ensemble rollout), the band around its mean with known answers, the band's calibration
 //! numbers, and the toggle that hides it.
 
-use rlsysid_core::calibration::{z_for, CalibrationAcc, LEVELS};
-use rlsysid_core::ensemble::Ensemble;
+use rlsysid_core::uncertainty::calibration::{z_for, CalibrationAcc, LEVELS};
+use rlsysid_core::uncertainty::ensemble::Ensemble;
 use rlsysid_core::{Actor, EpisodeSet, ForwardModel};
 use rlsysid_web::state::{BandLevel, Loaded, ModelKind, Playground, RunState, Settings};
 

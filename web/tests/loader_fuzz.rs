@@ -379,7 +379,7 @@ proptest! {
 /// member 0).
 #[test]
 fn a_mutated_ensemble_file_loads_or_is_refused() {
-    use rlsysid_core::ensemble::Ensemble;
+    use rlsysid_core::uncertainty::ensemble::Ensemble;
     use rlsysid_core::ForwardModel;
     let a = ForwardModel::from_bytes(MODEL).unwrap();
     let b = ForwardModel::init(a.meta.clone(), 1).unwrap();

@@ -41,7 +41,7 @@ pub fn meta(set: &EpisodeSet, window: usize, hidden: Vec<usize>) -> ModelMeta {
         delta_margin: 0.05,
         ..ModelConfig::default()
     };
-    ModelMeta::fit(set, &cfg, "untrained").unwrap()
+    ModelMeta::fit(set, &cfg, rlsysid_core::Algorithm::Untrained).unwrap()
 }
 
 /// A model whose output ignores its input ([`Actor::constant`]): the policy output is `u`

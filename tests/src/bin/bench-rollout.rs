@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let reps: usize = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(15);
     let mut set = EpisodeSet::for_env(rlsysid_core::EnvKind::Hopper);
     set.episodes.push(rlsysid_tests::synthetic_episode(0, 1001));
-    let meta = ModelMeta::fit(&set, &ModelConfig::default(), "untrained")?;
+    let meta = ModelMeta::fit(&set, &ModelConfig::default(), rlsysid_core::Algorithm::Untrained)?;
     let model = ForwardModel::init(meta, 7)?;
     let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench-rollout");
     std::fs::create_dir_all(&dir)?;

@@ -21,8 +21,9 @@ use anyhow::{bail, Context};
 use rlsysid::atomic::{check_output, write_atomic};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::Data;
-use rlsysid_core::calibration::LEVELS;
-use rlsysid_core::{st, Ensemble, EpisodeSet, ForwardModel, SimilarityConfig};
+use rlsysid_core::io::st;
+use rlsysid_core::uncertainty::calibration::LEVELS;
+use rlsysid_core::{Ensemble, EpisodeSet, ForwardModel, SimilarityConfig};
 
 use super::eval::MAX_FILE_BYTES;
 

@@ -23,7 +23,8 @@ use rlsysid::eval::{
     EvalOptions, NamedModel, Predictor,
 };
 use rlsysid::learn::run_dir::CRITICS_FILE;
-use rlsysid_core::{st, Ensemble, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
+use rlsysid_core::io::st;
+use rlsysid_core::{Ensemble, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
 
 use super::info::parse_env;
 

@@ -25,7 +25,7 @@ use rlsysid::learn::learners::{self, Job, Report, Start};
 use rlsysid::learn::limits::{check_threads, parse_bytes};
 use rlsysid::learn::run::Checkpoint;
 use rlsysid::learn::{Algo, Limits, Preset, RunDir, RunOptions, TrainConfig, WarmStart};
-use rlsysid_core::st;
+use rlsysid_core::io::st;
 use rlsysid_core::{Dynamics, Ensemble, EpisodeSet, ForwardModel, RewardKind};
 
 /// Arguments of `rlsysid train`.

@@ -34,7 +34,7 @@ pub(crate) fn open(path: &Path) -> Result<hdf5::File, DataError> {
     // the HDF5 library opens the path itself, so its type is checked here first, on the
     // resolved file: open() on a FIFO waits for a writer for ever
     let (file, _) =
-        rlsysid_core::files::open_regular(path, "D4RL or Minari HDF5 file", MAX_HDF5_BYTES).map_err(|e| {
+        rlsysid_core::io::files::open_regular(path, "D4RL or Minari HDF5 file", MAX_HDF5_BYTES).map_err(|e| {
             DataError::Io {
                 path: path.to_path_buf(),
                 detail: match e {

@@ -5,7 +5,7 @@
 //! is than the error it should cover), and for the critic the correlation of its return
 //! spread with the error.
 
-use rlsysid_core::calibration::{Calibration, CalibrationAcc, LEVELS, RELIABILITY_LEVELS};
+use rlsysid_core::uncertainty::calibration::{Calibration, CalibrationAcc, LEVELS, RELIABILITY_LEVELS};
 use rlsysid_core::{Episode, ModelMeta, Rollout};
 use serde::{Deserialize, Serialize};
 

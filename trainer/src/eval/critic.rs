@@ -22,11 +22,13 @@ use std::path::Path;
 
 use anyhow::bail;
 use candle_core::{Device, Tensor};
-use rlsysid_core::{st, EnvConfig, Episode, ForwardEnv, ForwardModel, FrozenActor, Rng};
+use rlsysid_core::io::st;
+use rlsysid_core::{EnvConfig, Episode, FileKind, ForwardEnv, ForwardModel, FrozenActor, Rng};
 use serde::Deserialize;
 
 use crate::learn::checkpoint::Checkpointed;
 use crate::learn::nets::QuantileCritic;
+use crate::learn::run_dir::MAX_METRICS_BYTES;
 
 /// The most quantiles and hidden layers a critics file may declare, before anything is
 /// allocated (the trainer's own limits: quantiles ≤ 4096, layers ≤ 64).
@@ -77,7 +79,7 @@ impl Critics {
         let p = st::parse(bytes, what)?;
         let m: CriticsMeta = serde_json::from_str(p.meta_json())
             .map_err(|e| anyhow::anyhow!("metadata is not a critics description: {e}"))?;
-        if m.kind != "critics" {
+        if FileKind::from_name(&m.kind) != Some(FileKind::Critics) {
             bail!("this is a `{}` file, not the critics of a SAC run", m.kind);
         }
         if m.activation != "mish" {
@@ -244,7 +246,7 @@ fn last_entropy(path: &Path) -> anyhow::Result<Option<Entropy>> {
     if std::fs::symlink_metadata(path).is_err() {
         return Ok(None);
     }
-    let text = rlsysid_core::files::read_text(path, "metrics log", crate::learn::run::MAX_METRICS_BYTES)?;
+    let text = rlsysid_core::io::files::read_text(path, "metrics log", MAX_METRICS_BYTES)?;
     let rows: Vec<(f64, f64, u64)> = text
         .lines()
         .rev()

@@ -11,6 +11,7 @@ use plotters::prelude::*;
 use serde_json::Value;
 
 use super::plot::{encode_png, PALETTE};
+use crate::learn::run_dir::MAX_METRICS_BYTES;
 
 /// (key in metrics.jsonl, label, log scale)
 const SERIES: [(&str, &str, bool); 6] = [
@@ -118,11 +119,7 @@ pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<
 /// Writes `DIR/curves.png` from `DIR/metrics.jsonl` (atomically; nothing when there is
 /// nothing to draw).
 pub fn write_curves(dir: &std::path::Path, title: &str) -> anyhow::Result<()> {
-    let text = rlsysid_core::files::read_text(
-        &dir.join("metrics.jsonl"),
-        "metrics log",
-        crate::learn::run::MAX_METRICS_BYTES,
-    )?;
+    let text = rlsysid_core::io::files::read_text(&dir.join("metrics.jsonl"), "metrics log", MAX_METRICS_BYTES)?;
     if let Some(png) = training_curves(&text, title)? {
         let path = dir.join("curves.png");
         crate::atomic::write_atomic(&path, &png).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;

@@ -11,7 +11,7 @@ use anyhow::anyhow;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
-use rlsysid_core::calibration::z_for;
+use rlsysid_core::uncertainty::calibration::z_for;
 use rlsysid_core::Episode;
 
 use super::{EvalReport, NamedModel, PredictedRollout};

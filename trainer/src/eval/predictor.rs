@@ -3,7 +3,7 @@
 //! the last two also give a band (a σ per row and position) whose calibration
 //! [`super::calibration`] measures.
 
-use rlsysid_core::{rollout, Ensemble, Episode, ForwardModel, ModelMeta, Rollout, SimilarityConfig};
+use rlsysid_core::{rollout, Algorithm, Ensemble, Episode, ForwardModel, ModelMeta, Rollout, SimilarityConfig};
 use serde::{Deserialize, Serialize};
 
 use super::critic::Critics;
@@ -80,13 +80,13 @@ impl Predictor {
     /// algorithms, counted, in order of first appearance).
     pub fn algorithm(&self) -> String {
         match self {
-            Predictor::Model(m) | Predictor::WithCritics { model: m, .. } => m.meta.algorithm.clone(),
+            Predictor::Model(m) | Predictor::WithCritics { model: m, .. } => m.meta.algorithm.to_string(),
             Predictor::Ensemble(e) => {
-                let mut counts: Vec<(&str, usize)> = Vec::new();
+                let mut counts: Vec<(Algorithm, usize)> = Vec::new();
                 for m in &e.members {
                     match counts.iter_mut().find(|(a, _)| *a == m.meta.algorithm) {
                         Some((_, n)) => *n += 1,
-                        None => counts.push((&m.meta.algorithm, 1)),
+                        None => counts.push((m.meta.algorithm.clone(), 1)),
                     }
                 }
                 let parts: Vec<String> = counts.iter().map(|(a, n)| format!("{n}×{a}")).collect();

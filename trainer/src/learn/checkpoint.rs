@@ -1,5 +1,5 @@
 //! Checkpoints: every part of a run that has state saves and restores itself through the
-//! core's one safetensors helper ([`rlsysid_core::st`]), as SB3's components each declare
+//! core's one safetensors helper ([`rlsysid_core::io::st`]), as SB3's components each declare
 //! what they save. The run loop ([`run`](super::run)) only gathers the parts into one file
 //! (`DIR/checkpoint.safetensors`: the tensors, plus one JSON metadata entry under the key
 //! `rlsysid`) and writes it atomically, so a run killed while writing keeps its previous
@@ -10,7 +10,7 @@
 
 use anyhow::{bail, ensure};
 use candle_core::{Device, Tensor, Var};
-use rlsysid_core::st::{Parsed, Tensors};
+use rlsysid_core::io::st::{Parsed, Tensors};
 use rlsysid_core::Actor;
 use serde::{Deserialize, Serialize};
 

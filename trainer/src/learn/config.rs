@@ -115,7 +115,7 @@ pub struct TrainConfig {
     /// (`DIR/best.safetensors`) and to fit the hedge on; 0: train on all (the paper).
     #[serde(default)]
     pub holdout: f64,
-    /// Fit the [hedge](rlsysid_core::hedge) on the held-out episodes and ship it in the
+    /// Fit the [hedge](rlsysid_core::model::hedge) on the held-out episodes and ship it in the
     /// model file.
     #[serde(default)]
     pub hedge: bool,

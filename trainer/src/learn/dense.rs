@@ -18,7 +18,7 @@
 
 use candle_core::{CpuStorage, Layout, Storage, StorageRef, Var};
 use rayon::prelude::*;
-use rlsysid_core::mish::{bias_mish_grad_row, bias_mish_row};
+use rlsysid_core::nn::mish::{bias_mish_grad_row, bias_mish_row};
 
 /// Elements per task above which an elementwise pass is split across rayon's threads.
 const PAR_ELEMS: usize = 32 * 1024;
@@ -538,7 +538,7 @@ mod tests {
     use super::*;
     use crate::learn::nets::trunk;
     use candle_core::{Device, Tensor};
-    use rlsysid_core::network::Mlp;
+    use rlsysid_core::nn::network::Mlp;
     use rlsysid_core::Rng;
 
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {

@@ -8,6 +8,7 @@
 //!   and one update), [`sl`] (the supervised regression and one step);
 //! - [`config`]: the hyperparameters and presets; [`limits`]: their checks;
 //! - [`checkpoint`]: how each part saves itself; [`run_dir`]: the run folder and its lock;
+//! - [`hedge_fit`]: the least-squares fit of a model's hedge on held-out episodes;
 //! - [`run`]: the one training loop over a [`Learner`];
 //! - [`learners`]: the learners and the one dispatch on [`Algo`].
 
@@ -15,6 +16,7 @@ pub mod adam;
 pub mod checkpoint;
 pub mod config;
 pub mod dense;
+pub mod hedge_fit;
 pub mod learners;
 pub mod limits;
 pub mod nets;

@@ -7,8 +7,8 @@
 //! actor step does not update anyway — this saves two weight-gradient products per layer).
 
 use candle_core::{Device, Tensor, Var};
-use rlsysid_core::mish::mish_tensor;
-use rlsysid_core::network::{Linear, Mlp};
+use rlsysid_core::nn::mish::mish_tensor;
+use rlsysid_core::nn::network::{Linear, Mlp};
 use rlsysid_core::{Actor, Rng};
 
 /// x Wᵀ + b, optionally through detached weights.

@@ -21,11 +21,11 @@
 //! The loss averages, over the K steps, the batch and the state's variables, the squared
 //! error of s' against the true scaled state: all nq positions (rootx included, as in the
 //! metric) and, for state-delta dynamics, the nv velocities (they decide the next
-//! positions). The state box ([`dynamics`](rlsysid_core::dynamics)) is applied by the
+//! positions). The state box ([`dynamics`](rlsysid_core::model::dynamics)) is applied by the
 //! rollout engine only; at K ≤ 20 from true starts the trained model stays inside it.
 
 use candle_core::{Device, Tensor};
-use rlsysid_core::mdp::true_window;
+use rlsysid_core::engine::mdp::true_window;
 use rlsysid_core::{Actor, Dynamics, EpisodeSet, ModelMeta, Rng};
 
 use super::dense::{self, backward_trunk, forward_trunk, Held, Mat, Scratch, Tape, WeightGrads};

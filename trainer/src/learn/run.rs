@@ -24,7 +24,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use rlsysid_core::st::{self, Parsed, Tensors};
+use rlsysid_core::io::st::{self, Parsed, Tensors};
 use rlsysid_core::{rollout, Actor, EpisodeSet, ForwardModel, ModelConfig, ModelMeta};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -33,7 +33,7 @@ use serde_json::{json, Map, Value};
 use super::checkpoint::{CheckpointKind, Checkpointed};
 use super::config::TrainConfig;
 use super::limits::{self, Limits};
-use super::run_dir::{RunDir, BEST_FILE, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, MODEL_FILE};
+use super::run_dir::{RunDir, BEST_FILE, CHECKPOINT_FILE, CONFIG_FILE, MAX_METRICS_BYTES, METRICS_FILE, MODEL_FILE};
 
 /// Rows between the starts of the hedge's fitting rollouts.
 const HEDGE_STRIDE: usize = 25;
@@ -41,10 +41,6 @@ const HEDGE_STRIDE: usize = 25;
 /// The largest checkpoint `--resume` reads: a paper-size SAC run with a full 10⁶-transition
 /// replay buffer is ≈ 1 GB; anything much larger is not a checkpoint of this program.
 const MAX_CHECKPOINT_BYTES: u64 = 16 << 30;
-
-/// The largest `metrics.jsonl` a resume reads: a line per iteration of ≈ 300 bytes, so a
-/// paper-size SAC run (12 000 episodes) writes ≈ 4 MB.
-pub const MAX_METRICS_BYTES: u64 = 256 << 20;
 
 /// What one iteration of a learner did, for the loop.
 pub struct StepOutcome<L> {
@@ -302,11 +298,11 @@ impl<L: Learner> Run<L> {
                     .context("the --init-from model does not fit the training data")?;
                 let mut meta = m.meta.clone();
                 meta.hedge = None;
-                meta.algorithm = cfg.algo.name().into();
+                meta.algorithm = cfg.algo.into();
                 meta.training = Value::Null;
                 meta
             }
-            None => ModelMeta::fit(&train, &cfg.model, cfg.algo.name())?,
+            None => ModelMeta::fit(&train, &cfg.model, cfg.algo.into())?,
         };
         if let Some(e) = &eval {
             meta.check_matches(e)
@@ -374,7 +370,11 @@ impl<L: Learner> Run<L> {
         // blocked)
         let text = match std::fs::symlink_metadata(&mp) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-            _ => Some(rlsysid_core::files::read_text(&mp, "metrics log", MAX_METRICS_BYTES)?),
+            _ => Some(rlsysid_core::io::files::read_text(
+                &mp,
+                "metrics log",
+                MAX_METRICS_BYTES,
+            )?),
         };
         if let Some(text) = text {
             let kept: String = text
@@ -587,7 +587,7 @@ impl<L: Learner> Run<L> {
                 let (h, sim) = (self.cfg.eval_horizon, &self.cfg.env.similarity);
                 let bare = evaluate(&model, ho, h, usize::MAX, sim)?.rmse;
                 let max_k = ho.episodes.iter().map(|e| e.len() - 1).max().unwrap_or(1);
-                let hedge = rlsysid_core::hedge::fit(&model, &ho.episodes, self.qpos_mean(ho), max_k, HEDGE_STRIDE)?;
+                let hedge = super::hedge_fit::fit(&model, &ho.episodes, self.qpos_mean(ho), max_k, HEDGE_STRIDE)?;
                 model.meta.hedge = Some(hedge);
                 let hedged = evaluate(&model, ho, h, usize::MAX, sim)?.rmse;
                 hedge_report = json!({"holdout_rmse_unhedged": bare, "holdout_rmse_hedged": hedged, "horizon": h,
@@ -595,7 +595,7 @@ impl<L: Learner> Run<L> {
             }
         }
         let algo = self.cfg.algo.name();
-        model.meta.algorithm = algo.into();
+        model.meta.algorithm = self.cfg.algo.into();
         let mut summary = Map::new();
         summary.insert("algorithm".into(), json!(algo));
         summary.insert("config".into(), serde_json::to_value(&self.cfg)?);

@@ -18,6 +18,12 @@ pub const CONFIG_FILE: &str = "config.json";
 pub const METRICS_FILE: &str = "metrics.jsonl";
 pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
 pub const MODEL_FILE: &str = "model.safetensors";
+
+/// The largest `metrics.jsonl` any reader reads (a resume, `curves`, the critics' αH): a
+/// line per iteration of ≈ 300 bytes, so a paper-size SAC run (12 000 episodes) writes
+/// ≈ 4 MB. Beside the file's name, so that the evaluation reads the log without importing
+/// the training loop that writes it.
+pub const MAX_METRICS_BYTES: u64 = 256 << 20;
 pub const CRITICS_FILE: &str = "critics.safetensors";
 /// The best evaluation's model of a run with held-out episodes (before the hedge).
 pub const BEST_FILE: &str = "best.safetensors";
@@ -175,7 +181,7 @@ fn lock(dir: &Path) -> anyhow::Result<File> {
             bail!(
                 "{} is {}, not a regular file; remove it (it is the folder's lock)",
                 path.display(),
-                rlsysid_core::files::kind(&m)
+                rlsysid_core::io::files::kind(&m)
             );
         }
     }

@@ -26,7 +26,7 @@ use candle_core::{Device, Tensor, D};
 use rlsysid_core::{Actor, FrozenActor, Rng};
 use serde::{Deserialize, Serialize};
 
-use rlsysid_core::st::{Parsed, Tensors};
+use rlsysid_core::io::st::{Parsed, Tensors};
 
 use super::adam::{adam_scalar, polyak, Adam, AdamConfig};
 use super::checkpoint::{load_vars, save_vars, Checkpointed};

@@ -27,7 +27,7 @@
 
 use anyhow::bail;
 use candle_core::{Device, Tensor};
-use rlsysid_core::mdp::true_window;
+use rlsysid_core::engine::mdp::true_window;
 use rlsysid_core::{Actor, EpisodeSet, ModelMeta, Rng};
 use serde::{Deserialize, Serialize};
 

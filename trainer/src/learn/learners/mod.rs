@@ -10,7 +10,7 @@ pub mod supervised;
 
 use std::path::PathBuf;
 
-use rlsysid_core::{EpisodeSet, ForwardModel};
+use rlsysid_core::{Algorithm, EpisodeSet, ForwardModel};
 
 pub use sac::SacLearner;
 pub use supervised::Supervised;
@@ -19,6 +19,18 @@ use super::config::{Algo, TrainConfig};
 use super::limits::Limits;
 use super::run::{Checkpoint, Counters, Eval, Learner, Run, RunOptions};
 use super::run_dir::RunDir;
+
+/// The model file's name of the learner: every [`Algo`] is an [`Algorithm`], checked by
+/// the compiler here rather than by parsing the flag's name.
+impl From<Algo> for Algorithm {
+    fn from(a: Algo) -> Algorithm {
+        match a {
+            Algo::Sac => Algorithm::Sac,
+            Algo::Sl => Algorithm::Sl,
+            Algo::Rollout => Algorithm::Rollout,
+        }
+    }
+}
 
 /// How a run starts.
 pub enum Start {

@@ -10,8 +10,8 @@
 use std::time::Instant;
 
 use anyhow::bail;
-use rlsysid_core::st::{Parsed, Tensors};
-use rlsysid_core::{Actor, ForwardEnv, ForwardModel, Rng};
+use rlsysid_core::io::st::{Parsed, Tensors};
+use rlsysid_core::{Actor, FileKind, ForwardEnv, ForwardModel, Rng};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 
@@ -277,7 +277,7 @@ impl Learner for SacLearner {
         let mut t = Tensors::new();
         self.critics(&mut t)?;
         let meta = json!({
-            "kind": "critics",
+            "kind": FileKind::Critics,
             "n_quantiles": ctx.cfg.sac.n_quantiles,
             "hidden": ctx.cfg.sac.critic_hidden,
             "input_dim": ctx.meta.network.input_dim + ctx.meta.network.output_dim,

@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use anyhow::bail;
-use rlsysid_core::st::{Parsed, Tensors};
+use rlsysid_core::io::st::{Parsed, Tensors};
 use rlsysid_core::{Actor, Dynamics, ForwardModel, Rng};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};

@@ -7,7 +7,7 @@
 //! members' disagreement after k steps is then the spread of k-step predictions, which is
 //! what a band at step k must cover; averaging every step would shrink it to the one-step
 //! disagreement. Why the members must share scalers: their predictions are averaged and
-//! scored, and their spread measured ([`crate::calibration`]), in one scaled space.
+//! scored, and their spread measured ([`crate::uncertainty::calibration`]), in one scaled space.
 //!
 //! Why a spread scale: members that differ only in their seeds share data, scalers and
 //! recipe, so they disagree less than they err. The shipped Hopper ensemble's raw spread is
@@ -18,14 +18,15 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::calibration::{Calibration, CalibrationAcc, RELIABILITY_LEVELS};
-use crate::episode::Episode;
+use crate::engine::metrics::SimilarityConfig;
+use crate::engine::rollout::{rollout, Rollout};
 use crate::error::{CoreError, Result};
-use crate::metrics::SimilarityConfig;
-use crate::model::{ForwardModel, ModelMeta};
-use crate::network::Actor;
-use crate::rollout::{rollout, Rollout};
-use crate::st::{self, Tensors};
+use crate::io::episode::Episode;
+use crate::io::kind::{FileKind, Header};
+use crate::io::st::{self, Tensors};
+use crate::model::forward::{ForwardModel, ModelMeta};
+use crate::nn::network::Actor;
+use crate::uncertainty::calibration::{Calibration, CalibrationAcc, RELIABILITY_LEVELS};
 
 /// Version of the ensemble file layout written by [`Ensemble::to_bytes`].
 pub const ENSEMBLE_FORMAT_VERSION: u32 = 1;
@@ -57,7 +58,7 @@ pub struct Ensemble {
 #[derive(Serialize)]
 struct EnsembleMetaOut<'a> {
     format_version: u32,
-    kind: &'static str,
+    kind: FileKind,
     /// Written only when it is not 1, so that an uncalibrated ensemble's file is the one
     /// earlier builds wrote, byte for byte.
     #[serde(skip_serializing_if = "is_one")]
@@ -78,14 +79,6 @@ fn check_scale(s: f32) -> Result<()> {
             "an ensemble's spread_scale must be finite and > 0, got {s}"
         )))
     }
-}
-
-/// What is read of any file's metadata first: its kind says how to read the rest.
-#[derive(Deserialize)]
-struct Header {
-    kind: String,
-    #[serde(default)]
-    format_version: u32,
 }
 
 /// An ensemble file's metadata, members still unparsed so that their number is checked
@@ -203,7 +196,7 @@ impl Ensemble {
         }
         let meta = EnsembleMetaOut {
             format_version: ENSEMBLE_FORMAT_VERSION,
-            kind: "ensemble",
+            kind: FileKind::Ensemble,
             spread_scale: self.spread_scale,
             members: self.members.iter().map(|m| &m.meta).collect(),
         };
@@ -217,19 +210,30 @@ impl Ensemble {
     /// checked as [`new`](Self::new) checks them, and a tensor that belongs to no member is
     /// refused. Every failure is an `Err` with a one-line reason, never a panic.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
-        let what = "ensemble file";
-        let p = st::parse(bytes, what)?;
+        let p = st::parse(bytes, Self::WHAT)?;
+        let header = Header::read(&p, Self::WHAT)?;
+        match header.kind() {
+            Some(FileKind::Model) => Ensemble::new(vec![ForwardModel::from_parsed(&p.named(ForwardModel::WHAT))?]),
+            Some(FileKind::Ensemble) => Self::from_parsed(&p, &header),
+            _ => Err(CoreError::Metadata {
+                what: Self::WHAT.into(),
+                detail: format!("this is a `{}` file, not an ensemble or a model", header.kind_name()),
+            }),
+        }
+    }
+
+    /// What an ensemble file is called in messages.
+    pub(crate) const WHAT: &'static str = "ensemble file";
+
+    /// Reads the parsed ensemble file `p` whose [`Header`] (of kind ensemble) is `header`:
+    /// the part of [`from_bytes`](Self::from_bytes) after the kind is known, so that
+    /// [`crate::load`] reads the header once.
+    pub(crate) fn from_parsed(p: &st::Parsed<'_>, header: &Header) -> Result<Self> {
+        let what = Self::WHAT;
         let bad = |detail: String| CoreError::Metadata {
             what: what.into(),
             detail,
         };
-        let header: Header = serde_json::from_str(&p.meta_json)
-            .map_err(|e| bad(format!("metadata is not an rlsysid file description: {e}")))?;
-        match header.kind.as_str() {
-            "model" => return Ensemble::new(vec![ForwardModel::from_bytes(bytes)?]),
-            "ensemble" => {}
-            other => return Err(bad(format!("this is a `{other}` file, not an ensemble or a model"))),
-        }
         if header.format_version > ENSEMBLE_FORMAT_VERSION {
             return Err(bad(format!(
                 "format version {} is newer than this build reads ({ENSEMBLE_FORMAT_VERSION}): update rlsysid",
@@ -251,12 +255,7 @@ impl Ensemble {
                 detail: format!("metadata is not a model description: {e}"),
             })?;
             mm.check_read(&member_what)?;
-            members.push(ForwardModel::read_tensors(
-                &p,
-                mm,
-                &format!("member{m}."),
-                &member_what,
-            )?);
+            members.push(ForwardModel::read_tensors(p, mm, &format!("member{m}."), &member_what)?);
         }
         for name in p.names() {
             let known = members.iter().enumerate().any(|(m, member)| {
@@ -277,12 +276,14 @@ impl Ensemble {
         Ensemble::new(members)?.with_spread_scale(spread_scale)
     }
 
-    /// True when `bytes` is an ensemble file (kind "ensemble"), false for anything else (no error).
+    /// True when `bytes` is an ensemble file (kind "ensemble"), false for anything else (no
+    /// error). It parses the file to read the kind; a reader that goes on to read the file
+    /// whatever it is reads it once with [`crate::load::open_file`].
     pub fn is_ensemble_file(bytes: &[u8]) -> bool {
-        st::parse(bytes, "ensemble file")
+        st::parse(bytes, Self::WHAT)
             .ok()
-            .and_then(|p| serde_json::from_str::<Header>(&p.meta_json).ok())
-            .is_some_and(|h| h.kind == "ensemble")
+            .and_then(|p| Header::read(&p, Self::WHAT).ok())
+            .is_some_and(|h| h.kind() == Some(FileKind::Ensemble))
     }
 
     /// Every member rolled out over `ep` with horizon h (resets to the truth every h rows).

@@ -1,26 +1,26 @@
 //! The forward-model MDP M_F (paper §2–4, Algorithm 3) as an environment with reset/step.
 //!
 //! The agent's action is a policy output u ∈ [−1, 1]^nq, mapped to Δqpos by the model's
-//! [`DeltaRange`](crate::features::DeltaRange); the environment integrates
+//! [`DeltaRange`](crate::model::features::DeltaRange); the environment integrates
 //! q̂pos_{t+1} = q̂pos_t + Δqpos, q̂vel_{t+1} = Δqpos/dt, and pushes the new predicted state
 //! with the dataset's action a_{t+1} into the FIFO window that is the agent's observation.
 //!
 //! Choices made here where the paper is silent:
 //! - The rollout counter starts at the episode's (random) start; after h predictions the
 //!   step is a *rollout end*: the rollout-end reward is paid and the whole window is reset
-//!   to the true history (the same restart the [rollout engine](crate::rollout) uses).
+//!   to the true history (the same restart the [rollout engine](crate::engine::rollout) uses).
 //! - The last step of the episode also ends the (possibly shorter) rollout.
 //! - A rollout's trajectories for Z_E include its true starting state in both y and ŷ, so
 //!   the first differences see the first predicted step.
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::Episode;
+use crate::engine::metrics::{sparse_similarity, z_e, SimilarityConfig};
 use crate::error::{CoreError, Result};
-use crate::features::Window;
-use crate::metrics::{sparse_similarity, z_e, SimilarityConfig};
-use crate::model::ModelMeta;
-use crate::rng::Rng;
+use crate::io::episode::Episode;
+use crate::model::features::Window;
+use crate::model::forward::ModelMeta;
+use crate::nn::rng::Rng;
 
 /// Which reward the environment pays.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -2,12 +2,12 @@
 //! actions, and the one-step prediction that model-based RL plans and trains with (MBPO's
 //! short rollouts, a learned environment's step).
 //!
-//! The rollout engine ([`crate::rollout`]) rolls a model out over a *recorded* episode,
+//! The rollout engine ([`crate::engine::rollout`]) rolls a model out over a *recorded* episode,
 //! restarting from the truth every h rows. Here there is no truth beyond the start: each of
 //! N start states (qpos, qvel) begins from the window the engine would build at row 0 of
-//! an episode that starts there (the first row repeated, [`crate::mdp::true_window`]) and
+//! an episode that starts there (the first row repeated, [`crate::engine::mdp::true_window`]) and
 //! is advanced by exactly the engine's steps — one batched forward pass, the model's
-//! [`integrate`](crate::model::ModelMeta::integrate), the hedge on the reported positions,
+//! [`integrate`](crate::model::forward::ModelMeta::integrate), the hedge on the reported positions,
 //! the next row pushed into the window. With one start this is the engine's first segment
 //! of such an episode, bit for bit (tested below); with more, the rows go through the
 //! network together, where the matrix kernel for three rows or more sums in another order
@@ -20,9 +20,9 @@
 //! a state does not hold, so `step` refuses it with the reason.
 
 use crate::error::{CoreError, Result};
-use crate::features::Window;
-use crate::model::{ForwardModel, ModelMeta};
-use crate::network::FrozenActor;
+use crate::model::features::Window;
+use crate::model::forward::{ForwardModel, ModelMeta};
+use crate::nn::network::FrozenActor;
 
 /// Predictions of N open-loop rollouts of H steps.
 #[derive(Clone, Debug, PartialEq)]
@@ -30,7 +30,7 @@ pub struct OpenLoopRollout {
     pub n: usize,
     pub steps: usize,
     /// Reported positions, N × (H + 1) × nq (row 0 of each the start; the hedge applied
-    /// where the model has one, as in [`crate::rollout::Rollout::qpos`]).
+    /// where the model has one, as in [`crate::engine::rollout::Rollout::qpos`]).
     pub qpos: Vec<f32>,
     /// The model's velocities, N × (H + 1) × nv (row 0 the start).
     pub qvel: Vec<f32>,
@@ -215,14 +215,14 @@ impl OpenLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dynamics::Dynamics;
+    use crate::engine::metrics::SimilarityConfig;
+    use crate::engine::rollout::rollout;
     use crate::envs::EnvKind;
-    use crate::episode::{Episode, EpisodeSet};
-    use crate::hedge::Hedge;
-    use crate::metrics::SimilarityConfig;
-    use crate::model::ModelConfig;
-    use crate::rollout::rollout;
-    use crate::scaler::ScaleRange;
+    use crate::io::episode::{Episode, EpisodeSet};
+    use crate::model::dynamics::Dynamics;
+    use crate::model::forward::ModelConfig;
+    use crate::model::hedge::Hedge;
+    use crate::model::scaler::ScaleRange;
     use wasm_bindgen_test::wasm_bindgen_test;
 
     fn toy(name: &str, t: usize, phase: f32) -> Episode {
@@ -248,7 +248,7 @@ mod tests {
             dynamics,
             state_clamp: Some(0.1),
         };
-        let mut meta = ModelMeta::fit(&set, &cfg, "untrained").unwrap();
+        let mut meta = ModelMeta::fit(&set, &cfg, crate::Algorithm::Untrained).unwrap();
         if hedge {
             // two bands of made-up coefficients: the reported positions differ from the state
             let nq = meta.layout.nq;

@@ -9,11 +9,11 @@ use candle_core::{DType, Device, Tensor, Var};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result};
-use crate::mish::mish_tensor;
+use crate::nn::mish::mish_tensor;
 #[cfg(not(target_arch = "wasm32"))]
-use crate::panels;
-use crate::panels::{Panels, PANEL};
-use crate::rng::Rng;
+use crate::nn::panels;
+use crate::nn::panels::{Panels, PANEL};
+use crate::nn::rng::Rng;
 
 /// Hidden-layer activation. Only Mish is implemented: it is what the paper used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -301,7 +301,7 @@ impl Actor {
 /// sum, so the split changes no bit (tested), and the shipped models' 128-wide layers stay
 /// on one thread.
 ///
-/// [`advance`]: crate::rollout::RolloutRun::advance
+/// [`advance`]: crate::engine::rollout::RolloutRun::advance
 #[derive(Clone, Debug)]
 pub struct FrozenActor {
     /// The trunk's layers, then the μ head.
@@ -478,7 +478,7 @@ impl FrozenLayer {
         let b = &self.bias[c0..c0 + row.len()];
         match squash {
             // through the kernel compiled for the running CPU (simd.rs)
-            Squash::Mish => crate::mish::bias_mish_row(row, b),
+            Squash::Mish => crate::nn::mish::bias_mish_row(row, b),
             Squash::Tanh => {
                 for (y, bj) in row.iter_mut().zip(b) {
                     *y = (*y + bj).tanh();
@@ -525,7 +525,7 @@ impl FrozenActor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mish::mish;
+    use crate::nn::mish::mish;
     use wasm_bindgen_test::wasm_bindgen_test;
 
     #[wasm_bindgen_test(unsupported = test)]

@@ -148,7 +148,13 @@ pub fn parse<'a>(bytes: &'a [u8], what: &'a str) -> Result<Parsed<'a>> {
     })
 }
 
-impl Parsed<'_> {
+impl<'a> Parsed<'a> {
+    /// The same parsed file, named `what` in its errors: a file parsed once before its kind
+    /// was known is then read with the messages of its kind's reader.
+    pub fn named(self, what: &'a str) -> Self {
+        Parsed { what, ..self }
+    }
+
     /// The project's metadata JSON (the value under [`META_KEY`]).
     pub fn meta_json(&self) -> &str {
         &self.meta_json
@@ -227,7 +233,7 @@ fn f32s(bytes: &[u8]) -> Vec<f32> {
 
 /// Reads the safetensors file at `path` (`what` names its kind in errors) with bounded
 /// memory: refuses anything but a regular file (a device such as /dev/zero never ends, a
-/// FIFO blocks) before opening it and a file over `max_bytes` ([`crate::files::open_regular`],
+/// FIFO blocks) before opening it and a file over `max_bytes` ([`crate::io::files::open_regular`],
 /// the one opener every reader uses), then reads the 8-byte
 /// header length and the header and checks both against the file's size before the body
 /// is read. The bytes returned are the whole file, for [`parse`].
@@ -245,7 +251,7 @@ pub fn read_file(path: &std::path::Path, what: &str, max_bytes: u64) -> Result<V
         detail,
     };
     let io = |doing: &str, e: std::io::Error| file_err(format!("cannot be {doing}: {e}"));
-    let (mut f, size) = crate::files::open_regular(path, what, max_bytes)?;
+    let (mut f, size) = crate::io::files::open_regular(path, what, max_bytes)?;
     if size < 8 {
         return Err(not_st(format!(
             "the file has {size} bytes, fewer than the 8-byte header length"

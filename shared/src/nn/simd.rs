@@ -1,4 +1,4 @@
-//! Elementwise kernels compiled for the CPU they run on.
+//! The CPU dispatch of the elementwise kernels: one body compiled for the CPU it runs on.
 //!
 //! Why: the crates are built for baseline x86-64 (SSE2), so elementwise passes (bias +
 //! Mish after each layer in training and in rollouts, Adam, the quantile loss) ran 4 floats
@@ -8,6 +8,12 @@
 //! (simd128, set in `.cargo/config.toml`). The bodies never call `mul_add` and Rust does
 //! not contract `a * b + c` into an FMA on its own, so every version gives bit-identical
 //! results (tested in `mish.rs`), and native and wasm rollouts stay in step.
+//!
+//! It lives in the network layer because the network's passes ([`mish`](super::mish),
+//! [`panels`](super::panels)) are its users in the core; the trainer's Adam and fused ops
+//! use it too. A macro rather than a function taking a closure: `#[target_feature]` applies
+//! to a function's own body, so the body must be pasted into each version to be compiled
+//! for it. `#[macro_export]` puts it at the crate root, as `rlsysid_core::multiversion!`.
 
 /// `multiversion! { fn name(args) { body } }`: a function whose body is compiled for
 /// AVX-512F, for AVX2 + FMA and for the baseline, dispatched on the running CPU.

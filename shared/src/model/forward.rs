@@ -4,15 +4,17 @@
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::Dynamics;
 use crate::envs::{EnvKind, MAX_MODEL_ABS};
-use crate::episode::EpisodeSet;
 use crate::error::{CoreError, Result};
-use crate::features::{DeltaRange, RowLayout, Scalers};
-use crate::hedge::Hedge;
-use crate::network::{Actor, NetworkSpec};
-use crate::scaler::ScaleRange;
-use crate::st::{self, Tensors};
+use crate::io::episode::EpisodeSet;
+use crate::io::kind::FileKind;
+use crate::io::st::{self, Tensors};
+use crate::model::algorithm::Algorithm;
+use crate::model::dynamics::Dynamics;
+use crate::model::features::{DeltaRange, RowLayout, Scalers};
+use crate::model::hedge::Hedge;
+use crate::model::scaler::ScaleRange;
+use crate::nn::network::{Actor, NetworkSpec};
 
 /// Version of the model file layout written by [`ForwardModel::to_bytes`].
 pub const MODEL_FORMAT_VERSION: u32 = 1;
@@ -22,11 +24,11 @@ pub const MODEL_FORMAT_VERSION: u32 = 1;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelMeta {
     pub format_version: u32,
-    /// Always "model".
-    pub kind: String,
+    /// Always [`FileKind::Model`] (`"model"`).
+    pub kind: FileKind,
     pub env: EnvKind,
-    /// "sac", "sl" or "untrained".
-    pub algorithm: String,
+    /// The learner that trained it.
+    pub algorithm: Algorithm,
     pub network: NetworkSpec,
     /// Number of past steps in the input window (paper: 20).
     pub window: usize,
@@ -46,10 +48,10 @@ pub struct ModelMeta {
     #[serde(default)]
     pub dynamics: Dynamics,
     /// The state box: predicted variables are clamped to the training range widened by
-    /// this fraction of the span ([`dynamics`](crate::dynamics)); `None`: no box (the paper).
+    /// this fraction of the span ([`dynamics`](crate::model::dynamics)); `None`: no box (the paper).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub state_clamp: Option<f32>,
-    /// The hedge applied to the reported positions ([`hedge`](crate::hedge)); `None`: the
+    /// The hedge applied to the reported positions ([`hedge`](crate::model::hedge)); `None`: the
     /// model's own state is reported (the paper).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hedge: Option<Hedge>,
@@ -92,7 +94,7 @@ impl Default for ModelConfig {
 
 impl ModelMeta {
     /// Metadata for a new model of `set`'s system, with scalers and Δ range fitted on `set`.
-    pub fn fit(set: &EpisodeSet, cfg: &ModelConfig, algorithm: &str) -> Result<Self> {
+    pub fn fit(set: &EpisodeSet, cfg: &ModelConfig, algorithm: Algorithm) -> Result<Self> {
         if cfg.window == 0 {
             return Err(CoreError::Invalid("window must be at least 1".into()));
         }
@@ -126,9 +128,9 @@ impl ModelMeta {
         let network = NetworkSpec::new(input, cfg.hidden.clone(), out);
         let meta = ModelMeta {
             format_version: MODEL_FORMAT_VERSION,
-            kind: "model".into(),
+            kind: FileKind::Model,
             env: set.env,
-            algorithm: algorithm.into(),
+            algorithm,
             network,
             window: cfg.window,
             dt: set.dt,
@@ -184,9 +186,9 @@ impl ModelMeta {
     /// What reading a model file checks of its metadata: the kind is "model", the format
     /// version is one this build reads, and [`validate`](Self::validate). One function so
     /// that every reader of a model's metadata (a model file, each member of an ensemble
-    /// file, [`crate::ensemble`]) refuses the same things with the same messages.
+    /// file, [`crate::uncertainty::ensemble`]) refuses the same things with the same messages.
     pub(crate) fn check_read(&self, what: &str) -> Result<()> {
-        if self.kind != "model" {
+        if self.kind != FileKind::Model {
             return Err(CoreError::Metadata {
                 what: what.into(),
                 detail: format!("this is a `{}` file, not a model", self.kind),
@@ -339,14 +341,22 @@ impl ForwardModel {
     /// safetensors, a file without rlsysid metadata or with metadata that is not a model's,
     /// and tensors missing or of a shape other than the metadata's network implies.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
-        let what = "model file";
-        let p = st::parse(bytes, what)?;
+        Self::from_parsed(&st::parse(bytes, Self::WHAT)?)
+    }
+
+    /// What a model file is called in messages.
+    pub(crate) const WHAT: &'static str = "model file";
+
+    /// [`from_bytes`](Self::from_bytes) of a file already parsed (by [`crate::load`], which
+    /// parses each file once to read its kind).
+    pub(crate) fn from_parsed(p: &st::Parsed<'_>) -> Result<Self> {
+        let what = Self::WHAT;
         let meta: ModelMeta = serde_json::from_str(&p.meta_json).map_err(|e| CoreError::Metadata {
             what: what.into(),
             detail: format!("metadata is not a model description: {e}"),
         })?;
         meta.check_read(what)?;
-        let model = Self::read_tensors(&p, meta, "", what)?;
+        let model = Self::read_tensors(p, meta, "", what)?;
         let shapes = Actor::expected_shapes(&model.meta.network);
         for name in p.names() {
             if !shapes.iter().any(|(n, _)| *n == name) {
@@ -364,7 +374,7 @@ impl ForwardModel {
     /// of `p` named `prefix` + the model file's names, refusing a missing tensor, a shape
     /// other than the metadata implies, and NaN or infinity. Tensors not of this model are
     /// the caller's to refuse: a model file holds no others, an ensemble file the other
-    /// members' ([`crate::ensemble`]).
+    /// members' ([`crate::uncertainty::ensemble`]).
     pub(crate) fn read_tensors(p: &st::Parsed, meta: ModelMeta, prefix: &str, what: &str) -> Result<Self> {
         let shapes = Actor::expected_shapes(&meta.network);
         let mut data = Vec::with_capacity(shapes.len());
@@ -431,5 +441,45 @@ impl ModelMeta {
             )));
         }
         Ok(())
+    }
+}
+
+impl ModelMeta {
+    /// Advances the predicted state (`qpos`, `qvel`, unscaled) by one step for the policy
+    /// output `u` ∈ [−1, 1]^output_dim, using `delta` (length output_dim) as scratch, then
+    /// applies the state box if the model has one.
+    #[inline]
+    pub fn integrate(&self, u: &[f32], qpos: &mut [f32], qvel: &mut [f32], delta: &mut [f32]) {
+        let nq = qpos.len();
+        self.delta.to_delta(u, delta);
+        for (q, d) in qpos.iter_mut().zip(&delta[..nq]) {
+            *q += d;
+        }
+        match self.dynamics {
+            Dynamics::PositionDelta => {
+                for (v, d) in qvel.iter_mut().zip(&delta[..nq]) {
+                    *v = (*d as f64 / self.dt) as f32;
+                }
+            }
+            Dynamics::StateDelta => {
+                for (v, d) in qvel.iter_mut().zip(&delta[nq..]) {
+                    *v += d;
+                }
+            }
+        }
+        if let Some(m) = self.state_clamp {
+            let skip = usize::from(!self.layout.include_rootx);
+            let s = &self.scalers;
+            let clamp = |x: &mut f32, lo: f32, hi: f32| {
+                let pad = m * (hi - lo);
+                *x = x.clamp(lo - pad, hi + pad);
+            };
+            for (j, q) in qpos.iter_mut().enumerate().skip(skip) {
+                clamp(q, s.qpos.min[j], s.qpos.max[j]);
+            }
+            for (j, v) in qvel.iter_mut().enumerate() {
+                clamp(v, s.qvel.min[j], s.qvel.max[j]);
+            }
+        }
     }
 }

@@ -8,13 +8,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::Episode;
+use crate::engine::mdp::{scaled_targets, true_window};
+use crate::engine::metrics::{rmse, rmse_per_var, sparse_similarity, z_e, SimilarityConfig};
 use crate::error::{CoreError, Result};
-use crate::features::Window;
-use crate::mdp::{scaled_targets, true_window};
-use crate::metrics::{rmse, rmse_per_var, sparse_similarity, z_e, SimilarityConfig};
-use crate::model::{ForwardModel, ModelMeta};
-use crate::network::FrozenActor;
+use crate::io::episode::Episode;
+use crate::model::features::Window;
+use crate::model::forward::{ForwardModel, ModelMeta};
+use crate::nn::network::FrozenActor;
 
 /// A finished rollout of one episode and its metrics (over the scaled targets).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -190,7 +190,7 @@ impl Rollout {
     /// Segment i runs from `resets[i]` to the next reset (the last one to row T − 1).
     ///
     /// Why one function: the model rollout ([`RolloutRun::finish`]) and the trivial
-    /// predictors ([`crate::trivial`]) must be measured by the same code (the same scaling
+    /// predictors ([`crate::engine::trivial`]) must be measured by the same code (the same scaling
     /// of `meta`, rows, segments and metrics), or a comparison between them would measure
     /// the code as well as the predictions.
     pub fn from_predictions(

@@ -19,10 +19,12 @@
 //! data covers; a bootstrapped model that leaves it is extrapolating, and without the box a
 //! small error compounds into values of 10⁴–10⁷ (the supervised models at h = 500). The
 //! box bounds a rollout's error by the data's range, whatever the horizon.
+//!
+//! The step itself is [`ModelMeta::integrate`](crate::model::forward::ModelMeta::integrate):
+//! it reads the model's Δ range, scalers and box, so it lives with the metadata and this
+//! module stays below it.
 
 use serde::{Deserialize, Serialize};
-
-use crate::model::ModelMeta;
 
 /// What the network's output is a change of.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -50,46 +52,6 @@ impl Dynamics {
         match self {
             Dynamics::PositionDelta => "position_delta",
             Dynamics::StateDelta => "state_delta",
-        }
-    }
-}
-
-impl ModelMeta {
-    /// Advances the predicted state (`qpos`, `qvel`, unscaled) by one step for the policy
-    /// output `u` ∈ [−1, 1]^output_dim, using `delta` (length output_dim) as scratch, then
-    /// applies the state box if the model has one.
-    #[inline]
-    pub fn integrate(&self, u: &[f32], qpos: &mut [f32], qvel: &mut [f32], delta: &mut [f32]) {
-        let nq = qpos.len();
-        self.delta.to_delta(u, delta);
-        for (q, d) in qpos.iter_mut().zip(&delta[..nq]) {
-            *q += d;
-        }
-        match self.dynamics {
-            Dynamics::PositionDelta => {
-                for (v, d) in qvel.iter_mut().zip(&delta[..nq]) {
-                    *v = (*d as f64 / self.dt) as f32;
-                }
-            }
-            Dynamics::StateDelta => {
-                for (v, d) in qvel.iter_mut().zip(&delta[nq..]) {
-                    *v += d;
-                }
-            }
-        }
-        if let Some(m) = self.state_clamp {
-            let skip = usize::from(!self.layout.include_rootx);
-            let s = &self.scalers;
-            let clamp = |x: &mut f32, lo: f32, hi: f32| {
-                let pad = m * (hi - lo);
-                *x = x.clamp(lo - pad, hi + pad);
-            };
-            for (j, q) in qpos.iter_mut().enumerate().skip(skip) {
-                clamp(q, s.qpos.min[j], s.qpos.max[j]);
-            }
-            for (j, v) in qvel.iter_mut().enumerate() {
-                clamp(v, s.qvel.min[j], s.qvel.max[j]);
-            }
         }
     }
 }

@@ -15,11 +15,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::Episode;
+use crate::engine::metrics::SimilarityConfig;
+use crate::engine::rollout::Rollout;
 use crate::error::{CoreError, Result};
-use crate::metrics::SimilarityConfig;
-use crate::model::ModelMeta;
-use crate::rollout::Rollout;
+use crate::io::episode::Episode;
+use crate::model::forward::ModelMeta;
 
 /// A predictor that needs no model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -116,8 +116,8 @@ pub fn trivial_rollout(
 mod tests {
     use super::*;
     use crate::envs::EnvKind;
-    use crate::episode::EpisodeSet;
-    use crate::model::ModelConfig;
+    use crate::io::episode::EpisodeSet;
+    use crate::model::forward::ModelConfig;
     use wasm_bindgen_test::wasm_bindgen_test;
 
     const T: usize = 11;
@@ -136,7 +136,7 @@ mod tests {
     fn meta(ep: &Episode) -> ModelMeta {
         let mut set = EpisodeSet::for_env(EnvKind::Hopper);
         set.episodes.push(ep.clone());
-        let mut m = ModelMeta::fit(&set, &ModelConfig::default(), "untrained").unwrap();
+        let mut m = ModelMeta::fit(&set, &ModelConfig::default(), crate::Algorithm::Untrained).unwrap();
         m.scalers.qpos.min = vec![0.0; 6];
         m.scalers.qpos.max = vec![4.0; 6];
         m

@@ -1,7 +1,7 @@
 //! Calibration of predicted bands (docs/method.md §4.1): does the band a model
 //! draws around its prediction hold the truth as often as it says?
 //!
-//! A source of uncertainty (an [ensemble](crate::ensemble)'s spread, a critic's predicted
+//! A source of uncertainty (an [ensemble](crate::uncertainty::ensemble)'s spread, a critic's predicted
 //! error) gives per row and position a σ around the prediction; read as a Gaussian, the
 //! central band at level p is center ± z_p·σ with P(|N(0, 1)| ≤ z_p) = p. The band is
 //! *honest* when the fraction of true points inside it is within ±10 points of p. Why a
@@ -11,9 +11,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::episode::Episode;
 use crate::error::{CoreError, Result};
-use crate::model::ModelMeta;
+use crate::io::episode::Episode;
+use crate::model::forward::ModelMeta;
 
 /// Nominal central levels reported everywhere: 0.5 and 0.9.
 pub const LEVELS: [f64; 2] = [0.5, 0.9];
@@ -91,7 +91,7 @@ pub fn z_for(level: f64) -> f64 {
 /// prediction `center` is center +- z_for(p) * sigma (per row and position, unscaled units).
 /// The row where the prediction is the truth (row 0) is not counted.
 ///
-/// Why only row 0: as the rollout engine stores predictions ([`crate::rollout::Rollout`]),
+/// Why only row 0: as the rollout engine stores predictions ([`crate::engine::rollout::Rollout`]),
 /// at a later reset row the stored prediction is the one that ended the previous segment
 /// (its h-step prediction, with the members' full spread), not the truth. So rows
 /// 1 … T − 1 are counted, the rows the RMSE counts, each in the segment whose prediction
@@ -151,7 +151,7 @@ impl CalibrationAcc {
     ///
     /// Refuses (and then counts nothing of the episode) an episode not of `meta`'s layout,
     /// arrays not T × nq, resets that are not 0, … increasing below T − 1 (as
-    /// [`Rollout::from_predictions`](crate::rollout::Rollout::from_predictions) refuses
+    /// [`Rollout::from_predictions`](crate::engine::rollout::Rollout::from_predictions) refuses
     /// them), and a σ that is negative or not finite or a center that is not finite,
     /// naming the row and position.
     pub fn add(

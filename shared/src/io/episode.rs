@@ -4,7 +4,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::envs::{EnvKind, MAX_ABS_VALUE};
 use crate::error::{CoreError, Result};
-use crate::st::{self, Tensors};
+use crate::io::kind::FileKind;
+use crate::io::st::{self, Tensors};
 
 /// One recorded episode of T steps, row-major.
 ///
@@ -106,8 +107,8 @@ impl Episode {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeSetMeta {
     pub format_version: u32,
-    /// Always "episodes", to tell it from a model file.
-    pub kind: String,
+    /// Always [`FileKind::Episodes`] (`"episodes"`), to tell it from a model file.
+    pub kind: FileKind,
     pub env: EnvKind,
     pub dt: f64,
     pub qpos_names: Vec<String>,
@@ -173,7 +174,7 @@ impl EpisodeSet {
         }
         let meta = EpisodeSetMeta {
             format_version: EPISODE_FORMAT_VERSION,
-            kind: "episodes".into(),
+            kind: FileKind::Episodes,
             env: self.env,
             dt: self.dt,
             qpos_names: self.qpos_names.clone(),
@@ -194,13 +195,21 @@ impl EpisodeSet {
 
     /// Reads an episode file written by [`to_bytes`](Self::to_bytes).
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
-        let what = "episode file";
-        let p = st::parse(bytes, what)?;
+        Self::from_parsed(&st::parse(bytes, Self::WHAT)?)
+    }
+
+    /// What an episode file is called in messages.
+    pub(crate) const WHAT: &'static str = "episode file";
+
+    /// [`from_bytes`](Self::from_bytes) of a file already parsed (by [`crate::load`], which
+    /// parses each file once to read its kind).
+    pub(crate) fn from_parsed(p: &st::Parsed<'_>) -> Result<Self> {
+        let what = Self::WHAT;
         let meta: EpisodeSetMeta = serde_json::from_str(&p.meta_json).map_err(|e| CoreError::Metadata {
             what: what.into(),
             detail: format!("metadata is not an episode description: {e}"),
         })?;
-        if meta.kind != "episodes" {
+        if meta.kind != FileKind::Episodes {
             return Err(CoreError::Metadata {
                 what: what.into(),
                 detail: format!("this is a `{}` file, not an episode file", meta.kind),

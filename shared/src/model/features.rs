@@ -3,10 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::Dynamics;
-use crate::episode::EpisodeSet;
 use crate::error::{CoreError, Result};
-use crate::scaler::{MinMaxScaler, ScaleRange};
+use crate::io::episode::EpisodeSet;
+use crate::model::dynamics::Dynamics;
+use crate::model::scaler::{MinMaxScaler, ScaleRange};
 
 /// The three scalers of a model, fitted on its training data.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -21,7 +21,7 @@ impl Scalers {
     /// gets the span 1 ([`MinMaxScaler::widen_constant`]), so the model file holds
     /// min < max everywhere, as reading it back requires.
     pub fn fit(set: &EpisodeSet, range: ScaleRange) -> Result<Self> {
-        let cat = |f: fn(&crate::episode::Episode) -> &Vec<f32>| -> Vec<f32> {
+        let cat = |f: fn(&crate::io::episode::Episode) -> &Vec<f32>| -> Vec<f32> {
             set.episodes.iter().flat_map(|e| f(e).iter().copied()).collect()
         };
         let fit = |rows: &[f32], dim: usize| -> Result<MinMaxScaler> {
@@ -167,7 +167,7 @@ impl RowLayout {
     }
 
     /// Checks that `ep` has this layout's dimensions and at least one transition (2 rows).
-    pub fn check_episode(&self, ep: &crate::episode::Episode) -> Result<()> {
+    pub fn check_episode(&self, ep: &crate::io::episode::Episode) -> Result<()> {
         if (ep.nq, ep.nv, ep.na) != (self.nq, self.nv, self.na) {
             return Err(CoreError::Mismatch(format!(
                 "episode {} has (nq, nv, na) = {:?} but the model expects {:?}",

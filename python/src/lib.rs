@@ -781,7 +781,7 @@ fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<(String, Py<PyAny>
             ("ensemble".into(), Py::new(py, e)?.into_any())
         }
         Loaded::Episodes(set) => ("episodes".into(), Py::new(py, Episodes { set })?.into_any()),
-        Loaded::Model(m) => ("model".into(), Py::new(py, Model::new(m)?)?.into_any()),
+        Loaded::Model(m) => ("model".into(), Py::new(py, Model::new(*m)?)?.into_any()),
     })
 }
 

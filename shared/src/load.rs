@@ -18,8 +18,9 @@ use crate::uncertainty::ensemble::Ensemble;
 /// What a file turned out to be, read whole.
 #[derive(Clone, Debug)]
 pub enum Loaded {
-    /// A model file.
-    Model(ForwardModel),
+    /// A model file (boxed: a model's metadata is several times an ensemble's or a set's
+    /// handle, and the others should not carry its size).
+    Model(Box<ForwardModel>),
     /// An ensemble file.
     Ensemble(Ensemble),
     /// An episode file.
@@ -48,10 +49,10 @@ impl Loaded {
 pub fn open_file(bytes: &[u8]) -> Result<Loaded> {
     let p = st::parse(bytes, ForwardModel::WHAT)?;
     let Ok(header) = Header::read(&p, ForwardModel::WHAT) else {
-        return Ok(Loaded::Model(ForwardModel::from_parsed(&p)?));
+        return Ok(Loaded::Model(Box::new(ForwardModel::from_parsed(&p)?)));
     };
     Ok(match header.kind() {
-        Some(FileKind::Model) => Loaded::Model(ForwardModel::from_parsed(&p)?),
+        Some(FileKind::Model) => Loaded::Model(Box::new(ForwardModel::from_parsed(&p)?)),
         Some(FileKind::Ensemble) => Loaded::Ensemble(Ensemble::from_parsed(&p.named(Ensemble::WHAT), &header)?),
         Some(FileKind::Episodes) => Loaded::Episodes(EpisodeSet::from_parsed(&p.named(EpisodeSet::WHAT))?),
         Some(FileKind::Critics) | None => {

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
-use rlsysid_core::files;
+use rlsysid_core::io::files;
 use serde::{Deserialize, Serialize};
 
 use super::plot::{encode_png, font, FONT_NAME, PALETTE, TRIVIAL_PALETTE};

@@ -2,10 +2,10 @@
 //! the 50 % and 90 % levels, and how honest the band was on the episode shown (the core's
 //! calibration). Pure numbers, so the band tests check them without a window.
 
-use rlsysid_core::calibration::{z_for, LEVELS};
+use rlsysid_core::uncertainty::calibration::{z_for, LEVELS};
 use rlsysid_core::{Calibration, CalibrationAcc, EnsembleRollout, Episode, ModelMeta, Rollout};
 
-/// A band level drawn: the core's nominal [`LEVELS`](rlsysid_core::calibration::LEVELS)
+/// A band level drawn: the core's nominal [`LEVELS`](rlsysid_core::uncertainty::calibration::LEVELS)
 /// (50 % and 90 %), each the central interval center ± z·σ with P(|N(0, 1)| ≤ z) = level.
 /// A type rather than a bare number so that only levels the calibration reports are ever
 /// drawn.

@@ -194,18 +194,32 @@ impl RowLayout {
     /// Writes the scaled row of one step into `out` (length [`dim`](Self::dim)).
     #[inline]
     pub fn write(&self, s: &Scalers, qpos: &[f32], qvel: &[f32], action: &[f32], out: &mut [f32]) {
+        let scalers = [&s.qpos, &s.qvel, &s.action];
+        self.fill([qpos, qvel, action], out, |part, j, x| scalers[part].scale(j, x));
+    }
+
+    /// Places one step's values into a row in this layout's order, unchanged: [`write`]
+    /// without the scaling, for values already in the network's units (the trainer's K-step
+    /// rollout loss steps in scaled space and builds its windows with this, so training and
+    /// the rollout engine share one layout) or for any per-variable values, such as indices.
+    ///
+    /// [`write`]: Self::write
+    #[inline]
+    pub fn place<T: Copy>(&self, qpos: &[T], qvel: &[T], action: &[T], out: &mut [T]) {
+        self.fill([qpos, qvel, action], out, |_, _, x| x);
+    }
+
+    /// The one statement of the layout: `f(part, j, x)` of qpos (rootx skipped unless
+    /// included), then of qvel, then of the action (parts 0, 1, 2), written in that order.
+    #[inline]
+    fn fill<T: Copy>(&self, parts: [&[T]; 3], out: &mut [T], f: impl Fn(usize, usize, T) -> T) {
         let mut k = 0;
-        for (j, &x) in qpos.iter().enumerate().skip(self.skip()) {
-            out[k] = s.qpos.scale(j, x);
-            k += 1;
-        }
-        for (j, &x) in qvel.iter().enumerate() {
-            out[k] = s.qvel.scale(j, x);
-            k += 1;
-        }
-        for (j, &x) in action.iter().enumerate() {
-            out[k] = s.action.scale(j, x);
-            k += 1;
+        for (part, values) in parts.into_iter().enumerate() {
+            let skip = if part == 0 { self.skip() } else { 0 };
+            for (j, &x) in values.iter().enumerate().skip(skip) {
+                out[k] = f(part, j, x);
+                k += 1;
+            }
         }
     }
 }

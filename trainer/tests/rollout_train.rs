@@ -10,8 +10,12 @@ use std::path::Path;
 use common::{bin, data, fresh, tensors};
 
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::rollout_loss::{rollout_loss, rollout_loss_grads, RolloutWork, Starts};
-use rlsysid_core::{Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng};
+use rlsysid::learn::reference::assert_grads_floor;
+use rlsysid::learn::reference::losses::rollout_loss;
+use rlsysid::learn::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork, Starts};
+use rlsysid::learn::{Sl, SlConfig};
+use rlsysid_core::mdp::true_window;
+use rlsysid_core::{rollout, Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng, SimilarityConfig};
 
 /// The bundled Hopper training file, episodes of ≥ 100 rows.
 fn hopper_train() -> rlsysid_core::EpisodeSet {
@@ -116,23 +120,102 @@ fn dense_rollout_gradients_match_candle_autograd() {
                 (got - want).abs() < 1e-5 * want.max(1e-6),
                 "{dynamics:?}: loss {got} vs {want}"
             );
-            for (n, (g, v)) in grads.iter().zip(&vars).enumerate() {
-                let r = store
-                    .get(v.as_tensor())
-                    .unwrap()
-                    .flatten_all()
-                    .unwrap()
-                    .to_vec1::<f32>()
-                    .unwrap();
-                let scale = r.iter().fold(1e-9f32, |m, x| m.max(x.abs()));
-                for (i, (a, c)) in g.iter().zip(&r).enumerate() {
-                    assert!(
-                        (a - c).abs() <= 1e-4 * scale,
-                        "{dynamics:?} grad {n}[{i}]: {a} vs {c} (scale {scale})"
+            assert_grads_floor(&grads, &store, &vars, 1e-4, 1e-9, &format!("{dynamics:?} grad"));
+        }
+    }
+}
+
+/// A network trained a little with a window of 3 (the `rollout` learner's own steps, both
+/// dynamics) is fed the same windows in training as in the core's rollout engine: the
+/// learner's K-step forward pass builds each next window from its own scaled predictions,
+/// the engine from its integrated unscaled state through `RowLayout::write`, and from the
+/// same starts the two agree to 1e-6 at every step (window rows before the start are true,
+/// later rows predicted; rootx left out, as by default).
+#[test]
+fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
+    let set = hopper_train();
+    let (w, k) = (3, 5);
+    for dynamics in [Dynamics::StateDelta, Dynamics::PositionDelta] {
+        let cfg = ModelConfig {
+            window: w,
+            hidden: vec![16, 16],
+            dynamics,
+            ..ModelConfig::default()
+        };
+        let meta = ModelMeta::fit(&set, &cfg, "rollout").unwrap();
+        let sl_cfg = SlConfig {
+            lr: 1e-3,
+            rollout_steps: k,
+            ..SlConfig::default()
+        };
+        let mut sl = Sl::new(ForwardModel::init(meta.clone(), 7).unwrap().actor, sl_cfg);
+        let starts = Starts::new(&set, k).unwrap();
+        let mut rng = Rng::new(3);
+        let first = sl
+            .update_rollout(&meta, &starts.sample(&meta, &set, 32, &mut rng))
+            .unwrap();
+        let mut last = first;
+        for _ in 0..40 {
+            last = sl
+                .update_rollout(&meta, &starts.sample(&meta, &set, 32, &mut rng))
+                .unwrap();
+        }
+        assert!(last < first, "{dynamics:?}: the loss did not fall ({first} → {last})");
+        let model = ForwardModel {
+            meta: meta.clone(),
+            actor: sl.actor.clone(),
+        };
+        let (d, in_dim) = (meta.layout.dim(), meta.network.input_dim);
+        let mut worst = 0.0f32;
+        let mut compared = 0;
+        for (e, ep) in set.episodes.iter().enumerate().take(3) {
+            // the engine restarts from the truth at rows 0, k, 2k, …: the same starts in training
+            let engine = rollout(&model, ep, k, &SimilarityConfig::default()).unwrap();
+            let seg: Vec<(usize, usize)> = engine
+                .resets
+                .iter()
+                .filter(|&&t| t + k < ep.len())
+                .map(|&t| (e, t))
+                .collect();
+            let batch = RolloutBatch::at(&meta, &set, &seg, k).unwrap();
+            let vars = model.actor.vars();
+            let mut grads: Vec<Vec<f32>> = vars[..vars.len() - 2]
+                .iter()
+                .map(|v| vec![0.0; v.elem_count()])
+                .collect();
+            let mut work = RolloutWork::default();
+            rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads).unwrap();
+            let (nq, nv) = (ep.nq, ep.nv);
+            let mut row = vec![0.0f32; d];
+            for (i, &(_, t0)) in seg.iter().enumerate() {
+                // the engine's window at step s: the true window at t0, then its predictions
+                let mut rows = vec![0.0f32; w * d];
+                true_window(&meta, ep, t0).write_flat(&mut rows);
+                for s in 1..k {
+                    let r = t0 + s;
+                    meta.layout.write(
+                        &meta.scalers,
+                        &engine.qpos[r * nq..(r + 1) * nq],
+                        &engine.qvel[r * nv..(r + 1) * nv],
+                        ep.action_row(r),
+                        &mut row,
                     );
+                    rows.extend_from_slice(&row);
+                    let want = &rows[rows.len() - in_dim..];
+                    let got = &work.inputs()[s][i * in_dim..(i + 1) * in_dim];
+                    for (a, b) in got.iter().zip(want) {
+                        worst = worst.max((a - b).abs());
+                    }
+                    compared += 1;
                 }
             }
         }
+        eprintln!("{dynamics:?}: {compared} windows, max |training − engine| = {worst:e}");
+        assert!(compared > 50, "{dynamics:?}: only {compared} windows compared");
+        assert!(
+            worst <= 1e-6,
+            "{dynamics:?}: training and engine windows differ by {worst}"
+        );
     }
 }
 

@@ -82,9 +82,9 @@ fn rebuilt_windows_equal_env_observations() {
     eprintln!(
         "steps {} resets {resets} shifts {shifts} rows {}",
         seen.len(),
-        buf.rows_total
+        buf.rows_total()
     );
-    assert_eq!(buf.rows_total as usize, seen.len() - resets + 6 * (resets + 3));
+    assert_eq!(buf.rows_total() as usize, seen.len() - resets + 6 * (resets + 3));
     let bpt = buf.bytes_per_transition();
     let windows = (2 * 6 * d * 4) as f64;
     assert!(

@@ -11,8 +11,10 @@ use candle_core::backprop::GradStore;
 use candle_core::{CpuStorage, InplaceOp1, InplaceOp2, Layout, Var};
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::{scalar, Checkpointed};
 use super::ops::{f32_data, f32_data_mut};
 use rlsysid_core::multiversion;
+use rlsysid_core::st::{Parsed, Tensors};
 
 /// Adam's hyperparameters (d3rlpy/PyTorch defaults except the learning rate).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,19 +37,19 @@ impl AdamConfig {
     }
 }
 
-/// The moments of one optimiser (for checkpoints).
+/// The moments of one optimiser: what a checkpoint saves of it.
 #[derive(Clone, Debug, PartialEq, Default)]
-pub struct AdamState {
-    pub step: u64,
-    pub m: Vec<Vec<f32>>,
-    pub v: Vec<Vec<f32>>,
+struct AdamState {
+    step: u64,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
 }
 
 /// Adam over a fixed list of variables.
 pub struct Adam {
-    pub cfg: AdamConfig,
+    cfg: AdamConfig,
     vars: Vec<Var>,
-    pub state: AdamState,
+    state: AdamState,
 }
 
 struct AdamKernel<'g> {
@@ -144,7 +146,7 @@ impl Adam {
     }
 
     /// Restores saved moments (shapes must match).
-    pub fn set_state(&mut self, state: AdamState) -> anyhow::Result<()> {
+    fn set_state(&mut self, state: AdamState) -> anyhow::Result<()> {
         let ok = state.m.len() == self.vars.len()
             && state.v.len() == self.vars.len()
             && self
@@ -212,6 +214,35 @@ impl Adam {
             r?;
         }
         Ok(())
+    }
+}
+
+/// Adam's step and first and second moments, one pair of tensors per variable
+/// (`{prefix}.step`, `{prefix}.m.{k}`, `{prefix}.v.{k}`): a resumed run takes the same
+/// bias-corrected steps (the 1 − βᵗ of the module docs) as one never stopped.
+impl Checkpointed for Adam {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        let st = &self.state;
+        t.u64(format!("{prefix}.step"), &[st.step]);
+        for (k, (m, v)) in st.m.iter().zip(&st.v).enumerate() {
+            t.f32(format!("{prefix}.m.{k}"), &[m.len()], m);
+            t.f32(format!("{prefix}.v.{k}"), &[v.len()], v);
+        }
+        Ok(())
+    }
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        let n = self.state.m.len();
+        let step = scalar(p, &format!("{prefix}.step"))?;
+        let mut st = AdamState {
+            step,
+            m: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+        };
+        for (k, m) in self.state.m.iter().enumerate() {
+            st.m.push(p.f32(&format!("{prefix}.m.{k}"), &[m.len()])?);
+            st.v.push(p.f32(&format!("{prefix}.v.{k}"), &[m.len()])?);
+        }
+        self.set_state(st)
     }
 }
 

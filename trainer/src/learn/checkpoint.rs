@@ -1,6 +1,7 @@
 //! Checkpoints: every part of a run that has state saves and restores itself through the
 //! core's one safetensors helper ([`rlsysid_core::st`]), as SB3's components each declare
-//! what they save. The run loop ([`run`](super::run)) only gathers the parts into one file
+//! what they save. The trait is here; each part's impl sits beside its type (the replay
+//! buffer, Adam, the critics, SAC's anchor), so its fields stay private to it. The run loop ([`run`](super::run)) only gathers the parts into one file
 //! (`DIR/checkpoint.safetensors`: the tensors, plus one JSON metadata entry under the key
 //! `rlsysid`) and writes it atomically, so a run killed while writing keeps its previous
 //! checkpoint.
@@ -8,15 +9,11 @@
 //! Scalars that must round-trip exactly (counters, ring positions, Adam's step) are stored as
 //! u64 tensors beside the arrays they describe, so a part needs nothing but its own prefix.
 
-use anyhow::{bail, ensure};
+use anyhow::bail;
 use candle_core::{Device, Tensor, Var};
 use rlsysid_core::st::{Parsed, Tensors};
 use rlsysid_core::Actor;
 use serde::{Deserialize, Serialize};
-
-use super::adam::{Adam, AdamState};
-use super::nets::QuantileCritic;
-use super::replay::ReplayBuffer;
 
 /// What a checkpoint file holds: which learner wrote it, so `--resume` can refuse a file
 /// of another kind before building anything. The names are those of earlier files.
@@ -47,6 +44,16 @@ pub trait Checkpointed {
     fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()>;
 }
 
+/// Loads each of `parts` from the tensors under its prefix: the counterpart of
+/// [`save_parts`](super::run::save_parts), given the same list.
+pub fn load_parts(p: &Parsed, parts: Vec<(&str, &mut dyn Checkpointed)>) -> anyhow::Result<()> {
+    for (prefix, part) in parts {
+        part.load(prefix, p)?;
+    }
+    Ok(())
+}
+
+/// Variables as f32 tensors under their names (shapes kept).
 pub(crate) fn save_vars(vars: Vec<(String, &Var)>, t: &mut Tensors) -> anyhow::Result<()> {
     for (name, v) in vars {
         let x = v.as_tensor();
@@ -55,6 +62,8 @@ pub(crate) fn save_vars(vars: Vec<(String, &Var)>, t: &mut Tensors) -> anyhow::R
     Ok(())
 }
 
+/// Variables set from the f32 tensors under their names; a tensor of another shape is
+/// refused.
 pub(crate) fn load_vars(vars: Vec<(String, &Var)>, p: &Parsed) -> anyhow::Result<()> {
     for (name, v) in vars {
         let shape = v.as_tensor().dims().to_vec();
@@ -66,6 +75,11 @@ pub(crate) fn load_vars(vars: Vec<(String, &Var)>, p: &Parsed) -> anyhow::Result
 
 /// The actor's weights under their model-file names (`actor.trunk.0.weight`, …); the
 /// prefix is not used, so a checkpoint's actor reads like a model file's.
+///
+/// Why here and not beside `Actor`: the actor is the core's type and the trait is the
+/// trainer's, so the impl must live in the trainer (a core home would need the trait in the
+/// core, which saves no checkpoints); both learners save an actor, so it sits with the
+/// trait rather than with either of them.
 impl Checkpointed for Actor {
     fn save(&self, _prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
         save_vars(self.named_vars(), t)
@@ -75,101 +89,10 @@ impl Checkpointed for Actor {
     }
 }
 
-impl Checkpointed for QuantileCritic {
-    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
-        save_vars(self.named_vars(prefix), t)
-    }
-    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
-        load_vars(self.named_vars(prefix), p)
-    }
-}
-
-/// Adam's step and first and second moments, one pair of tensors per variable.
-impl Checkpointed for Adam {
-    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
-        let st = &self.state;
-        t.u64(format!("{prefix}.step"), &[st.step]);
-        for (k, (m, v)) in st.m.iter().zip(&st.v).enumerate() {
-            t.f32(format!("{prefix}.m.{k}"), &[m.len()], m);
-            t.f32(format!("{prefix}.v.{k}"), &[v.len()], v);
-        }
-        Ok(())
-    }
-    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
-        let n = self.state.m.len();
-        let step = scalar(p, &format!("{prefix}.step"))?;
-        let mut st = AdamState {
-            step,
-            m: Vec::with_capacity(n),
-            v: Vec::with_capacity(n),
-        };
-        for (k, m) in self.state.m.iter().enumerate() {
-            st.m.push(p.f32(&format!("{prefix}.m.{k}"), &[m.len()])?);
-            st.v.push(p.f32(&format!("{prefix}.v.{k}"), &[m.len()])?);
-        }
-        self.set_state(st)
-    }
-}
-
-fn scalar(p: &Parsed, name: &str) -> anyhow::Result<u64> {
+/// A scalar saved as a one-value u64 tensor (a counter, a position, Adam's step), exactly.
+pub(crate) fn scalar(p: &Parsed, name: &str) -> anyhow::Result<u64> {
     match p.u64(name)?.as_slice() {
         [x] => Ok(*x),
         v => bail!("tensor `{name}` holds {} values, expected 1", v.len()),
-    }
-}
-
-/// The rings and their positions. The capacities come from the configuration the buffer
-/// was built with and must equal the saved ones.
-impl Checkpointed for ReplayBuffer {
-    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
-        t.u64(
-            format!("{prefix}.scalars"),
-            &[
-                self.capacity as u64,
-                self.row_capacity as u64,
-                self.rows_total,
-                self.total,
-                self.len as u64,
-            ],
-        );
-        t.f32(format!("{prefix}.rows"), &[self.rows.len()], &self.rows);
-        t.f32(format!("{prefix}.actions"), &[self.actions.len()], &self.actions);
-        t.f32(format!("{prefix}.rewards"), &[self.rewards.len()], &self.rewards);
-        t.u8(format!("{prefix}.dones"), &self.dones);
-        t.u64(format!("{prefix}.obs_end"), &self.obs_end);
-        t.u64(format!("{prefix}.next_end"), &self.next_end);
-        Ok(())
-    }
-    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
-        let s = p.u64(&format!("{prefix}.scalars"))?;
-        let [capacity, row_capacity, rows_total, total, len] = s[..] else {
-            bail!("tensor `{prefix}.scalars` holds {} values, expected 5", s.len());
-        };
-        ensure!(
-            capacity == self.capacity as u64 && row_capacity == self.row_capacity as u64,
-            "the saved replay buffer holds {capacity} transitions in {row_capacity} rows, the configuration {} in {}",
-            self.capacity,
-            self.row_capacity
-        );
-        self.rows = p.f32_any(&format!("{prefix}.rows"))?.1;
-        self.actions = p.f32_any(&format!("{prefix}.actions"))?.1;
-        self.rewards = p.f32_any(&format!("{prefix}.rewards"))?.1;
-        self.dones = p.u8(&format!("{prefix}.dones"))?;
-        self.obs_end = p.u64(&format!("{prefix}.obs_end"))?;
-        self.next_end = p.u64(&format!("{prefix}.next_end"))?;
-        self.rows_total = rows_total;
-        self.total = total;
-        self.len = len as usize;
-        let n = self.rewards.len();
-        let consistent = self.dones.len() == n
-            && self.obs_end.len() == n
-            && self.next_end.len() == n
-            && self.actions.len() == n * self.act_dim
-            && self.rows.len().is_multiple_of(self.row_dim.max(1))
-            && self.rows.len() <= self.row_capacity * self.row_dim
-            && n <= self.capacity
-            && self.len <= n;
-        ensure!(consistent, "the replay buffer's saved arrays disagree");
-        Ok(())
     }
 }

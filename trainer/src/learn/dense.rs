@@ -13,8 +13,9 @@
 //!
 //! Weights are read in place from candle's storage ([`Held`]); gradients come back as plain
 //! vectors in the variables' order, for [`Adam::step_slices`](super::adam::Adam::step_slices).
-//! The results equal candle's autograd up to the order of floating-point sums (tests below
-//! and in `sac.rs`), and with a fixed thread count they are bit-reproducible.
+//! The results equal candle's autograd up to the order of floating-point sums (tests below,
+//! in `sac.rs`, `sl.rs` and `trainer/tests/rollout_train.rs`, against the graphs of
+//! `reference`), and with a fixed thread count they are bit-reproducible.
 
 use candle_core::{CpuStorage, Layout, Storage, StorageRef, Var};
 use rayon::prelude::*;
@@ -497,52 +498,17 @@ pub fn backward_trunk(
     }
 }
 
-/// Checks shared by the tests of the dense path (here, `sac.rs`, `sl.rs`).
-#[cfg(test)]
-pub(crate) mod testing {
-    use candle_core::backprop::GradStore;
-    use candle_core::Var;
-
-    /// |a_i − b_i| ≤ tol · max(floor, max_j |b_j|) for every i.
-    pub fn assert_close(a: &[f32], b: &[f32], tol: f32, floor: f32, what: &str) {
-        assert_eq!(a.len(), b.len(), "{what}: lengths");
-        let scale = b.iter().fold(floor, |m, v| m.max(v.abs()));
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!((x - y).abs() <= tol * scale, "{what}[{i}]: {x} vs {y} (scale {scale})");
-        }
-    }
-
-    /// Each of `got` equals candle's gradient of the matching variable in `store`.
-    pub fn assert_grads(got: &[Vec<f32>], store: &GradStore, vars: &[Var], tol: f32, what: &str) {
-        assert!(
-            got.len() <= vars.len(),
-            "{what}: {} gradients for {} variables",
-            got.len(),
-            vars.len()
-        );
-        for (k, (g, v)) in got.iter().zip(vars).enumerate() {
-            let want = store
-                .get(v.as_tensor())
-                .unwrap_or_else(|| panic!("{what}: no candle gradient for variable {k}"))
-                .flatten_all()
-                .unwrap()
-                .to_vec1::<f32>()
-                .unwrap();
-            assert_close(g, &want, tol, 1e-6, &format!("{what} {k}"));
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::learn::nets::trunk;
+    use crate::learn::reference::assert_close;
     use candle_core::{Device, Tensor};
     use rlsysid_core::network::Mlp;
     use rlsysid_core::Rng;
 
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
-        testing::assert_close(a, b, tol, 1e-3, what)
+        assert_close(a, b, tol, 1e-3, what)
     }
 
     /// The dense pass of a loss Σ c ⊙ h through `layers`: the trunk's output, then one

@@ -2,14 +2,19 @@
 //!
 //! The layers, each using only those above it:
 //! - parts: [`adam`] (a lean Adam, Polyak averaging), [`replay`] (the replay buffer: one row
-//!   per step, windows rebuilt at sampling), [`nets`] (the networks' passes and the quantile
-//!   critic), [`ops`] (fused candle ops: quantile Huber loss, tanh log-determinant),
-//!   [`rollout_loss`] (K-step bootstrapped rollouts of a state model), [`sac`] (the SAC agent
-//!   and one update), [`sl`] (the supervised regression and one step);
+//!   per step, windows rebuilt at sampling), [`nets`] (candle layers and the quantile
+//!   critic), [`ops`] (fused quantile Huber loss, tanh log-determinant), [`dense`] (the
+//!   hand-written forward and backward passes of every update), [`rollout_loss`] (K-step
+//!   bootstrapped rollouts of a state model), [`sac`] (the SAC agent and one update),
+//!   [`sl`] (the supervised regression and one step); each part with state saves itself
+//!   beside its type;
 //! - [`config`]: the hyperparameters and presets; [`limits`]: their checks;
-//! - [`checkpoint`]: how each part saves itself; [`run_dir`]: the run folder and its lock;
+//! - [`checkpoint`]: the trait the parts save themselves by; [`run_dir`]: the run folder
+//!   and its lock;
 //! - [`run`]: the one training loop over a [`Learner`];
-//! - [`learners`]: the learners and the one dispatch on [`Algo`].
+//! - [`learners`]: the learners and the one dispatch on [`Algo`];
+//! - `reference` (tests, and the `reference` feature only): every loss again as a candle
+//!   graph, and the one check of a hand-written gradient against its autograd.
 
 pub mod adam;
 pub mod checkpoint;
@@ -19,6 +24,8 @@ pub mod learners;
 pub mod limits;
 pub mod nets;
 pub mod ops;
+#[cfg(any(test, feature = "reference"))]
+pub mod reference;
 pub mod replay;
 pub mod rollout_loss;
 pub mod run;

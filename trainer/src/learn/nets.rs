@@ -1,15 +1,21 @@
-//! Forward passes of the SAC networks with or without gradient tracking, and the
-//! quantile-regression critic.
+//! The candle forms of the networks' layers, with or without gradient tracking, and the
+//! quantile-regression critic (its weights, its checkpoint, its candle forward pass: what
+//! `rlsysid eval` reads a run's critics with; the SAC update runs the critics on the dense
+//! path of [`dense`](super::dense) instead).
 //!
 //! "Detached" passes read the weights through `Tensor::detach`, so candle records no graph
-//! into them: used for the TD target (no gradient at all) and for the critics inside the
-//! actor loss (gradient flows to the action, not into the critics' weights, which the
-//! actor step does not update anyway — this saves two weight-gradient products per layer).
+//! into them: used by the critics' evaluation (no gradient at all), and by the reference
+//! graphs of `reference` for the TD target and for the critics inside
+//! the actor loss (gradient flows to the action, not into the critics' weights, which the
+//! actor step does not update anyway).
 
 use candle_core::{Device, Tensor, Var};
 use rlsysid_core::mish::mish_tensor;
 use rlsysid_core::network::{Linear, Mlp};
+use rlsysid_core::st::{Parsed, Tensors};
 use rlsysid_core::{Actor, Rng};
+
+use super::checkpoint::{load_vars, save_vars, Checkpointed};
 
 /// x Wᵀ + b, optionally through detached weights.
 pub fn linear(x: &Tensor, l: &Linear, detach: bool) -> candle_core::Result<Tensor> {
@@ -30,14 +36,6 @@ pub fn trunk(x: &Tensor, mlp: &Mlp, detach: bool) -> candle_core::Result<Tensor>
     Ok(h)
 }
 
-/// μ and clamped log σ of the actor (same as `Actor::forward`, optionally detached).
-pub fn actor_heads(actor: &Actor, x: &Tensor, detach: bool) -> candle_core::Result<(Tensor, Tensor)> {
-    let h = trunk(x, &actor.trunk, detach)?;
-    let mu = linear(&h, &actor.mu, detach)?;
-    let ls = linear(&h, &actor.log_std, detach)?.clamp(actor.spec.log_std_min, actor.spec.log_std_max)?;
-    Ok((mu, ls))
-}
-
 /// The (in, out) sizes of the layers of an actor's deterministic path: its trunk, then the
 /// μ head (what the supervised and rollout learners train; the dense path's layer list).
 pub fn mean_path_dims(actor: &Actor) -> Vec<(usize, usize)> {
@@ -54,8 +52,8 @@ pub fn mean_path_dims(actor: &Actor) -> Vec<(usize, usize)> {
 /// (observation ‖ action) → MLP (Mish) → n quantiles θ_1 … θ_n of the return.
 #[derive(Clone, Debug)]
 pub struct QuantileCritic {
-    pub trunk: Mlp,
-    pub head: Linear,
+    trunk: Mlp,
+    head: Linear,
 }
 
 impl QuantileCritic {
@@ -70,6 +68,16 @@ impl QuantileCritic {
     /// The quantiles (B × n) for inputs (B × (obs + act)).
     pub fn forward(&self, x: &Tensor, detach: bool) -> candle_core::Result<Tensor> {
         linear(&trunk(x, &self.trunk, detach)?, &self.head, detach)
+    }
+
+    /// The (in, out) sizes of the layers: trunk, then head (the dense path's layer list).
+    pub fn dims(&self) -> Vec<(usize, usize)> {
+        self.trunk
+            .layers
+            .iter()
+            .chain(std::iter::once(&self.head))
+            .map(|l| l.dims())
+            .collect()
     }
 
     /// Parameters with names (`{prefix}.trunk.{i}.weight`, …, `{prefix}.head.bias`).
@@ -103,5 +111,16 @@ impl QuantileCritic {
             },
             head: cp(&self.head)?,
         })
+    }
+}
+
+/// The weights under `{prefix}.trunk.{i}.weight`, …, `{prefix}.head.bias` (PyTorch's
+/// `nn.Linear` layout, as `critics.safetensors` holds them).
+impl Checkpointed for QuantileCritic {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        save_vars(self.named_vars(prefix), t)
+    }
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        load_vars(self.named_vars(prefix), p)
     }
 }

@@ -15,7 +15,11 @@
 //! Both rows and transitions live in rings of fixed capacity (FIFO eviction, like d3rlpy's
 //! `FIFOBuffer`); a transition is dropped as soon as a row it needs is overwritten.
 
+use anyhow::{bail, ensure};
+use rlsysid_core::st::{Parsed, Tensors};
 use rlsysid_core::{Rng, Step};
+
+use super::checkpoint::Checkpointed;
 
 /// A sampled mini-batch, row-major.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -30,32 +34,32 @@ pub struct Batch {
     pub done: Vec<f32>,
 }
 
-/// The buffer (fields public so checkpoints can save and restore it exactly).
+/// The buffer. It saves and restores itself ([`Checkpointed`]), so its rings stay private.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReplayBuffer {
-    pub window: usize,
-    pub row_dim: usize,
-    pub act_dim: usize,
+    window: usize,
+    row_dim: usize,
+    act_dim: usize,
     /// Capacity in transitions.
-    pub capacity: usize,
+    capacity: usize,
     /// Capacity in rows.
-    pub row_capacity: usize,
+    row_capacity: usize,
     /// Rows ring: row g lives at slot g % row_capacity.
-    pub rows: Vec<f32>,
+    rows: Vec<f32>,
     /// Rows ever written.
-    pub rows_total: u64,
+    rows_total: u64,
     /// Transition k lives at slot k % capacity.
-    pub actions: Vec<f32>,
-    pub rewards: Vec<f32>,
-    pub dones: Vec<u8>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    dones: Vec<u8>,
     /// Global index of the newest row of s and of s'.
-    pub obs_end: Vec<u64>,
-    pub next_end: Vec<u64>,
+    obs_end: Vec<u64>,
+    next_end: Vec<u64>,
     /// Transitions ever added, and how many of the newest are held.
-    pub total: u64,
-    pub len: usize,
+    total: u64,
+    len: usize,
     /// Newest row of the current observation (between `begin_episode` and the episode end).
-    pub current: Option<u64>,
+    current: Option<u64>,
 }
 
 impl ReplayBuffer {
@@ -92,6 +96,12 @@ impl ReplayBuffer {
     /// True when no transition is held.
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+
+    /// Rows ever written: one per step plus a window per episode start and per reset
+    /// (what the storage per transition is measured by).
+    pub fn rows_total(&self) -> u64 {
+        self.rows_total
     }
 
     /// Bytes of storage per transition at full capacity: one row and the reset windows'
@@ -217,5 +227,63 @@ impl ReplayBuffer {
             b.done.push(f32::from(self.dones[k]));
         }
         b
+    }
+}
+
+/// The rings and their positions (`{prefix}.scalars` = capacity, row capacity, rows ever
+/// written, transitions ever added, transitions held). The capacities come from the
+/// configuration the buffer was built with and must equal the saved ones; the observation
+/// in progress (`current`) is not saved, as a checkpoint is written between episodes.
+impl Checkpointed for ReplayBuffer {
+    fn save(&self, prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {
+        t.u64(
+            format!("{prefix}.scalars"),
+            &[
+                self.capacity as u64,
+                self.row_capacity as u64,
+                self.rows_total,
+                self.total,
+                self.len as u64,
+            ],
+        );
+        t.f32(format!("{prefix}.rows"), &[self.rows.len()], &self.rows);
+        t.f32(format!("{prefix}.actions"), &[self.actions.len()], &self.actions);
+        t.f32(format!("{prefix}.rewards"), &[self.rewards.len()], &self.rewards);
+        t.u8(format!("{prefix}.dones"), &self.dones);
+        t.u64(format!("{prefix}.obs_end"), &self.obs_end);
+        t.u64(format!("{prefix}.next_end"), &self.next_end);
+        Ok(())
+    }
+    fn load(&mut self, prefix: &str, p: &Parsed) -> anyhow::Result<()> {
+        let s = p.u64(&format!("{prefix}.scalars"))?;
+        let [capacity, row_capacity, rows_total, total, len] = s[..] else {
+            bail!("tensor `{prefix}.scalars` holds {} values, expected 5", s.len());
+        };
+        ensure!(
+            capacity == self.capacity as u64 && row_capacity == self.row_capacity as u64,
+            "the saved replay buffer holds {capacity} transitions in {row_capacity} rows, the configuration {} in {}",
+            self.capacity,
+            self.row_capacity
+        );
+        self.rows = p.f32_any(&format!("{prefix}.rows"))?.1;
+        self.actions = p.f32_any(&format!("{prefix}.actions"))?.1;
+        self.rewards = p.f32_any(&format!("{prefix}.rewards"))?.1;
+        self.dones = p.u8(&format!("{prefix}.dones"))?;
+        self.obs_end = p.u64(&format!("{prefix}.obs_end"))?;
+        self.next_end = p.u64(&format!("{prefix}.next_end"))?;
+        self.rows_total = rows_total;
+        self.total = total;
+        self.len = len as usize;
+        let n = self.rewards.len();
+        let consistent = self.dones.len() == n
+            && self.obs_end.len() == n
+            && self.next_end.len() == n
+            && self.actions.len() == n * self.act_dim
+            && self.rows.len().is_multiple_of(self.row_dim.max(1))
+            && self.rows.len() <= self.row_capacity * self.row_dim
+            && n <= self.capacity
+            && self.len <= n;
+        ensure!(consistent, "the replay buffer's saved arrays disagree");
+        Ok(())
     }
 }

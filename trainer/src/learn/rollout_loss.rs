@@ -24,12 +24,11 @@
 //! positions). The state box ([`dynamics`](rlsysid_core::dynamics)) is applied by the
 //! rollout engine only; at K ≤ 20 from true starts the trained model stays inside it.
 
-use candle_core::{Device, Tensor};
 use rlsysid_core::mdp::true_window;
-use rlsysid_core::{Actor, Dynamics, EpisodeSet, ModelMeta, Rng};
+use rlsysid_core::{Actor, Dynamics, EpisodeSet, ModelMeta, Rng, RowLayout};
 
 use super::dense::{self, backward_trunk, forward_trunk, Held, Mat, Scratch, Tape, WeightGrads};
-use super::nets::{linear, mean_path_dims, trunk};
+use super::nets::mean_path_dims;
 
 /// Every (episode, row) a K-step rollout can start from: rows t with t + K ≤ T − 1.
 #[derive(Clone, Debug, PartialEq)]
@@ -67,8 +66,52 @@ impl Starts {
 
     /// A batch of `b` starts drawn uniformly with replacement.
     pub fn sample(&self, meta: &ModelMeta, set: &EpisodeSet, b: usize, rng: &mut Rng) -> RolloutBatch {
+        let starts: Vec<(usize, usize)> = (0..b)
+            .map(|_| {
+                let (e, t) = self.starts[rng.below(self.starts.len())];
+                (e as usize, t as usize)
+            })
+            .collect();
+        RolloutBatch::build(meta, set, &starts, self.k)
+    }
+}
+
+/// One mini-batch of K-step rollouts, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RolloutBatch {
+    pub b: usize,
+    pub k: usize,
+    /// b × input_dim: the true windows at the starts.
+    pub x0: Vec<f32>,
+    /// b × (nq + nv): the true scaled states at the starts.
+    pub s0: Vec<f32>,
+    /// k × b × na: the scaled dataset actions of rows t+1 … t+k (the last is unused: it
+    /// would only enter the window after the last prediction).
+    pub actions: Vec<f32>,
+    /// k × b × (nq + nv): the true scaled states of rows t+1 … t+k.
+    pub targets: Vec<f32>,
+}
+
+impl RolloutBatch {
+    /// The batch of rollouts from the given (episode, row) starts of `set`, `k` steps each:
+    /// the true window and scaled state at each start, the scaled dataset actions and true
+    /// scaled states of the k rows after it. Every start needs k rows after it.
+    pub fn at(meta: &ModelMeta, set: &EpisodeSet, starts: &[(usize, usize)], k: usize) -> anyhow::Result<Self> {
+        anyhow::ensure!(k >= 1, "a rollout needs at least 1 step");
+        for &(e, t) in starts {
+            let len = set.episodes.get(e).map(|ep| ep.len());
+            anyhow::ensure!(
+                len.is_some_and(|n| t + k < n),
+                "no {k}-step rollout starts at row {t} of episode {e}"
+            );
+        }
+        Ok(Self::build(meta, set, starts, k))
+    }
+
+    /// [`at`](Self::at) for starts known to fit (drawn from [`Starts`]).
+    fn build(meta: &ModelMeta, set: &EpisodeSet, starts: &[(usize, usize)], k: usize) -> Self {
         let (nq, nv, na) = (meta.layout.nq, meta.layout.nv, meta.layout.na);
-        let (sd, k, in_dim) = (nq + nv, self.k, meta.network.input_dim);
+        let (sd, b, in_dim) = (nq + nv, starts.len(), meta.network.input_dim);
         let mut x0 = vec![0.0; b * in_dim];
         let mut s0 = Vec::with_capacity(b * sd);
         let mut actions = vec![0.0; k * b * na];
@@ -83,9 +126,8 @@ impl Starts {
             }
         };
         let mut row = vec![0.0; sd];
-        for i in 0..b {
-            let (e, t) = self.starts[rng.below(self.starts.len())];
-            let (ep, t) = (&set.episodes[e as usize], t as usize);
+        for (i, &(e, t)) in starts.iter().enumerate() {
+            let ep = &set.episodes[e];
             true_window(meta, ep, t).write_flat(&mut x0[i * in_dim..(i + 1) * in_dim]);
             scaled_state(ep.qpos_row(t), ep.qvel_row(t), &mut row);
             s0.extend_from_slice(&row);
@@ -110,35 +152,19 @@ impl Starts {
     }
 }
 
-/// One mini-batch of K-step rollouts, row-major.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RolloutBatch {
-    pub b: usize,
-    pub k: usize,
-    /// b × input_dim: the true windows at the starts.
-    pub x0: Vec<f32>,
-    /// b × (nq + nv): the true scaled states at the starts.
-    pub s0: Vec<f32>,
-    /// k × b × na: the scaled dataset actions of rows t+1 … t+k (the last is unused: it
-    /// would only enter the window after the last prediction).
-    pub actions: Vec<f32>,
-    /// k × b × (nq + nv): the true scaled states of rows t+1 … t+k.
-    pub targets: Vec<f32>,
-}
-
 /// The constants of the affine step in scaled space (see the module docs).
-struct StepMaps {
+pub(crate) struct StepMaps {
     /// γ_q ⊙ c_q and γ_q ⊙ g_q (nq).
-    q_off: Vec<f32>,
-    q_gain: Vec<f32>,
+    pub(crate) q_off: Vec<f32>,
+    pub(crate) q_gain: Vec<f32>,
     /// State delta: γ_v ⊙ c_v, γ_v ⊙ g_v; position delta: lo + γ_v ⊙ (c_q/dt − min_v),
     /// γ_v ⊙ g_q / dt (nv).
-    v_off: Vec<f32>,
-    v_gain: Vec<f32>,
+    pub(crate) v_off: Vec<f32>,
+    pub(crate) v_gain: Vec<f32>,
 }
 
 impl StepMaps {
-    fn new(meta: &ModelMeta) -> Self {
+    pub(crate) fn new(meta: &ModelMeta) -> Self {
         let (nq, nv) = (meta.layout.nq, meta.layout.nv);
         let (d, s) = (&meta.delta, &meta.scalers);
         let c = |j: usize| 0.5 * (d.lo[j] + d.hi[j]);
@@ -171,6 +197,18 @@ impl StepMaps {
     }
 }
 
+/// Where each column of a window row comes from, as an index into one step's
+/// (positions ‖ velocities ‖ action): the layout's [`RowLayout::place`] applied to the
+/// indices themselves. The backward pass reads it the other way, sending each column's
+/// gradient back to the state variable it was placed from (the action columns are data).
+pub(crate) fn row_sources(layout: &RowLayout) -> Vec<usize> {
+    let (nq, nv, na) = (layout.nq, layout.nv, layout.na);
+    let idx: Vec<usize> = (0..nq + nv + na).collect();
+    let mut out = vec![0; layout.dim()];
+    layout.place(&idx[..nq], &idx[nq..nq + nv], &idx[nq + nv..], &mut out);
+    out
+}
+
 /// Buffers of [`rollout_loss_grads`], reused across batches.
 #[derive(Debug, Default)]
 pub struct RolloutWork {
@@ -184,14 +222,23 @@ pub struct RolloutWork {
     scratch: Scratch,
 }
 
+impl RolloutWork {
+    /// The network's input at each step of the last [`rollout_loss_grads`] call (k rows of
+    /// b × input_dim): the true windows, then the windows the predictions were fed back
+    /// into, exactly what the rollout engine would feed the network (tested against it).
+    pub fn inputs(&self) -> &[Vec<f32>] {
+        &self.xs
+    }
+}
+
 /// The K-step rollout loss of `actor` on `batch`, and its gradient with respect to the
 /// trunk and the μ head (into `grads`, in `Actor::vars` order without the log σ head), on
 /// the dense path (`dense.rs`): K forward passes kept on K tapes, then backpropagation
 /// through the K steps by hand. Going back from step K − 1, the gradient of each predicted
 /// state collects its own loss term, the next step's state (sq' = sq + …, and sv' = sv + …
 /// for state-delta dynamics) and the next window's newest row; the window's older rows pass
-/// their gradient one row back. Equal to candle's autograd of [`rollout_loss`] (tested in
-/// `trainer/tests/rollout_train.rs`).
+/// their gradient one row back. Equal to candle's autograd of the same loss
+/// (`reference::losses::rollout_loss`, tested in `trainer/tests/rollout_train.rs`).
 pub fn rollout_loss_grads(
     actor: &Actor,
     meta: &ModelMeta,
@@ -201,8 +248,8 @@ pub fn rollout_loss_grads(
 ) -> anyhow::Result<f64> {
     let (nq, nv) = (meta.layout.nq, meta.layout.nv);
     let (b, k, sd) = (batch.b, batch.k, nq + nv);
-    let skip = usize::from(!meta.layout.include_rootx);
     let d = meta.layout.dim();
+    let sources = row_sources(&meta.layout);
     let (in_dim, out) = (meta.network.input_dim, meta.network.output_dim);
     let state_delta = meta.dynamics == Dynamics::StateDelta;
     let loss_dim = if state_delta { sd } else { nq };
@@ -277,10 +324,12 @@ pub fn rollout_loss_grads(
                     &mut next[i * in_dim..(i + 1) * in_dim],
                 );
                 dst[..in_dim - d].copy_from_slice(&src[d..]);
-                let row = &mut dst[in_dim - d..];
-                row[..nq - skip].copy_from_slice(&sq[i * nq + skip..(i + 1) * nq]);
-                row[nq - skip..nq - skip + nv].copy_from_slice(&sv[i * nv..(i + 1) * nv]);
-                row[nq - skip + nv..].copy_from_slice(&a[i * na..(i + 1) * na]);
+                meta.layout.place(
+                    &sq[i * nq..(i + 1) * nq],
+                    &sv[i * nv..(i + 1) * nv],
+                    &a[i * na..(i + 1) * na],
+                    &mut dst[in_dim - d..],
+                );
             }
         }
     }
@@ -303,12 +352,14 @@ pub fn rollout_loss_grads(
                 v[j] += dp[nq + j];
             }
             if has_next {
+                // the next window's newest row: each column's gradient to where it came from
                 let g = &gx_next[i * in_dim + r0..(i + 1) * in_dim];
-                for j in skip..nq {
-                    q[j] += g[j - skip];
-                }
-                for j in 0..nv {
-                    v[j] += g[nq - skip + j];
+                for (&c, &gc) in sources.iter().zip(g) {
+                    if c < nq {
+                        q[c] += gc;
+                    } else if c < nq + nv {
+                        v[c - nq] += gc;
+                    }
                 }
             }
             let ur = &w.us[s][i * out..(i + 1) * out];
@@ -366,61 +417,4 @@ pub fn rollout_loss_grads(
         }
     }
     Ok(total / k as f64)
-}
-
-/// The K-step rollout loss of `actor` on `batch` through candle (a graph to differentiate):
-/// the reference [`rollout_loss_grads`] is tested against.
-pub fn rollout_loss(actor: &Actor, meta: &ModelMeta, batch: &RolloutBatch) -> candle_core::Result<Tensor> {
-    let dev = &Device::Cpu;
-    let (nq, nv, na) = (meta.layout.nq, meta.layout.nv, meta.layout.na);
-    let (b, k, sd) = (batch.b, batch.k, nq + nv);
-    let skip = usize::from(!meta.layout.include_rootx);
-    let d = meta.layout.dim();
-    let maps = StepMaps::new(meta);
-    let row = |v: &[f32]| Tensor::from_slice(v, (1, v.len()), dev);
-    let (q_gain, q_off, v_gain, v_off) = (
-        row(&maps.q_gain)?,
-        row(&maps.q_off)?,
-        row(&maps.v_gain)?,
-        row(&maps.v_off)?,
-    );
-    let actions = Tensor::from_slice(&batch.actions, (k, b, na), dev)?;
-    let targets = Tensor::from_slice(&batch.targets, (k, b, sd), dev)?;
-    let mut x = Tensor::from_slice(&batch.x0, (b, meta.network.input_dim), dev)?;
-    let s0 = Tensor::from_slice(&batch.s0, (b, sd), dev)?;
-    let (mut sq, mut sv) = (s0.narrow(1, 0, nq)?, s0.narrow(1, nq, nv)?);
-    // position delta: the loss covers the positions only (velocities follow from them)
-    let loss_dim = match meta.dynamics {
-        Dynamics::StateDelta => sd,
-        Dynamics::PositionDelta => nq,
-    };
-    let mut total: Option<Tensor> = None;
-    for s in 0..k {
-        let u = linear(&trunk(&x, &actor.trunk, false)?, &actor.mu, false)?.tanh()?;
-        let uq = u.narrow(1, 0, nq)?;
-        sq = (sq + uq.broadcast_mul(&q_gain)?.broadcast_add(&q_off)?)?;
-        sv = match meta.dynamics {
-            Dynamics::StateDelta => {
-                let uv = u.narrow(1, nq, nv)?;
-                (sv + uv.broadcast_mul(&v_gain)?.broadcast_add(&v_off)?)?
-            }
-            Dynamics::PositionDelta => uq.broadcast_mul(&v_gain)?.broadcast_add(&v_off)?,
-        };
-        let pred = Tensor::cat(&[&sq, &sv], 1)?.narrow(1, 0, loss_dim)?;
-        let truth = targets.get(s)?.narrow(1, 0, loss_dim)?;
-        let term = (pred - truth)?.sqr()?.mean_all()?;
-        total = Some(match total {
-            None => term,
-            Some(t) => (t + term)?,
-        });
-        if s + 1 < k {
-            let row = Tensor::cat(&[&sq.narrow(1, skip, nq - skip)?, &sv, &actions.get(s)?], 1)?;
-            x = if meta.window == 1 {
-                row
-            } else {
-                Tensor::cat(&[&x.narrow(1, d, (meta.window - 1) * d)?, &row], 1)?
-            };
-        }
-    }
-    total.expect("k ≥ 1") / k as f64
 }

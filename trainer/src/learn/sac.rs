@@ -16,13 +16,11 @@
 //! Mish, reused buffers) with the gradients written out by hand: through the critics
 //! ∂L/∂θ_{k,i} = −1/(B n) for the chosen critic k, then ∂L/∂u = ∂L/∂a (1 − a²) + (α/B) 2a
 //! (∂ log π/∂u = 2 tanh u), ∂L/∂μ = ∂L/∂u and ∂L/∂log σ = ∂L/∂u σε − α/B inside the clamp.
-//! candle's autograd of the same losses is kept, in the tests, as the reference they are
-//! checked against.
+//! candle's autograd of the same losses (`reference::losses`)
+//! is the reference the tests check them against.
 
 use std::sync::Arc;
 
-#[cfg(test)]
-use candle_core::{Device, Tensor, D};
 use rlsysid_core::{Actor, FrozenActor, Rng};
 use serde::{Deserialize, Serialize};
 
@@ -33,11 +31,7 @@ use super::checkpoint::{load_vars, save_vars, Checkpointed};
 use super::dense::{
     backward_trunk, forward_trunk, input_grad, linear, weight_grads, Dense, Held, Mat, Scratch, Tape, WeightGrads,
 };
-#[cfg(test)]
-use super::nets::actor_heads;
 use super::nets::QuantileCritic;
-#[cfg(test)]
-use super::ops::tanh_log_det_tensor;
 use super::ops::{quantile_huber, tanh_log_det, taus};
 use super::replay::Batch;
 
@@ -202,16 +196,6 @@ struct Work {
     critic_grads: Vec<Vec<f32>>,
 }
 
-/// The (in, out) sizes of a critic's layers: trunk, then head.
-fn critic_dims(c: &QuantileCritic) -> Vec<(usize, usize)> {
-    c.trunk
-        .layers
-        .iter()
-        .chain(std::iter::once(&c.head))
-        .map(|l| l.dims())
-        .collect()
-}
-
 /// The (in, out) sizes of an actor's layers: trunk, then the μ and log σ heads.
 fn actor_dims(a: &Actor) -> Vec<(usize, usize)> {
     a.trunk
@@ -249,7 +233,15 @@ fn critic_forward(layers: &[Dense], x: Mat, tape: &mut Tape, keep_grad: bool, q:
 
 /// y_bj = r_b + γ(1 − done_b)(θ'_{k,bj} − α log π(a'_b|s'_b)), k the target critic with the
 /// lower mean quantile for sample b.
-fn td_values(q1: &[f32], q2: &[f32], logp2: &[f32], b: &Batch, n: usize, alpha: f32, gamma: f32) -> Vec<f32> {
+pub(crate) fn td_values(
+    q1: &[f32],
+    q2: &[f32],
+    logp2: &[f32],
+    b: &Batch,
+    n: usize,
+    alpha: f32,
+    gamma: f32,
+) -> Vec<f32> {
     let mut y = vec![0.0f32; b.size * n];
     for r in 0..b.size {
         let (r1, r2) = (&q1[r * n..(r + 1) * n], &q2[r * n..(r + 1) * n]);
@@ -329,26 +321,6 @@ impl Sac {
         (0..b * self.act_dim).map(|_| self.rng.normal() as f32).collect()
     }
 
-    #[cfg(test)]
-    fn noise(&mut self, b: usize) -> candle_core::Result<Tensor> {
-        let e = self.noise_vec(b);
-        Tensor::from_vec(e, (b, self.act_dim), &Device::Cpu)
-    }
-
-    /// Reparameterised sample a = tanh(μ + σε) and log π(a) (B × 1), differentiable
-    /// through μ and log σ: candle's form, the reference the dense path is tested against.
-    #[cfg(test)]
-    pub(crate) fn sample(&mut self, mu: &Tensor, log_std: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
-        let b = mu.dims()[0];
-        let eps = self.noise(b)?;
-        let u = (mu + (log_std.exp()? * &eps)?)?;
-        let a = u.tanh()?;
-        let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
-        let gauss = ((eps.sqr()? * -0.5)? - log_std)?.affine(1.0, -half_log_2pi)?;
-        let logp = (gauss - tanh_log_det_tensor(&u)?)?.sum_keepdim(D::Minus1)?;
-        Ok((a, logp))
-    }
-
     /// The policy's action for one observation: stochastic (exploration) or tanh(μ). On the
     /// dense path: the collection of a SAC episode calls this once per step.
     pub fn act(&mut self, obs: &[f32], stochastic: bool) -> anyhow::Result<Vec<f32>> {
@@ -422,7 +394,7 @@ impl Sac {
         for k in 0..2 {
             let vars = self.targets[k].vars();
             let held = Held::new(&vars);
-            let layers = held.layers(&critic_dims(&self.targets[k]))?;
+            let layers = held.layers(&self.targets[k].dims())?;
             let w = &mut self.work;
             critic_forward(
                 &layers,
@@ -456,7 +428,7 @@ impl Sac {
         for k in 0..2 {
             let vars = self.critics[k].vars();
             let held = Held::new(&vars);
-            let layers = held.layers(&critic_dims(&self.critics[k]))?;
+            let layers = held.layers(&self.critics[k].dims())?;
             let w = &mut self.work;
             critic_forward(&layers, x, &mut w.critics[k], true, &mut w.q[k]);
             let (l, dtheta) = quantile_huber(&w.q[k], y, n, &self.taus);
@@ -508,8 +480,8 @@ impl Sac {
         let critic_vars = [self.critics[0].vars(), self.critics[1].vars()];
         let critic_held = [Held::new(&critic_vars[0]), Held::new(&critic_vars[1])];
         let critic_layers = [
-            critic_held[0].layers(&critic_dims(&self.critics[0]))?,
-            critic_held[1].layers(&critic_dims(&self.critics[1]))?,
+            critic_held[0].layers(&self.critics[0].dims())?,
+            critic_held[1].layers(&self.critics[1].dims())?,
         ];
         let xa = Mat::row_major(&w.xa, bs, od + ad);
         let mut qm = [vec![0.0f32; bs], vec![0.0f32; bs]];
@@ -656,57 +628,14 @@ impl Sac {
         }
         Ok(st)
     }
-
-    /// The critics' loss through candle's autograd: the reference the dense path is tested
-    /// against (same formula as `critic_grads`).
-    #[cfg(test)]
-    fn critic_loss_candle(&self, b: &Batch, y: &Tensor) -> anyhow::Result<Tensor> {
-        let x = Tensor::from_slice(&b.obs_act, (b.size, self.obs_dim + self.act_dim), &Device::Cpu)?;
-        let l1 = super::ops::quantile_huber_loss(&self.critics[0].forward(&x, false)?, y, &self.taus)?;
-        let l2 = super::ops::quantile_huber_loss(&self.critics[1].forward(&x, false)?, y, &self.taus)?;
-        Ok((l1 + l2)?)
-    }
-
-    /// The actor's loss through candle's autograd (temperature step included, as in
-    /// `actor_grads`), with the same noise draws.
-    #[cfg(test)]
-    fn actor_loss_candle(&mut self, b: &Batch, st: &mut UpdateStats) -> anyhow::Result<Tensor> {
-        let x = Tensor::from_slice(&b.obs_act, (b.size, self.obs_dim + self.act_dim), &Device::Cpu)?;
-        let obs = x.narrow(1, 0, self.obs_dim)?;
-        let (mu, ls) = actor_heads(&self.actor, &obs, false)?;
-        let (a, logp) = self.sample(&mu, &ls)?;
-        st.log_prob = logp.mean_all()?.to_scalar::<f32>()? as f64;
-        st.temp_loss = self.temperature_step(st.log_prob);
-        let alpha = self.alpha();
-        st.alpha = alpha;
-        let xa = Tensor::cat(&[&obs, &a], 1)?;
-        let q1 = self.critics[0].forward(&xa, true)?.mean_keepdim(1)?;
-        let q2 = self.critics[1].forward(&xa, true)?.mean_keepdim(1)?;
-        let q = q1.minimum(&q2)?;
-        st.q_mean = q.mean_all()?.to_scalar::<f32>()? as f64;
-        let aloss = ((logp * alpha)? - q)?.mean_all()?;
-        st.actor_loss = aloss.to_scalar::<f32>()? as f64;
-        Ok(aloss)
-    }
-
-    #[cfg(test)]
-    fn td_target_candle(&mut self, b: &Batch) -> anyhow::Result<Tensor> {
-        let (bs, n) = (b.size, self.cfg.n_quantiles);
-        let next = Tensor::from_slice(&b.next_obs, (bs, self.obs_dim), &Device::Cpu)?;
-        let (mu, ls) = actor_heads(&self.actor, &next, true)?;
-        let (a2, logp2) = self.sample(&mu, &ls)?;
-        let x2 = Tensor::cat(&[&next, &a2], 1)?;
-        let q1 = self.targets[0].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
-        let q2 = self.targets[1].forward(&x2, true)?.flatten_all()?.to_vec1::<f32>()?;
-        let logp2 = logp2.flatten_all()?.to_vec1::<f32>()?;
-        let y = td_values(&q1, &q2, &logp2, b, n, self.alpha() as f32, self.cfg.gamma as f32);
-        Ok(Tensor::from_vec(y, (bs, n), &Device::Cpu)?)
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::reference::losses::{sac_actor_loss, sac_critic_loss, sac_sample, sac_td_target};
+    use crate::learn::reference::nets::actor_heads;
+    use candle_core::{Device, Tensor};
     use rlsysid_core::NetworkSpec;
 
     fn agent() -> Sac {
@@ -720,7 +649,7 @@ mod tests {
         Sac::new(actor, cfg, 2).unwrap()
     }
 
-    use crate::learn::dense::testing::{assert_close, assert_grads};
+    use crate::learn::reference::{assert_close, assert_grads};
 
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
         assert_close(a, b, tol, 1e-6, what)
@@ -761,10 +690,10 @@ mod tests {
                 for round in 0..3 {
                     // critics
                     let y = dense.td_target(&batch).unwrap();
-                    let y_ref = reference.td_target_candle(&batch).unwrap();
+                    let y_ref = sac_td_target(&mut reference, &batch).unwrap();
                     close(&y, &y_ref.flatten_all().unwrap().to_vec1::<f32>().unwrap(), 1e-5, "y");
                     let loss = dense.critic_grads(&batch, &y).unwrap();
-                    let closs = reference.critic_loss_candle(&batch, &y_ref).unwrap();
+                    let closs = sac_critic_loss(&reference, &batch, &y_ref).unwrap();
                     let want = closs.to_scalar::<f32>().unwrap() as f64;
                     assert!(
                         (loss - want).abs() < 1e-5 * want.abs().max(1.0),
@@ -786,7 +715,7 @@ mod tests {
                     // actor
                     let (mut st, mut st_ref) = (UpdateStats::default(), UpdateStats::default());
                     dense.actor_grads(&batch, &mut st).unwrap();
-                    let aloss = reference.actor_loss_candle(&batch, &mut st_ref).unwrap();
+                    let aloss = sac_actor_loss(&mut reference, &batch, &mut st_ref).unwrap();
                     for (what, x, y) in [
                         ("actor loss", st.actor_loss, st_ref.actor_loss),
                         ("log π", st.log_prob, st_ref.log_prob),
@@ -833,8 +762,7 @@ mod tests {
         for _ in 0..3 {
             let a = dense.act(&obs, true).unwrap();
             let (mu, ls) = actor_heads(&reference.actor, &x, true).unwrap();
-            let want = reference
-                .sample(&mu, &ls)
+            let want = sac_sample(&mut reference, &mu, &ls)
                 .unwrap()
                 .0
                 .flatten_all()
@@ -902,7 +830,7 @@ mod tests {
 
     #[test]
     fn log_prob_integrates_to_one_and_matches_direct_density() {
-        // One action dimension: with μ, σ fixed, log π(a) from `sample` must equal the
+        // One action dimension: with μ, σ fixed, log π(a) from `sac_sample` must equal the
         // density of a = tanh(u) computed directly in f64, and that density must integrate
         // to 1 over (−1, 1).
         let mut s = agent();
@@ -917,7 +845,7 @@ mod tests {
         };
         for _ in 0..20 {
             let mut probe = s.rng.clone();
-            let (a, logp) = s.sample(&mu_t, &ls_t).unwrap();
+            let (a, logp) = sac_sample(&mut s, &mu_t, &ls_t).unwrap();
             let a = a.to_vec2::<f32>().unwrap()[0].clone();
             let lp = logp.to_vec2::<f32>().unwrap()[0][0] as f64;
             // recompute the same two ε in f64

@@ -26,7 +26,6 @@
 //! [`learners::supervised`](super::learners::supervised).
 
 use anyhow::bail;
-use candle_core::{Device, Tensor};
 use rlsysid_core::mdp::true_window;
 use rlsysid_core::{Actor, EpisodeSet, ModelMeta, Rng};
 use serde::{Deserialize, Serialize};
@@ -35,7 +34,7 @@ use super::adam::{Adam, AdamConfig};
 use super::dense::{
     self, backward_trunk, forward_trunk, input_grad, weight_grads, Held, Mat, Scratch, Tape, WeightGrads,
 };
-use super::nets::{linear, mean_path_dims, trunk};
+use super::nets::mean_path_dims;
 use super::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork};
 
 /// The supervised baseline's hyperparameters (defaults: the paper's).
@@ -161,18 +160,10 @@ impl Sl {
         }
     }
 
-    /// The MSE of tanh(μ(x)) against `y` for a batch of `b` rows (a graph to differentiate).
-    pub fn loss(&self, x: &[f32], y: &[f32], b: usize) -> candle_core::Result<Tensor> {
-        let x = Tensor::from_slice(x, (b, self.actor.spec.input_dim), &Device::Cpu)?;
-        let y = Tensor::from_slice(y, (b, self.actor.spec.output_dim), &Device::Cpu)?;
-        let u = linear(&trunk(&x, &self.actor.trunk, false)?, &self.actor.mu, false)?.tanh()?;
-        (u - y)?.sqr()?.mean_all()
-    }
-
     /// One Adam step on a batch; returns the batch's loss before the step. On the dense
     /// path (`dense.rs`): L = mean (u − y)², u = tanh(μ(x)), so ∂L/∂μ = 2(u − y)(1 − u²)/(B·nq);
-    /// the trunk and the μ head get gradients, the log σ head none (equal to [`loss`](Self::loss)'s
-    /// autograd, tested below).
+    /// the trunk and the μ head get gradients, the log σ head none (equal to the autograd of
+    /// `reference::losses::sl_loss`, tested below).
     pub fn update(&mut self, x: &[f32], y: &[f32], b: usize) -> anyhow::Result<f64> {
         let (d, nq) = (self.actor.spec.input_dim, self.actor.spec.output_dim);
         anyhow::ensure!(
@@ -261,9 +252,11 @@ impl Sl {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::reference::{assert_grads, losses::sl_loss};
+    use candle_core::Device;
     use rlsysid_core::NetworkSpec;
 
-    /// The dense step's loss and gradients equal candle's autograd of [`Sl::loss`] on the
+    /// The dense step's loss and gradients equal candle's autograd of [`sl_loss`] on the
     /// same actor, and the log σ head is left alone.
     #[test]
     fn dense_step_matches_candle_autograd() {
@@ -274,7 +267,7 @@ mod tests {
         let b = 21;
         let x: Vec<f32> = (0..b * 9).map(|_| rng.uniform_range(-2.0, 2.0) as f32).collect();
         let y: Vec<f32> = (0..b * 4).map(|_| rng.uniform_range(-0.9, 0.9) as f32).collect();
-        let loss = reference.loss(&x, &y, b).unwrap();
+        let loss = sl_loss(&reference.actor, &x, &y, b).unwrap();
         let want = loss.to_scalar::<f32>().unwrap() as f64;
         let grads = loss.backward().unwrap();
         let before = dense.actor.to_vecs().unwrap();
@@ -282,7 +275,7 @@ mod tests {
         assert!((got - want).abs() < 1e-6 * want.max(1.0), "loss {got} vs {want}");
         let vars = reference.actor.vars();
         assert_eq!(dense.grads.len(), vars.len() - 2);
-        crate::learn::dense::testing::assert_grads(&dense.grads, &grads, &vars, 1e-4, "grad");
+        assert_grads(&dense.grads, &grads, &vars, 1e-4, "grad");
         let after = dense.actor.to_vecs().unwrap();
         let n = after.len();
         assert_eq!(after[n - 2..], before[n - 2..], "the log σ head moved");

@@ -15,7 +15,7 @@ use rlsysid_core::{Actor, ForwardEnv, ForwardModel, Rng};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 
-use crate::learn::checkpoint::{CheckpointKind, Checkpointed};
+use crate::learn::checkpoint::{load_parts, CheckpointKind, Checkpointed};
 use crate::learn::config::TrainConfig;
 use crate::learn::replay::ReplayBuffer;
 use crate::learn::run::{learner_state, save_parts, Ctx, Learner, StepOutcome};
@@ -57,28 +57,42 @@ struct SacState {
     sample_rng: Rng,
 }
 
-impl SacLearner {
-    fn parts(&self) -> Vec<(&'static str, &dyn Checkpointed)> {
-        let s = &self.sac;
-        let mut parts: Vec<(&'static str, &dyn Checkpointed)> = vec![
-            ("actor", &s.actor),
-            ("critic0", &s.critics[0]),
-            ("critic1", &s.critics[1]),
-            ("target0", &s.targets[0]),
-            ("target1", &s.targets[1]),
-            ("adam.actor", &s.actor_opt),
-            ("adam.critic", &s.critic_opt),
-            ("replay", &self.buffer),
+/// The parts of a SAC checkpoint under their prefixes, named once for both directions:
+/// `parts!(learner)` borrows them to save, `parts!(learner, mut)` to load, so a part can
+/// never be saved under one name and loaded under another. A macro because the one list is
+/// wanted behind `&` and behind `&mut`, and no function is generic over a reference's
+/// mutability. The anchor is a part only when the run has one (a warm start with
+/// `bc_weight` > 0, which a resumed run's configuration rebuilds before loading).
+macro_rules! parts {
+    ($l:expr $(, $m:tt)?) => {{
+        let s = &$($m)? $l.sac;
+        let [c0, c1] = &$($m)? s.critics;
+        let [t0, t1] = &$($m)? s.targets;
+        let mut parts: Vec<(&'static str, &$($m)? dyn Checkpointed)> = vec![
+            ("actor", &$($m)? s.actor),
+            ("critic0", c0),
+            ("critic1", c1),
+            ("target0", t0),
+            ("target1", t1),
+            ("adam.actor", &$($m)? s.actor_opt),
+            ("adam.critic", &$($m)? s.critic_opt),
+            ("replay", &$($m)? $l.buffer),
         ];
-        if let Some(a) = &s.anchor {
+        if let Some(a) = &$($m)? s.anchor {
             parts.push(("anchor", a));
         }
         parts
-    }
+    }};
+}
 
-    /// The critics and their targets.
+impl SacLearner {
+    /// The critics and their targets (what `critics.safetensors` holds).
     fn critics(&self, t: &mut Tensors) -> anyhow::Result<()> {
-        save_parts(t, &self.parts()[1..5])
+        let critics: Vec<_> = parts!(self)
+            .into_iter()
+            .filter(|(name, _)| name.starts_with("critic") || name.starts_with("target"))
+            .collect();
+        save_parts(t, &critics)
     }
 }
 
@@ -242,7 +256,7 @@ impl Learner for SacLearner {
     }
 
     fn save(&self, t: &mut Tensors) -> anyhow::Result<Value> {
-        save_parts(t, &self.parts())?;
+        save_parts(t, &parts!(self))?;
         Ok(serde_json::to_value(SacState {
             temp: self.sac.temp.clone(),
             sac_rng: self.sac.rng.clone(),
@@ -253,18 +267,8 @@ impl Learner for SacLearner {
 
     fn load(&mut self, _ctx: &Ctx, p: &Parsed, state: Value) -> anyhow::Result<()> {
         let st: SacState = learner_state(state)?;
+        load_parts(p, parts!(self, mut))?;
         let s = &mut self.sac;
-        s.actor.load("actor", p)?;
-        for k in 0..2 {
-            s.critics[k].load(&format!("critic{k}"), p)?;
-            s.targets[k].load(&format!("target{k}"), p)?;
-        }
-        s.actor_opt.load("adam.actor", p)?;
-        s.critic_opt.load("adam.critic", p)?;
-        self.buffer.load("replay", p)?;
-        if let Some(a) = &mut s.anchor {
-            a.load("anchor", p)?;
-        }
         s.temp = st.temp;
         s.rng = st.sac_rng;
         self.env_rng = st.env_rng;

@@ -12,7 +12,7 @@ use rlsysid_core::{Actor, Dynamics, ForwardModel, Rng};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 
-use crate::learn::checkpoint::{CheckpointKind, Checkpointed};
+use crate::learn::checkpoint::{load_parts, CheckpointKind, Checkpointed};
 use crate::learn::config::{Algo, TrainConfig};
 use crate::learn::rollout_loss::Starts;
 use crate::learn::run::{learner_state, save_parts, Ctx, Learner, StepOutcome};
@@ -62,6 +62,17 @@ struct SupervisedState {
     sample_rng: Rng,
     /// Samples the run started on: the same files and `--min-len` give the same number.
     n_samples: usize,
+}
+
+/// The parts of a supervised checkpoint under their prefixes, named once for saving
+/// (`parts!(learner)`) and loading (`parts!(learner, mut)`), as SAC's are.
+macro_rules! parts {
+    ($l:expr $(, $m:tt)?) => {{
+        let sl = &$($m)? $l.sl;
+        let parts: Vec<(&'static str, &$($m)? dyn Checkpointed)> =
+            vec![("actor", &$($m)? sl.actor), ("adam.actor", &$($m)? sl.opt)];
+        parts
+    }};
 }
 
 impl Learner for Supervised {
@@ -155,7 +166,7 @@ impl Learner for Supervised {
     }
 
     fn save(&self, t: &mut Tensors) -> anyhow::Result<Value> {
-        save_parts(t, &[("actor", &self.sl.actor), ("adam.actor", &self.sl.opt)])?;
+        save_parts(t, &parts!(self))?;
         Ok(serde_json::to_value(SupervisedState {
             sample_rng: self.sample_rng.clone(),
             n_samples: self.samples.len(),
@@ -171,8 +182,7 @@ impl Learner for Supervised {
                 st.n_samples
             );
         }
-        self.sl.actor.load("actor", p)?;
-        self.sl.opt.load("adam.actor", p)?;
+        load_parts(p, parts!(self, mut))?;
         self.sample_rng = st.sample_rng;
         Ok(())
     }

@@ -15,7 +15,9 @@ use rlsysid::learn::reference::losses::rollout_loss;
 use rlsysid::learn::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork, Starts};
 use rlsysid::learn::{Sl, SlConfig};
 use rlsysid_core::mdp::true_window;
-use rlsysid_core::{rollout, Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng, SimilarityConfig};
+use rlsysid_core::{
+    rollout, Actor, Dynamics, ForwardModel, FrozenActor, ModelConfig, ModelMeta, Rng, SimilarityConfig,
+};
 
 /// The bundled Hopper training file, episodes of ≥ 100 rows.
 fn hopper_train() -> rlsysid_core::EpisodeSet {
@@ -126,11 +128,17 @@ fn dense_rollout_gradients_match_candle_autograd() {
 }
 
 /// A network trained a little with a window of 3 (the `rollout` learner's own steps, both
-/// dynamics) is fed the same windows in training as in the core's rollout engine: the
-/// learner's K-step forward pass builds each next window from its own scaled predictions,
-/// the engine from its integrated unscaled state through `RowLayout::write`, and from the
-/// same starts the two agree to 1e-6 at every step (window rows before the start are true,
-/// later rows predicted; rootx left out, as by default).
+/// dynamics) predicts alike in training and in the core's rollout engine, from the same
+/// starts (the engine's resets) over K = 5 steps:
+/// - the windows: training steps the state in scaled space (s' = s + γ ⊙ (c + g ⊙ u)) and
+///   places each newest row with `RowLayout::place`; the engine integrates the unscaled
+///   state and writes the row with `RowLayout::write`. The two forms are equal in exact
+///   arithmetic but round differently in f32 (measured ≤ 3.3e-6 on the scaled rootz, whose
+///   gain multiplies the engine's rounding of a height near 1.25), so they must agree to
+///   1e-5 (a misplaced column or row is off by ≥ 1e-2);
+/// - the predictions: on each window training fed its network, the learner's own dense
+///   forward pass and the engine's network (`FrozenActor`, what `rollout` runs) agree to
+///   1e-6.
 #[test]
 fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
     let set = hopper_train();
@@ -165,8 +173,9 @@ fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
             meta: meta.clone(),
             actor: sl.actor.clone(),
         };
-        let (d, in_dim) = (meta.layout.dim(), meta.network.input_dim);
-        let mut worst = 0.0f32;
+        let policy = FrozenActor::new(&model.actor).unwrap();
+        let (d, in_dim, out) = (meta.layout.dim(), meta.network.input_dim, meta.network.output_dim);
+        let (mut window_diff, mut output_diff) = (0.0f32, 0.0f32);
         let mut compared = 0;
         for (e, ep) in set.episodes.iter().enumerate().take(3) {
             // the engine restarts from the truth at rows 0, k, 2k, …: the same starts in training
@@ -185,6 +194,13 @@ fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
                 .collect();
             let mut work = RolloutWork::default();
             rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads).unwrap();
+            for s in 0..k {
+                let u = policy.deterministic_rows(&work.inputs()[s], seg.len()).unwrap();
+                for (a, b) in work.outputs()[s].iter().zip(&u) {
+                    output_diff = output_diff.max((a - b).abs());
+                }
+                assert_eq!(u.len(), seg.len() * out);
+            }
             let (nq, nv) = (ep.nq, ep.nv);
             let mut row = vec![0.0f32; d];
             for (i, &(_, t0)) in seg.iter().enumerate() {
@@ -204,17 +220,23 @@ fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
                     let want = &rows[rows.len() - in_dim..];
                     let got = &work.inputs()[s][i * in_dim..(i + 1) * in_dim];
                     for (a, b) in got.iter().zip(want) {
-                        worst = worst.max((a - b).abs());
+                        window_diff = window_diff.max((a - b).abs());
                     }
                     compared += 1;
                 }
             }
         }
-        eprintln!("{dynamics:?}: {compared} windows, max |training − engine| = {worst:e}");
+        eprintln!(
+            "{dynamics:?}: {compared} windows; max |training − engine|: windows {window_diff:e}, outputs {output_diff:e}"
+        );
         assert!(compared > 50, "{dynamics:?}: only {compared} windows compared");
         assert!(
-            worst <= 1e-6,
-            "{dynamics:?}: training and engine windows differ by {worst}"
+            window_diff <= 1e-5,
+            "{dynamics:?}: training and engine windows differ by {window_diff}"
+        );
+        assert!(
+            output_diff <= 1e-6,
+            "{dynamics:?}: training and engine predictions differ by {output_diff}"
         );
     }
 }

@@ -76,9 +76,10 @@ pub(crate) fn load_vars(vars: Vec<(String, &Var)>, p: &Parsed) -> anyhow::Result
 /// The actor's weights under their model-file names (`actor.trunk.0.weight`, …); the
 /// prefix is not used, so a checkpoint's actor reads like a model file's.
 ///
-/// Why here and not beside `Actor`: the actor is the core's type and the trait is the
-/// trainer's, so the impl must live in the trainer (a core home would need the trait in the
-/// core, which saves no checkpoints); both learners save an actor, so it sits with the
+/// Why here and not beside `Actor`: the actor is the core's type and the trait the
+/// trainer's, so the orphan rule lets the impl live anywhere in the trainer but not in the
+/// core (that would need the trait, and the checkpoint format with it, moved into the
+/// core, which writes no checkpoints). Both learners save an actor, so it sits with the
 /// trait rather than with either of them.
 impl Checkpointed for Actor {
     fn save(&self, _prefix: &str, t: &mut Tensors) -> anyhow::Result<()> {

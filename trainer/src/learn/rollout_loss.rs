@@ -225,9 +225,15 @@ pub struct RolloutWork {
 impl RolloutWork {
     /// The network's input at each step of the last [`rollout_loss_grads`] call (k rows of
     /// b × input_dim): the true windows, then the windows the predictions were fed back
-    /// into, exactly what the rollout engine would feed the network (tested against it).
+    /// into, which the rollout engine builds alike (tested against it).
     pub fn inputs(&self) -> &[Vec<f32>] {
         &self.xs
+    }
+
+    /// The network's output tanh(μ) at each step of the last [`rollout_loss_grads`] call
+    /// (k rows of b × output_dim), from the dense forward pass of training.
+    pub fn outputs(&self) -> &[Vec<f32>] {
+        &self.us
     }
 }
 

@@ -10,8 +10,14 @@ use std::path::Path;
 use common::{bin, data, fresh, tensors};
 
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::rollout_loss::{rollout_loss, rollout_loss_grads, RolloutWork, Starts};
-use rlsysid_core::{Actor, Dynamics, ForwardModel, ModelConfig, ModelMeta, Rng};
+use rlsysid::learn::reference::assert_grads_floor;
+use rlsysid::learn::reference::losses::rollout_loss;
+use rlsysid::learn::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork, Starts};
+use rlsysid::learn::{Sl, SlConfig};
+use rlsysid_core::engine::mdp::true_window;
+use rlsysid_core::{
+    rollout, Actor, Dynamics, ForwardModel, FrozenActor, ModelConfig, ModelMeta, Rng, SimilarityConfig,
+};
 
 /// The bundled Hopper training file, episodes of ≥ 100 rows.
 fn hopper_train() -> rlsysid_core::EpisodeSet {
@@ -116,23 +122,122 @@ fn dense_rollout_gradients_match_candle_autograd() {
                 (got - want).abs() < 1e-5 * want.max(1e-6),
                 "{dynamics:?}: loss {got} vs {want}"
             );
-            for (n, (g, v)) in grads.iter().zip(&vars).enumerate() {
-                let r = store
-                    .get(v.as_tensor())
-                    .unwrap()
-                    .flatten_all()
-                    .unwrap()
-                    .to_vec1::<f32>()
-                    .unwrap();
-                let scale = r.iter().fold(1e-9f32, |m, x| m.max(x.abs()));
-                for (i, (a, c)) in g.iter().zip(&r).enumerate() {
-                    assert!(
-                        (a - c).abs() <= 1e-4 * scale,
-                        "{dynamics:?} grad {n}[{i}]: {a} vs {c} (scale {scale})"
+            assert_grads_floor(&grads, &store, &vars, 1e-4, 1e-9, &format!("{dynamics:?} grad"));
+        }
+    }
+}
+
+/// A network trained a little with a window of 3 (the `rollout` learner's own steps, both
+/// dynamics) predicts alike in training and in the core's rollout engine, from the same
+/// starts (the engine's resets) over K = 5 steps:
+/// - the windows: training steps the state in scaled space (s' = s + γ ⊙ (c + g ⊙ u)) and
+///   places each newest row with `RowLayout::place`; the engine integrates the unscaled
+///   state and writes the row with `RowLayout::write`. The two forms are equal in exact
+///   arithmetic but round differently in f32 (measured ≤ 3.3e-6 on the scaled rootz, whose
+///   gain multiplies the engine's rounding of a height near 1.25), so they must agree to
+///   1e-5 (a misplaced column or row is off by ≥ 1e-2);
+/// - the predictions: on each window training fed its network, the learner's own dense
+///   forward pass and the engine's network (`FrozenActor`, what `rollout` runs) agree to
+///   1e-6.
+#[test]
+fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
+    let set = hopper_train();
+    let (w, k) = (3, 5);
+    for dynamics in [Dynamics::StateDelta, Dynamics::PositionDelta] {
+        let cfg = ModelConfig {
+            window: w,
+            hidden: vec![16, 16],
+            dynamics,
+            ..ModelConfig::default()
+        };
+        let meta = ModelMeta::fit(&set, &cfg, "rollout").unwrap();
+        let sl_cfg = SlConfig {
+            lr: 1e-3,
+            rollout_steps: k,
+            ..SlConfig::default()
+        };
+        let mut sl = Sl::new(ForwardModel::init(meta.clone(), 7).unwrap().actor, sl_cfg);
+        let starts = Starts::new(&set, k).unwrap();
+        let mut rng = Rng::new(3);
+        let first = sl
+            .update_rollout(&meta, &starts.sample(&meta, &set, 32, &mut rng))
+            .unwrap();
+        let mut last = first;
+        for _ in 0..40 {
+            last = sl
+                .update_rollout(&meta, &starts.sample(&meta, &set, 32, &mut rng))
+                .unwrap();
+        }
+        assert!(last < first, "{dynamics:?}: the loss did not fall ({first} → {last})");
+        let model = ForwardModel {
+            meta: meta.clone(),
+            actor: sl.actor.clone(),
+        };
+        let policy = FrozenActor::new(&model.actor).unwrap();
+        let (d, in_dim, out) = (meta.layout.dim(), meta.network.input_dim, meta.network.output_dim);
+        let (mut window_diff, mut output_diff) = (0.0f32, 0.0f32);
+        let mut compared = 0;
+        for (e, ep) in set.episodes.iter().enumerate().take(3) {
+            // the engine restarts from the truth at rows 0, k, 2k, …: the same starts in training
+            let engine = rollout(&model, ep, k, &SimilarityConfig::default()).unwrap();
+            let seg: Vec<(usize, usize)> = engine
+                .resets
+                .iter()
+                .filter(|&&t| t + k < ep.len())
+                .map(|&t| (e, t))
+                .collect();
+            let batch = RolloutBatch::at(&meta, &set, &seg, k).unwrap();
+            let vars = model.actor.vars();
+            let mut grads: Vec<Vec<f32>> = vars[..vars.len() - 2]
+                .iter()
+                .map(|v| vec![0.0; v.elem_count()])
+                .collect();
+            let mut work = RolloutWork::default();
+            rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads).unwrap();
+            for s in 0..k {
+                let u = policy.deterministic_rows(&work.inputs()[s], seg.len()).unwrap();
+                for (a, b) in work.outputs()[s].iter().zip(&u) {
+                    output_diff = output_diff.max((a - b).abs());
+                }
+                assert_eq!(u.len(), seg.len() * out);
+            }
+            let (nq, nv) = (ep.nq, ep.nv);
+            let mut row = vec![0.0f32; d];
+            for (i, &(_, t0)) in seg.iter().enumerate() {
+                // the engine's window at step s: the true window at t0, then its predictions
+                let mut rows = vec![0.0f32; w * d];
+                true_window(&meta, ep, t0).write_flat(&mut rows);
+                for s in 1..k {
+                    let r = t0 + s;
+                    meta.layout.write(
+                        &meta.scalers,
+                        &engine.qpos[r * nq..(r + 1) * nq],
+                        &engine.qvel[r * nv..(r + 1) * nv],
+                        ep.action_row(r),
+                        &mut row,
                     );
+                    rows.extend_from_slice(&row);
+                    let want = &rows[rows.len() - in_dim..];
+                    let got = &work.inputs()[s][i * in_dim..(i + 1) * in_dim];
+                    for (a, b) in got.iter().zip(want) {
+                        window_diff = window_diff.max((a - b).abs());
+                    }
+                    compared += 1;
                 }
             }
         }
+        eprintln!(
+            "{dynamics:?}: {compared} windows; max |training − engine|: windows {window_diff:e}, outputs {output_diff:e}"
+        );
+        assert!(compared > 50, "{dynamics:?}: only {compared} windows compared");
+        assert!(
+            window_diff <= 1e-5,
+            "{dynamics:?}: training and engine windows differ by {window_diff}"
+        );
+        assert!(
+            output_diff <= 1e-6,
+            "{dynamics:?}: training and engine predictions differ by {output_diff}"
+        );
     }
 }
 

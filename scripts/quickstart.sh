@@ -20,7 +20,7 @@ if [ -f "$run/checkpoint.safetensors" ] && [ ! -f "$run/model.safetensors" ]; th
   echo "resuming the interrupted run in $run"
   $bin train --resume "$run"
 elif [ ! -f "$run/model.safetensors" ]; then
-  $bin train --algo rollout --preset quick --data "$train" --eval-data "$test" --out "$run"
+  $bin train rollout --preset quick --data "$train" --eval-data "$test" --out "$run"
 fi
 models=("$run/model.safetensors")
 labels="this-run"

@@ -2,7 +2,7 @@
 
 mod cmd;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// Learn forward models (system identification) of MuJoCo systems from recorded
 /// trajectories, by Soft Actor-Critic over bootstrapped rollouts or by a supervised
@@ -21,6 +21,8 @@ enum Command {
     /// Export chosen episodes of a dataset into the browser's episode file.
     Export(cmd::export::Args),
     /// Train a forward model (SAC, the supervised baseline, or the rollout learner) on datasets.
+    ///
+    /// `rlsysid train LEARNER --help` lists a learner's flags with their defaults.
     Train(Box<cmd::train::Args>),
     /// Evaluate models over rollout lengths h: tables (JSON, CSV, Markdown) and plots.
     Eval(cmd::eval::Args),
@@ -39,12 +41,34 @@ enum Command {
     Curves(cmd::curves::Args),
 }
 
+/// Prints a usage error in one line and exits as clap does for usage errors.
+fn usage_error(msg: &str) -> ! {
+    eprintln!("error: {msg}");
+    std::process::exit(2);
+}
+
 fn main() {
-    let cli = Cli::parse();
+    // the flat `train --algo X` spelling, and `train` without a learner, read as `train X`
+    let (argv, from) = cmd::train::learner_first(std::env::args_os().collect()).unwrap_or_else(|m| usage_error(&m));
+    let command = Cli::command().mut_subcommand("train", cmd::train::with_defaults);
+    let matches = command.try_get_matches_from(&argv).unwrap_or_else(|e| {
+        match cmd::train::explain_parse_error(&argv, from, &e) {
+            Some(m) => usage_error(&m),
+            None => e.exit(),
+        }
+    });
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match &cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Export(a) => cmd::export::run(a),
-        Command::Train(a) => cmd::train::run(a),
+        Command::Train(a) => {
+            // the learner's own flags: which were given
+            let given = matches.subcommand_matches("train").and_then(|t| t.subcommand()).map(|(_, m)| m);
+            match given {
+                Some(m) => cmd::train::run(a, from, m),
+                None => Err(anyhow::anyhow!("train needs a learner")),
+            }
+        }
         Command::Eval(a) => cmd::eval::run(a),
         Command::Ensemble(a) => cmd::ensemble::run(a),
         Command::Curves(a) => cmd::curves::run(a),

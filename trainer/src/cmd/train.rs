@@ -1,129 +1,242 @@
-//! `rlsysid train`: fit a forward model with SAC (docs/method.md §3), the supervised
-//! baseline (`--algo sl`, paper §4.1) or the `rollout` learner, and write the run folder:
+//! `rlsysid train LEARNER`: fit a forward model with SAC (docs/method.md §3), the supervised
+//! baseline `sl` (paper §4.1) or the `rollout` learner, and write the run folder:
 //! `config.json`, `metrics.jsonl`, `checkpoint.safetensors`, and at the end
 //! `model.safetensors` (the actor with its metadata), `curves.png` and, for SAC,
 //! `critics.safetensors`.
 //!
-//! Flags are parsed into typed values (clap), merged over the preset into a
-//! [`TrainConfig`], and the whole configuration is checked ([`rlsysid::learn::limits`])
-//! before anything is created: a refused run leaves nothing behind.
+//! Each learner is a subcommand with only the flags it uses: the ones every learner shares
+//! are the [`RunArgs`] and [`ModelArgs`] groups, flattened into each. Flags are parsed into
+//! typed values (clap), laid over the learner's starting configuration
+//! ([`TrainConfig::for_learner`]: the preset with the learner's defaults; a flag given wins,
+//! one not given keeps the preset's value), and the configuration is checked once
+//! ([`NewRun::new`]) before any data are loaded: a refused run leaves nothing behind.
 //!
-//! For `sl`, `--rounds` and `--batches-per-round` set the schedule, `--batch-size` and
-//! `--actor-lr` set the SL batch and learning rate (defaults 1024 and 3e-4 in both
-//! presets, the paper's), `--checkpoint-every`/`--eval-every`/`--stop-after` count rounds,
-//! and the SAC-only flags are ignored.
+//! The defaults live in one place, the preset tables of `learn/config.rs`; `--help` shows
+//! them from there ([`with_defaults`]) rather than repeating numbers in doc comments that
+//! would drift.
 //!
-//! Presets: `paper` (the paper's network and counts, ≈ half a day on 2 cores) and `quick`
-//! (3 × 128 networks, w = 10, 600 episodes, episodes ≥ 100 rows: ≈ 2.5 minutes on 2 cores).
-//! Every hyperparameter is a flag that overrides the preset.
+//! The older spelling `train --algo X …` (and `train …` without a learner: SAC) is turned
+//! into `train X …` before clap sees it ([`learner_first`]), so scripts written for the flat
+//! command keep working unchanged.
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
+use clap::parser::ValueSource;
+use clap::ArgMatches;
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::learners::{self, Job, Report, Start};
 use rlsysid::learn::limits::{check_threads, parse_bytes};
 use rlsysid::learn::run::Checkpoint;
-use rlsysid::learn::{Algo, Limits, Preset, RunDir, RunOptions, TrainConfig, WarmStart};
+use rlsysid::learn::{
+    Algo, ConfigError, Field, Limits, NewRun, Preset, RunDir, RunOptions, TrainConfig, WarmStart,
+};
 use rlsysid_core::st;
 use rlsysid_core::{Dynamics, Ensemble, EpisodeSet, ForwardModel, RewardKind};
 
 /// Arguments of `rlsysid train`.
 #[derive(clap::Args, Debug)]
+#[command(
+    subcommand_value_name = "LEARNER",
+    subcommand_help_heading = "Learners",
+    after_help = "Without a learner, `rlsysid train` trains SAC. `rlsysid train --resume DIR` continues a run of \
+any learner. `--algo LEARNER` anywhere among the flags is the older spelling of `train LEARNER`."
+)]
 pub struct Args {
-    /// Training data files (D4RL HDF5). Default: the bundled data/hopper-train-v2.hdf5.
+    #[command(subcommand)]
+    pub learner: Learner,
+}
+
+/// The learners.
+#[derive(clap::Subcommand, Debug)]
+pub enum Learner {
+    /// Soft Actor-Critic with quantile critics on the forward-model MDP (the paper; the default)
+    ///
+    /// Each episode rolls the model out from a random start of a training episode and
+    /// rewards it for staying near the recorded states (docs/method.md §3); iterations are
+    /// episodes. With --init-from it fine-tunes a trained model.
+    Sac(SacArgs),
+    /// The paper's supervised baseline: one-step MSE on true windows (paper §4.1)
+    ///
+    /// Iterations are rounds of mini-batches. A position-delta model only (the paper's).
+    Sl(SlArgs),
+    /// Supervised on K-step bootstrapped rollouts of a Markov state-delta model
+    ///
+    /// Iterations are rounds of mini-batches; a fifth of the training episodes is held out to
+    /// pick the best round and to fit the hedge on (not in the paper).
+    Rollout(RolloutArgs),
+}
+
+impl Learner {
+    /// The learner's name in files and messages.
+    pub fn algo(&self) -> Algo {
+        match self {
+            Learner::Sac(_) => Algo::Sac,
+            Learner::Sl(_) => Algo::Sl,
+            Learner::Rollout(_) => Algo::Rollout,
+        }
+    }
+
+    fn run_args(&self) -> &RunArgs {
+        match self {
+            Learner::Sac(a) => &a.run,
+            Learner::Sl(a) => &a.run,
+            Learner::Rollout(a) => &a.run,
+        }
+    }
+
+    fn model_args(&self) -> &ModelArgs {
+        match self {
+            Learner::Sac(a) => &a.model,
+            Learner::Sl(a) => &a.model,
+            Learner::Rollout(a) => &a.model,
+        }
+    }
+
+    /// `--dynamics` where the learner has it (`sl` trains the paper's Δqpos model only).
+    fn dynamics(&self) -> Option<Dynamics> {
+        match self {
+            Learner::Sac(a) => a.dynamics,
+            Learner::Sl(_) => None,
+            Learner::Rollout(a) => a.dynamics,
+        }
+    }
+}
+
+/// The flags of a run that every learner has: data, folder, preset, seed, machine,
+/// evaluation and checkpoint cadence, warm start.
+#[derive(clap::Args, Debug)]
+#[command(next_help_heading = "Run")]
+pub struct RunArgs {
+    /// Training data files (D4RL HDF5) [default: the bundled data/hopper-train-v2.hdf5].
     #[arg(long, num_args = 1..)]
     pub data: Vec<PathBuf>,
-    /// Evaluation data for the rollout RMSE in the log (default: the training episodes).
+    /// Evaluation data for the rollout RMSE in the log [default: the training episodes].
     #[arg(long, num_args = 1..)]
     pub eval_data: Vec<PathBuf>,
     /// Run directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint, with its saved
-    /// configuration and data (from any directory: the run records absolute paths). Only
-    /// --stop-after, --threads, --force-threads and --no-progress may be given with it;
-    /// any other flag is refused, since it would not apply.
+    /// configuration, learner and data (from any directory: the run records absolute
+    /// paths). Only --stop-after, --threads, --force-threads and --no-progress may be given
+    /// with it; any other flag is refused, since it would not apply.
     #[arg(long, conflicts_with = "out")]
     pub resume: Option<PathBuf>,
-    /// The configuration every other flag overrides [default: quick].
-    #[arg(long, value_enum)]
-    pub preset: Option<Preset>,
-    /// Learner: `sac` (the paper), `sl` (the paper's supervised baseline) or `rollout`
-    /// (supervised on K-step bootstrapped rollouts of a Markov state-delta model, best
-    /// round picked and hedge fitted on held-out training episodes; its own defaults:
-    /// w = 1, 3 × 128 quick / 4 × 200 paper, K = 10, state box 10 %, batch 256, lr 1e-3,
-    /// 40 rounds quick) [default: sac].
-    #[arg(long, value_enum)]
-    pub algo: Option<Algo>,
-    /// `rollout`: steps K of the bootstrapped rollouts in the loss (1: one-step).
+    /// The configuration every other flag overrides: `paper` (the paper's network and
+    /// counts) or `quick` (small networks, minutes on 2 cores).
+    #[arg(long, value_enum, default_value = "quick")]
+    pub preset: Preset,
+    /// Seed of every random choice (weights, episodes, batches, policy noise).
     #[arg(long)]
-    pub rollout_steps: Option<usize>,
-    /// What the network predicts a change of: `position-delta` (the paper: Δqpos, velocity
-    /// Δqpos/dt) or `state-delta` (Δqpos and Δqvel, a Markov state model; `rollout` and
-    /// `sac`).
-    #[arg(long, value_enum)]
-    pub dynamics: Option<Dynamics>,
+    pub seed: Option<u64>,
+    /// Minimum episode length kept from the data.
+    #[arg(long)]
+    pub min_len: Option<usize>,
+    /// Write a checkpoint every N iterations (at most a tenth of the run unless given); the
+    /// end is always checkpointed.
+    #[arg(long)]
+    pub checkpoint_every: Option<usize>,
+    /// Rollout evaluation every N iterations (0: never).
+    #[arg(long)]
+    pub eval_every: Option<usize>,
+    /// Rollout length h of that evaluation.
+    #[arg(long)]
+    pub eval_horizon: Option<usize>,
+    /// At most this many evaluation episodes, the first ones.
+    #[arg(long)]
+    pub eval_episodes: Option<usize>,
+    /// Start from a trained model file instead of fresh weights: the network, scalers,
+    /// window, Δ range, dynamics and state box are the model's (so --window, --hidden,
+    /// --dynamics, --state-clamp and --include-rootx are refused). The run holds out the
+    /// episodes the model's own training held out (its --min-len, a fifth), picks its best
+    /// evaluation there (every 10 iterations unless --eval-every) and fits a new hedge on
+    /// them.
+    #[arg(long, value_name = "MODEL")]
+    pub init_from: Option<PathBuf>,
+    /// Compute threads (1: bit-reproducible); at most the machine's cores [default: 2, or
+    /// the machine's cores where fewer].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Allow --threads above the machine's cores.
+    #[arg(long)]
+    pub force_threads: bool,
+    /// Refuse a run whose estimated memory (networks, replay buffer, samples, one batch) is
+    /// above this size, e.g. 8G [default: half of this machine's memory].
+    #[arg(long, value_parser = parse_bytes)]
+    pub max_memory: Option<u64>,
+    /// Stop with a checkpoint once this many iterations are complete (continue with
+    /// --resume).
+    #[arg(long)]
+    pub stop_after: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+/// The network and its features, for every learner.
+#[derive(clap::Args, Debug)]
+#[command(next_help_heading = "Model")]
+pub struct ModelArgs {
+    /// Window w: rows of history in the network's input; at most the longest kept training
+    /// episode.
+    #[arg(long)]
+    pub window: Option<usize>,
+    /// Hidden layers of the network (the actor), e.g. 512,512,512 (≤ 64 layers of ≤ 65 536
+    /// units).
+    #[arg(long, value_delimiter = ',')]
+    pub hidden: Option<Vec<usize>>,
+    /// Keep the absolute root x position in the network's input.
+    #[arg(long)]
+    pub include_rootx: bool,
     /// Clamp predicted states to the training range widened by this fraction of its span
     /// (all but rootx); `none` turns the box off.
     #[arg(long, value_parser = parse_state_clamp)]
     pub state_clamp: Option<StateClamp>,
-    /// SL / rollout: training rounds (quick preset: 60 for sl, 40 for rollout; paper 25 000 for
-    /// sl, 300 for rollout).
-    #[arg(long)]
-    pub rounds: Option<usize>,
-    /// SL / rollout: mini-batches per round (100).
-    #[arg(long)]
-    pub batches_per_round: Option<usize>,
-    /// Seed of every random choice (weights, episodes, batches, policy noise); default 0.
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// SAC: training episodes of the forward-model MDP (quick 600, paper 12 000).
+}
+
+/// `train sac`.
+#[derive(clap::Args, Debug)]
+#[command(next_help_heading = "SAC")]
+pub struct SacArgs {
+    /// Training episodes of the forward-model MDP.
     #[arg(long)]
     pub episodes: Option<usize>,
-    /// SAC: gradient updates after each episode (10).
+    /// Gradient updates after each episode.
     #[arg(long)]
     pub updates_per_episode: Option<usize>,
-    /// Window w: rows of history in the network's input (quick 10, paper 20, rollout 1); at
-    /// most the longest kept training episode.
-    #[arg(long)]
-    pub window: Option<usize>,
-    /// Actor hidden layers, e.g. 512,512,512 (quick 3 × 128, paper 6 × 512; ≤ 64 layers of
-    /// ≤ 65 536 units).
-    #[arg(long, value_delimiter = ',')]
-    pub hidden: Option<Vec<usize>>,
-    /// SAC: critic hidden layers (as the actor's by default).
-    #[arg(long, value_delimiter = ',')]
-    pub critic_hidden: Option<Vec<usize>>,
-    /// Keep the absolute root x position in the network's input.
-    #[arg(long)]
-    pub include_rootx: bool,
-    /// SAC: quantiles per critic, 1 to 4096 (quick 32, paper 64).
-    #[arg(long)]
-    pub n_quantiles: Option<usize>,
-    /// SAC: discount γ in [0, 1) (0.99).
-    #[arg(long)]
-    pub gamma: Option<f64>,
-    /// SAC: Polyak factor τ of the target critics, in (0, 1] (0.005).
-    #[arg(long)]
-    pub tau: Option<f64>,
-    /// Adam's learning rate of the actor, in (0, 1] (3e-4; the supervised learners' rate:
-    /// sl 3e-4, rollout 1e-3).
-    #[arg(long)]
-    pub actor_lr: Option<f64>,
-    /// SAC: Adam's learning rate of the critics, in (0, 1] (3e-4).
-    #[arg(long)]
-    pub critic_lr: Option<f64>,
-    /// SAC: Adam's learning rate of log α, in (0, 1] (3e-4).
-    #[arg(long)]
-    pub temp_lr: Option<f64>,
-    /// Mini-batch size (SAC: quick 256, paper 1024; sl 1024; rollout 256).
+    /// Mini-batch size of an update (transitions from the replay buffer).
     #[arg(long)]
     pub batch_size: Option<usize>,
-    /// SAC: initial temperature α, in (0, 10⁶] (1).
+    /// Critic hidden layers.
+    #[arg(long, value_delimiter = ',')]
+    pub critic_hidden: Option<Vec<usize>>,
+    /// Quantiles per critic, 1 to 4096.
+    #[arg(long)]
+    pub n_quantiles: Option<usize>,
+    /// Discount γ in [0, 1).
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// Polyak factor τ of the target critics, in (0, 1].
+    #[arg(long)]
+    pub tau: Option<f64>,
+    /// Adam's learning rate of the actor, in (0, 1].
+    #[arg(long)]
+    pub actor_lr: Option<f64>,
+    /// Adam's learning rate of the critics, in (0, 1].
+    #[arg(long)]
+    pub critic_lr: Option<f64>,
+    /// Adam's learning rate of log α, in (0, 1].
+    #[arg(long)]
+    pub temp_lr: Option<f64>,
+    /// Initial temperature α, in (0, 10⁶].
     #[arg(long)]
     pub initial_temperature: Option<f64>,
-    /// Target entropy (default −dim(A)).
+    /// Keep α at --initial-temperature (no temperature updates).
+    #[arg(long)]
+    pub fixed_temperature: bool,
+    /// Target entropy [default: −dim(A)].
     #[arg(long, allow_hyphen_values = true)]
     pub target_entropy: Option<f64>,
     /// Rollout length h of the training environment.
@@ -139,64 +252,75 @@ pub struct Args {
     /// Replay buffer capacity (transitions).
     #[arg(long)]
     pub buffer_capacity: Option<usize>,
-    /// Write a checkpoint every N episodes (SAC) or rounds (quick 50, paper 100, and at most
-    /// a tenth of the run: the quick rollout run's 40 rounds every 4); the end is always
-    /// checkpointed.
-    #[arg(long)]
-    pub checkpoint_every: Option<usize>,
-    /// Rollout evaluation every N episodes or rounds (0: never; rollout 2).
-    #[arg(long)]
-    pub eval_every: Option<usize>,
-    /// Rollout length h of that evaluation (50).
-    #[arg(long)]
-    pub eval_horizon: Option<usize>,
-    /// At most this many evaluation episodes, the first ones (quick 8, paper 10).
-    #[arg(long)]
-    pub eval_episodes: Option<usize>,
-    /// Minimum episode length kept from the data (quick 100, paper 500).
-    #[arg(long)]
-    pub min_len: Option<usize>,
-    /// Compute threads (1: bit-reproducible); at most the machine's cores.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Allow --threads above the machine's cores.
-    #[arg(long)]
-    pub force_threads: bool,
-    /// Refuse a run whose estimated memory (networks, replay buffer, samples, one batch) is
-    /// above this size, e.g. 8G (default: half of this machine's memory).
-    #[arg(long, value_parser = parse_bytes)]
-    pub max_memory: Option<u64>,
-    /// Start from a trained model file instead of fresh weights (SAC or rollout): the
-    /// network, scalers, window, Δ range, dynamics and state box are the model's (so
-    /// --window, --hidden, --dynamics, --state-clamp and --include-rootx are refused). The
-    /// run holds out the episodes the model's own training held out (its --min-len, a
-    /// fifth), picks its best evaluation there (every 10 episodes or rounds unless
-    /// --eval-every) and fits a new hedge on them. SAC: the critics are fitted alone for
-    /// --critic-warmup episodes first, the policy's log σ starts at --init-log-std.
-    #[arg(long, value_name = "MODEL")]
-    pub init_from: Option<PathBuf>,
-    /// SAC with --init-from: episodes whose updates fit the critics only, the actor and α
-    /// frozen (20).
+    /// What the network predicts a change of: `position-delta` (the paper: Δqpos, velocity
+    /// Δqpos/dt) or `state-delta` (Δqpos and Δqvel, a Markov state model).
+    #[arg(long, value_enum)]
+    pub dynamics: Option<Dynamics>,
+    /// With --init-from: episodes whose updates fit the critics only, the actor and α
+    /// frozen.
     #[arg(long, requires = "init_from")]
     pub critic_warmup: Option<usize>,
-    /// SAC with --init-from: the starting policy's log σ, in [−20, 2] (−5: σ ≈ 0.007 of
-    /// each Δ's half-range).
+    /// With --init-from: the starting policy's log σ, in [−20, 2] (−5: σ ≈ 0.007 of each
+    /// Δ's half-range).
     #[arg(long, requires = "init_from", allow_hyphen_values = true)]
     pub init_log_std: Option<f32>,
-    /// SAC with --init-from: weight λ ≥ 0 of the anchor λ·mean‖tanh μ(s) − a₀(s)‖² that
-    /// keeps the policy near the model it started from (0: none).
+    /// With --init-from: weight λ ≥ 0 of the anchor λ·mean‖tanh μ(s) − a₀(s)‖² that keeps
+    /// the policy near the model it started from (0: none).
     #[arg(long, requires = "init_from", allow_hyphen_values = true)]
     pub bc_weight: Option<f64>,
-    /// SAC: keep α at --initial-temperature (no temperature updates).
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// The schedule and optimiser of the supervised learners.
+#[derive(clap::Args, Debug)]
+pub struct SupervisedArgs {
+    /// Training rounds.
     #[arg(long)]
-    pub fixed_temperature: bool,
-    /// Stop with a checkpoint once this many episodes (SAC) or rounds are complete (continue
-    /// with --resume).
+    pub rounds: Option<usize>,
+    /// Mini-batches per round.
     #[arg(long)]
-    pub stop_after: Option<usize>,
-    /// No progress bar.
+    pub batches_per_round: Option<usize>,
+    /// Mini-batch size.
     #[arg(long)]
-    pub no_progress: bool,
+    pub batch_size: Option<usize>,
+    /// Adam's learning rate, in (0, 1] (`--actor-lr`, its name in the flat command, still
+    /// works).
+    #[arg(long, alias = "actor-lr")]
+    pub lr: Option<f64>,
+}
+
+/// `train sl`.
+#[derive(clap::Args, Debug)]
+#[command(next_help_heading = "SL")]
+pub struct SlArgs {
+    #[command(flatten)]
+    pub sl: SupervisedArgs,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// `train rollout`.
+#[derive(clap::Args, Debug)]
+#[command(next_help_heading = "Rollout")]
+pub struct RolloutArgs {
+    /// Steps K of the bootstrapped rollouts in the loss (1: one-step).
+    #[arg(long)]
+    pub rollout_steps: Option<usize>,
+    /// What the network predicts a change of: `state-delta` (Δqpos and Δqvel, a Markov
+    /// state model) or `position-delta` (the paper's Δqpos, velocity Δqpos/dt).
+    #[arg(long, value_enum)]
+    pub dynamics: Option<Dynamics>,
+    #[command(flatten)]
+    pub sl: SupervisedArgs,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[command(flatten)]
+    pub run: RunArgs,
 }
 
 /// `--state-clamp` values.
@@ -217,6 +341,77 @@ fn parse_state_clamp(s: &str) -> Result<StateClamp, String> {
         .filter(|x| x.is_finite() && *x >= 0.0)
         .map(StateClamp::Margin)
         .ok_or_else(|| format!("`none` or a fraction ≥ 0, not `{s}`"))
+}
+
+/// Overrides `field` with the flag's value where the flag was given.
+fn set<T: Clone>(field: &mut T, flag: &Option<T>) {
+    if let Some(v) = flag {
+        *field = v.clone();
+    }
+}
+
+impl RunArgs {
+    fn apply(&self, c: &mut TrainConfig) {
+        set(&mut c.seed, &self.seed);
+        set(&mut c.min_len, &self.min_len);
+        set(&mut c.checkpoint_every, &self.checkpoint_every);
+        set(&mut c.eval_every, &self.eval_every);
+        set(&mut c.eval_horizon, &self.eval_horizon);
+        set(&mut c.eval_episodes, &self.eval_episodes);
+        set(&mut c.threads, &self.threads);
+    }
+}
+
+impl ModelArgs {
+    fn apply(&self, c: &mut TrainConfig) {
+        set(&mut c.model.window, &self.window);
+        set(&mut c.model.hidden, &self.hidden);
+        match self.state_clamp {
+            Some(StateClamp::Off) => c.model.state_clamp = None,
+            Some(StateClamp::Margin(x)) => c.model.state_clamp = Some(x),
+            None => {}
+        }
+        if self.include_rootx {
+            c.model.include_rootx = true;
+        }
+    }
+}
+
+impl SacArgs {
+    fn apply(&self, c: &mut TrainConfig) {
+        set(&mut c.episodes, &self.episodes);
+        set(&mut c.updates_per_episode, &self.updates_per_episode);
+        let s = &mut c.sac;
+        set(&mut s.batch_size, &self.batch_size);
+        set(&mut s.critic_hidden, &self.critic_hidden);
+        set(&mut s.n_quantiles, &self.n_quantiles);
+        set(&mut s.gamma, &self.gamma);
+        set(&mut s.tau, &self.tau);
+        set(&mut s.actor_lr, &self.actor_lr);
+        set(&mut s.critic_lr, &self.critic_lr);
+        set(&mut s.temp_lr, &self.temp_lr);
+        set(&mut s.initial_temperature, &self.initial_temperature);
+        set(&mut s.bc_weight, &self.bc_weight);
+        if self.target_entropy.is_some() {
+            s.target_entropy = self.target_entropy;
+        }
+        if self.fixed_temperature {
+            s.fixed_temperature = true;
+        }
+        set(&mut c.env.horizon, &self.horizon);
+        set(&mut c.env.max_start, &self.max_start);
+        set(&mut c.env.reward, &self.reward);
+        set(&mut c.buffer_capacity, &self.buffer_capacity);
+    }
+}
+
+impl SupervisedArgs {
+    fn apply(&self, c: &mut TrainConfig) {
+        set(&mut c.sl.rounds, &self.rounds);
+        set(&mut c.sl.batches_per_round, &self.batches_per_round);
+        set(&mut c.sl.batch_size, &self.batch_size);
+        set(&mut c.sl.lr, &self.lr);
+    }
 }
 
 /// The bundled training file: relative to the current directory, else to the workspace.
@@ -245,13 +440,14 @@ fn read_init(path: &Path) -> anyhow::Result<ForwardModel> {
 }
 
 /// The flags a warm start takes from its model, with what the user gave.
-fn model_flags_given(a: &Args) -> Vec<&'static str> {
+fn model_flags_given(l: &Learner) -> Vec<&'static str> {
+    let m = l.model_args();
     [
-        ("--window", a.window.is_some()),
-        ("--hidden", a.hidden.is_some()),
-        ("--dynamics", a.dynamics.is_some()),
-        ("--state-clamp", a.state_clamp.is_some()),
-        ("--include-rootx", a.include_rootx),
+        ("--window", m.window.is_some()),
+        ("--hidden", m.hidden.is_some()),
+        ("--dynamics", l.dynamics().is_some()),
+        ("--state-clamp", m.state_clamp.is_some()),
+        ("--include-rootx", m.include_rootx),
     ]
     .into_iter()
     .filter_map(|(f, given)| given.then_some(f))
@@ -260,19 +456,23 @@ fn model_flags_given(a: &Args) -> Vec<&'static str> {
 
 /// A warm start's settings and the run defaults it changes: the model's own held-out
 /// episodes (its minimum length, a fifth held out), a hedge, and evaluations every 10
-/// iterations to pick the best one.
-fn warm_start(a: &Args, path: &Path, init: &ForwardModel, c: &mut TrainConfig) -> anyhow::Result<()> {
-    if let Some(f) = model_flags_given(a).first() {
+/// iterations to pick the best one. Flags given still win over these defaults.
+fn warm_start(l: &Learner, path: &Path, init: &ForwardModel, c: &mut TrainConfig) -> anyhow::Result<()> {
+    if let Some(f) = model_flags_given(l).first() {
         bail!(
             "{f} comes from the --init-from model ({}); leave it out",
             path.display()
         );
     }
     let model = std::path::absolute(path).with_context(|| format!("--init-from {}", path.display()))?;
+    let (critic_warmup, init_log_std) = match l {
+        Learner::Sac(a) => (a.critic_warmup, a.init_log_std),
+        _ => (None, None),
+    };
     c.init = Some(WarmStart {
         model: model.display().to_string(),
-        critic_warmup: a.critic_warmup.unwrap_or(20),
-        init_log_std: a.init_log_std.unwrap_or(WarmStart::DEFAULT_LOG_STD),
+        critic_warmup: critic_warmup.unwrap_or(WarmStart::DEFAULT_CRITIC_WARMUP),
+        init_log_std: init_log_std.unwrap_or(WarmStart::DEFAULT_LOG_STD),
     });
     if let Some(n) = init.meta.training["config"]["min_len"].as_u64() {
         c.min_len = n as usize;
@@ -280,81 +480,35 @@ fn warm_start(a: &Args, path: &Path, init: &ForwardModel, c: &mut TrainConfig) -
     c.holdout = 0.2;
     c.hedge = true;
     c.eval_every = 10;
-    // the network's shape and features: `Run::new_from` takes them from the model
+    let run = l.run_args();
+    set(&mut c.eval_every, &run.eval_every);
+    set(&mut c.min_len, &run.min_len);
+    // the network's shape and features: `NewRun::new` takes them from the model
     Ok(())
 }
 
-/// The preset, the learner's defaults, then every flag given.
-fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
-    let mut c = TrainConfig::preset(a.preset.unwrap_or(Preset::Quick));
-    c.algo = a.algo.unwrap_or(Algo::Sac);
-    if c.algo == Algo::Rollout {
-        c.rollout_defaults();
-    }
-    macro_rules! set {
-        ($field:expr, $v:expr) => {
-            if let Some(v) = $v.clone() {
-                $field = v;
-            }
-        };
-    }
-    set!(c.seed, a.seed);
-    set!(c.episodes, a.episodes);
-    set!(c.updates_per_episode, a.updates_per_episode);
-    set!(c.model.window, a.window);
-    set!(c.model.hidden, a.hidden);
-    set!(c.sac.critic_hidden, a.critic_hidden);
-    set!(c.sac.n_quantiles, a.n_quantiles);
-    set!(c.sac.gamma, a.gamma);
-    set!(c.sac.tau, a.tau);
-    set!(c.sac.actor_lr, a.actor_lr);
-    set!(c.sac.critic_lr, a.critic_lr);
-    set!(c.sac.temp_lr, a.temp_lr);
-    set!(c.sac.batch_size, a.batch_size);
-    set!(c.sac.initial_temperature, a.initial_temperature);
-    set!(c.env.horizon, a.horizon);
-    set!(c.env.max_start, a.max_start);
-    set!(c.env.reward, a.reward);
-    set!(c.buffer_capacity, a.buffer_capacity);
-    set!(c.checkpoint_every, a.checkpoint_every);
-    set!(c.eval_every, a.eval_every);
-    set!(c.eval_horizon, a.eval_horizon);
-    set!(c.eval_episodes, a.eval_episodes);
-    set!(c.min_len, a.min_len);
-    set!(c.threads, a.threads);
-    set!(c.model.dynamics, a.dynamics);
-    match c.algo {
-        Algo::Sac => {}
-        Algo::Sl | Algo::Rollout => {
-            set!(c.sl.rounds, a.rounds);
-            set!(c.sl.batches_per_round, a.batches_per_round);
-            set!(c.sl.batch_size, a.batch_size);
-            set!(c.sl.lr, a.actor_lr);
-            set!(c.sl.rollout_steps, a.rollout_steps);
+/// The learner's starting configuration, then every flag given.
+fn build_config(l: &Learner) -> anyhow::Result<TrainConfig> {
+    let run = l.run_args();
+    let mut c = TrainConfig::for_learner(run.preset, l.algo());
+    run.apply(&mut c);
+    l.model_args().apply(&mut c);
+    set(&mut c.model.dynamics, &l.dynamics());
+    match l {
+        Learner::Sac(a) => a.apply(&mut c),
+        Learner::Sl(a) => a.sl.apply(&mut c),
+        Learner::Rollout(a) => {
+            a.sl.apply(&mut c);
+            set(&mut c.sl.rollout_steps, &a.rollout_steps);
         }
     }
-    match a.state_clamp {
-        Some(StateClamp::Off) => c.model.state_clamp = None,
-        Some(StateClamp::Margin(x)) => c.model.state_clamp = Some(x),
-        None => {}
-    }
-    if a.target_entropy.is_some() {
-        c.sac.target_entropy = a.target_entropy;
-    }
-    set!(c.sac.bc_weight, a.bc_weight);
-    if a.fixed_temperature {
-        c.sac.fixed_temperature = true;
-    }
-    if a.include_rootx {
-        c.model.include_rootx = true;
-    }
-    if a.checkpoint_every.is_none() {
+    if run.checkpoint_every.is_none() {
         c.bound_checkpoint_interval();
     }
-    let data = if a.data.is_empty() {
+    let data = if run.data.is_empty() {
         vec![default_data()]
     } else {
-        a.data.clone()
+        run.data.clone()
     };
     // absolute, so that `--resume` finds the data from any directory
     let absolute = |ps: &[PathBuf]| -> anyhow::Result<Vec<String>> {
@@ -367,58 +521,298 @@ fn build_config(a: &Args) -> anyhow::Result<TrainConfig> {
             .collect()
     };
     c.data = absolute(&data)?;
-    c.eval_data = absolute(&a.eval_data)?;
+    c.eval_data = absolute(&run.eval_data)?;
     Ok(c)
 }
 
-/// The flags given that `--resume` would not apply (it continues the saved configuration
-/// on the saved data): all but --stop-after, --threads, --force-threads and --no-progress.
-fn ignored_by_resume(a: &Args) -> Vec<&'static str> {
-    let mut given = Vec::new();
-    if !a.data.is_empty() {
-        given.push("--data");
-    }
-    if !a.eval_data.is_empty() {
-        given.push("--eval-data");
-    }
-    macro_rules! given {
-        ($($flag:literal $field:ident),* $(,)?) => {
-            $(if a.$field.is_some() {
-                given.push($flag);
-            })*
-        };
-    }
-    given!(
-        "--preset" preset, "--algo" algo, "--rollout-steps" rollout_steps, "--dynamics" dynamics,
-        "--state-clamp" state_clamp, "--rounds" rounds, "--batches-per-round" batches_per_round,
-        "--seed" seed, "--episodes" episodes, "--updates-per-episode" updates_per_episode,
-        "--window" window, "--hidden" hidden, "--critic-hidden" critic_hidden,
-        "--n-quantiles" n_quantiles, "--gamma" gamma, "--tau" tau, "--actor-lr" actor_lr,
-        "--critic-lr" critic_lr, "--temp-lr" temp_lr, "--batch-size" batch_size,
-        "--initial-temperature" initial_temperature, "--target-entropy" target_entropy,
-        "--horizon" horizon, "--max-start" max_start, "--reward" reward,
-        "--buffer-capacity" buffer_capacity, "--checkpoint-every" checkpoint_every,
-        "--eval-every" eval_every, "--eval-horizon" eval_horizon, "--eval-episodes" eval_episodes,
-        "--min-len" min_len, "--max-memory" max_memory, "--init-from" init_from,
-        "--critic-warmup" critic_warmup, "--init-log-std" init_log_std, "--bc-weight" bc_weight,
-    );
-    if a.include_rootx {
-        given.push("--include-rootx");
-    }
-    if a.fixed_temperature {
-        given.push("--fixed-temperature");
-    }
-    given
+/// Where the learner of a `train` command line came from: what `--resume` may say about it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LearnerFrom {
+    /// None was named: SAC, or a resumed run's own learner.
+    Default,
+    /// `train LEARNER`.
+    Subcommand,
+    /// `--algo LEARNER`, the flat command's spelling.
+    AlgoFlag,
 }
 
-/// `--eval-every` and `--min-len` as given, over a warm start's defaults.
-fn reapply_user_flags(c: &mut TrainConfig, a: &Args) {
-    if let Some(n) = a.eval_every {
-        c.eval_every = n;
+/// The learner a `train` command line trains without naming one.
+const DEFAULT_LEARNER: &str = "sac";
+
+/// The learners' subcommand names.
+const LEARNERS: [&str; 3] = ["sac", "sl", "rollout"];
+
+/// `argv` with the learner right after `train`, as the subcommands read it:
+/// `train … --algo X …` (or `--algo=X`) becomes `train X … …`, and `train …` without a
+/// learner becomes `train sac …` (what the flat command trained), so that every script
+/// written for the flat command runs unchanged. A learner already right after `train`, any
+/// other command, and `train --help` are left as they are. Returns the learner's origin
+/// (for `train` command lines), or the one-line reason an `--algo` is refused.
+pub fn learner_first(argv: Vec<OsString>) -> Result<(Vec<OsString>, LearnerFrom), String> {
+    if argv.get(1).is_none_or(|c| c != "train") {
+        return Ok((argv, LearnerFrom::Default));
     }
-    if let Some(n) = a.min_len {
-        c.min_len = n;
+    if argv.get(2).is_some_and(|a| LEARNERS.iter().any(|l| a == l) || a == "help") {
+        return Ok((argv, LearnerFrom::Subcommand));
     }
+    let mut rest: Vec<OsString> = argv[2..].to_vec();
+    let algo = rest.iter().position(|a| a == "--algo" || a.to_string_lossy().starts_with("--algo="));
+    let (learner, from) = match algo {
+        Some(i) => {
+            let flag = rest.remove(i).to_string_lossy().into_owned();
+            let value = match flag.strip_prefix("--algo=") {
+                Some(v) => v.to_string(),
+                None if i < rest.len() => rest.remove(i).to_string_lossy().into_owned(),
+                None => return Err("--algo needs a learner: sac, sl or rollout".into()),
+            };
+            if !LEARNERS.contains(&value.as_str()) {
+                return Err(format!("--algo {value}: the learners are sac, sl and rollout"));
+            }
+            (value, LearnerFrom::AlgoFlag)
+        }
+        None if rest.iter().any(|a| a == "--help" || a == "-h") => return Ok((argv, LearnerFrom::Default)),
+        None => (DEFAULT_LEARNER.to_string(), LearnerFrom::Default),
+    };
+    let mut out = argv[..2].to_vec();
+    out.push(learner.into());
+    out.extend(rest);
+    Ok((out, from))
+}
+
+/// `train`'s command with each learner flag's default in its help, read from the preset
+/// tables (`[default: X]`, or `[quick: X, paper: Y]` where the presets differ): the tables
+/// are the one statement of the defaults, so the help cannot drift from them.
+pub fn with_defaults(train: clap::Command) -> clap::Command {
+    train.mut_subcommands(|sub| {
+        let Some(algo) = algo_of(sub.get_name()) else {
+            return sub;
+        };
+        let configs = [Preset::Quick, Preset::Paper].map(|p| {
+            let mut c = TrainConfig::for_learner(p, algo);
+            c.bound_checkpoint_interval();
+            serde_json::to_value(&c).unwrap_or_default()
+        });
+        let ids: Vec<String> = sub.get_arguments().map(|a| a.get_id().to_string()).collect();
+        ids.into_iter().fold(sub, |sub, id| {
+            let Some(shown) = default_shown(&id, &configs) else {
+                return sub;
+            };
+            sub.mut_arg(id, |a| {
+                let help = a.get_help().map(|h| format!("{h} {shown}"));
+                let long = a.get_long_help().map(|h| format!("{h} {shown}"));
+                let a = match help {
+                    Some(h) => a.help(h),
+                    None => a,
+                };
+                match long {
+                    Some(h) => a.long_help(h),
+                    None => a,
+                }
+            })
+        })
+    })
+}
+
+fn algo_of(name: &str) -> Option<Algo> {
+    match name {
+        "sac" => Some(Algo::Sac),
+        "sl" => Some(Algo::Sl),
+        "rollout" => Some(Algo::Rollout),
+        _ => None,
+    }
+}
+
+/// Where in a configuration (`config.json`'s JSON) each flag's default is.
+const DEFAULT_AT: &[(&str, &str)] = &[
+    ("seed", "/seed"),
+    ("min_len", "/min_len"),
+    ("checkpoint_every", "/checkpoint_every"),
+    ("eval_every", "/eval_every"),
+    ("eval_horizon", "/eval_horizon"),
+    ("eval_episodes", "/eval_episodes"),
+    ("window", "/model/window"),
+    ("hidden", "/model/hidden"),
+    ("state_clamp", "/model/state_clamp"),
+    ("dynamics", "/model/dynamics"),
+    ("episodes", "/episodes"),
+    ("updates_per_episode", "/updates_per_episode"),
+    ("critic_hidden", "/sac/critic_hidden"),
+    ("n_quantiles", "/sac/n_quantiles"),
+    ("gamma", "/sac/gamma"),
+    ("tau", "/sac/tau"),
+    ("actor_lr", "/sac/actor_lr"),
+    ("critic_lr", "/sac/critic_lr"),
+    ("temp_lr", "/sac/temp_lr"),
+    ("initial_temperature", "/sac/initial_temperature"),
+    ("bc_weight", "/sac/bc_weight"),
+    ("horizon", "/env/horizon"),
+    ("max_start", "/env/max_start"),
+    ("reward", "/env/reward"),
+    ("buffer_capacity", "/buffer_capacity"),
+    ("rounds", "/sl/rounds"),
+    ("batches_per_round", "/sl/batches_per_round"),
+    ("lr", "/sl/lr"),
+    ("rollout_steps", "/sl/rollout_steps"),
+];
+
+/// The default of flag `id` in the quick and paper `configs`, as help shows it.
+fn default_shown(id: &str, configs: &[serde_json::Value; 2]) -> Option<String> {
+    let sac = configs[0]["algo"] == "sac";
+    let at = match id {
+        // the one flag name two learners use for two fields
+        "batch_size" if sac => "/sac/batch_size",
+        "batch_size" => "/sl/batch_size",
+        "critic_warmup" => return Some(format!("[default: {}]", WarmStart::DEFAULT_CRITIC_WARMUP)),
+        _ => DEFAULT_AT.iter().find(|(i, _)| *i == id)?.1,
+    };
+    let [q, p] = configs.each_ref().map(|c| c.pointer(at).map(shown));
+    let (q, p) = (q?, p?);
+    Some(if q == p {
+        format!("[default: {q}]")
+    } else {
+        format!("[quick: {q}, paper: {p}]")
+    })
+}
+
+/// A configuration value as a flag takes it: `128,128,128`, `state-delta`, `none`.
+fn shown(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Null => "none".into(),
+        serde_json::Value::String(s) => s.replace('_', "-"),
+        serde_json::Value::Array(xs) => xs.iter().map(shown).collect::<Vec<_>>().join(","),
+        v => v.to_string(),
+    }
+}
+
+/// The flag of `train` that sets `field`, for the one-line message a refused run gets.
+fn flag(field: Field) -> String {
+    use Field::*;
+    match field {
+        Episodes => "--episodes",
+        UpdatesPerEpisode => "--updates-per-episode",
+        Window => "--window",
+        Hidden => "--hidden",
+        CriticHidden => "--critic-hidden",
+        NQuantiles => "--n-quantiles",
+        Gamma => "--gamma",
+        Tau => "--tau",
+        ActorLr => "--actor-lr",
+        CriticLr => "--critic-lr",
+        TempLr => "--temp-lr",
+        SacBatchSize | SlBatchSize => "--batch-size",
+        InitialTemperature => "--initial-temperature",
+        TargetEntropy => "--target-entropy",
+        BcWeight => "--bc-weight",
+        CriticWarmup => "--critic-warmup",
+        InitLogStd => "--init-log-std",
+        Horizon => "--horizon",
+        MaxStart => "--max-start",
+        BufferCapacity => "--buffer-capacity",
+        CheckpointEvery => "--checkpoint-every",
+        EvalEvery => "--eval-every",
+        EvalHorizon => "--eval-horizon",
+        EvalEpisodes => "--eval-episodes",
+        MinLen => "--min-len",
+        Rounds => "--rounds",
+        BatchesPerRound => "--batches-per-round",
+        SlLr => "--lr",
+        RolloutSteps => "--rollout-steps",
+        // set by the learner, not by a flag
+        Holdout => "holdout fraction",
+        DeltaMargin => "delta margin",
+        StateClamp => "--state-clamp",
+        Threads => "--threads",
+        Init => "the --init-from model",
+        Data => "--data",
+        EvalData => "--eval-data",
+        ForceThreads => "--force-threads",
+        MaxBytes => "--max-memory",
+    }
+    .into()
+}
+
+/// A library error as the user sees it: a refused configuration names the flags that set
+/// its fields; anything else is left as it is.
+fn in_flag_terms(e: anyhow::Error) -> anyhow::Error {
+    match e.downcast::<ConfigError>() {
+        Ok(c) => {
+            let mut msg = c.render(&flag);
+            let mut source = std::error::Error::source(&c);
+            while let Some(s) = source {
+                msg.push_str(&format!(": {s}"));
+                source = s.source();
+            }
+            anyhow::anyhow!(msg)
+        }
+        Err(e) => e,
+    }
+}
+
+/// The flags given on the command line, in the order `train LEARNER --help` lists them.
+fn given_flags(learner: &str, m: &ArgMatches) -> Vec<String> {
+    let train = <Args as clap::Args>::augment_args(clap::Command::new("train"));
+    let Some(sub) = train.find_subcommand(learner) else {
+        return Vec::new();
+    };
+    sub.get_arguments()
+        .filter(|a| m.value_source(a.get_id().as_str()) == Some(ValueSource::CommandLine))
+        .filter_map(|a| a.get_long().map(|l| format!("--{l}")))
+        .collect()
+}
+
+/// The flags a resumed run takes: how to run, not what.
+const RESUME_FLAGS: [&str; 5] = ["--resume", "--stop-after", "--threads", "--force-threads", "--no-progress"];
+
+/// The refusal of flags `--resume DIR` would not apply.
+fn not_applied(dir: &Path, flags: &[String]) -> anyhow::Error {
+    anyhow::anyhow!(
+        "--resume {} continues the run's saved configuration and data; {} would not apply (only --stop-after, --threads, --force-threads and --no-progress may be given with --resume)",
+        dir.display(),
+        flags.join(", ")
+    )
+}
+
+/// A one-line message for a parse error of `train` that clap would explain in several
+/// lines or in the wrong terms: a flag of another learner (naming it and the learners
+/// that have it), or a flag `--resume` would not apply when no learner was named. `None`:
+/// clap's own message is right.
+pub fn explain_parse_error(argv: &[OsString], from: LearnerFrom, e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() != ErrorKind::UnknownArgument || argv.get(1).is_none_or(|c| c != "train") {
+        return None;
+    }
+    let learner = argv.get(2)?.to_str()?;
+    let Some(ContextValue::String(arg)) = e.get(ContextKind::InvalidArg) else {
+        return None;
+    };
+    let name = arg.split('=').next().unwrap_or(arg);
+    let long = name.strip_prefix("--")?;
+    let train = <Args as clap::Args>::augment_args(clap::Command::new("train"));
+    let owners: Vec<&str> = train
+        .get_subcommands()
+        .filter(|s| s.get_name() != learner)
+        .filter(|s| {
+            s.get_arguments()
+                .any(|a| a.get_long() == Some(long) || a.get_all_aliases().is_some_and(|x| x.contains(&long)))
+        })
+        .map(|s| s.get_name())
+        .collect();
+    if owners.is_empty() {
+        return None;
+    }
+    if from == LearnerFrom::Default && argv.iter().any(|a| a == "--resume" || a.to_string_lossy().starts_with("--resume=")) {
+        let dir = argv
+            .iter()
+            .position(|a| a == "--resume")
+            .and_then(|i| argv.get(i + 1))
+            .map_or_else(|| PathBuf::from("DIR"), PathBuf::from);
+        return Some(format!("{:#}", not_applied(&dir, &[name.to_string()])));
+    }
+    let learners = if owners.len() == 1 { "learner" } else { "learners" };
+    Some(format!(
+        "{name} is a flag of the {} {learners}, not of {learner} (`rlsysid train {learner} --help` lists its flags)",
+        owners.join(" and ")
+    ))
 }
 
 fn load(paths: &[String], min_len: usize) -> anyhow::Result<EpisodeSet> {
@@ -460,7 +854,7 @@ fn load_train_eval(cfg: &TrainConfig) -> anyhow::Result<(EpisodeSet, Option<Epis
 }
 
 /// The machine limits the flags ask for.
-fn limits(a: &Args) -> Limits {
+fn limits(a: &RunArgs) -> Limits {
     let mut l = Limits::default();
     if let Some(b) = a.max_memory {
         l.max_bytes = b;
@@ -470,55 +864,64 @@ fn limits(a: &Args) -> Limits {
     l
 }
 
-/// Runs the command.
-pub fn run(a: &Args) -> anyhow::Result<()> {
-    let lim = limits(a);
-    let start = match &a.resume {
-        Some(dir) => {
-            let ignored = ignored_by_resume(a);
-            if !ignored.is_empty() {
-                anyhow::bail!(
-                    "--resume {} continues the run's saved configuration and data; {} would not apply (only --stop-after, --threads, --force-threads and --no-progress may be given with --resume)",
-                    dir.display(),
-                    ignored.join(", ")
-                );
-            }
-            // the lock first: a second --resume of a running run is refused at once
-            let dir = RunDir::open(dir)?;
-            let checkpoint = Box::new(Checkpoint::read(&dir)?);
-            Start::Resume { dir, checkpoint }
-        }
+/// The run `--resume DIR` continues, after refusing every flag given that it would not
+/// apply (it continues the saved configuration on the saved data) and a learner named
+/// that is not the run's.
+fn resume(dir: &Path, a: &Args, from: LearnerFrom, m: &ArgMatches) -> anyhow::Result<Start> {
+    let learner = a.learner.algo().name();
+    let mut ignored: Vec<String> = given_flags(learner, m)
+        .into_iter()
+        .filter(|f| !RESUME_FLAGS.contains(&f.as_str()))
+        .collect();
+    if from == LearnerFrom::AlgoFlag {
+        ignored.insert(0, "--algo".into());
+    }
+    if !ignored.is_empty() {
+        return Err(not_applied(dir, &ignored));
+    }
+    // the lock first: a second --resume of a running run is refused at once
+    let dir = RunDir::open(dir)?;
+    let checkpoint = Box::new(Checkpoint::read(&dir)?);
+    let algo = checkpoint.meta.config.algo;
+    if from == LearnerFrom::Subcommand && algo != a.learner.algo() {
+        bail!(
+            "{} is a run of the {algo} learner, not {learner}; continue it with `rlsysid train --resume {0}`",
+            dir.path().display()
+        );
+    }
+    Ok(Start::Resume { dir, checkpoint })
+}
+
+/// Runs the command. `from`: where the learner was named ([`learner_first`]); `m`: the
+/// learner subcommand's parsed flags (which were given).
+pub fn run(a: &Args, from: LearnerFrom, m: &ArgMatches) -> anyhow::Result<()> {
+    let run = a.learner.run_args();
+    let lim = limits(run);
+    let start = match &run.resume {
+        Some(dir) => resume(dir, a, from, m)?,
         None => {
-            let out = a.out.clone().context("--out DIR is required (or --resume DIR)")?;
-            let mut cfg = build_config(a)?;
-            let init = match &a.init_from {
+            let out = run.out.clone().context("--out DIR is required (or --resume DIR)")?;
+            let mut cfg = build_config(&a.learner)?;
+            let init = match &run.init_from {
                 Some(p) => {
-                    let m = read_init(p)?;
-                    warm_start(a, p, &m, &mut cfg)?;
-                    // flags given still win over the warm start's defaults
-                    reapply_user_flags(&mut cfg, a);
-                    Some(Box::new(m))
+                    let model = read_init(p)?;
+                    warm_start(&a.learner, p, &model, &mut cfg)?;
+                    Some(model)
                 }
                 None => None,
             };
-            // the cheap checks before the data are loaded
-            rlsysid::learn::limits::check_config(&cfg, &lim)?;
-            RunDir::check_free(&out)?;
-            Start::New {
-                cfg: Box::new(cfg),
-                out,
-                limits: lim.clone(),
-                init,
-            }
+            // the checks that need no data, once, before the data are loaded
+            let new = NewRun::new(cfg, init, &out, &lim).map_err(in_flag_terms)?;
+            Start::New(Box::new(new))
         }
     };
-    let threads = a.threads.unwrap_or(start.config().threads);
-    check_threads(threads, &lim)?;
+    let threads = run.threads.unwrap_or(start.config().threads);
+    check_threads(threads, &lim).map_err(|e| in_flag_terms(e.into()))?;
     set_threads(threads);
     let (train, eval) = load_train_eval(start.config())?;
     let opts = RunOptions {
-        stop_after: a.stop_after,
-        progress: !a.no_progress,
+        stop_after: run.stop_after,
+        progress: !run.no_progress,
         interrupt: None,
     };
     let r = learners::train(Job {
@@ -527,7 +930,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         eval,
         opts: &opts,
         started: &|line| eprintln!("{line}"),
-    })?;
+    })
+    .map_err(in_flag_terms)?;
     report(&r);
     Ok(())
 }
@@ -557,5 +961,48 @@ fn report(r: &Report) {
             "rollout RMSE (h = {}): untrained {:.4} → now {:.4}",
             r.eval_horizon, u.rmse, e.rmse
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn os(args: &[&str]) -> Vec<OsString> {
+        args.iter().map(OsString::from).collect()
+    }
+
+    #[test]
+    fn the_learner_moves_right_after_train() {
+        let (v, from) = learner_first(os(&["rlsysid", "train", "--data", "a", "b", "--algo", "sl", "--rounds", "3"])).unwrap();
+        assert_eq!(v, os(&["rlsysid", "train", "sl", "--data", "a", "b", "--rounds", "3"]));
+        assert_eq!(from, LearnerFrom::AlgoFlag);
+        let (v, _) = learner_first(os(&["rlsysid", "train", "--algo=rollout"])).unwrap();
+        assert_eq!(v, os(&["rlsysid", "train", "rollout"]));
+        let (v, from) = learner_first(os(&["rlsysid", "train", "--episodes", "3"])).unwrap();
+        assert_eq!(v, os(&["rlsysid", "train", "sac", "--episodes", "3"]));
+        assert_eq!(from, LearnerFrom::Default);
+        let same = os(&["rlsysid", "train", "rollout", "--rounds", "3"]);
+        assert_eq!(learner_first(same.clone()).unwrap(), (same, LearnerFrom::Subcommand));
+        let help = os(&["rlsysid", "train", "--help"]);
+        assert_eq!(learner_first(help.clone()).unwrap().0, help);
+        let eval = os(&["rlsysid", "eval", "--algo", "sl"]);
+        assert_eq!(learner_first(eval.clone()).unwrap().0, eval);
+        assert!(learner_first(os(&["rlsysid", "train", "--algo", "ppo"])).is_err());
+        assert!(learner_first(os(&["rlsysid", "train", "--algo"])).is_err());
+    }
+
+    /// The defaults help shows are the presets' (quick 40 rounds for rollout, paper 300).
+    #[test]
+    fn help_shows_the_preset_defaults() {
+        let train = with_defaults(<Args as clap::Args>::augment_args(clap::Command::new("train")));
+        let rollout = train.find_subcommand("rollout").unwrap();
+        let rounds = rollout.get_arguments().find(|a| a.get_id() == "rounds").unwrap();
+        assert!(rounds.get_help().unwrap().to_string().ends_with("[quick: 40, paper: 300]"));
+        let sac = train.find_subcommand("sac").unwrap();
+        let gamma = sac.get_arguments().find(|a| a.get_id() == "gamma").unwrap();
+        assert!(gamma.get_help().unwrap().to_string().ends_with("[default: 0.99]"));
+        let batch = sac.get_arguments().find(|a| a.get_id() == "batch_size").unwrap();
+        assert!(batch.get_help().unwrap().to_string().ends_with("[quick: 256, paper: 1024]"));
     }
 }

@@ -146,6 +146,8 @@ pub struct WarmStart {
 impl WarmStart {
     /// log σ of a warm start unless told: σ = e^−5 ≈ 0.007 of each Δ's half-range.
     pub const DEFAULT_LOG_STD: f32 = -5.0;
+    /// Critics-only episodes of a warm start unless told.
+    pub const DEFAULT_CRITIC_WARMUP: usize = 20;
 }
 
 impl TrainConfig {
@@ -241,6 +243,17 @@ impl TrainConfig {
     /// lengths keep theirs where it is already within the bound (quick SAC: 50 of 600).
     pub fn bound_checkpoint_interval(&mut self) {
         self.checkpoint_every = self.checkpoint_every.min((self.iterations() / 10).max(1));
+    }
+
+    /// A learner's starting configuration: the preset's, with the learner's own defaults
+    /// (what every flag of `train LEARNER` overrides).
+    pub fn for_learner(p: Preset, algo: Algo) -> Self {
+        let mut c = Self::preset(p);
+        c.algo = algo;
+        if algo == Algo::Rollout {
+            c.rollout_defaults();
+        }
+        c
     }
 
     /// The configuration a preset names.

@@ -10,6 +10,10 @@
 //! gradients, the replay buffer at the size the run can fill, the SL pairs, one mini-batch's
 //! activations — and is meant to be right within a factor of about 2: enough to refuse
 //! settings 10× over the machine at once, not to budget a run to the megabyte.
+//!
+//! A refusal is a [`ConfigError`] naming the configuration's fields ([`Field`]), not the
+//! flags of a command line: the library has callers besides the CLI (the tests build runs
+//! directly), and only the CLI knows which flag sets which field (it maps them in its message).
 
 use anyhow::{bail, ensure};
 use rlsysid_core::{EpisodeSet, ModelMeta};
@@ -93,22 +97,244 @@ pub fn parse_bytes(s: &str) -> anyhow::Result<u64> {
     Ok(v as u64)
 }
 
-fn int(flag: &str, v: usize, lo: usize, hi: usize) -> anyhow::Result<()> {
-    ensure!((lo..=hi).contains(&v), "{flag} must be between {lo} and {hi}, not {v}");
-    Ok(())
+/// A field of the configuration a check refers to: its place in [`TrainConfig`] (or in
+/// [`Limits`]). Errors name fields, not command-line flags, so that this library speaks its
+/// own terms to every caller; the CLI maps each field to the flag that sets it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Field {
+    Episodes,
+    UpdatesPerEpisode,
+    Window,
+    Hidden,
+    CriticHidden,
+    NQuantiles,
+    Gamma,
+    Tau,
+    ActorLr,
+    CriticLr,
+    TempLr,
+    SacBatchSize,
+    InitialTemperature,
+    TargetEntropy,
+    BcWeight,
+    CriticWarmup,
+    InitLogStd,
+    Horizon,
+    MaxStart,
+    BufferCapacity,
+    CheckpointEvery,
+    EvalEvery,
+    EvalHorizon,
+    EvalEpisodes,
+    MinLen,
+    Rounds,
+    BatchesPerRound,
+    SlBatchSize,
+    SlLr,
+    RolloutSteps,
+    Holdout,
+    DeltaMargin,
+    StateClamp,
+    Threads,
+    /// The warm start ([`TrainConfig::init`]) and its model.
+    Init,
+    Data,
+    EvalData,
+    /// [`Limits::force_threads`].
+    ForceThreads,
+    /// [`Limits::max_bytes`].
+    MaxBytes,
+}
+
+impl Field {
+    /// The field's path in the configuration as `config.json` spells it (`sac.gamma`).
+    pub fn path(self) -> &'static str {
+        use Field::*;
+        match self {
+            Episodes => "episodes",
+            UpdatesPerEpisode => "updates_per_episode",
+            Window => "model.window",
+            Hidden => "model.hidden",
+            CriticHidden => "sac.critic_hidden",
+            NQuantiles => "sac.n_quantiles",
+            Gamma => "sac.gamma",
+            Tau => "sac.tau",
+            ActorLr => "sac.actor_lr",
+            CriticLr => "sac.critic_lr",
+            TempLr => "sac.temp_lr",
+            SacBatchSize => "sac.batch_size",
+            InitialTemperature => "sac.initial_temperature",
+            TargetEntropy => "sac.target_entropy",
+            BcWeight => "sac.bc_weight",
+            CriticWarmup => "init.critic_warmup",
+            InitLogStd => "init.init_log_std",
+            Horizon => "env.horizon",
+            MaxStart => "env.max_start",
+            BufferCapacity => "buffer_capacity",
+            CheckpointEvery => "checkpoint_every",
+            EvalEvery => "eval_every",
+            EvalHorizon => "eval_horizon",
+            EvalEpisodes => "eval_episodes",
+            MinLen => "min_len",
+            Rounds => "sl.rounds",
+            BatchesPerRound => "sl.batches_per_round",
+            SlBatchSize => "sl.batch_size",
+            SlLr => "sl.lr",
+            RolloutSteps => "sl.rollout_steps",
+            Holdout => "holdout",
+            DeltaMargin => "model.delta_margin",
+            StateClamp => "model.state_clamp",
+            Threads => "threads",
+            Init => "init.model",
+            Data => "data",
+            EvalData => "eval_data",
+            ForceThreads => "limits.force_threads",
+            MaxBytes => "limits.max_bytes",
+        }
+    }
+}
+
+impl std::fmt::Display for Field {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.path())
+    }
+}
+
+/// Why a run's configuration is refused. [`Display`](std::fmt::Display) names fields by
+/// their paths; [`render`](Self::render) lets a caller name them its own way (the CLI: by
+/// flag) with the message otherwise unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A number outside its range; `expected` says the range ("between 1 and 4096", "a
+    /// number in [0, 1)").
+    OutOfRange {
+        field: Field,
+        expected: String,
+        value: String,
+    },
+    /// More hidden layers than [`MAX_LAYERS`].
+    TooDeep { field: Field, layers: usize },
+    /// An anchor weight without a warm start to anchor to.
+    AnchorWithoutStart,
+    /// No compute thread.
+    NoThreads,
+    /// More threads than any machine this program runs on.
+    TooManyThreads { n: usize },
+    /// More threads than cores without [`Limits::force_threads`].
+    ThreadsOverCores { n: usize, cores: usize },
+    /// No training episode is long enough to be kept.
+    NoTrainingEpisodes { min_len: usize },
+    /// A window longer than every kept training episode.
+    WindowTooLong { window: usize, longest: usize },
+    /// Evaluation data of which no episode is kept.
+    NoEvalEpisodes { min_len: usize },
+    /// Data or a warm start's model of another system than the training data.
+    Mismatch {
+        field: Field,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// The estimated memory is over the limit.
+    OverMemory {
+        estimate: Estimate,
+        limit: u64,
+        origin: String,
+    },
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.render(&|field| field.path().to_string()))
+    }
+}
+
+impl ConfigError {
+    /// The message with each field named by `name` (the source of a mismatch is not
+    /// included: it is the error's [`source`](std::error::Error::source)).
+    pub fn render(&self, name: &dyn Fn(Field) -> String) -> String {
+        use ConfigError::*;
+        match self {
+            OutOfRange { field, expected, value } => format!("{} must be {expected}, not {value}", name(*field)),
+            TooDeep { field, layers } => format!("{} has {layers} layers, at most {MAX_LAYERS}", name(*field)),
+            AnchorWithoutStart => format!(
+                "{} anchors the actor to the model it started from, so it needs {}",
+                name(Field::BcWeight),
+                name(Field::Init)
+            ),
+            NoThreads => format!("{} must be at least 1", name(Field::Threads)),
+            TooManyThreads { n } => format!("{} must be at most {MAX_THREADS}, not {n}", name(Field::Threads)),
+            ThreadsOverCores { n, cores } => format!(
+                "{} {n} is more than this machine's {cores} cores (add {} to insist)",
+                name(Field::Threads),
+                name(Field::ForceThreads)
+            ),
+            NoTrainingEpisodes { min_len } => {
+                format!("no training episodes of at least {min_len} rows ({})", name(Field::MinLen))
+            }
+            WindowTooLong { window, longest } => format!(
+                "{} {window} is longer than the longest kept training episode ({longest} rows)",
+                name(Field::Window)
+            ),
+            NoEvalEpisodes { min_len } => {
+                format!("{} has no episodes of at least {min_len} rows", name(Field::EvalData))
+            }
+            Mismatch { field, .. } => format!("{} does not fit the training data", name(*field)),
+            OverMemory { estimate: e, limit, origin } => format!(
+                "this run needs ≈ {} (networks {}, replay buffer {}, samples {}, one batch {}), over the limit of {} ({origin}; set {} to change it)",
+                bytes(e.total()),
+                bytes(e.networks),
+                bytes(e.replay),
+                bytes(e.samples),
+                bytes(e.batch),
+                bytes(*limit as f64),
+                name(Field::MaxBytes)
+            ),
+        }
+    }
+
+    /// The field the error is about, where it is about one.
+    pub fn field(&self) -> Option<Field> {
+        use ConfigError::*;
+        match self {
+            OutOfRange { field, .. } | TooDeep { field, .. } | Mismatch { field, .. } => Some(*field),
+            AnchorWithoutStart => Some(Field::BcWeight),
+            NoThreads | TooManyThreads { .. } | ThreadsOverCores { .. } => Some(Field::Threads),
+            NoTrainingEpisodes { .. } => Some(Field::MinLen),
+            WindowTooLong { .. } => Some(Field::Window),
+            NoEvalEpisodes { .. } => Some(Field::EvalData),
+            OverMemory { .. } => Some(Field::MaxBytes),
+        }
+    }
+}
+
+type Checked = Result<(), ConfigError>;
+
+fn int(field: Field, v: usize, lo: usize, hi: usize) -> Checked {
+    if (lo..=hi).contains(&v) {
+        return Ok(());
+    }
+    Err(ConfigError::OutOfRange {
+        field,
+        expected: format!("between {lo} and {hi}"),
+        value: v.to_string(),
+    })
 }
 
 /// A real number in a range: `open_lo`/`open_hi` exclude the bound.
-fn real(flag: &str, v: f64, lo: f64, open_lo: bool, hi: f64, open_hi: bool) -> anyhow::Result<()> {
+fn real(field: Field, v: f64, lo: f64, open_lo: bool, hi: f64, open_hi: bool) -> Checked {
     let ok = v.is_finite() && if open_lo { v > lo } else { v >= lo } && if open_hi { v < hi } else { v <= hi };
-    if !ok {
-        bail!(
-            "{flag} must be a number in {}{lo}, {hi}{}, not {v}",
+    if ok {
+        return Ok(());
+    }
+    Err(ConfigError::OutOfRange {
+        field,
+        expected: format!(
+            "a number in {}{lo}, {hi}{}",
             if open_lo { "(" } else { "[" },
             if open_hi { ")" } else { "]" }
-        );
-    }
-    Ok(())
+        ),
+        value: v.to_string(),
+    })
 }
 
 /// Most iterations (episodes, rounds) and most transitions in a buffer: far above any run
@@ -116,106 +342,101 @@ fn real(flag: &str, v: f64, lo: f64, open_lo: bool, hi: f64, open_hi: bool) -> a
 const MAX_COUNT: usize = 1_000_000_000;
 /// Widest layer and deepest network accepted (the paper's is 6 × 512).
 const MAX_WIDTH: usize = 1 << 16;
-const MAX_LAYERS: usize = 64;
+pub const MAX_LAYERS: usize = 64;
+/// Most compute threads, forced or not.
+pub const MAX_THREADS: usize = 4096;
 
-fn layers(flag: &str, h: &[usize]) -> anyhow::Result<()> {
-    ensure!(
-        h.len() <= MAX_LAYERS,
-        "{flag} has {} layers, at most {MAX_LAYERS}",
-        h.len()
-    );
+fn layers(field: Field, h: &[usize]) -> Checked {
+    if h.len() > MAX_LAYERS {
+        return Err(ConfigError::TooDeep { field, layers: h.len() });
+    }
     for &w in h {
-        int(flag, w, 1, MAX_WIDTH)?;
+        int(field, w, 1, MAX_WIDTH)?;
     }
     Ok(())
 }
 
 /// The range of every number of `cfg`, and its threads against the machine.
-pub fn check_config(cfg: &TrainConfig, lim: &Limits) -> anyhow::Result<()> {
+pub fn check_config(cfg: &TrainConfig, lim: &Limits) -> Result<(), ConfigError> {
+    use Field::*;
     let (s, l, m, e) = (&cfg.sac, &cfg.sl, &cfg.model, &cfg.env);
-    int("--episodes", cfg.episodes, 1, MAX_COUNT)?;
-    int("--updates-per-episode", cfg.updates_per_episode, 0, 1_000_000)?;
-    int("--window", m.window, 1, MAX_COUNT)?;
-    layers("--hidden", &m.hidden)?;
-    layers("--critic-hidden", &s.critic_hidden)?;
-    int("--n-quantiles", s.n_quantiles, 1, 4096)?;
-    real("--gamma", s.gamma, 0.0, false, 1.0, true)?;
-    real("--tau", s.tau, 0.0, true, 1.0, false)?;
-    real("--actor-lr", s.actor_lr, 0.0, true, 1.0, false)?;
-    real("--critic-lr", s.critic_lr, 0.0, true, 1.0, false)?;
-    real("--temp-lr", s.temp_lr, 0.0, true, 1.0, false)?;
-    int("--batch-size", s.batch_size, 1, MAX_COUNT)?;
-    real("--initial-temperature", s.initial_temperature, 0.0, true, 1e6, false)?;
+    int(Episodes, cfg.episodes, 1, MAX_COUNT)?;
+    int(UpdatesPerEpisode, cfg.updates_per_episode, 0, 1_000_000)?;
+    int(Window, m.window, 1, MAX_COUNT)?;
+    layers(Hidden, &m.hidden)?;
+    layers(CriticHidden, &s.critic_hidden)?;
+    int(NQuantiles, s.n_quantiles, 1, 4096)?;
+    real(Gamma, s.gamma, 0.0, false, 1.0, true)?;
+    real(Tau, s.tau, 0.0, true, 1.0, false)?;
+    real(ActorLr, s.actor_lr, 0.0, true, 1.0, false)?;
+    real(CriticLr, s.critic_lr, 0.0, true, 1.0, false)?;
+    real(TempLr, s.temp_lr, 0.0, true, 1.0, false)?;
+    int(SacBatchSize, s.batch_size, 1, MAX_COUNT)?;
+    real(InitialTemperature, s.initial_temperature, 0.0, true, 1e6, false)?;
     if let Some(h) = s.target_entropy {
-        real("--target-entropy", h, -1e6, false, 1e6, false)?;
+        real(TargetEntropy, h, -1e6, false, 1e6, false)?;
     }
-    real("--bc-weight", s.bc_weight, 0.0, false, 1e6, false)?;
+    real(BcWeight, s.bc_weight, 0.0, false, 1e6, false)?;
     if let Some(w) = &cfg.init {
-        int("--critic-warmup", w.critic_warmup, 0, MAX_COUNT)?;
-        real("--init-log-std", w.init_log_std as f64, -20.0, false, 2.0, false)?;
-    } else {
-        ensure!(
-            s.bc_weight == 0.0,
-            "--bc-weight anchors the actor to the model it started from, so it needs --init-from"
-        );
+        int(CriticWarmup, w.critic_warmup, 0, MAX_COUNT)?;
+        real(InitLogStd, w.init_log_std as f64, -20.0, false, 2.0, false)?;
+    } else if s.bc_weight != 0.0 {
+        return Err(ConfigError::AnchorWithoutStart);
     }
-    int("--horizon", e.horizon, 1, MAX_COUNT)?;
-    int("--max-start", e.max_start, 0, MAX_COUNT)?;
-    int("--buffer-capacity", cfg.buffer_capacity, 1, MAX_COUNT)?;
-    int("--checkpoint-every", cfg.checkpoint_every, 1, MAX_COUNT)?;
-    int("--eval-every", cfg.eval_every, 0, MAX_COUNT)?;
-    int("--eval-horizon", cfg.eval_horizon, 1, MAX_COUNT)?;
-    int("--eval-episodes", cfg.eval_episodes, 1, MAX_COUNT)?;
-    int("--min-len", cfg.min_len, 1, MAX_COUNT)?;
-    int("--rounds", l.rounds, 1, MAX_COUNT)?;
-    int("--batches-per-round", l.batches_per_round, 1, MAX_COUNT)?;
-    int("--batch-size", l.batch_size, 1, MAX_COUNT)?;
-    real("--actor-lr", l.lr, 0.0, true, 1.0, false)?;
-    int("--rollout-steps", l.rollout_steps, 1, 10_000)?;
-    real("holdout fraction", cfg.holdout, 0.0, false, 0.5, false)?;
-    real("delta margin", m.delta_margin as f64, 0.0, false, 10.0, false)?;
+    int(Horizon, e.horizon, 1, MAX_COUNT)?;
+    int(MaxStart, e.max_start, 0, MAX_COUNT)?;
+    int(BufferCapacity, cfg.buffer_capacity, 1, MAX_COUNT)?;
+    int(CheckpointEvery, cfg.checkpoint_every, 1, MAX_COUNT)?;
+    int(EvalEvery, cfg.eval_every, 0, MAX_COUNT)?;
+    int(EvalHorizon, cfg.eval_horizon, 1, MAX_COUNT)?;
+    int(EvalEpisodes, cfg.eval_episodes, 1, MAX_COUNT)?;
+    int(MinLen, cfg.min_len, 1, MAX_COUNT)?;
+    int(Rounds, l.rounds, 1, MAX_COUNT)?;
+    int(BatchesPerRound, l.batches_per_round, 1, MAX_COUNT)?;
+    int(SlBatchSize, l.batch_size, 1, MAX_COUNT)?;
+    real(SlLr, l.lr, 0.0, true, 1.0, false)?;
+    int(RolloutSteps, l.rollout_steps, 1, 10_000)?;
+    real(Holdout, cfg.holdout, 0.0, false, 0.5, false)?;
+    real(DeltaMargin, m.delta_margin as f64, 0.0, false, 10.0, false)?;
     if let Some(c) = m.state_clamp {
-        real("--state-clamp", c as f64, 0.0, false, 10.0, false)?;
+        real(StateClamp, c as f64, 0.0, false, 10.0, false)?;
     }
     check_threads(cfg.threads, lim)
 }
 
 /// At least 1 and at most the machine's cores (unless forced): 1 000 threads on 2 cores
 /// only add scheduling (load average 280 measured).
-pub fn check_threads(n: usize, lim: &Limits) -> anyhow::Result<()> {
-    ensure!(n >= 1, "--threads must be at least 1");
-    if n > lim.cores && !lim.force_threads {
-        bail!(
-            "--threads {n} is more than this machine's {} cores (add --force-threads to insist)",
-            lim.cores
-        );
+pub fn check_threads(n: usize, lim: &Limits) -> Result<(), ConfigError> {
+    if n < 1 {
+        return Err(ConfigError::NoThreads);
     }
-    ensure!(n <= 4096, "--threads must be at most 4096, not {n}");
+    if n > lim.cores && !lim.force_threads {
+        return Err(ConfigError::ThreadsOverCores { n, cores: lim.cores });
+    }
+    if n > MAX_THREADS {
+        return Err(ConfigError::TooManyThreads { n });
+    }
     Ok(())
 }
 
 /// Checks of the configuration against the data, before anything is fitted: training data
 /// to train on, and a window no longer than the longest kept episode (a longer one makes
 /// every window mostly padding and costs memory for nothing).
-pub fn check_data(cfg: &TrainConfig, train: &EpisodeSet, eval: Option<&EpisodeSet>) -> anyhow::Result<()> {
-    ensure!(
-        !train.episodes.is_empty(),
-        "no training episodes of at least {} rows (--min-len)",
-        cfg.min_len
-    );
+pub fn check_data(cfg: &TrainConfig, train: &EpisodeSet, eval: Option<&EpisodeSet>) -> Result<(), ConfigError> {
+    if train.episodes.is_empty() {
+        return Err(ConfigError::NoTrainingEpisodes { min_len: cfg.min_len });
+    }
     let longest = train.episodes.iter().map(|e| e.len()).max().unwrap_or(0);
     if cfg.model.window > longest {
-        bail!(
-            "--window {} is longer than the longest kept training episode ({longest} rows)",
-            cfg.model.window
-        );
+        return Err(ConfigError::WindowTooLong {
+            window: cfg.model.window,
+            longest,
+        });
     }
-    if let Some(e) = eval {
-        ensure!(
-            !e.episodes.is_empty(),
-            "--eval-data has no episodes of at least {} rows",
-            cfg.min_len.min(100)
-        );
+    if eval.is_some_and(|e| e.episodes.is_empty()) {
+        return Err(ConfigError::NoEvalEpisodes {
+            min_len: cfg.min_len.min(100),
+        });
     }
     Ok(())
 }
@@ -302,19 +523,19 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
 
 /// Refuses a run whose [`estimate`] exceeds the limit, with the estimate by part.
 /// `train`: the episodes the learner trains on.
-pub fn check_memory(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet, lim: &Limits) -> anyhow::Result<()> {
+pub fn check_memory(
+    cfg: &TrainConfig,
+    meta: &ModelMeta,
+    train: &EpisodeSet,
+    lim: &Limits,
+) -> Result<(), ConfigError> {
     let e = estimate(cfg, meta, train);
     if e.total() > lim.max_bytes as f64 {
-        bail!(
-            "this run needs ≈ {} (networks {}, replay buffer {}, samples {}, one batch {}), over the limit of {} ({}; set --max-memory to change it)",
-            bytes(e.total()),
-            bytes(e.networks),
-            bytes(e.replay),
-            bytes(e.samples),
-            bytes(e.batch),
-            bytes(lim.max_bytes as f64),
-            lim.max_bytes_origin
-        );
+        return Err(ConfigError::OverMemory {
+            estimate: e,
+            limit: lim.max_bytes,
+            origin: lim.max_bytes_origin.clone(),
+        });
     }
     Ok(())
 }

@@ -28,9 +28,9 @@ pub mod sl;
 
 pub use config::{Algo, Preset, TrainConfig, WarmStart};
 pub use learners::{SacLearner, Start, Supervised};
-pub use limits::Limits;
+pub use limits::{ConfigError, Field, Limits};
 pub use replay::{Batch, ReplayBuffer};
-pub use run::{evaluate, Counters, Data, Eval, Learner, Run, RunOptions};
+pub use run::{evaluate, Counters, Data, Eval, Learner, NewRun, Run, RunOptions};
 pub use run_dir::RunDir;
 pub use sac::{Sac, SacConfig, UpdateStats};
 pub use sl::{Pairs, Sl, SlConfig};

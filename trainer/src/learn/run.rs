@@ -18,7 +18,7 @@
 //! [`learners::train`](super::learners::train).
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
@@ -32,7 +32,7 @@ use serde_json::{json, Map, Value};
 
 use super::checkpoint::{CheckpointKind, Checkpointed};
 use super::config::TrainConfig;
-use super::limits::{self, Limits};
+use super::limits::{self, ConfigError, Field, Limits};
 use super::run_dir::{RunDir, BEST_FILE, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, MODEL_FILE};
 
 /// Rows between the starts of the hedge's fitting rollouts.
@@ -245,6 +245,59 @@ fn parse_json<T: DeserializeOwned>(s: &str, path: &Path) -> anyhow::Result<T> {
     serde_json::from_str(s).with_context(|| format!("{}: the checkpoint's metadata", path.display()))
 }
 
+/// The error of data (or a warm start's model) of another system than the training data.
+fn mismatch<E: std::error::Error + Send + Sync + 'static>(field: Field) -> impl Fn(E) -> ConfigError {
+    move |e| ConfigError::Mismatch {
+        field,
+        source: Box::new(e),
+    }
+}
+
+/// A new run whose configuration and folder have passed the checks that need no data:
+/// every range ([`limits::check_config`], on the configuration a warm start's model
+/// completes) and a free folder ([`RunDir::check_free`]). A caller makes them once, before
+/// it loads any data, and a refused run has cost nothing; [`Run::create`] takes only a
+/// checked run, so it cannot be handed an unchecked one nor check one twice.
+#[derive(Debug)]
+pub struct NewRun {
+    cfg: TrainConfig,
+    start: Option<ForwardModel>,
+    dir: PathBuf,
+    limits: Limits,
+}
+
+impl NewRun {
+    /// Checks a new run of `cfg` into `dir`, warm-started from `start` where given
+    /// (`cfg.init` says how): the network's shape and features are then the model's, set
+    /// here, in one place, before the checks see them.
+    pub fn new(mut cfg: TrainConfig, start: Option<ForwardModel>, dir: &Path, lim: &Limits) -> anyhow::Result<Self> {
+        if start.is_some() != cfg.init.is_some() {
+            bail!("a warm start needs both the starting model and its settings");
+        }
+        if let Some(m) = &start {
+            cfg.model = model_config(&m.meta);
+        }
+        limits::check_config(&cfg, lim)?;
+        RunDir::check_free(dir)?;
+        Ok(NewRun {
+            cfg,
+            start,
+            dir: dir.to_path_buf(),
+            limits: lim.clone(),
+        })
+    }
+
+    /// The configuration the run will have.
+    pub fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+
+    /// The folder the run will be written to.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+}
+
 /// A training run of learner `L`.
 pub struct Run<L: Learner> {
     pub cfg: TrainConfig,
@@ -271,35 +324,23 @@ impl<L: Learner> Run<L> {
         dir: &Path,
         lim: &Limits,
     ) -> anyhow::Result<Self> {
-        Self::new_from(cfg, None, train, eval, dir, lim)
+        Self::create(NewRun::new(cfg, None, dir, lim)?, train, eval)
     }
 
-    /// [`new`](Self::new), warm-started from `start` where given (`cfg.init` says how):
-    /// the run takes the model's metadata as it is, without its hedge, and the learner
-    /// starts from its network.
-    pub fn new_from(
-        mut cfg: TrainConfig,
-        start: Option<ForwardModel>,
-        train: EpisodeSet,
-        eval: Option<EpisodeSet>,
-        dir: &Path,
-        lim: &Limits,
-    ) -> anyhow::Result<Self> {
-        if start.is_some() != cfg.init.is_some() {
-            bail!("a warm start needs both the starting model and its settings");
-        }
-        if let Some(m) = &start {
-            // the network's shape and features are the model's
-            cfg.model = model_config(&m.meta);
-        }
-        limits::check_config(&cfg, lim)?;
-        RunDir::check_free(dir)?;
+    /// The checked new run `new` on its data: the checks that need the data, the model's
+    /// metadata (fitted, or a warm start's as it is, without its hedge), the learner (from
+    /// the warm start's network where there is one), and only then the folder.
+    pub fn create(new: NewRun, train: EpisodeSet, eval: Option<EpisodeSet>) -> anyhow::Result<Self> {
+        let NewRun {
+            cfg,
+            start,
+            dir,
+            limits: lim,
+        } = new;
         limits::check_data(&cfg, &train, eval.as_ref())?;
         let meta = match &start {
             Some(m) => {
-                m.meta
-                    .check_matches(&train)
-                    .context("the --init-from model does not fit the training data")?;
+                m.meta.check_matches(&train).map_err(mismatch(Field::Init))?;
                 let mut meta = m.meta.clone();
                 meta.hedge = None;
                 meta.algorithm = cfg.algo.name().into();
@@ -309,11 +350,10 @@ impl<L: Learner> Run<L> {
             None => ModelMeta::fit(&train, &cfg.model, cfg.algo.name())?,
         };
         if let Some(e) = &eval {
-            meta.check_matches(e)
-                .context("--eval-data does not fit the training data")?;
+            meta.check_matches(e).map_err(mismatch(Field::EvalData))?;
         }
         let data = Data::new(train, eval, cfg.holdout);
-        limits::check_memory(&cfg, &meta, &data.train, lim)?;
+        limits::check_memory(&cfg, &meta, &data.train, &lim)?;
         let learner = L::new(&Ctx {
             cfg: &cfg,
             meta: &meta,
@@ -321,7 +361,7 @@ impl<L: Learner> Run<L> {
             iteration: 0,
             start: start.as_ref().map(|m| &m.actor),
         })?;
-        let dir = RunDir::create(dir)?;
+        let dir = RunDir::create(&dir)?;
         let first = dir
             .write(CONFIG_FILE, serde_json::to_string_pretty(&cfg)?.as_bytes())
             // a fresh run starts a fresh log

@@ -10,26 +10,19 @@ pub mod supervised;
 
 use std::path::PathBuf;
 
-use rlsysid_core::{EpisodeSet, ForwardModel};
+use rlsysid_core::EpisodeSet;
 
 pub use sac::SacLearner;
 pub use supervised::Supervised;
 
 use super::config::{Algo, TrainConfig};
-use super::limits::Limits;
-use super::run::{Checkpoint, Counters, Eval, Learner, Run, RunOptions};
+use super::run::{Checkpoint, Counters, Eval, Learner, NewRun, Run, RunOptions};
 use super::run_dir::RunDir;
 
 /// How a run starts.
 pub enum Start {
-    /// A new run of `cfg` in `out`.
-    New {
-        cfg: Box<TrainConfig>,
-        out: PathBuf,
-        limits: Limits,
-        /// The model a warm start (`cfg.init`) begins from.
-        init: Option<Box<ForwardModel>>,
-    },
+    /// A new run, checked before its data were loaded.
+    New(Box<NewRun>),
     /// The run in `dir` (held) from its checkpoint.
     Resume { dir: RunDir, checkpoint: Box<Checkpoint> },
 }
@@ -38,7 +31,7 @@ impl Start {
     /// The configuration of the run.
     pub fn config(&self) -> &TrainConfig {
         match self {
-            Start::New { cfg, .. } => cfg,
+            Start::New(new) => new.config(),
             Start::Resume { checkpoint, .. } => &checkpoint.meta.config,
         }
     }
@@ -78,9 +71,7 @@ pub fn train(job: Job) -> anyhow::Result<Report> {
 
 fn run<L: Learner>(job: Job) -> anyhow::Result<Report> {
     let mut run = match job.start {
-        Start::New { cfg, out, limits, init } => {
-            Run::<L>::new_from(*cfg, init.map(|m| *m), job.train, job.eval, &out, &limits)?
-        }
+        Start::New(new) => Run::<L>::create(*new, job.train, job.eval)?,
         Start::Resume { dir, checkpoint } => Run::<L>::resume(dir, *checkpoint, job.train, job.eval)?,
     };
     (job.started)(&run.describe());

@@ -63,7 +63,10 @@ fn main() {
         Command::Export(a) => cmd::export::run(a),
         Command::Train(a) => {
             // the learner's own flags: which were given
-            let given = matches.subcommand_matches("train").and_then(|t| t.subcommand()).map(|(_, m)| m);
+            let given = matches
+                .subcommand_matches("train")
+                .and_then(|t| t.subcommand())
+                .map(|(_, m)| m);
             match given {
                 Some(m) => cmd::train::run(a, from, m),
                 None => Err(anyhow::anyhow!("train needs a learner")),

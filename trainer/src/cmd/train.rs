@@ -29,9 +29,7 @@ use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::learners::{self, Job, Report, Start};
 use rlsysid::learn::limits::{check_threads, parse_bytes};
 use rlsysid::learn::run::Checkpoint;
-use rlsysid::learn::{
-    Algo, ConfigError, Field, Limits, NewRun, Preset, RunDir, RunOptions, TrainConfig, WarmStart,
-};
+use rlsysid::learn::{Algo, ConfigError, Field, Limits, NewRun, Preset, RunDir, RunOptions, TrainConfig, WarmStart};
 use rlsysid_core::st;
 use rlsysid_core::{Dynamics, Ensemble, EpisodeSet, ForwardModel, RewardKind};
 
@@ -56,7 +54,7 @@ pub enum Learner {
     /// Each episode rolls the model out from a random start of a training episode and
     /// rewards it for staying near the recorded states (docs/method.md §3); iterations are
     /// episodes. With --init-from it fine-tunes a trained model.
-    Sac(SacArgs),
+    Sac(Box<SacArgs>),
     /// The paper's supervised baseline: one-step MSE on true windows (paper §4.1)
     ///
     /// Iterations are rounds of mini-batches. A position-delta model only (the paper's).
@@ -406,11 +404,17 @@ impl SacArgs {
 }
 
 impl SupervisedArgs {
+    /// Sets the `sl` fields, and the SAC fields the flat command's `--batch-size` and
+    /// `--actor-lr` also set: a supervised run never reads them, but writing them as before
+    /// keeps `config.json` (and the config in the model file) byte for byte what the flat
+    /// command wrote for the same flags.
     fn apply(&self, c: &mut TrainConfig) {
         set(&mut c.sl.rounds, &self.rounds);
         set(&mut c.sl.batches_per_round, &self.batches_per_round);
         set(&mut c.sl.batch_size, &self.batch_size);
         set(&mut c.sl.lr, &self.lr);
+        set(&mut c.sac.batch_size, &self.batch_size);
+        set(&mut c.sac.actor_lr, &self.lr);
     }
 }
 
@@ -552,11 +556,16 @@ pub fn learner_first(argv: Vec<OsString>) -> Result<(Vec<OsString>, LearnerFrom)
     if argv.get(1).is_none_or(|c| c != "train") {
         return Ok((argv, LearnerFrom::Default));
     }
-    if argv.get(2).is_some_and(|a| LEARNERS.iter().any(|l| a == l) || a == "help") {
+    if argv
+        .get(2)
+        .is_some_and(|a| LEARNERS.iter().any(|l| a == l) || a == "help")
+    {
         return Ok((argv, LearnerFrom::Subcommand));
     }
     let mut rest: Vec<OsString> = argv[2..].to_vec();
-    let algo = rest.iter().position(|a| a == "--algo" || a.to_string_lossy().starts_with("--algo="));
+    let algo = rest
+        .iter()
+        .position(|a| a == "--algo" || a.to_string_lossy().starts_with("--algo="));
     let (learner, from) = match algo {
         Some(i) => {
             let flag = rest.remove(i).to_string_lossy().into_owned();
@@ -684,10 +693,14 @@ fn shown(v: &serde_json::Value) -> String {
     }
 }
 
-/// The flag of `train` that sets `field`, for the one-line message a refused run gets.
-fn flag(field: Field) -> String {
+/// The flag of `train LEARNER` that sets `field`, for the one-line message a refused run
+/// gets. A supervised learner's `--lr` also sets `sac.actor_lr` ([`SupervisedArgs::apply`]),
+/// so a refusal of either field names `--lr` there.
+fn flag(algo: Algo, field: Field) -> String {
     use Field::*;
+    let supervised = algo != Algo::Sac;
     match field {
+        ActorLr if supervised => "--lr",
         Episodes => "--episodes",
         UpdatesPerEpisode => "--updates-per-episode",
         Window => "--window",
@@ -733,10 +746,10 @@ fn flag(field: Field) -> String {
 
 /// A library error as the user sees it: a refused configuration names the flags that set
 /// its fields; anything else is left as it is.
-fn in_flag_terms(e: anyhow::Error) -> anyhow::Error {
+fn in_flag_terms(algo: Algo, e: anyhow::Error) -> anyhow::Error {
     match e.downcast::<ConfigError>() {
         Ok(c) => {
-            let mut msg = c.render(&flag);
+            let mut msg = c.render(&|field| flag(algo, field));
             let mut source = std::error::Error::source(&c);
             while let Some(s) = source {
                 msg.push_str(&format!(": {s}"));
@@ -761,7 +774,13 @@ fn given_flags(learner: &str, m: &ArgMatches) -> Vec<String> {
 }
 
 /// The flags a resumed run takes: how to run, not what.
-const RESUME_FLAGS: [&str; 5] = ["--resume", "--stop-after", "--threads", "--force-threads", "--no-progress"];
+const RESUME_FLAGS: [&str; 5] = [
+    "--resume",
+    "--stop-after",
+    "--threads",
+    "--force-threads",
+    "--no-progress",
+];
 
 /// The refusal of flags `--resume DIR` would not apply.
 fn not_applied(dir: &Path, flags: &[String]) -> anyhow::Error {
@@ -800,7 +819,11 @@ pub fn explain_parse_error(argv: &[OsString], from: LearnerFrom, e: &clap::Error
     if owners.is_empty() {
         return None;
     }
-    if from == LearnerFrom::Default && argv.iter().any(|a| a == "--resume" || a.to_string_lossy().starts_with("--resume=")) {
+    if from == LearnerFrom::Default
+        && argv
+            .iter()
+            .any(|a| a == "--resume" || a.to_string_lossy().starts_with("--resume="))
+    {
         let dir = argv
             .iter()
             .position(|a| a == "--resume")
@@ -911,12 +934,13 @@ pub fn run(a: &Args, from: LearnerFrom, m: &ArgMatches) -> anyhow::Result<()> {
                 None => None,
             };
             // the checks that need no data, once, before the data are loaded
-            let new = NewRun::new(cfg, init, &out, &lim).map_err(in_flag_terms)?;
+            let new = NewRun::new(cfg, init, &out, &lim).map_err(|e| in_flag_terms(a.learner.algo(), e))?;
             Start::New(Box::new(new))
         }
     };
     let threads = run.threads.unwrap_or(start.config().threads);
-    check_threads(threads, &lim).map_err(|e| in_flag_terms(e.into()))?;
+    let algo = start.config().algo;
+    check_threads(threads, &lim).map_err(|e| in_flag_terms(algo, e.into()))?;
     set_threads(threads);
     let (train, eval) = load_train_eval(start.config())?;
     let opts = RunOptions {
@@ -931,7 +955,7 @@ pub fn run(a: &Args, from: LearnerFrom, m: &ArgMatches) -> anyhow::Result<()> {
         opts: &opts,
         started: &|line| eprintln!("{line}"),
     })
-    .map_err(in_flag_terms)?;
+    .map_err(|e| in_flag_terms(algo, e))?;
     report(&r);
     Ok(())
 }
@@ -974,7 +998,10 @@ mod tests {
 
     #[test]
     fn the_learner_moves_right_after_train() {
-        let (v, from) = learner_first(os(&["rlsysid", "train", "--data", "a", "b", "--algo", "sl", "--rounds", "3"])).unwrap();
+        let (v, from) = learner_first(os(&[
+            "rlsysid", "train", "--data", "a", "b", "--algo", "sl", "--rounds", "3",
+        ]))
+        .unwrap();
         assert_eq!(v, os(&["rlsysid", "train", "sl", "--data", "a", "b", "--rounds", "3"]));
         assert_eq!(from, LearnerFrom::AlgoFlag);
         let (v, _) = learner_first(os(&["rlsysid", "train", "--algo=rollout"])).unwrap();
@@ -998,11 +1025,19 @@ mod tests {
         let train = with_defaults(<Args as clap::Args>::augment_args(clap::Command::new("train")));
         let rollout = train.find_subcommand("rollout").unwrap();
         let rounds = rollout.get_arguments().find(|a| a.get_id() == "rounds").unwrap();
-        assert!(rounds.get_help().unwrap().to_string().ends_with("[quick: 40, paper: 300]"));
+        assert!(rounds
+            .get_help()
+            .unwrap()
+            .to_string()
+            .ends_with("[quick: 40, paper: 300]"));
         let sac = train.find_subcommand("sac").unwrap();
         let gamma = sac.get_arguments().find(|a| a.get_id() == "gamma").unwrap();
         assert!(gamma.get_help().unwrap().to_string().ends_with("[default: 0.99]"));
         let batch = sac.get_arguments().find(|a| a.get_id() == "batch_size").unwrap();
-        assert!(batch.get_help().unwrap().to_string().ends_with("[quick: 256, paper: 1024]"));
+        assert!(batch
+            .get_help()
+            .unwrap()
+            .to_string()
+            .ends_with("[quick: 256, paper: 1024]"));
     }
 }

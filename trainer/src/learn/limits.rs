@@ -523,12 +523,7 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
 
 /// Refuses a run whose [`estimate`] exceeds the limit, with the estimate by part.
 /// `train`: the episodes the learner trains on.
-pub fn check_memory(
-    cfg: &TrainConfig,
-    meta: &ModelMeta,
-    train: &EpisodeSet,
-    lim: &Limits,
-) -> Result<(), ConfigError> {
+pub fn check_memory(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet, lim: &Limits) -> Result<(), ConfigError> {
     let e = estimate(cfg, meta, train);
     if e.total() > lim.max_bytes as f64 {
         return Err(ConfigError::OverMemory {

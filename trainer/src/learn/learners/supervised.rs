@@ -79,7 +79,9 @@ impl Learner for Supervised {
             bail!("the supervised learner runs `sl` and `rollout`, not `{}`", cfg.algo);
         }
         if cfg.algo == Algo::Sl && cfg.model.dynamics != Dynamics::PositionDelta {
-            bail!("the `sl` learner is the paper's Δqpos baseline; state-delta models train with the `rollout` learner");
+            bail!(
+                "the `sl` learner is the paper's Δqpos baseline; state-delta models train with the `rollout` learner"
+            );
         }
         let train = &ctx.data.train;
         meta.check_matches(train)?;

@@ -150,7 +150,7 @@ fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
             dynamics,
             ..ModelConfig::default()
         };
-        let meta = ModelMeta::fit(&set, &cfg, "rollout").unwrap();
+        let meta = ModelMeta::fit(&set, &cfg, "rollout".into()).unwrap();
         let sl_cfg = SlConfig {
             lr: 1e-3,
             rollout_steps: k,

@@ -51,7 +51,7 @@ measure() { # measure NAME SIZE CMD...: one table row
       --out "$work/eval" --no-progress
     for algo in rollout sac sl; do
       rm -rf "$work/run"
-      measure "train $algo (quick)" "$size" "$bin" train --algo "$algo" --preset quick --data "$@" \
+      measure "train $algo (quick)" "$size" "$bin" train "$algo" --preset quick --data "$@" \
         --out "$work/run" --threads 1 --no-progress
     done
     rm -f "$work/ens.safetensors"

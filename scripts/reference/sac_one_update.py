@@ -1,8 +1,8 @@
 """SAC updates of rlsysid against d3rlpy 2.8.1's, from the same state, batch and noise (by
 hand, never in CI).
 
-    rlsysid train --algo sac --preset quick --data D --threads 1 --seed S --episodes 1 --updates-per-episode 0 --out U0
-    rlsysid train --algo sac --preset quick --data D --threads 1 --seed S --episodes 1 --updates-per-episode N --out U1
+    rlsysid train sac --preset quick --data D --threads 1 --seed S --episodes 1 --updates-per-episode 0 --out U0
+    rlsysid train sac --preset quick --data D --threads 1 --seed S --episodes 1 --updates-per-episode N --out U1
     .venv-torch/bin/python scripts/reference/sac_one_update.py U0/checkpoint.safetensors U1/checkpoint.safetensors
 
 Both runs collect the same episode (same seed); U0 stops before any update, U1 after N.

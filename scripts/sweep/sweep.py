@@ -6,7 +6,7 @@ The trainer stays a single-run command line; this script only schedules it. A sw
 learners, the seeds, the preset and any extra flags. Every combination becomes one Ray
 task that, in its own run folder `OUT/<system>/<learner>-s<seed>/`:
 
-1. trains (`rlsysid train --algo L --seed S --threads 1 ...`), or, when the folder already
+1. trains (`rlsysid train L --seed S --threads 1 ...`), or, when the folder already
    holds a checkpoint, continues with `rlsysid train --resume DIR` -- so a task that Ray
    retries after its worker or node died loses only the work since the run's last
    checkpoint (`--checkpoint-every`), and a run is never started twice from scratch;
@@ -269,7 +269,7 @@ def run_task(spec: RunSpec, root: str, binary: str) -> dict:
     if start == "checkpoint":
         _run([binary, "train", "--resume", str(d), "--threads", "1", "--no-progress"], log)
     elif start == "fresh":
-        _run([binary, "train", "--algo", spec.learner, "--preset", spec.preset, "--seed", str(spec.seed),
+        _run([binary, "train", spec.learner, "--preset", spec.preset, "--seed", str(spec.seed),
               "--data", *spec.train, "--eval-data", *spec.test, "--out", str(d),
               "--threads", "1", "--no-progress", *spec.flags], log)
     train_s = time.time() - t0

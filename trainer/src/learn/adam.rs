@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{scalar, Checkpointed};
 use super::ops::{f32_data, f32_data_mut};
-use rlsysid_core::multiversion;
 use rlsysid_core::io::st::{Parsed, Tensors};
+use rlsysid_core::multiversion;
 
 /// Adam's hyperparameters (d3rlpy/PyTorch defaults except the learning rate).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

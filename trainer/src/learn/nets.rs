@@ -10,9 +10,9 @@
 //! actor step does not update anyway).
 
 use candle_core::{Device, Tensor, Var};
+use rlsysid_core::io::st::{Parsed, Tensors};
 use rlsysid_core::nn::mish::mish_tensor;
 use rlsysid_core::nn::network::{Linear, Mlp};
-use rlsysid_core::io::st::{Parsed, Tensors};
 use rlsysid_core::{Actor, Rng};
 
 use super::checkpoint::{load_vars, save_vars, Checkpointed};

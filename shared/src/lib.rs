@@ -52,7 +52,7 @@ pub use model::algorithm::Algorithm;
 pub use model::dynamics::Dynamics;
 pub use model::features::{DeltaRange, RowLayout, Scalers, Window};
 pub use model::forward::{ForwardModel, ModelConfig, ModelMeta};
-pub use model::hedge::Hedge;
+pub use model::hedge::{Hedge, HedgeShape};
 pub use model::scaler::{MinMaxScaler, ScaleRange};
 pub use nn::network::{Actor, FrozenActor, NetworkSpec};
 pub use nn::rng::Rng;

@@ -37,6 +37,16 @@ enum Command {
     /// Example: rlsysid ensemble --out ens.safetensors runs/m0/model.safetensors
     /// runs/m1/model.safetensors
     Ensemble(cmd::ensemble::Args),
+    /// Fit a model's (or each ensemble member's) hedge again on its run's held-out episodes.
+    ///
+    /// The hedge mixes the model's rollout with hold, constant velocity and the mean by the
+    /// steps since the reset; new runs fit one whose weights change smoothly with the step.
+    /// This refits an older model file's the same way, on the --data episodes its run held
+    /// out (checked against its training summary), and writes --out.
+    ///
+    /// Example: rlsysid hedge data/models/hopper-mixed-rollout.safetensors --data
+    /// data/hopper-mixed-train-v2.hdf5 --out hopper-smooth.safetensors
+    Hedge(cmd::hedge::Args),
     /// Draw a run's training curves (DIR/curves.png) from its metrics.jsonl.
     Curves(cmd::curves::Args),
     /// Results over seeds: a sweep's run folders as one table and plot per system.
@@ -81,6 +91,7 @@ fn main() {
         }
         Command::Eval(a) => cmd::eval::run(a),
         Command::Ensemble(a) => cmd::ensemble::run(a),
+        Command::Hedge(a) => cmd::hedge::run(a),
         Command::Curves(a) => cmd::curves::run(a),
         Command::Report(a) => cmd::report::run(a),
     };

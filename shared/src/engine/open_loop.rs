@@ -260,6 +260,7 @@ mod tests {
                 coef,
                 mean: vec![0.2; nq],
                 samples: vec![],
+                shape: crate::HedgeShape::Linear,
             });
         }
         (ForwardModel::init(meta, 5).unwrap(), set)

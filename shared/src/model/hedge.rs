@@ -20,8 +20,14 @@
 //!
 //! The model's own state is not changed: the window it reads next is built from its
 //! unhedged prediction, so the hedge only changes what is reported, never the dynamics.
-//! Bands start at the steps ⌊2^(i/2)⌋ (1, 2, 4, 5, 8, 11, 16, 22, 32, …, 1024, …); steps past
-//! the last fitted band use the last band's coefficients.
+//!
+//! The coefficients are given at knots k = ⌊2^(i/2)⌋ (1, 2, 4, 5, 8, 11, 16, 22, 32, …,
+//! 1024, …); steps past the last knot use the last knot's coefficients. Between knots they
+//! follow the hedge's [`HedgeShape`]: new fits are [`Linear`](HedgeShape::Linear) in ln k,
+//! so the coefficients, and with them the reported trajectory, change continuously with k
+//! (a step-wise hedge made the forecast jump where a band starts: at k = 128, 181, 256, …
+//! a trajectory plot showed steps the model never predicted). Files written before carry
+//! no shape and are read as the [`Steps`](HedgeShape::Steps) they were fitted as.
 //!
 //! This module holds what a model file carries and every reader applies: the fitted
 //! weights, [`Hedge::apply`] and their checks. The least-squares fit needs rollouts (the
@@ -33,18 +39,48 @@ use serde::{Deserialize, Serialize};
 /// Number of basis predictions combined.
 pub const BASIS: usize = 4;
 
+/// How the hedge's coefficients change with the step k between two knots.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HedgeShape {
+    /// Constant from one knot to the next (a band): what files without a `shape` were
+    /// fitted as. The forecast jumps where a band starts.
+    #[default]
+    Steps,
+    /// Linear in ln k between adjacent knots, fitted jointly (a first-order spline in
+    /// ln k): continuous in k, so the reported trajectory has no step of its own.
+    Linear,
+}
+
 /// The fitted hedge of a model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Hedge {
-    /// First step k of each band (ascending, starting at 1).
+    /// The knots: the first step k of each band (ascending, starting at 1).
     pub band_starts: Vec<usize>,
-    /// Coefficients (a, b, c, d) per band and position: band-major, bands × nq × 4.
+    /// Coefficients (a, b, c, d) per knot and position: knot-major, knots × nq × 4.
     pub coef: Vec<f32>,
     /// The training mean of each position (q̄).
     pub mean: Vec<f32>,
     /// Samples the fit saw, per band (for people: how much each band is backed by).
     #[serde(default)]
     pub samples: Vec<usize>,
+    /// How the coefficients go from one knot to the next.
+    #[serde(default)]
+    pub shape: HedgeShape,
+}
+
+/// Where step k falls between the knots `starts`: the knot i at or below k and the weight
+/// λ ∈ [0, 1) of knot i + 1 in ln k (λ = 0 at and past the last knot, and for
+/// [`HedgeShape::Steps`]). The one place both the fit and [`Hedge::apply`] read the shape
+/// from, so that they cannot disagree.
+#[inline]
+pub fn knot_weight(starts: &[usize], shape: HedgeShape, k: usize) -> (usize, f64) {
+    let i = starts.partition_point(|&s| s <= k).saturating_sub(1);
+    if shape == HedgeShape::Steps || i + 1 >= starts.len() || k <= starts[i] {
+        return (i, 0.0);
+    }
+    let (lo, hi) = ((starts[i] as f64).ln(), (starts[i + 1] as f64).ln());
+    (i, ((k as f64).ln() - lo) / (hi - lo))
 }
 
 /// The first step of every band covering 1 ..= max_k.
@@ -81,11 +117,25 @@ impl Hedge {
     #[inline]
     pub fn apply(&self, k: usize, dt: f64, model: &[f32], q0: &[f32], v0: &[f32], out: &mut [f32]) {
         let nq = self.nq();
-        let c = &self.coef[self.band(k) * nq * BASIS..(self.band(k) + 1) * nq * BASIS];
+        let (i, lam) = knot_weight(&self.band_starts, self.shape, k);
+        let lo = &self.coef[i * nq * BASIS..(i + 1) * nq * BASIS];
         let kd = (k as f64 * dt) as f32;
-        for j in 0..nq {
-            let w = &c[j * BASIS..(j + 1) * BASIS];
-            out[j] = w[0] * model[j] + w[1] * q0[j] + w[2] * (q0[j] + kd * v0[j]) + w[3] * self.mean[j];
+        let mix =
+            |w: &[f32], j: usize| w[0] * model[j] + w[1] * q0[j] + w[2] * (q0[j] + kd * v0[j]) + w[3] * self.mean[j];
+        if lam == 0.0 {
+            for (j, o) in out.iter_mut().enumerate().take(nq) {
+                *o = mix(&lo[j * BASIS..(j + 1) * BASIS], j);
+            }
+        } else {
+            let hi = &self.coef[(i + 1) * nq * BASIS..(i + 2) * nq * BASIS];
+            let lam = lam as f32;
+            for (j, o) in out.iter_mut().enumerate().take(nq) {
+                let (a, b) = (
+                    mix(&lo[j * BASIS..(j + 1) * BASIS], j),
+                    mix(&hi[j * BASIS..(j + 1) * BASIS], j),
+                );
+                *o = (1.0 - lam) * a + lam * b;
+            }
         }
     }
 
@@ -127,10 +177,66 @@ mod tests {
             coef: vec![0.0; b.len() * BASIS],
             mean: vec![0.0],
             samples: vec![],
+            shape: HedgeShape::Steps,
         };
         assert_eq!(h.band(1), 0);
         assert_eq!(h.band(3), 1);
         assert_eq!(h.band(4), 2);
         assert_eq!(h.band(5000), b.len() - 1);
+    }
+
+    /// A linear hedge equals its knots' coefficients at the knots, interpolates in ln k
+    /// between them (halfway in ln k is the mean of the two), is continuous across every
+    /// knot, and holds the last knot's past it; a step hedge jumps at a knot.
+    #[wasm_bindgen_test(unsupported = test)]
+    fn linear_shape_is_continuous_in_k() {
+        let starts = band_starts(64);
+        let nb = starts.len();
+        // position 0: weight a on the model rises with the knot index, the rest on the mean
+        let mut coef = vec![0.0f32; nb * BASIS];
+        for b in 0..nb {
+            let a = b as f32 / (nb - 1) as f32;
+            coef[b * BASIS..(b + 1) * BASIS].copy_from_slice(&[a, 0.0, 0.0, 1.0 - a]);
+        }
+        let mut h = Hedge {
+            band_starts: starts.clone(),
+            coef,
+            mean: vec![0.0],
+            samples: vec![],
+            shape: HedgeShape::Linear,
+        };
+        let at = |h: &Hedge, k: usize| {
+            let mut o = [0.0f32];
+            h.apply(k, 0.01, &[1.0], &[0.0], &[0.0], &mut o);
+            o[0]
+        };
+        for (b, &s) in starts.iter().enumerate() {
+            assert!((at(&h, s) - b as f32 / (nb - 1) as f32).abs() < 1e-6, "knot {s}");
+        }
+        // k = 19 lies between the knots 16 and 22
+        let (i, lam) = knot_weight(&starts, HedgeShape::Linear, 19);
+        assert_eq!(starts[i], 16);
+        let want = ((19f64).ln() - (16f64).ln()) / ((22f64).ln() - (16f64).ln());
+        assert!((lam - want).abs() < 1e-12);
+        let largest = (1..200).map(|k| (at(&h, k + 1) - at(&h, k)).abs()).fold(0.0, f32::max);
+        // the biggest change per step is between k = 1 and 2 (one knot interval of ln 2)
+        assert!(largest <= 1.0 / (nb - 1) as f32 + 1e-6, "{largest}");
+        assert_eq!(at(&h, 64), at(&h, 500));
+        h.shape = HedgeShape::Steps;
+        assert_eq!(at(&h, 21), at(&h, 16));
+        assert!(at(&h, 22) - at(&h, 21) > 0.9 / (nb - 1) as f32);
+    }
+
+    /// A hedge without `shape` (every file written before it existed) reads as steps.
+    #[wasm_bindgen_test(unsupported = test)]
+    fn files_without_shape_read_as_steps() {
+        let h: Hedge = serde_json::from_str(r#"{"band_starts":[1],"coef":[1,0,0,0],"mean":[0]}"#).unwrap();
+        assert_eq!(h.shape, HedgeShape::Steps);
+        let j = serde_json::to_string(&Hedge {
+            shape: HedgeShape::Linear,
+            ..h
+        })
+        .unwrap();
+        assert!(j.contains(r#""shape":"linear""#), "{j}");
     }
 }

@@ -4,6 +4,7 @@ pub mod curves;
 pub mod ensemble;
 pub mod eval;
 pub mod export;
+pub mod hedge;
 pub mod info;
 pub mod report;
 pub mod train;

@@ -7,14 +7,29 @@
 //! fit needs the rollout engine, and in the core that tied the model (which carries a
 //! hedge) to the engine (which runs models) in a loop.
 
-use rlsysid_core::model::hedge::{band_starts, BASIS};
-use rlsysid_core::{rollout, CoreError, Episode, ForwardModel, Hedge, Result, SimilarityConfig};
+use rlsysid_core::model::hedge::{band_starts, knot_weight, BASIS};
+use rlsysid_core::{
+    rollout, CoreError, Episode, EpisodeSet, ForwardModel, Hedge, HedgeShape, Result, SimilarityConfig,
+};
 
-/// Ridge strength (relative to the mean diagonal of the normal equations): keeps bands
+/// Rows between the starts of the hedge's fitting rollouts.
+pub const STRIDE: usize = 25;
+
+/// Ridge strength (relative to the mean diagonal of the normal equations): keeps knots
 /// with few or collinear samples (k = 1, where all four inputs nearly agree) well posed.
 const RIDGE: f64 = 1e-6;
 
-/// Accumulates the normal equations of the hedge's least squares, band by band.
+/// Strength of the penalty on the change of every coefficient from one knot to the next
+/// (relative to the same mean diagonal): negligible where samples back both knots, it ties
+/// a knot that few samples reach (the last ones, which only the longest episodes reach) to
+/// its neighbour instead of letting it swing.
+const SMOOTH: f64 = 1e-4;
+
+/// Accumulates the normal equations of the hedge's least squares: per position, the
+/// coefficients at every knot at once, since with [`HedgeShape::Linear`] a sample at step k
+/// between knots i and i + 1 is predicted by both, with weights 1 − λ and λ (λ in ln k):
+///
+///   q̃_j(k) = Σ_r [(1 − λ)·w_{i,r} + λ·w_{i+1,r}]·x_r(k),   x = (q̂, hold, constvel, q̄).
 #[derive(Clone, Debug)]
 pub struct HedgeFit {
     band_starts: Vec<usize>,
@@ -23,9 +38,10 @@ pub struct HedgeFit {
     /// fitted relative to hold (its weights sum to 1), so uses[j] = [true, false, true,
     /// false] there.
     uses: Vec<[bool; BASIS]>,
-    /// Per band and position: XᵀX (4 × 4) and Xᵀy (4).
-    xtx: Vec<[f64; BASIS * BASIS]>,
-    xty: Vec<[f64; BASIS]>,
+    /// Per position: XᵀX over all knots' coefficients (P × P, P = knots × 4) and Xᵀy (P).
+    xtx: Vec<Vec<f64>>,
+    xty: Vec<Vec<f64>>,
+    /// Samples per band (steps from one knot up to the next).
     n: Vec<usize>,
 }
 
@@ -34,23 +50,24 @@ impl HedgeFit {
     /// position j.
     pub fn new(max_k: usize, nq: usize, no_mean: &[bool]) -> Self {
         let band_starts = band_starts(max_k.max(1));
-        let nb = band_starts.len();
+        let p = band_starts.len() * BASIS;
         let uses = (0..nq).map(|j| [true, !no_mean[j], true, !no_mean[j]]).collect();
         HedgeFit {
+            n: vec![0; band_starts.len()],
             band_starts,
             nq,
             uses,
-            xtx: vec![[0.0; BASIS * BASIS]; nb * nq],
-            xty: vec![[0.0; BASIS]; nb * nq],
-            n: vec![0; nb],
+            xtx: vec![vec![0.0; p * p]; nq],
+            xty: vec![vec![0.0; p]; nq],
         }
     }
 
     /// Adds one predicted row: step k, the four basis predictions per position
     /// (`basis[j]` = [model, hold, constvel, mean]) and the true positions.
     pub fn add(&mut self, k: usize, basis: &[[f64; BASIS]], truth: &[f32]) {
-        let b = self.band_starts.partition_point(|&s| s <= k).saturating_sub(1);
-        self.n[b] += 1;
+        let (i, lam) = knot_weight(&self.band_starts, HedgeShape::Linear, k);
+        self.n[i] += 1;
+        let p = self.band_starts.len() * BASIS;
         for j in 0..self.nq {
             let (mut x, mut y) = (basis[j], truth[j] as f64);
             if !self.uses[j][3] {
@@ -60,38 +77,47 @@ impl HedgeFit {
                 y -= h;
                 x = [x[0] - h, 0.0, x[2] - h, 0.0];
             }
-            let m = &mut self.xtx[b * self.nq + j];
-            for r in 0..BASIS {
-                for c in 0..BASIS {
-                    m[r * BASIS + c] += x[r] * x[c];
+            // the sample's features: (1 − λ)·x at knot i, λ·x at knot i + 1
+            let mut phi = [(0usize, 0.0f64); 2 * BASIS];
+            let mut m = 0;
+            for (knot, w) in [(i, 1.0 - lam), (i + 1, lam)] {
+                if w == 0.0 {
+                    continue;
                 }
-                self.xty[b * self.nq + j][r] += x[r] * y;
+                for (r, xr) in x.iter().enumerate() {
+                    phi[m] = (knot * BASIS + r, w * xr);
+                    m += 1;
+                }
+            }
+            let (a, b) = (&mut self.xtx[j], &mut self.xty[j]);
+            for &(r, fr) in &phi[..m] {
+                for &(c, fc) in &phi[..m] {
+                    a[r * p + c] += fr * fc;
+                }
+                b[r] += fr * y;
             }
         }
     }
 
-    /// Solves every band; a band without samples copies the previous one (the first
-    /// falls back to the model alone).
+    /// Solves for every knot's coefficients; without any sample the hedge is the model
+    /// alone.
     pub fn solve(&self, mean: Vec<f32>) -> Result<Hedge> {
         let (nb, nq) = (self.band_starts.len(), self.nq);
+        let p = nb * BASIS;
         let mut coef = vec![0f32; nb * nq * BASIS];
-        for b in 0..nb {
-            for j in 0..nq {
-                let w = if self.n[b] == 0 {
-                    if b == 0 {
-                        [1.0, 0.0, 0.0, 0.0]
-                    } else {
-                        let p = &coef[((b - 1) * nq + j) * BASIS..((b - 1) * nq + j + 1) * BASIS];
-                        [p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64]
-                    }
-                } else {
-                    let mut w = solve_ridge(&self.xtx[b * nq + j], &self.xty[b * nq + j], &self.uses[j])?;
-                    if !self.uses[j][3] {
-                        w[1] = 1.0 - w[0] - w[2];
-                    }
-                    w
-                };
-                for (r, x) in w.iter().enumerate() {
+        let any = self.n.iter().any(|&n| n > 0);
+        for j in 0..nq {
+            let w = if any {
+                solve_smooth(&self.xtx[j], &self.xty[j], nb, &self.uses[j])?
+            } else {
+                (0..p).map(|r| if r % BASIS == 0 { 1.0 } else { 0.0 }).collect()
+            };
+            for b in 0..nb {
+                let mut c = [w[b * BASIS], w[b * BASIS + 1], w[b * BASIS + 2], w[b * BASIS + 3]];
+                if any && !self.uses[j][3] {
+                    c[1] = 1.0 - c[0] - c[2];
+                }
+                for (r, x) in c.iter().enumerate() {
                     coef[(b * nq + j) * BASIS + r] = *x as f32;
                 }
             }
@@ -101,31 +127,47 @@ impl HedgeFit {
             coef,
             mean,
             samples: self.n.clone(),
+            shape: HedgeShape::Linear,
         };
         h.validate(nq).map_err(CoreError::Invalid)?;
         Ok(h)
     }
 }
 
-/// Solves (XᵀX + λI) w = Xᵀy over the used terms (the others get weight 0) by Gaussian
-/// elimination with partial pivoting.
-fn solve_ridge(xtx: &[f64; BASIS * BASIS], xty: &[f64; BASIS], uses: &[bool; BASIS]) -> Result<[f64; BASIS]> {
-    let idx: Vec<usize> = (0..BASIS).filter(|&r| uses[r]).collect();
+/// Solves (XᵀX + μ DᵀD + λI) w = Xᵀy over the used terms (the others get weight 0), D the
+/// difference of each coefficient from one knot to the next, by Gaussian elimination with
+/// partial pivoting (at most a few hundred unknowns per position).
+fn solve_smooth(xtx: &[f64], xty: &[f64], knots: usize, uses: &[bool; BASIS]) -> Result<Vec<f64>> {
+    let p = knots * BASIS;
+    let idx: Vec<usize> = (0..p).filter(|&r| uses[r % BASIS]).collect();
     let n = idx.len();
-    let scale = idx.iter().map(|&r| xtx[r * BASIS + r]).sum::<f64>() / n as f64;
-    let lambda = RIDGE * scale.max(1e-12);
+    let scale = idx.iter().map(|&r| xtx[r * p + r]).sum::<f64>() / n as f64;
+    let (lambda, mu) = (RIDGE * scale.max(1e-12), SMOOTH * scale.max(1e-12));
     let mut a = vec![vec![0.0; n + 1]; n];
-    for (i, &r) in idx.iter().enumerate() {
-        for (k, &c) in idx.iter().enumerate() {
-            a[i][k] = xtx[r * BASIS + c] + if i == k { lambda } else { 0.0 };
+    for (ii, &r) in idx.iter().enumerate() {
+        for (kk, &c) in idx.iter().enumerate() {
+            a[ii][kk] = xtx[r * p + c];
         }
-        a[i][n] = xty[r];
+        a[ii][ii] += lambda;
+        a[ii][n] = xty[r];
+    }
+    // μ Σ_i (w_{i+1,r} − w_{i,r})²: +μ on both diagonals, −μ between the pair
+    let pos = |r: usize| idx.iter().position(|&x| x == r);
+    for knot in 0..knots.saturating_sub(1) {
+        for t in 0..BASIS {
+            if let (Some(u), Some(v)) = (pos(knot * BASIS + t), pos((knot + 1) * BASIS + t)) {
+                a[u][u] += mu;
+                a[v][v] += mu;
+                a[u][v] -= mu;
+                a[v][u] -= mu;
+            }
+        }
     }
     for col in 0..n {
-        let p = (col..n)
+        let piv = (col..n)
             .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
             .expect("n ≥ 1");
-        a.swap(col, p);
+        a.swap(col, piv);
         let d = a[col][col];
         if d.abs() < 1e-300 || !d.is_finite() {
             return Err(CoreError::Invalid("hedge fit: singular normal equations".into()));
@@ -134,15 +176,17 @@ fn solve_ridge(xtx: &[f64; BASIS * BASIS], xty: &[f64; BASIS], uses: &[bool; BAS
         for (row, r) in a.iter_mut().enumerate() {
             if row != col {
                 let f = r[col] / d;
-                for (x, p) in r.iter_mut().zip(&pivot).skip(col) {
-                    *x -= f * p;
+                if f != 0.0 {
+                    for (x, pv) in r.iter_mut().zip(&pivot).skip(col) {
+                        *x -= f * pv;
+                    }
                 }
             }
         }
     }
-    let mut w = [0.0; BASIS];
-    for (i, &r) in idx.iter().enumerate() {
-        w[r] = a[i][n] / a[i][i];
+    let mut w = vec![0.0; p];
+    for (ii, &r) in idx.iter().enumerate() {
+        w[r] = a[ii][n] / a[ii][ii];
     }
     Ok(w)
 }
@@ -187,6 +231,36 @@ pub fn fit(model: &ForwardModel, episodes: &[Episode], mean: Vec<f32>, max_k: us
     f.solve(mean)
 }
 
+/// The mean of each position over `set` (the hedge's q̄: over the held-out training
+/// episodes the hedge is fitted on).
+pub fn qpos_mean(set: &EpisodeSet, nq: usize) -> Vec<f32> {
+    let mut sum = vec![0f64; nq];
+    let mut n = 0usize;
+    for e in &set.episodes {
+        for t in 0..e.len() {
+            for (j, x) in e.qpos_row(t).iter().enumerate() {
+                sum[j] += *x as f64;
+            }
+            n += 1;
+        }
+    }
+    sum.iter().map(|s| (s / n.max(1) as f64) as f32).collect()
+}
+
+/// The hedge of `model` fitted on the held-out episodes `held`, as every run fits it: the
+/// mean over `held`, rollouts from every [`STRIDE`]-th row for up to the longest episode.
+/// What `rlsysid train` does at the end of a run and `rlsysid hedge` does to a model file.
+pub fn fit_held_out(model: &ForwardModel, held: &EpisodeSet) -> Result<Hedge> {
+    let max_k = held.episodes.iter().map(|e| e.len() - 1).max().unwrap_or(1);
+    fit(
+        model,
+        &held.episodes,
+        qpos_mean(held, model.meta.layout.nq),
+        max_k,
+        STRIDE,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,5 +294,41 @@ mod tests {
         // a·1 + c·(0 + 3·0.1·1) + d·0.7
         assert!((out[0] - (0.5 + 0.2 * 0.3)).abs() < 1e-3);
         assert!((out[1] - (0.1 + 0.3 * 0.3 + 0.4 * 0.7)).abs() < 1e-3);
+    }
+
+    /// The truth is a mix whose weight on the model moves linearly in ln k from knot to
+    /// knot (0.9 at k = 1 down to 0.1 at the last knot, the rest on the mean): the joint
+    /// fit recovers every knot's weights, and the fitted hedge reproduces the truth between
+    /// knots too (the step-wise fit could not: it averages over a band).
+    #[test]
+    fn fit_recovers_a_mix_that_moves_with_k() {
+        let max_k = 40;
+        let starts = band_starts(max_k);
+        let nb = starts.len();
+        let a_at = |knot: usize| 0.9 - 0.8 * knot as f64 / (nb - 1) as f64;
+        let a_of = |k: usize| {
+            let (i, lam) = knot_weight(&starts, HedgeShape::Linear, k);
+            (1.0 - lam) * a_at(i) + if lam > 0.0 { lam * a_at(i + 1) } else { 0.0 }
+        };
+        let mut f = HedgeFit::new(max_k, 1, &[false]);
+        let mut rng = rlsysid_core::Rng::new(9);
+        for _ in 0..4000 {
+            let k = 1 + rng.below(max_k);
+            let x = [[rng.uniform(), rng.uniform(), rng.uniform(), 0.3]];
+            let y = [(a_of(k) * x[0][0] + (1.0 - a_of(k)) * 0.3) as f32];
+            f.add(k, &x, &y);
+        }
+        let h = f.solve(vec![0.3]).unwrap();
+        assert_eq!(h.shape, HedgeShape::Linear);
+        for (b, s) in starts.iter().enumerate() {
+            let c = &h.coef[b * BASIS..(b + 1) * BASIS];
+            assert!((c[0] as f64 - a_at(b)).abs() < 2e-3, "knot {s}: {c:?} vs {}", a_at(b));
+        }
+        for k in [3, 7, 13, 19, 27, 40] {
+            let mut out = [0.0f32];
+            h.apply(k, 0.1, &[1.0], &[0.5], &[0.0], &mut out);
+            let want = a_of(k) + (1.0 - a_of(k)) * 0.3;
+            assert!((out[0] as f64 - want).abs() < 2e-3, "k = {k}: {} vs {want}", out[0]);
+        }
     }
 }

@@ -35,9 +35,6 @@ use super::config::TrainConfig;
 use super::limits::{self, ConfigError, Field, Limits};
 use super::run_dir::{RunDir, BEST_FILE, CHECKPOINT_FILE, CONFIG_FILE, MAX_METRICS_BYTES, METRICS_FILE, MODEL_FILE};
 
-/// Rows between the starts of the hedge's fitting rollouts.
-const HEDGE_STRIDE: usize = 25;
-
 /// The largest checkpoint `--resume` reads: a paper-size SAC run with a full 10⁶-transition
 /// replay buffer is ≈ 1 GB; anything much larger is not a checkpoint of this program.
 const MAX_CHECKPOINT_BYTES: u64 = 16 << 30;
@@ -594,23 +591,6 @@ impl<L: Learner> Run<L> {
             .write(CHECKPOINT_FILE, &t.to_bytes(serde_json::to_string(&meta)?)?)
     }
 
-    /// The mean of each position over `set` (the hedge's q̄; called with the held-out
-    /// training episodes, the data the hedge is fitted on).
-    fn qpos_mean(&self, set: &EpisodeSet) -> Vec<f32> {
-        let nq = self.meta.layout.nq;
-        let mut sum = vec![0f64; nq];
-        let mut n = 0usize;
-        for e in &set.episodes {
-            for t in 0..e.len() {
-                for (j, x) in e.qpos_row(t).iter().enumerate() {
-                    sum[j] += *x as f64;
-                }
-                n += 1;
-            }
-        }
-        sum.iter().map(|s| (s / n.max(1) as f64) as f32).collect()
-    }
-
     /// Writes `model.safetensors` (the best model where episodes were held out, with the
     /// hedge where configured, and a training summary), the learner's files, and
     /// `curves.png`.
@@ -626,12 +606,12 @@ impl<L: Learner> Run<L> {
             if self.cfg.hedge {
                 let (h, sim) = (self.cfg.eval_horizon, &self.cfg.env.similarity);
                 let bare = evaluate(&model, ho, h, usize::MAX, sim)?.rmse;
+                let hedge = super::hedge_fit::fit_held_out(&model, ho)?;
                 let max_k = ho.episodes.iter().map(|e| e.len() - 1).max().unwrap_or(1);
-                let hedge = super::hedge_fit::fit(&model, &ho.episodes, self.qpos_mean(ho), max_k, HEDGE_STRIDE)?;
                 model.meta.hedge = Some(hedge);
                 let hedged = evaluate(&model, ho, h, usize::MAX, sim)?.rmse;
                 hedge_report = json!({"holdout_rmse_unhedged": bare, "holdout_rmse_hedged": hedged, "horizon": h,
-                    "fitted_on_episodes": ho.episodes.len(), "max_k": max_k, "stride": HEDGE_STRIDE});
+                    "fitted_on_episodes": ho.episodes.len(), "max_k": max_k, "stride": super::hedge_fit::STRIDE});
             }
         }
         let algo = self.cfg.algo.name();

@@ -611,3 +611,27 @@ fn open_file_tells_every_kind_apart() {
             .to_string()
     );
 }
+
+#[wasm_bindgen_test(unsupported = test)]
+fn combining_the_members_own_rollouts_is_the_ensemble_rollout() {
+    // what the playground does: each member rolled out on its own (a few passes at a time),
+    // then combined by the core
+    let set = common::set(&[41]);
+    let ens = Ensemble::new(members(&set)).unwrap().with_spread_scale(1.7).unwrap();
+    let ep = &set.episodes[0];
+    for h in [1, 7, 40] {
+        let own: Vec<_> = ens.members.iter().map(|m| rollout(m, ep, h, &sim()).unwrap()).collect();
+        assert_eq!(
+            ens.combine(ep, h, &sim(), own.clone()).unwrap(),
+            ens.rollout(ep, h, &sim()).unwrap(),
+            "h {h}"
+        );
+        // one rollout per member, all of one shape
+        let e = ens.combine(ep, h, &sim(), own[..2].to_vec()).unwrap_err().to_string();
+        assert!(e.contains("one rollout per member"), "{e}");
+        let mut other = own.clone();
+        other[1].qpos.pop();
+        let e = ens.combine(ep, h, &sim(), other).unwrap_err().to_string();
+        assert!(e.contains("member 1"), "{e}");
+    }
+}

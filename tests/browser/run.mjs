@@ -14,7 +14,15 @@
 // that the band is gone (screenshots playground-bands.png, playground-no-bands.png). A
 // bundled ensemble, when there is one, is checked the same way on the first screenshot.
 //
-//   node tests/browser/run.mjs [--no-build] [--no-files] [--no-bands] [--no-bench] [--keep-open]
+// It opens on Hopper's D4RL-like test episodes with the rollout model and the ensemble: the
+// time from navigation to the first frame that drew the rollout model's line and the
+// ensemble's band in the first panel is measured (performance.now() at the animation frame
+// the status first says so) and checked against FIRST_FRAME_LIMIT_MS. After the other
+// checks it clicks the system selector to Walker2d and HalfCheetah and checks that each
+// view draws its plots (the truth's and every model's colour, and the ensemble's band, in
+// both panels; screenshots playground-walker2d.png, playground-halfcheetah.png).
+//
+//   node tests/browser/run.mjs [--no-build] [--no-files] [--no-bands] [--no-systems] [--no-bench] [--keep-open]
 //
 // After the checks it reloads the page with `?bench=7`, which times the core's rollout of
 // each bundled model at h = 50 and 500 in wasm (best and median of 7).
@@ -51,6 +59,8 @@ const MAX_BAND_LEFT = 0.2;
 // How close a pixel must be to a band's computed on-screen colour (the blend is rounded
 // once per channel by the rasteriser).
 const BAND_TOL = 10;
+// From navigation to the first frame with Hopper's rollout model and a band drawn.
+const FIRST_FRAME_LIMIT_MS = 3000;
 
 const failures = [];
 const fail = (m) => {
@@ -156,6 +166,34 @@ try {
   const t0 = Date.now();
   await page.goto(base, { waitUntil: 'load' });
   const loadMs = Date.now() - t0;
+  // The first frame whose status says the first panel drew D4RL-like Hopper with the
+  // rollout model done and an ensemble's band: performance.now() (ms since navigation) at
+  // the animation frame that first sees it (the status is published after the frame drew).
+  const firstBandFrame = { ms: null, both_panels_ms: null, episode: null };
+  try {
+    const seen = (both) => {
+      const raw = window.rlsysidStatus;
+      if (!raw) return false;
+      const s = JSON.parse(raw);
+      const drew = (p) =>
+        p.rect && p.band_areas > 0 && p.runs.some((r) => r.label === 'ROLLOUT' && r.done) && p.runs.some((r) => r.band && r.done);
+      const ok = s.system === 'Hopper' && (s.episode?.name ?? '').startsWith('hopper-mixed-test') && (both ? s.panels.every(drew) : drew(s.panels[0]));
+      return ok ? { ms: performance.now(), episode: s.episode } : false;
+    };
+    const first = await (await page.waitForFunction(seen, false, { timeout: READY_TIMEOUT_MS, polling: 'raf' })).jsonValue();
+    firstBandFrame.ms = Math.round(first.ms);
+    firstBandFrame.episode = first.episode;
+    const both = await (await page.waitForFunction(seen, true, { timeout: READY_TIMEOUT_MS, polling: 'raf' })).jsonValue();
+    firstBandFrame.both_panels_ms = Math.round(both.ms);
+    console.log(
+      `browser test: first Hopper frame with the rollout model and a band ${firstBandFrame.ms} ms after navigation ` +
+        `(both panels ${firstBandFrame.both_panels_ms} ms; episode ${first.episode?.name}, ${first.episode?.len} steps; limit ${FIRST_FRAME_LIMIT_MS} ms)`,
+    );
+    if (firstBandFrame.ms > FIRST_FRAME_LIMIT_MS)
+      fail(`the first Hopper frame with the rollout model and a band came ${firstBandFrame.ms} ms after navigation (limit ${FIRST_FRAME_LIMIT_MS} ms)`);
+  } catch (e) {
+    fail(`no frame showed D4RL-like Hopper with the rollout model and a band (${e.message.split('\n')[0]})`);
+  }
   let status;
   try {
     await page.waitForFunction(() => window.rlsysidStatus && JSON.parse(window.rlsysidStatus).ready, null, {
@@ -393,6 +431,88 @@ try {
     }
   }
 
+  // 7c. The system selector: Walker2d and HalfCheetah, each its own episodes and models,
+  // drawn in both panels (the truth's and each model's colour, the ensemble's band).
+  const systems = [];
+  if (status && !args.has('--no-systems')) {
+    const getStatus = async () => JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+    // hover, click, and retry until `done` holds (egui sees a click on a later frame)
+    const clickUntil = async (rect, done, arg) => {
+      const [x0, y0, x1, y1] = rect;
+      const [cx, cy] = [(x0 + x1) / 2, (y0 + y1) / 2];
+      for (let attempt = 1; attempt <= 3; attempt++) {
+        await page.mouse.move(cx, cy);
+        await page.waitForTimeout(300);
+        await page.mouse.click(cx, cy);
+        const ok = await page
+          .waitForFunction(done, arg, { timeout: 10_000, polling: 100 })
+          .then(() => true)
+          .catch(() => false);
+        if (ok) return true;
+      }
+      return false;
+    };
+    try {
+      let st = await getStatus();
+      if (!st.show_bands) {
+        const [x0, y0, , y1] = st.bands_toggle;
+        if (!(await clickUntil([x0 + 4, y0, x0 + 14, y1], () => JSON.parse(window.rlsysidStatus).show_bands === true)))
+          throw new Error('clicking the bands toggle did not turn the bands back on');
+      }
+      for (const name of ['Walker2d', 'HalfCheetah']) {
+        st = await getStatus();
+        const sys = st.systems.find((x) => x.name === name);
+        if (!sys || !sys.button) {
+          fail(`system ${name}: no selector button (systems: ${st.systems.map((x) => x.name).join(', ')})`);
+          continue;
+        }
+        const t = Date.now();
+        const switched = await clickUntil(sys.button, (n) => JSON.parse(window.rlsysidStatus).system === n, name);
+        if (!switched) {
+          fail(`system ${name}: clicking its button did not switch to it`);
+          continue;
+        }
+        await page.waitForFunction(() => JSON.parse(window.rlsysidStatus).ready, null, { timeout: READY_TIMEOUT_MS, polling: 100 });
+        const readyMs = Date.now() - t;
+        await page.waitForTimeout(800);
+        const sst = await getStatus();
+        const shot = path.join(outDir, `playground-${name.toLowerCase()}.png`);
+        await page.screenshot({ path: shot });
+        const spng = readPng(shot);
+        const row = { system: name, episode: sst.episode, ready_ms_after_click: readyMs, message: sst.message, missing: sys.missing, panels: [] };
+        if (!(sst.episode?.name ?? '').startsWith(`${name.toLowerCase()}-mixed-test`)) fail(`system ${name}: episode ${sst.episode?.name} is not its D4RL-like test episode`);
+        if (sst.message_is_error) fail(`system ${name}: ${sst.message}`);
+        sst.panels.forEach((p, i) => {
+          const where = `system ${name}, panel ${i + 1} (h = ${p.horizon})`;
+          if (!p.rect) return fail(`${where}: no plot area reported`);
+          if (!(p.plots > 0)) fail(`${where}: no plots`);
+          if (p.runs.length === 0) fail(`${where}: no model rollouts`);
+          const series = [{ label: 'true', colour: sst.true_colour.slice(0, 3) }, ...p.runs.map((r) => ({ label: r.label, colour: r.colour.slice(0, 3) }))];
+          const counts = {};
+          for (const r of p.runs) if (!r.done) fail(`${where}: ${r.label} not done`);
+          for (const s of series) {
+            const n = countIn(spng, p.rect, [s.colour], 30);
+            counts[s.label] = n;
+            if (n < MIN_PIXELS) fail(`${where}: only ${n} pixels of the ${s.label} colour ${s.colour} in its plot area`);
+          }
+          const banded = p.runs.filter((r) => r.band);
+          const bandPx = banded.length ? countIn(spng, p.rect, banded.flatMap((r) => r.band.colours_on_screen.map((c) => c.slice(0, 3))), BAND_TOL) : 0;
+          if (banded.length === 0) fail(`${where}: no ensemble band`);
+          else {
+            if (p.band_areas !== 2 * p.plots * banded.length) fail(`${where}: ${p.band_areas} band areas drawn, expected ${2 * p.plots * banded.length}`);
+            if (bandPx < MIN_BAND_PIXELS) fail(`${where}: only ${bandPx} pixels of the band colours`);
+          }
+          row.panels.push({ panel: i + 1, horizon: p.horizon, plots: p.plots, band_areas: p.band_areas, band_pixels: bandPx, pixels: counts, runs: p.runs.map((r) => ({ label: r.label, rmse: r.rmse, skill: r.skill })) });
+        });
+        const colours = sst.panels[0].runs.map((r) => r.colour.slice(0, 3).join(','));
+        if (new Set(colours).size !== colours.length) fail(`system ${name}: two models share a colour (${colours.join(' | ')})`);
+        systems.push(row);
+      }
+    } catch (e) {
+      fail(`system selector: ${e.message.split('\n')[0]}`);
+    }
+  }
+
   // 8. The core's rollout timed in wasm (`?bench=N`, the same call as the native
   // `cargo run --release -p rlsysid-web --no-default-features --example bench_rollout`).
   let wasmBench = null;
@@ -419,12 +539,16 @@ try {
     ready_ms_since_navigation: timing.readyPageMs && Math.round(timing.readyPageMs),
     ready_ms_wall_from_goto: wallReadyMs,
     first_plot_ms_since_app_start: status?.first_plot_ms,
+    first_hopper_band_frame_ms_since_navigation: firstBandFrame.ms,
+    first_hopper_band_frame_both_panels_ms: firstBandFrame.both_panels_ms,
+    first_frame_limit_ms: FIRST_FRAME_LIMIT_MS,
     frames_drawn: status?.frames,
     episode: status?.episode,
     panels: status?.panels.map((p) => ({ horizon: p.horizon, hold_rmse: p.hold_rmse, runs: p.runs.map(({ label, rmse, skill, similarity, work_ms }) => ({ label, rmse, skill, similarity, work_ms })) })),
     pixels,
     interactions,
     bands,
+    systems,
     wasm_bench: wasmBench,
     console: consoleLines,
     failures,
@@ -453,6 +577,19 @@ try {
             `coverage 50 % ${e.coverage?.[0]?.toFixed(2)}, 90 % ${e.coverage?.[1]?.toFixed(2)}; error correlation ${e.error_correlation == null ? 'n/a' : e.error_correlation.toFixed(2)}`,
         );
       }
+    }
+  }
+  console.log(
+    `  first Hopper frame with the rollout model and a band: ${result.first_hopper_band_frame_ms_since_navigation} ms after navigation ` +
+      `(both panels ${result.first_hopper_band_frame_both_panels_ms} ms; limit ${FIRST_FRAME_LIMIT_MS} ms)`,
+  );
+  for (const s of systems) {
+    console.log(`  system ${s.system}: episode ${s.episode?.name} (${s.episode?.len} steps), ready ${s.ready_ms_after_click} ms after the click${s.missing?.length ? `; not bundled: ${s.missing.join(', ')}` : ''}`);
+    for (const p of s.panels) {
+      console.log(
+        `    panel ${p.panel} (h = ${p.horizon}): ${p.plots} plots, ${p.band_areas} band areas, ${p.band_pixels} px of band colours; ` +
+          Object.entries(p.pixels).map(([k, n]) => `${k} ${n} px`).join(', '),
+      );
     }
   }
   for (const b of wasmBench ?? []) {

@@ -4,7 +4,9 @@
 
 use eframe::egui::Color32;
 
-use crate::state::{BandLevel, ModelKind};
+use crate::state::BandLevel;
+#[cfg(doc)]
+use crate::state::ModelKind;
 
 /// The true trajectory's colour (the app uses the dark theme).
 pub const TRUE_COLOUR: Color32 = Color32::WHITE;
@@ -12,11 +14,31 @@ pub const TRUE_COLOUR: Color32 = Color32::WHITE;
 pub const SAC_COLOUR: Color32 = Color32::from_rgb(255, 140, 0);
 /// The SL model's colour.
 pub const SL_COLOUR: Color32 = Color32::from_rgb(40, 120, 255);
-/// Any other model's colour.
+/// Any other model's colour (the `rollout` model's).
 pub const OTHER_COLOUR: Color32 = Color32::from_rgb(60, 200, 90);
 /// An ensemble's mean prediction, and its band (translucent, [`band_fill`]): magenta, a
-/// hue no single model's line uses, so that a band is never mistaken for a line.
+/// hue no single model's line uses while its slot is free, so that a band is not mistaken
+/// for a line.
 pub const ENSEMBLE_COLOUR: Color32 = Color32::from_rgb(230, 70, 230);
+/// The models' colours, by colour slot ([`crate::state::LoadedModel::colour`]): the first
+/// four are the kinds' own ([`ModelKind::preferred_colour`]: SAC, SL, other, ensemble), the
+/// rest go to models whose kind's colour is taken (a second ensemble, a third single
+/// model). Each differs from every other, and from the truth, hold and the reset lines, by
+/// at least 60 in some channel (the browser test tells them apart within 30).
+pub const MODEL_COLOURS: [Color32; 12] = [
+    SAC_COLOUR,
+    SL_COLOUR,
+    OTHER_COLOUR,
+    ENSEMBLE_COLOUR,
+    Color32::from_rgb(0, 215, 225),
+    Color32::from_rgb(150, 100, 255),
+    Color32::from_rgb(250, 120, 130),
+    Color32::from_rgb(160, 240, 40),
+    Color32::from_rgb(190, 130, 70),
+    Color32::from_rgb(30, 150, 150),
+    Color32::from_rgb(255, 190, 140),
+    Color32::from_rgb(120, 60, 190),
+];
 /// Reset markers.
 pub const RESET_COLOUR: Color32 = Color32::from_rgb(150, 150, 150);
 /// The trivial predictor hold, drawn dashed (a reference, not a model: a colour no model
@@ -27,21 +49,27 @@ pub const ERROR_COLOUR: Color32 = Color32::from_rgb(255, 90, 90);
 /// The message after a successful load.
 pub const OK_COLOUR: Color32 = Color32::from_rgb(150, 200, 150);
 
-/// A model's colour, by the learner that made it.
-pub fn colour(kind: ModelKind) -> Color32 {
-    match kind {
-        ModelKind::Sac => SAC_COLOUR,
-        ModelKind::Sl => SL_COLOUR,
-        ModelKind::Other => OTHER_COLOUR,
-        ModelKind::Ensemble => ENSEMBLE_COLOUR,
+/// The colour of colour slot `slot` ([`crate::state::LoadedModel::colour`]): one of
+/// [`MODEL_COLOURS`], and past them a hue of its own (golden-angle steps round the colour
+/// wheel, so that no two slots share a colour however many models are loaded).
+pub fn model_colour(slot: usize) -> Color32 {
+    if let Some(&c) = MODEL_COLOURS.get(slot) {
+        return c;
     }
+    let k = slot - MODEL_COLOURS.len();
+    let hue = (k as f32 * 0.381_966).fract();
+    // the value steps through three levels too, so hues that come close differ in it
+    let value = [0.95, 0.75, 0.6][k % 3];
+    let c = eframe::egui::ecolor::Hsva::new(hue, 0.65, value, 1.0);
+    let [r, g, b, _] = c.to_srgba_unmultiplied();
+    Color32::from_rgb(r, g, b)
 }
 
 /// A band's fill: the model's colour, translucent (the 50 % band, drawn over the 90 % one
 /// and more opaque, reads stronger, so the two levels are told apart; the lines are drawn
 /// over both).
-pub fn band_fill(kind: ModelKind, level: BandLevel) -> Color32 {
-    let [r, g, b, _] = colour(kind).to_array();
+pub fn band_fill(colour: Color32, level: BandLevel) -> Color32 {
+    let [r, g, b, _] = colour.to_array();
     let alpha = match level {
         BandLevel::Ninety => 48,
         BandLevel::Fifty => 80,

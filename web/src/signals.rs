@@ -11,13 +11,13 @@ use eframe::egui;
 use web_time::Duration;
 
 use crate::host::Host;
-use crate::palette::{band_fill, colour, over, HOLD_COLOUR, TRUE_COLOUR};
+use crate::palette::{band_fill, model_colour, over, HOLD_COLOUR, TRUE_COLOUR};
 use crate::state::{BandLevel, Playground};
 
 /// Where a frame drew what the browser test looks for: the views return these (they never
 /// see the signals), the app gathers them after drawing and hands them over once per frame
 /// ([`TestSignals::after_frame`]).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct Drawn {
     /// The panels' plot areas (union of their plots), in points; None: no plots drawn.
     pub plot_areas: [Option<egui::Rect>; 2],
@@ -29,6 +29,8 @@ pub struct Drawn {
     pub open_button: Option<egui::Rect>,
     /// Where the bands toggle is.
     pub bands_toggle: Option<egui::Rect>,
+    /// Where each system's button is (in the order of [`crate::bundled::SYSTEMS`]).
+    pub system_buttons: Vec<egui::Rect>,
 }
 
 /// The state behind the signals (none of it changes what the user sees).
@@ -50,10 +52,16 @@ impl TestSignals {
     pub fn after_frame(&mut self, drawn: &Drawn, state: &mut Playground, host: &dyn Host) {
         self.frames += 1;
         let (open_button, bands_toggle) = (self.drawn.open_button, self.drawn.bands_toggle);
+        let system_buttons = if drawn.system_buttons.is_empty() {
+            std::mem::take(&mut self.drawn.system_buttons)
+        } else {
+            drawn.system_buttons.clone()
+        };
         self.drawn = Drawn {
             open_button: drawn.open_button.or(open_button),
             bands_toggle: drawn.bands_toggle.or(bands_toggle),
-            ..*drawn
+            system_buttons,
+            ..drawn.clone()
         };
         self.publish(state, host);
     }
@@ -100,7 +108,7 @@ impl TestSignals {
                     "plots": if s.episode().is_some() { s.shown_variables().len() } else { 0 },
                     "runs": p.runs.iter().map(|r| serde_json::json!({
                         "label": r.label,
-                        "colour": colour(r.kind).to_array(),
+                        "colour": model_colour(r.colour).to_array(),
                         "done": r.rollout().is_some(),
                         "rmse": r.rollout().map(|x| x.rmse),
                         "hold_rmse": r.hold.as_ref().map(|x| x.rmse),
@@ -108,8 +116,8 @@ impl TestSignals {
                         "similarity": r.similarity(),
                         "work_ms": ms(r.work),
                         "band": r.band.as_ref().map(|b| {
-                            let ninety = over(band_fill(r.kind, BandLevel::Ninety), bg);
-                            let fifty = over(band_fill(r.kind, BandLevel::Fifty), ninety);
+                            let ninety = over(band_fill(model_colour(r.colour), BandLevel::Ninety), bg);
+                            let fifty = over(band_fill(model_colour(r.colour), BandLevel::Fifty), ninety);
                             serde_json::json!({
                                 "members": b.members,
                                 "spread_scale": b.spread_scale,
@@ -142,6 +150,14 @@ impl TestSignals {
             "message_is_error": s.message.as_ref().map(|m| m.error),
             "open_button": self.drawn.open_button.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
             "generation": s.generation,
+            "system": s.system,
+            "systems": crate::bundled::SYSTEMS.iter().enumerate().map(|(i, sys)| serde_json::json!({
+                "name": sys.name,
+                "real": sys.episodes.real,
+                "models": sys.models.iter().map(|m| m.file).collect::<Vec<_>>(),
+                "missing": sys.missing,
+                "button": self.drawn.system_buttons.get(i).map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+            })).collect::<Vec<_>>(),
         })
         .to_string()
     }

@@ -120,6 +120,7 @@ impl eframe::App for PlaygroundApp {
             let c = views::controls::show(ui, &mut self.state, &mut self.files, self.host.as_ref(), &self.inbox);
             drawn.open_button = c.open_button;
             drawn.bands_toggle = Some(c.bands_toggle);
+            drawn.system_buttons = c.system_buttons;
             ui.add_space(4.0);
         });
         egui::CentralPanel::default().show(ui, |ui| {

@@ -268,8 +268,9 @@ fn a_mismatched_or_broken_ensemble_changes_nothing() {
 
 #[test]
 fn the_bundled_ensemble_when_there_is_one_has_bands_in_both_panels() {
-    let Some(f) = rlsysid_web::bundled::ENSEMBLE else {
-        return; // data/models/hopper-mixed-ensemble.safetensors is not there yet
+    let sys = rlsysid_web::bundled::default_system();
+    let Some(f) = sys.models.iter().find(|m| m.label == "ensemble") else {
+        return; // data/models/hopper-mixed-ensemble.safetensors is not there
     };
     let mut p = Playground::with_bundled(Settings::default());
     assert!(!p.message.as_ref().unwrap().error, "{:?}", p.message);

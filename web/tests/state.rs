@@ -2,7 +2,7 @@
 //! recomputing on change, refusing bad files, hold and skill beside every model.
 
 use rlsysid_core::{trivial_rollout, EnvKind, EpisodeSet, ForwardModel, TrivialPredictor};
-use rlsysid_web::state::{Loaded, ModelKind, Playground, RunState, Settings};
+use rlsysid_web::state::{Loaded, Playground, RunState, Settings};
 
 const MODEL: &[u8] = include_bytes!("../../tests/fixtures/fixture-model.safetensors");
 const EPISODES: &[u8] = include_bytes!("../../tests/fixtures/fixture-episodes.safetensors");
@@ -56,13 +56,18 @@ fn opens_on_bundled_content_with_both_panels_computed() {
     assert!(!msg.error, "{}", msg.text);
     assert!(p.episodes.is_some());
     assert!(!p.models.is_empty());
-    if rlsysid_web::bundled::SAC.unwrap().real {
-        assert_eq!(p.models[0].kind, ModelKind::Sac, "SAC comes first");
-        let ensemble = usize::from(rlsysid_web::bundled::ENSEMBLE.is_some());
-        assert_eq!(
-            p.models.len(),
-            2 + ensemble,
-            "SAC and SL (and the ensemble when bundled)"
+    let sys = rlsysid_web::bundled::default_system();
+    assert_eq!(p.system.as_deref(), Some(sys.name));
+    assert_eq!(p.models.len(), sys.models.len(), "every bundled model of the system");
+    if sys.episodes.real {
+        assert_eq!(sys.name, "Hopper");
+        assert!(p.models.iter().any(|m| m.label == "ROLLOUT"), "the rollout model");
+        let eps = &p.episodes.as_ref().unwrap().set;
+        assert!(
+            eps.episodes
+                .iter()
+                .all(|e| e.name.starts_with("hopper-mixed-test-v2.hdf5#")),
+            "the D4RL-like Hopper test episodes"
         );
     }
     assert_eq!([p.panels[0].horizon, p.panels[1].horizon], [50, 500]);

@@ -301,6 +301,42 @@ impl Ensemble {
             .iter()
             .map(|m| rollout(m, ep, horizon, sim))
             .collect::<Result<Vec<Rollout>>>()?;
+        self.combine(ep, horizon, sim, members)
+    }
+
+    /// The ensemble's rollout from its members' own rollouts of `ep` at `horizon`
+    /// (`members[m]` rolled out by member m, in order): the mean and the spread exactly as
+    /// [`rollout`](Self::rollout) takes them, which is this after rolling every member out
+    /// itself. For a caller that rolls the members out a few forward passes at a time (the
+    /// playground, so that no frame waits for a whole ensemble), the combination stays the
+    /// core's. Refuses rollouts that are not one per member or not all of one shape.
+    pub fn combine(
+        &self,
+        ep: &Episode,
+        horizon: usize,
+        sim: &SimilarityConfig,
+        members: Vec<Rollout>,
+    ) -> Result<EnsembleRollout> {
+        check_scale(self.spread_scale)?;
+        if members.len() != self.members.len() || members.is_empty() {
+            return Err(CoreError::Invalid(format!(
+                "an ensemble of {} members combines one rollout per member, got {}",
+                self.members.len(),
+                members.len()
+            )));
+        }
+        let first = &members[0];
+        if let Some(m) = members.iter().position(|r| {
+            r.len != first.len
+                || r.nq != first.nq
+                || r.qpos.len() != first.qpos.len()
+                || r.qvel.len() != first.qvel.len()
+                || r.resets != first.resets
+        }) {
+            return Err(CoreError::Invalid(format!(
+                "member {m}'s rollout does not have member 0's rows, variables and resets"
+            )));
+        }
         let n = members.len() as f64;
         let mean_of = |get: fn(&Rollout) -> &Vec<f32>| -> Vec<f64> {
             let mut acc = vec![0.0f64; get(&members[0]).len()];

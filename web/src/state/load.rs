@@ -5,26 +5,55 @@ use std::sync::Arc;
 
 use rlsysid_core::{CoreError, Ensemble, EpisodeSet, ForwardModel};
 
-use super::loaded::{Loaded, LoadedEpisodes, LoadedModel, Message, ModelKind};
+use super::loaded::{colour_slot, Loaded, LoadedEpisodes, LoadedModel, Message, ModelKind};
 use super::playground::Playground;
 use super::settings::Settings;
-use crate::bundled;
+use crate::bundled::{self, BundledSystem};
 
 impl Playground {
-    /// A playground opened on the bundled models and episodes.
+    /// A playground opened on the default bundled system (Hopper's D4RL-like episodes and
+    /// its models).
     pub fn with_bundled(settings: Settings) -> Self {
         let mut p = Playground::new(settings);
         p.load_bundled();
         p
     }
 
-    /// Replaces what is loaded by the bundled content.
+    /// Replaces what is loaded by the bundled content of the system shown (the default
+    /// system when none is).
     pub fn load_bundled(&mut self) {
+        let sys = self
+            .system
+            .as_deref()
+            .and_then(bundled::system)
+            .unwrap_or_else(bundled::default_system);
+        self.open_system(sys);
+    }
+
+    /// Shows the bundled system `name` (its episodes and models, replacing what is
+    /// loaded); false when no such system is bundled (nothing changes then).
+    pub fn select_system(&mut self, name: &str) -> bool {
+        match bundled::system(name) {
+            Some(sys) => {
+                if self.system.as_deref() != Some(name) {
+                    // another system's episodes: its own default episode, not an index
+                    // into the last one's
+                    self.settings.episode = None;
+                }
+                self.open_system(sys);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Replaces what is loaded by `sys`'s bundled episodes and models.
+    fn open_system(&mut self, sys: &BundledSystem) {
         self.models.clear();
         self.episodes = None;
         let mut errors = Vec::new();
         let mut names = Vec::new();
-        for f in bundled::EPISODES.into_iter().chain(bundled::models()) {
+        for f in std::iter::once(&sys.episodes).chain(sys.models) {
             match self.load_file(&format!("bundled {}", f.file), f.bytes) {
                 Ok(_) => names.push(if f.real {
                     f.file.to_string()
@@ -34,11 +63,13 @@ impl Playground {
                 Err(e) => errors.push(e),
             }
         }
+        self.system = Some(sys.name.to_string());
         self.message = Some(if errors.is_empty() {
-            Message {
-                error: false,
-                text: format!("opened the bundled {}", names.join(", ")),
+            let mut text = format!("opened the bundled {}: {}", sys.name, names.join(", "));
+            if !sys.missing.is_empty() {
+                text.push_str(&format!("; no {}", sys.missing.join(", no ")));
             }
+            Message { error: false, text }
         } else {
             Message {
                 error: true,
@@ -70,6 +101,10 @@ impl Playground {
                 text: e.clone(),
             },
         });
+        if let Ok(Loaded::Episodes(_)) = &r {
+            // the user's episodes: no longer a bundled system's
+            self.system = None;
+        }
         if r.is_ok() {
             self.recompute();
         }
@@ -162,14 +197,25 @@ impl Playground {
         } else {
             (algo, learner)
         };
+        // the model it replaces (same label) gives up its colour to it
+        let replaced = self.models.iter().position(|m| m.label == label);
+        let used: Vec<usize> = (0..self.models.len())
+            .filter(|&i| Some(i) != replaced)
+            .map(|i| self.models[i].colour)
+            .collect();
+        let colour = match replaced {
+            Some(i) => self.models[i].colour,
+            None => colour_slot(kind, &used),
+        };
         let loaded = LoadedModel {
             label: label.clone(),
             source: name.to_string(),
             kind,
+            colour,
             model: Arc::new(model),
         };
-        match self.models.iter_mut().find(|m| m.label == label) {
-            Some(slot) => *slot = loaded,
+        match replaced {
+            Some(i) => self.models[i] = loaded,
             None => {
                 self.models.push(loaded);
                 self.models

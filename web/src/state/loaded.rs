@@ -17,6 +17,18 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
+    /// The colour slot this kind takes when it is free: SAC 0, SL 1, any other single
+    /// model 2, an ensemble 3 (the palette's orange, blue, green and magenta); the slots
+    /// from [`FIRST_SPARE_COLOUR`] on go to the models whose own slot is taken.
+    pub fn preferred_colour(self) -> usize {
+        match self {
+            ModelKind::Sac => 0,
+            ModelKind::Sl => 1,
+            ModelKind::Other => 2,
+            ModelKind::Ensemble => 3,
+        }
+    }
+
     pub(super) fn of(algorithm: &str) -> Self {
         match algorithm.to_ascii_lowercase().as_str() {
             "sac" => ModelKind::Sac,
@@ -24,6 +36,22 @@ impl ModelKind {
             _ => ModelKind::Other,
         }
     }
+}
+
+/// The first colour slot no kind prefers ([`ModelKind::preferred_colour`]).
+pub const FIRST_SPARE_COLOUR: usize = 4;
+
+/// The colour slot of a model of `kind` loaded beside models with the slots `used`: its
+/// kind's own slot when free, else the first spare slot not used, so that every loaded
+/// model has a colour of its own.
+pub fn colour_slot(kind: ModelKind, used: &[usize]) -> usize {
+    let own = kind.preferred_colour();
+    if !used.contains(&own) {
+        return own;
+    }
+    (FIRST_SPARE_COLOUR..)
+        .find(|c| !used.contains(c))
+        .expect("fewer models than slots")
 }
 
 /// A loaded model.
@@ -35,6 +63,10 @@ pub struct LoadedModel {
     /// Where it came from (file name, "bundled: …").
     pub source: String,
     pub kind: ModelKind,
+    /// Its colour, as an index into the palette's model colours
+    /// (`palette::model_colour`): no two loaded models share one ([`colour_slot`] picks
+    /// it when the model is loaded; a model that replaces another keeps that one's).
+    pub colour: usize,
     /// One member for a model file, several for an ensemble file.
     pub model: Arc<Ensemble>,
 }

@@ -41,7 +41,7 @@ pub mod settings;
 
 pub use band::{Band, BandCurves, BandLevel};
 pub use bench::BenchRow;
-pub use loaded::{Loaded, LoadedEpisodes, LoadedModel, Message, ModelKind};
+pub use loaded::{colour_slot, Loaded, LoadedEpisodes, LoadedModel, Message, ModelKind, FIRST_SPARE_COLOUR};
 pub use panel::Panel;
 pub use playground::{DoneEvent, Playground};
 pub use run::{ModelRun, PendingRun, RunCell, RunOwner, RunState};

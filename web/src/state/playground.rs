@@ -24,6 +24,9 @@ pub struct Playground {
     pub settings: Settings,
     pub models: Vec<LoadedModel>,
     pub episodes: Option<LoadedEpisodes>,
+    /// The bundled system whose episodes are shown (its name, [`crate::bundled::SYSTEMS`]);
+    /// None before any is opened and once the user loaded episodes of their own.
+    pub system: Option<String>,
     pub panels: [Panel; 2],
     pub message: Option<Message>,
     /// Increases with every recomputation of a panel.
@@ -49,6 +52,7 @@ impl Playground {
             settings,
             models: Vec::new(),
             episodes: None,
+            system: None,
             message: None,
             generation: 0,
             first_plot: None,
@@ -138,6 +142,7 @@ impl Playground {
                 runs.push(ModelRun {
                     label: m.label.clone(),
                     kind: m.kind,
+                    colour: m.colour,
                     state,
                     hold: None,
                     band: None,

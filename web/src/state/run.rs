@@ -1,5 +1,6 @@
 //! One model's rollout in a panel: started by `start_run`, advanced a chunk of forward
-//! passes at a time by `advance` (so a frame never waits for a whole rollout), and when
+//! passes at a time by `advance` (so a frame never waits for a whole rollout, an
+//! ensemble's included: its members one after the other, each a chunk at a time), and when
 //! finished scored beside hold and, for an ensemble, given its [`Band`].
 
 use std::sync::Arc;
@@ -15,9 +16,11 @@ use super::loaded::ModelKind;
 /// frame is kept to within a forward pass or two.
 const CHUNK: usize = 2;
 
-/// What owns the data a [`RolloutRun`] borrows: a single model (a one-member ensemble).
+/// What owns the data a [`RolloutRun`] borrows: one member of a model (a plain model is a
+/// one-member ensemble).
 pub struct RunOwner {
     model: Arc<Ensemble>,
+    member: usize,
     set: Arc<EpisodeSet>,
     episode: usize,
 }
@@ -25,7 +28,7 @@ pub struct RunOwner {
 type MaybeRun<'a> = Option<RolloutRun<'a>>;
 
 self_cell::self_cell!(
-    /// A rollout in progress together with the model and episodes it borrows.
+    /// A member's rollout in progress together with the model and episodes it borrows.
     pub struct RunCell {
         owner: RunOwner,
         #[covariant]
@@ -33,20 +36,51 @@ self_cell::self_cell!(
     }
 );
 
-/// A model's rollout still to do.
+/// A model's rollout still to do: its members one after the other, each a few forward
+/// passes per call, then (for an ensemble) their mean and spread, combined by the core
+/// ([`Ensemble::combine`]: the same numbers as the one-call
+/// [`Ensemble::rollout`](rlsysid_core::Ensemble::rollout), whose mean and spread are the
+/// core's to define). Why member by member: a 5-member Hopper ensemble at h = 500 costs
+/// 40–110 ms in wasm in one call, longer than a frame; in chunks, no frame waits for it.
 pub struct PendingRun {
     model: Arc<Ensemble>,
     set: Arc<EpisodeSet>,
     episode: usize,
     horizon: usize,
     similarity: SimilarityConfig,
-    /// A single model's rollout in progress, a few forward passes per call; None for an
-    /// ensemble, which the core's [`Ensemble::rollout`](rlsysid_core::Ensemble::rollout) does in one call when its turn
-    /// comes. Why not member by member here: the mean and the spread (and any scaling of
-    /// it) are the core's to define, and the core combines only members it rolled out
-    /// itself; one ensemble of Hopper costs about as much as a software-rendered frame (5
-    /// members: 40–110 ms in wasm at h = 50 and 500).
-    single: Option<RunCell>,
+    /// The member in progress (member `finished.len()`), a few forward passes per call.
+    current: RunCell,
+    /// The members' finished rollouts, in order.
+    finished: Vec<Rollout>,
+}
+
+impl PendingRun {
+    /// Member `member`'s rollout, not yet advanced.
+    fn member_run(
+        model: &Arc<Ensemble>,
+        member: usize,
+        set: &Arc<EpisodeSet>,
+        episode: usize,
+        h: usize,
+        sim: SimilarityConfig,
+    ) -> Result<RunCell, String> {
+        let owner = RunOwner {
+            model: model.clone(),
+            member,
+            set: set.clone(),
+            episode,
+        };
+        RunCell::try_new(owner, |o| {
+            RolloutRun::new(&o.model.members[o.member], &o.set.episodes[o.episode], h, sim).map(Some)
+        })
+        .map_err(|e| e.to_string())
+    }
+
+    /// Fraction done over all members, in [0, 1].
+    fn progress(&self) -> f64 {
+        let current = self.current.borrow_dependent().as_ref().map_or(1.0, |r| r.progress());
+        (self.finished.len() as f64 + current) / self.model.len().max(1) as f64
+    }
 }
 
 /// Where one model's rollout in a panel stands.
@@ -73,6 +107,8 @@ impl std::fmt::Debug for RunState {
 pub struct ModelRun {
     pub label: String,
     pub kind: ModelKind,
+    /// The model's colour slot ([`LoadedModel::colour`](super::LoadedModel::colour)).
+    pub colour: usize,
     pub state: RunState,
     /// Hold on the same episode and horizon, measured in this model's scaling; computed
     /// when the model's rollout finishes (a model's RMSE is over its own min–max-scaled
@@ -143,69 +179,94 @@ pub(super) fn start_run(
             ep.len()
         ));
     }
-    let single = if model.len() == 1 {
-        let owner = RunOwner {
-            model: model.clone(),
-            set: set.clone(),
-            episode,
-        };
-        match RunCell::try_new(owner, |o| {
-            RolloutRun::new(&o.model.members[0], &o.set.episodes[o.episode], h, sim).map(Some)
-        }) {
-            Ok(cell) => Some(cell),
-            Err(e) => return RunState::Failed(e.to_string()),
-        }
-    } else {
-        None
-    };
-    RunState::Running(
-        Box::new(PendingRun {
-            model: model.clone(),
-            set: set.clone(),
-            episode,
-            horizon: h,
-            similarity: sim,
-            single,
-        }),
-        0.0,
-    )
+    if model.is_empty() {
+        return RunState::Failed("the model has no members".into());
+    }
+    match PendingRun::member_run(model, 0, set, episode, h, sim) {
+        Ok(current) => RunState::Running(
+            Box::new(PendingRun {
+                model: model.clone(),
+                set: set.clone(),
+                episode,
+                horizon: h,
+                similarity: sim,
+                current,
+                finished: Vec::with_capacity(model.len()),
+            }),
+            0.0,
+        ),
+        Err(e) => RunState::Failed(e),
+    }
 }
 
-/// One step of `run`: a chunk of a single model's forward passes, or an ensemble's whole
-/// rollout (the core's call); on the last, hold and the band are measured, once, beside
+/// One step of `run`: a chunk of the current member's forward passes; when a member is
+/// done, the next one starts (at the next step); when the last is done, the model's
+/// rollout (an ensemble's mean, combined by the core) and, once, hold and the band beside
 /// it. The time spent is added to [`ModelRun::work`], the rollout's own cost.
 pub(super) fn advance(run: &mut ModelRun) {
     let t0 = Instant::now();
     let RunState::Running(pending, progress) = &mut run.state else {
         return;
     };
+    let step = pending.current.with_dependent_mut(|_, r| {
+        let r = r.as_mut().expect("a running cell holds its run");
+        r.advance(CHUNK)
+    });
+    let member_done = match step {
+        Ok(done) => done,
+        Err(e) => {
+            run.state = RunState::Failed(e.to_string());
+            run.work += t0.elapsed();
+            return;
+        }
+    };
+    if !member_done {
+        *progress = pending.progress();
+        run.work += t0.elapsed();
+        return;
+    }
+    let member = pending
+        .current
+        .with_dependent_mut(|_, r| r.take().expect("a running cell holds its run").finish());
+    match member {
+        Ok(r) => pending.finished.push(r),
+        Err(e) => {
+            run.state = RunState::Failed(e.to_string());
+            run.work += t0.elapsed();
+            return;
+        }
+    }
+    let next = pending.finished.len();
+    if next < pending.model.len() {
+        match PendingRun::member_run(
+            &pending.model,
+            next,
+            &pending.set,
+            pending.episode,
+            pending.horizon,
+            pending.similarity,
+        ) {
+            Ok(cell) => {
+                pending.current = cell;
+                *progress = pending.progress();
+            }
+            Err(e) => run.state = RunState::Failed(e),
+        }
+        run.work += t0.elapsed();
+        return;
+    }
     let ep = &pending.set.episodes[pending.episode];
     let meta = pending.model.meta();
     let (h, sim) = (pending.horizon, pending.similarity);
-    let finished: Result<(Rollout, Option<Band>), String> = match &mut pending.single {
-        Some(cell) => {
-            let step = cell.with_dependent_mut(|_, r| {
-                let r = r.as_mut().expect("a running cell holds its run");
-                r.advance(CHUNK).map(|done| (done, r.progress()))
-            });
-            match step {
-                Ok((false, p)) => {
-                    *progress = p;
-                    run.work += t0.elapsed();
-                    return;
-                }
-                Ok((true, _)) => cell
-                    .with_dependent_mut(|_, r| r.take().expect("a running cell holds its run").finish())
-                    .map(|r| (r, None))
-                    .map_err(|e| e.to_string()),
-                Err(e) => Err(e.to_string()),
-            }
-        }
-        None => pending
+    let members = std::mem::take(&mut pending.finished);
+    let finished: Result<(Rollout, Option<Band>), String> = if pending.model.len() == 1 {
+        Ok((members.into_iter().next().expect("one member"), None))
+    } else {
+        pending
             .model
-            .rollout(ep, h, &sim)
+            .combine(ep, h, &sim, members)
             .map_err(|e| e.to_string())
-            .and_then(|r| Band::of(meta, ep, &r, pending.model.len()).map(|b| (r.mean, Some(b)))),
+            .and_then(|r| Band::of(meta, ep, &r, pending.model.len()).map(|b| (r.mean, Some(b))))
     };
     match finished {
         Ok((rollout, band)) => {

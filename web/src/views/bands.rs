@@ -4,7 +4,7 @@
 
 use eframe::egui::{self, RichText};
 
-use crate::palette::{colour, ENSEMBLE_COLOUR};
+use crate::palette::{model_colour, ENSEMBLE_COLOUR};
 use crate::state::{Band, BandLevel, ModelRun, Playground};
 
 /// The bands toggle; returns where it is (the browser test clicks it).
@@ -29,7 +29,7 @@ pub fn toggle(ui: &mut egui::Ui, state: &mut Playground) -> egui::Rect {
 /// the bands are drawn, since they say whether the band is worth drawing.
 pub fn stats(ui: &mut egui::Ui, run: &ModelRun, b: &Band) {
     ui.horizontal(|ui| {
-        ui.label(RichText::new(format!("  {} band", run.label)).color(colour(run.kind)));
+        ui.label(RichText::new(format!("  {} band", run.label)).color(model_colour(run.colour)));
         let cov = |l: BandLevel| b.coverage(l).map_or("–".into(), |c| format!("{:.0} %", 100.0 * c));
         let corr = b
             .calibration

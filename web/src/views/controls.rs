@@ -1,23 +1,25 @@
-//! The controls at the top: the heading, [`super::episode`] and [`super::files`] on the
-//! first row; [`super::variables`] and the [`super::legend`] on the second; the outcome of
+//! The controls at the top: the heading, the [`super::system`] selector on the first row;
+//! [`super::episode`] and [`super::files`] on the second; [`super::variables`] and the [`super::legend`] on the second; the outcome of
 //! the last load under them.
 
 use eframe::egui::{self, RichText};
 
 use super::files::FilesView;
-use super::{episode, legend, variables};
+use super::{episode, legend, system, variables};
 use crate::host::Host;
 use crate::inbox::Inbox;
 use crate::palette::{ERROR_COLOUR, OK_COLOUR};
 use crate::state::Playground;
 
 /// Where the controls drew what the browser test clicks.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct ControlsDrawn {
     /// The file-dialog button (the browser's; None natively).
     pub open_button: Option<egui::Rect>,
     /// The bands toggle.
     pub bands_toggle: egui::Rect,
+    /// The system buttons, in the order of [`crate::bundled::SYSTEMS`].
+    pub system_buttons: Vec<egui::Rect>,
 }
 
 /// Draws the controls.
@@ -28,10 +30,15 @@ pub fn show(
     host: &dyn Host,
     inbox: &Inbox,
 ) -> ControlsDrawn {
-    let open_button = ui
+    let system_buttons = ui
         .horizontal_wrapped(|ui| {
             ui.heading("rlsysid playground");
             ui.separator();
+            system::picker(ui, state)
+        })
+        .inner;
+    let open_button = ui
+        .horizontal_wrapped(|ui| {
             episode::picker(ui, state);
             ui.separator();
             files.show(ui, state, host, inbox)
@@ -51,5 +58,6 @@ pub fn show(
     ControlsDrawn {
         open_button,
         bands_toggle,
+        system_buttons,
     }
 }

@@ -5,7 +5,7 @@
 use eframe::egui::{self, RichText};
 
 use super::bands;
-use crate::palette::{colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
+use crate::palette::{model_colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
 use crate::state::Playground;
 
 /// Draws the legend; returns where the bands toggle is (the browser test clicks it).
@@ -14,7 +14,7 @@ pub fn show(ui: &mut egui::Ui, state: &mut Playground) -> egui::Rect {
     for m in &state.models {
         ui.label(
             RichText::new(format!("{} ({})", m.label, m.source))
-                .color(colour(m.kind))
+                .color(model_colour(m.colour))
                 .strong(),
         );
     }

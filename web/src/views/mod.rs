@@ -6,7 +6,7 @@
 //! plots' area) instead of recording it: the app gathers those into the test signals once,
 //! after the frame ([`crate::signals::Drawn`]), so no view knows the test exists.
 //!
-//! The window: [`controls`] at the top ([`episode`], [`files`], [`variables`], [`legend`]
+//! The window: [`controls`] at the top ([`system`], [`episode`], [`files`], [`variables`], [`legend`]
 //! with the [`bands`] toggle, and the last load's message), then two [`panel`]s side by side
 //! (the horizon, the [`scores`] with each ensemble's band numbers from [`bands`], and the
 //! [`plots`]), and the [`drop_overlay`] while files hover over the window.
@@ -22,4 +22,5 @@ pub mod legend;
 pub mod panel;
 pub mod plots;
 pub mod scores;
+pub mod system;
 pub mod variables;

@@ -6,7 +6,7 @@ use eframe::egui::{self, RichText};
 use egui_plot::{FilledArea, Line, LineStyle, Plot, PlotPoints, PlotUi, VLine};
 use rlsysid_core::Episode;
 
-use crate::palette::{band_fill, colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
+use crate::palette::{band_fill, model_colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
 use crate::state::{Panel, Playground};
 
 /// What the plot view drew, for the test signals: the browser test counts the curves' and
@@ -139,7 +139,7 @@ impl PanelPlots<'_> {
                 let xs: Vec<f64> = (0..b.lower.len()).map(|t| t as f64).collect();
                 p.add(
                     FilledArea::new(format!("{} {}", run.label, b.level.name()), &xs, &b.lower, &b.upper)
-                        .fill_color(band_fill(run.kind, b.level))
+                        .fill_color(band_fill(model_colour(run.colour), b.level))
                         .allow_hover(false),
                 );
                 band_areas += 1;
@@ -161,7 +161,11 @@ impl PanelPlots<'_> {
         for run in &panel.runs {
             if let Some(r) = run.rollout() {
                 let pred: PlotPoints = (0..r.len).map(|t| [t as f64, r.qpos[t * r.nq + j] as f64]).collect();
-                p.line(Line::new(run.label.clone(), pred).color(colour(run.kind)).width(1.5));
+                p.line(
+                    Line::new(run.label.clone(), pred)
+                        .color(model_colour(run.colour))
+                        .width(1.5),
+                );
             }
         }
         band_areas

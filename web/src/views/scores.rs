@@ -5,7 +5,7 @@
 use eframe::egui::{self, RichText};
 
 use super::bands;
-use crate::palette::{colour, ERROR_COLOUR, HOLD_COLOUR};
+use crate::palette::{model_colour, ERROR_COLOUR, HOLD_COLOUR};
 use crate::state::{Panel, RunState};
 
 /// The scores of `panel`, one line per model.
@@ -22,7 +22,7 @@ pub fn show(ui: &mut egui::Ui, panel: &Panel) {
     }
     for run in &panel.runs {
         ui.horizontal(|ui| {
-            ui.label(RichText::new(&run.label).color(colour(run.kind)).strong());
+            ui.label(RichText::new(&run.label).color(model_colour(run.colour)).strong());
             match &run.state {
                 RunState::Running(..) => {
                     ui.add(

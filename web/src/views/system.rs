@@ -1,0 +1,39 @@
+//! The system selector: one button per bundled system (Hopper, Walker2d, HalfCheetah),
+//! each opening that system's own D4RL-like test episodes and models, and a note of the
+//! models the system shown has none of (HalfCheetah has no SAC model).
+
+use eframe::egui::{self, RichText};
+
+use crate::bundled;
+use crate::state::Playground;
+
+/// Draws the selector; returns where each system's button is, in the order of
+/// [`bundled::SYSTEMS`] (the browser test clicks them).
+pub fn picker(ui: &mut egui::Ui, state: &mut Playground) -> Vec<egui::Rect> {
+    ui.label("System:");
+    let mut picked = None;
+    let rects = bundled::SYSTEMS
+        .iter()
+        .map(|sys| {
+            let shown = state.system.as_deref() == Some(sys.name);
+            let b = ui.selectable_label(shown, sys.name).on_hover_text(format!(
+                "{}'s bundled D4RL-like test episodes and its models: {}",
+                sys.name,
+                sys.models.iter().map(|m| m.file).collect::<Vec<_>>().join(", ")
+            ));
+            if b.clicked() && !shown {
+                picked = Some(sys.name);
+            }
+            b.rect
+        })
+        .collect();
+    if let Some(name) = picked {
+        state.select_system(name);
+    }
+    if let Some(sys) = state.system.as_deref().and_then(bundled::system) {
+        if !sys.missing.is_empty() {
+            ui.label(RichText::new(format!("(no {})", sys.missing.join(", no "))).weak());
+        }
+    }
+    rects
+}

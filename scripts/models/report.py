@@ -8,15 +8,22 @@ rollout-loss MLP), matched by test file, and prints Markdown:
 
     python3 scripts/models/report.py docs/results/models > docs/results/models/tables.md
 
-Layout expected under DIR: <env>/<tag>/eval.json (tag: test or unseen), and the references
-in docs/results/reference/<env>/reference.json. Needs only the standard library.
+Layout expected under DIR: <env>/<tag>/eval.json (tag: test or unseen; env: hopper,
+walker2d, halfcheetah for the scripted files, <env>-mixed for the D4RL-like ones), and the
+references in docs/results/reference/<env>/reference.json. Where an eval.json has the
+model-as-a-simulator rows, a table of them follows (whole episodes without resets: the
+return's relative error, terminations, the motion's spectral similarity), and where the
+test file labels each row's level (infos/level of the D4RL-like files, read with h5py when
+it is installed), the return's error per level. Needs only the standard library (h5py for
+the per-level table).
 """
 import json
 import os
 import sys
 
 HS = [10, 50, 100, 200, 500, 1000]
-ENVS = ["hopper", "walker2d", "halfcheetah"]
+ENVS = ["hopper", "walker2d", "halfcheetah", "hopper-mixed", "walker2d-mixed", "halfcheetah-mixed"]
+REPO = os.path.join(os.path.dirname(__file__), "..", "..")
 REF = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "results", "reference")
 
 
@@ -54,6 +61,69 @@ def table(ev):
         if e["model"] == "hold":
             hold[e["horizon"]] = e["rmse"]["mean"]
     return rows, skill, algo, hold
+
+
+def levels(data_file, names):
+    """The level of each episode (by its index in the file, the `#k` of its name: episodes
+    end at a terminal or timeout row), from the file's infos/level; {} without h5py or
+    without levels."""
+    try:
+        import h5py
+    except ImportError:
+        return {}
+    p = data_file if os.path.isabs(data_file) else os.path.join(REPO, data_file)
+    if not os.path.exists(p):
+        return {}
+    with h5py.File(p, "r") as f:
+        if "infos/level" not in f:
+            return {}
+        lv = f["infos/level"][()]
+        ends = [i for i, (t, o) in enumerate(zip(f["terminals"][()], f["timeouts"][()])) if t or o]
+    if not ends or ends[-1] != len(lv) - 1:
+        ends.append(len(lv) - 1)
+    starts = [0] + [e + 1 for e in ends[:-1]]
+    lab = [lv[s].decode() if isinstance(lv[s], bytes) else str(lv[s]) for s in starts]
+    out = {}
+    for n in names:
+        tail = n.rsplit("#", 1)[-1]
+        if tail.isdigit() and int(tail) < len(lab):
+            out[n] = lab[int(tail)]
+    return out
+
+
+def simulator(ev):
+    """The model-as-a-simulator rows of one eval.json (whole episodes, no resets)."""
+    rows = [e for e in ev.get("simulator", []) if e.get("horizon") is None]
+    if not rows:
+        return []
+    out = ["The model as a simulator (whole episodes from the first row, no resets; the "
+           "environment's reward and termination from the predicted states and the recorded "
+           "actions):\n",
+           "| predictor | return: true / predicted (mean) | relative error (mean ± std) | "
+           "early / missed terminations | spectral similarity | dominant-frequency error (Hz) |",
+           "|---|---|---|---|---|---|"]
+    for e in rows:
+        r, sp, fq = e["return_rel_error"], e["spectral_similarity"], e["dominant_freq_error_hz"]
+        out.append(f"| {e['model']} | {e['return_true_mean']:.1f} / {e['return_pred_mean']:.1f} | "
+                   f"{r['mean']:.3f} ± {r['std']:.3f} | {e['early_terminations']} / {e['missed_terminations']} | "
+                   f"{sp['mean']:.3f} | {fq['mean']:.2f} |")
+    out.append("")
+    lv = levels(ev["data"], [p["episode"] for p in rows[0]["per_episode"]])
+    if lv:
+        names = sorted(set(lv.values()))
+        out.append("Relative error of the whole-episode return by the episode's level "
+                   "(mean over its episodes, |predicted − true| / |true|):\n")
+        out.append("| predictor | " + " | ".join(f"{n} ({sum(1 for v in lv.values() if v == n)})" for n in names) + " |")
+        out.append("|---|" + "---|" * len(names))
+        for e in rows:
+            cells = []
+            for n in names:
+                errs = [abs(p["return_pred"] - p["return_true"]) / max(abs(p["return_true"]), 1e-9)
+                        for p in e["per_episode"] if lv.get(p["episode"]) == n]
+                cells.append(f"{sum(errs) / len(errs):.3f}" if errs else "–")
+            out.append(f"| {e['model']} | " + " | ".join(cells) + " |")
+        out.append("")
+    return out
 
 
 def main(d):
@@ -98,6 +168,7 @@ def main(d):
                     + " |"
                 )
             out.append("")
+            out.extend(simulator(ev))
             if tag == "test":
                 s = {"env": env, "hold": rows.get("hold", {}).get(50), "constvel": rows.get("constvel", {}).get(50)}
                 for name, r in ref.items():
@@ -112,7 +183,7 @@ def main(d):
         for k in s:
             if k != "env" and k not in cols:
                 cols.append(k)
-    head = ["## h = 50 on each env's bundled test file (the shape of the paper's Table 2)\n",
+    head = ["## h = 50 on each env's test file (the shape of the paper's Table 2)\n",
             "| env | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for s in summary:
         head.append(f"| {s['env']} | " + " | ".join(fmt(s.get(c)) for c in cols) + " |")

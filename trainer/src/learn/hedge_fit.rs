@@ -15,14 +15,16 @@ use rlsysid_core::{
 /// Rows between the starts of the hedge's fitting rollouts.
 pub const STRIDE: usize = 25;
 
-/// Ridge strength (relative to the mean diagonal of the normal equations): keeps knots
-/// with few or collinear samples (k = 1, where all four inputs nearly agree) well posed.
+/// Ridge strength, relative to each coefficient's own diagonal of the normal equations:
+/// keeps knots with collinear samples (k = 1, where all four inputs nearly agree) well posed.
+/// Relative to its own diagonal, not to a mean over the knots: the basis grows with k
+/// (rootx's constant velocity by k·dt·v), so a global scale would swamp the short knots.
 const RIDGE: f64 = 1e-6;
 
-/// Strength of the penalty on the change of every coefficient from one knot to the next
-/// (relative to the same mean diagonal): negligible where samples back both knots, it ties
-/// a knot that few samples reach (the last ones, which only the longest episodes reach) to
-/// its neighbour instead of letting it swing.
+/// Strength of the penalty on the change of every coefficient from one knot to the next,
+/// relative to the larger of the two coefficients' diagonals: negligible where samples
+/// back both knots, it ties a knot that few samples reach (the last ones, which only the
+/// longest episodes reach) to its neighbour instead of letting it swing.
 const SMOOTH: f64 = 1e-4;
 
 /// Accumulates the normal equations of the hedge's least squares: per position, the
@@ -134,28 +136,31 @@ impl HedgeFit {
     }
 }
 
-/// Solves (XᵀX + μ DᵀD + λI) w = Xᵀy over the used terms (the others get weight 0), D the
-/// difference of each coefficient from one knot to the next, by Gaussian elimination with
+/// Solves (XᵀX + DᵀMD + Λ) w = Xᵀy over the used terms (the others get weight 0), D the
+/// difference of each coefficient from one knot to the next (M, Λ: the penalty and the
+/// ridge, see [`SMOOTH`] and [`RIDGE`]), by Gaussian elimination with
 /// partial pivoting (at most a few hundred unknowns per position).
 fn solve_smooth(xtx: &[f64], xty: &[f64], knots: usize, uses: &[bool; BASIS]) -> Result<Vec<f64>> {
     let p = knots * BASIS;
     let idx: Vec<usize> = (0..p).filter(|&r| uses[r % BASIS]).collect();
     let n = idx.len();
-    let scale = idx.iter().map(|&r| xtx[r * p + r]).sum::<f64>() / n as f64;
-    let (lambda, mu) = (RIDGE * scale.max(1e-12), SMOOTH * scale.max(1e-12));
+    let mean = idx.iter().map(|&r| xtx[r * p + r]).sum::<f64>() / n as f64;
+    let floor = 1e-12 * mean.max(1e-12);
     let mut a = vec![vec![0.0; n + 1]; n];
     for (ii, &r) in idx.iter().enumerate() {
         for (kk, &c) in idx.iter().enumerate() {
             a[ii][kk] = xtx[r * p + c];
         }
-        a[ii][ii] += lambda;
+        a[ii][ii] += RIDGE * xtx[r * p + r].max(floor);
         a[ii][n] = xty[r];
     }
     // μ Σ_i (w_{i+1,r} − w_{i,r})²: +μ on both diagonals, −μ between the pair
     let pos = |r: usize| idx.iter().position(|&x| x == r);
     for knot in 0..knots.saturating_sub(1) {
         for t in 0..BASIS {
-            if let (Some(u), Some(v)) = (pos(knot * BASIS + t), pos((knot + 1) * BASIS + t)) {
+            let (r, c) = (knot * BASIS + t, (knot + 1) * BASIS + t);
+            if let (Some(u), Some(v)) = (pos(r), pos(c)) {
+                let mu = SMOOTH * xtx[r * p + r].max(xtx[c * p + c]).max(floor);
                 a[u][u] += mu;
                 a[v][v] += mu;
                 a[u][v] -= mu;

@@ -82,7 +82,9 @@ def levels(data_file, names):
     if not ends or ends[-1] != len(lv) - 1:
         ends.append(len(lv) - 1)
     starts = [0] + [e + 1 for e in ends[:-1]]
-    lab = [lv[s].decode() if isinstance(lv[s], bytes) else str(lv[s]) for s in starts]
+    # the generator's level codes (scripts/datagen/levels.py: LEVELS, in this order)
+    codes = ["random", "medium", "expert", "medium-replay"]
+    lab = [codes[int(lv[s])] if 0 <= int(lv[s]) < len(codes) else str(lv[s]) for s in starts]
     out = {}
     for n in names:
         tail = n.rsplit("#", 1)[-1]
@@ -110,7 +112,8 @@ def simulator(ev):
     out.append("")
     lv = levels(ev["data"], [p["episode"] for p in rows[0]["per_episode"]])
     if lv:
-        names = sorted(set(lv.values()))
+        order = ["random", "medium", "expert", "medium-replay"]
+        names = sorted(set(lv.values()), key=lambda n: order.index(n) if n in order else len(order))
         out.append("Relative error of the whole-episode return by the episode's level "
                    "(mean over its episodes, |predicted − true| / |true|):\n")
         out.append("| predictor | " + " | ".join(f"{n} ({sum(1 for v in lv.values() if v == n)})" for n in names) + " |")

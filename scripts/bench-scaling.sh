@@ -38,11 +38,10 @@ measure() { # measure NAME SIZE CMD...: one table row
     echo "bench-scaling: $name at $size failed:" >&2; tail -3 "$work/log" >&2; exit 1
   fi
   read -r wall kb < "$work/t"
-  printf '| %s | %s | %.1f | %.0f |\n' "$name" "$size" "$wall" "$((kb / 1024))"
+  printf '| %s | %s | %.1f | %.0f |\n' "$name" "$size" "$wall" "$((kb / 1024))" >> "$out"
 }
+printf '| command | rows | wall s | peak MB |\n|---|---|---|---|\n' > "$out"
 {
-  echo "| command | rows | wall s | peak MB |"
-  echo "|---|---|---|---|"
   for size in 100k 1M 4M; do
     # shellcheck disable=SC2086
     set -- ${files[$size]}
@@ -55,10 +54,10 @@ measure() { # measure NAME SIZE CMD...: one table row
         --out "$work/run" --threads 1 --no-progress
     done
     rm -f "$work/ens.safetensors"
+    # the members never trained on these files: calibrated on all their episodes
+    measure "ensemble --calibrate-on (2 members, h = 10, 50)" "$size" "$bin" ensemble --out "$work/ens.safetensors" \
+      "$model" data/models/hopper-mixed-sac.safetensors --calibrate-on "$@" --calibrate-horizons 10,50
     measure "eval of the 5-member ensemble, h = 50" "$size" "$bin" eval \
       --model data/models/hopper-mixed-ensemble.safetensors --data "$@" --horizons 50 --out "$work/eval" --no-progress
-    measure "ensemble --calibrate-on (2 members, h = 10, 50)" "$size" "$bin" ensemble --out "$work/ens.safetensors" \
-      "$model" data/models/hopper-mixed-sac.safetensors --calibrate-on "$@" --calibrate-holdout 0.2 \
-      --calibrate-horizons 10,50
   done
-} > "$out"
+}

@@ -349,7 +349,7 @@ pub fn aggregate(runs: &[SeedRun]) -> anyhow::Result<SeedReport> {
         });
         systems.push(SystemTable {
             env: env.to_string(),
-            data: first.report.data.clone(),
+            data: below_cwd(&first.report.data),
             episodes: first.report.episodes.len(),
             horizons,
             learners,
@@ -613,6 +613,22 @@ pub fn render(r: &SeedReport) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
         files.push((plot_name(&t.env), plot(t)?));
     }
     Ok(files)
+}
+
+/// `path` relative to the current folder where it lies below it (the sweep gives its runs
+/// absolute paths, so that they hold on a cluster; the table of a sweep in the repository
+/// then names the repository's file, not this machine's path), else as it is.
+fn below_cwd(path: &str) -> String {
+    // several files are joined by ", " in an evaluation's `data`
+    path.split(", ")
+        .map(|p| {
+            std::env::current_dir()
+                .ok()
+                .and_then(|c| std::path::Path::new(p).strip_prefix(c).ok().map(|r| r.display().to_string()))
+                .unwrap_or_else(|| p.to_string())
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@
 use plotters::prelude::*;
 use serde_json::Value;
 
-use super::plot::{encode_png, PALETTE};
+use super::plot::{canvas, PALETTE};
 use crate::learn::run_dir::MAX_METRICS_BYTES;
 
 /// (key in metrics.jsonl, label, log scale)
@@ -33,7 +33,6 @@ const MAX_PLOTTED: f64 = 1e15;
 /// The PNG of the curves in `metrics` (the text of `metrics.jsonl`); None when no line
 /// holds a series worth drawing.
 pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<u8>>> {
-    super::plot::font();
     let lines: Vec<Value> = metrics.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
     // (label, log, points vs updates, points vs seconds)
     let mut panels = Vec::new();
@@ -64,10 +63,7 @@ pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<
     }
     let (w, row_h) = (1200u32, 260u32);
     let h = row_h * panels.len() as u32 + 40;
-    let mut buf = vec![0u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+    let png = canvas((w, h), err, |root| {
         let (head, body) = root.split_vertically(40);
         head.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (10, 10))
             .map_err(err)?;
@@ -111,9 +107,9 @@ pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<
                 }
             }
         }
-        root.present().map_err(err)?;
-    }
-    Ok(Some(encode_png(&buf, w, h)?))
+        Ok(())
+    })?;
+    Ok(Some(png))
 }
 
 /// Writes `DIR/curves.png` from `DIR/metrics.jsonl` (atomically; nothing when there is

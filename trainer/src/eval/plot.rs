@@ -8,6 +8,8 @@
 use std::sync::Once;
 
 use anyhow::anyhow;
+use plotters::coord::ranged1d::AsRangedCoord;
+use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -66,134 +68,285 @@ pub fn encode_png(rgb: &[u8], w: u32, h: u32) -> anyhow::Result<Vec<u8>> {
     Ok(out)
 }
 
-/// RMSE (mean over episodes) against h on a log x axis, one line per model with a band of
-/// ± one standard deviation over episodes (clipped at 0), and one dashed grey line (no
-/// band) per trivial predictor; the y axis turns logarithmic when the means spread over
-/// more than a factor of 20.
-pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
+/// What plotters fails with on the bitmap backend.
+pub(crate) type BitMapError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
+
+/// Draws on a white `w` × `h` canvas and encodes it as PNG: the one place a plot's font,
+/// bitmap and encoding are set up. `err` names the plot in plotters' own errors.
+pub(crate) fn canvas(
+    (w, h): (u32, u32),
+    err: fn(BitMapError) -> anyhow::Error,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> anyhow::Result<()>,
+) -> anyhow::Result<Vec<u8>> {
     font();
-    let (w, h) = (960u32, 600u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let hmin = *r.horizons.iter().min().unwrap_or(&1) as f64;
-        let hmax = *r.horizons.iter().max().unwrap_or(&1) as f64;
+        draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    encode_png(&buf, w, h)
+}
+
+/// A chart on the x range `X` and y range `Y`.
+type Chart<'a, DB, X, Y> =
+    ChartContext<'a, DB, Cartesian2d<<X as AsRangedCoord>::CoordDescType, <Y as AsRangedCoord>::CoordDescType>>;
+
+/// A chart with a caption above it, in the plots' margins, on the x range `x` and y range
+/// `y`; `y_area` is the width of the y labels' area.
+fn captioned<'a, DB: DrawingBackend, X: AsRangedCoord, Y: AsRangedCoord>(
+    root: &'a DrawingArea<DB, Shift>,
+    caption: String,
+    y_area: u32,
+    x: X,
+    y: Y,
+) -> DrawResult<Chart<'a, DB, X, Y>, DB> {
+    ChartBuilder::on(root)
+        .caption(caption, (FONT_NAME, 22))
+        .margin(14)
+        .x_label_area_size(46)
+        .y_label_area_size(y_area)
+        .build_cartesian_2d(x, y)
+}
+
+/// The legend of every plot: the series' labels at `position`, on a light box with a black
+/// border, in the font at `size`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    size: u32,
+) -> DrawResult<(), DB> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT_NAME, size))
+        .draw()
+}
+
+/// A legend entry: a short line of style `s`.
+fn legend_line(s: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], s)
+}
+
+/// A legend entry: a short dashed line of style `s`.
+fn legend_dashed(s: ShapeStyle) -> impl Fn((i32, i32)) -> DashedPathElement<std::vec::IntoIter<(i32, i32)>, i32> {
+    move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, s)
+}
+
+/// The y axis of an RMSE-vs-h plot: linear from 0, or logarithmic (log10 plotted, labels
+/// in RMSE) where the means spread over more than a factor of 20, so that a model that
+/// diverges does not flatten every other curve; on the log axis, values are floored at
+/// half the smallest mean.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct YAxis {
+    /// The largest mean + std of a banded line and mean of a plain one (at least 1e-6).
+    pub top: f64,
+    log: bool,
+    floor: f64,
+}
+
+impl YAxis {
+    /// The axis for lines with a band (`banded`: mean and std) and without (`plain`:
+    /// means); only positive finite means count towards the spread.
+    pub fn fit<B, P>(banded: B, plain: P) -> YAxis
+    where
+        B: Iterator<Item = (f64, f64)> + Clone,
+        P: Iterator<Item = f64> + Clone,
+    {
+        let top = banded
+            .clone()
+            .map(|(m, s)| m + s)
+            .chain(plain.clone())
+            .fold(0.0f64, f64::max)
+            .max(1e-6);
+        let means = || {
+            banded
+                .clone()
+                .map(|(m, _)| m)
+                .chain(plain.clone())
+                .filter(|v| *v > 0.0 && v.is_finite())
+        };
+        let bottom = means().fold(f64::INFINITY, f64::min).min(top);
+        let log = means().fold(0.0f64, f64::max) / bottom > 20.0;
+        YAxis {
+            top,
+            log,
+            floor: bottom / 2.0,
+        }
+    }
+
+    /// Where `v` is plotted.
+    fn at(self, v: f64) -> f64 {
+        if self.log {
+            v.max(self.floor).log10()
+        } else {
+            v
+        }
+    }
+
+    fn range(self) -> std::ops::Range<f64> {
+        if self.log {
+            self.floor.log10()..self.top.log10() + 0.05
+        } else {
+            0.0..self.top * 1.08
+        }
+    }
+
+    fn label(self, v: f64) -> String {
+        if self.log {
+            format!("{:.3}", 10f64.powf(v))
+        } else {
+            format!("{v:.2}")
+        }
+    }
+}
+
+/// A line of an RMSE-vs-h plot with a band of ± one standard deviation (clipped at 0):
+/// (h, mean, std) per point.
+pub(crate) struct BandedLine {
+    pub label: String,
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// A trivial predictor's dashed grey line of an RMSE-vs-h plot: (h, mean) per point.
+pub(crate) struct DashedLine {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// An RMSE-vs-h plot: the banded lines in the palette's colours, the dashed ones in
+/// greys, on a log x axis over `horizons` and the y axis `y` ([`YAxis::fit`] on the same
+/// values).
+pub(crate) struct RmseVsH<'a> {
+    pub caption: String,
+    pub horizons: &'a [usize],
+    pub y: YAxis,
+    /// The y axis's description where it is logarithmic.
+    pub log_y_desc: &'static str,
+    /// The opacity of the bands.
+    pub band_alpha: f64,
+    pub lines: Vec<BandedLine>,
+    pub dashed: Vec<DashedLine>,
+    /// Whether the dashed lines' points are marked with crosses.
+    pub dashed_marks: bool,
+}
+
+/// Draws an [`RmseVsH`] (960 × 600); `err` names the plot in plotters' own errors.
+pub(crate) fn rmse_vs_h(p: &RmseVsH, err: fn(BitMapError) -> anyhow::Error) -> anyhow::Result<Vec<u8>> {
+    canvas((960, 600), err, |root| {
+        let hmin = *p.horizons.iter().min().unwrap_or(&1) as f64;
+        let hmax = *p.horizons.iter().max().unwrap_or(&1) as f64;
         let (x0, x1) = if hmax > hmin {
             (hmin / 1.1, hmax * 1.1)
         } else {
             (hmin / 2.0, hmin * 2.0)
         };
-        let means = || {
-            r.entries
-                .iter()
-                .chain(&r.trivial)
-                .map(|e| e.rmse.mean)
-                .filter(|v| *v > 0.0 && v.is_finite())
-        };
-        let top = r
-            .entries
-            .iter()
-            .map(|e| e.rmse.mean + e.rmse.std)
-            .chain(r.trivial.iter().map(|e| e.rmse.mean))
-            .fold(0.0f64, f64::max)
-            .max(1e-6);
-        // plotters' axis loop never ends on a range of NaN or infinity (it spun for ever on
-        // a qpos of 3e38); the rollouts are checked before, this is the plot's own guard
-        anyhow::ensure!(
-            top.is_finite(),
-            "drawing error_vs_h.png: an RMSE is not finite (the rollouts were checked; this is a bug)"
-        );
-        let bottom = means().fold(f64::INFINITY, f64::min).min(top);
-        // a model that diverges would flatten every other curve on a linear axis: past a
-        // 20-fold spread of the means the y axis is logarithmic (log10 plotted, labels in
-        // RMSE), with the band's lower edge floored at half the smallest mean
-        let log_y = means().fold(0.0f64, f64::max) / bottom > 20.0;
-        let floor = bottom / 2.0;
-        let fy = move |v: f64| if log_y { v.max(floor).log10() } else { v };
-        let (y0, y1) = if log_y {
-            (floor.log10(), top.log10() + 0.05)
-        } else {
-            (0.0, top * 1.08)
-        };
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("{}: rollout RMSE vs rollout length h", r.env), (FONT_NAME, 22))
-            .margin(14)
-            .x_label_area_size(46)
-            .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
-            .map_err(err)?;
-        let y_label = move |v: &f64| {
-            if log_y {
-                format!("{:.3}", 10f64.powf(*v))
-            } else {
-                format!("{v:.2}")
-            }
-        };
+        let y = p.y;
+        let mut chart = captioned(root, p.caption.clone(), 70, (x0..x1).log_scale(), y.range()).map_err(err)?;
         chart
             .configure_mesh()
             .x_desc("rollout length h (log scale)")
-            .y_desc(if log_y {
-                "RMSE (scaled targets, log scale)"
-            } else {
-                "RMSE (scaled targets)"
-            })
+            .y_desc(if y.log { p.log_y_desc } else { "RMSE (scaled targets)" })
             .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&y_label)
+            .y_label_formatter(&|v| y.label(*v))
             .label_style((FONT_NAME, 15))
             .draw()
             .map_err(err)?;
-        for (k, m) in r.models.iter().enumerate() {
+        for (k, l) in p.lines.iter().enumerate() {
             let c = colour(k);
-            let pts: Vec<_> = r
-                .horizons
-                .iter()
-                .filter_map(|&h| r.entry(&m.label, h).map(|e| (h as f64, e.rmse)))
-                .collect();
-            let mut band: Vec<(f64, f64)> = pts.iter().map(|(h, s)| (*h, fy(s.mean + s.std))).collect();
-            band.extend(pts.iter().rev().map(|(h, s)| (*h, fy((s.mean - s.std).max(0.0)))));
+            let mut band: Vec<(f64, f64)> = l.points.iter().map(|&(h, m, s)| (h, y.at(m + s))).collect();
+            band.extend(l.points.iter().rev().map(|&(h, m, s)| (h, y.at((m - s).max(0.0)))));
             chart
-                .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18))))
+                .draw_series(std::iter::once(Polygon::new(band, c.mix(p.band_alpha))))
                 .map_err(err)?;
             chart
                 .draw_series(LineSeries::new(
-                    pts.iter().map(|(h, s)| (*h, fy(s.mean))),
+                    l.points.iter().map(|&(h, m, _)| (h, y.at(m))),
                     c.stroke_width(3),
                 ))
                 .map_err(err)?
-                .label(format!("{} ({})", m.label, m.algorithm))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+                .label(l.label.as_str())
+                .legend(legend_line(c.stroke_width(3)));
             chart
-                .draw_series(pts.iter().map(|(h, s)| Circle::new((*h, fy(s.mean)), 4, c.filled())))
+                .draw_series(
+                    l.points
+                        .iter()
+                        .map(|&(h, m, _)| Circle::new((h, y.at(m)), 4, c.filled())),
+                )
                 .map_err(err)?;
         }
-        for (k, name) in r.trivial_names().iter().enumerate() {
+        for (k, l) in p.dashed.iter().enumerate() {
             let c = TRIVIAL_PALETTE[k % TRIVIAL_PALETTE.len()];
-            let pts: Vec<(f64, f64)> = r
-                .horizons
-                .iter()
-                .filter_map(|&h| r.any_entry(name, h).map(|e| (h as f64, fy(e.rmse.mean))))
-                .collect();
+            let pts: Vec<(f64, f64)> = l.points.iter().map(|&(h, m)| (h, y.at(m))).collect();
             chart
                 .draw_series(DashedLineSeries::new(pts.clone(), 12, 7, c.stroke_width(3)))
                 .map_err(err)?
-                .label(format!("{name} (trivial)"))
-                .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, c.stroke_width(3)));
-            chart
-                .draw_series(pts.iter().map(|&p| Cross::new(p, 5, c.stroke_width(2))))
-                .map_err(err)?;
+                .label(l.label.as_str())
+                .legend(legend_dashed(c.stroke_width(3)));
+            if p.dashed_marks {
+                chart
+                    .draw_series(pts.iter().map(|&p| Cross::new(p, 5, c.stroke_width(2))))
+                    .map_err(err)?;
+            }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT_NAME, 16))
-            .draw()
-            .map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    encode_png(&buf, w, h)
+        legend(&mut chart, SeriesLabelPosition::UpperLeft, 16).map_err(err)?;
+        Ok(())
+    })
+}
+
+/// RMSE (mean over episodes) against h on a log x axis, one line per model with a band of
+/// ± one standard deviation over episodes (clipped at 0), and one dashed grey line (no
+/// band) per trivial predictor; the y axis turns logarithmic when the means spread over
+/// more than a factor of 20.
+pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
+    let y = YAxis::fit(
+        r.entries.iter().map(|e| (e.rmse.mean, e.rmse.std)),
+        r.trivial.iter().map(|e| e.rmse.mean),
+    );
+    // plotters' axis loop never ends on a range of NaN or infinity (it spun for ever on
+    // a qpos of 3e38); the rollouts are checked before, this is the plot's own guard
+    anyhow::ensure!(
+        y.top.is_finite(),
+        "drawing error_vs_h.png: an RMSE is not finite (the rollouts were checked; this is a bug)"
+    );
+    let lines = r
+        .models
+        .iter()
+        .map(|m| BandedLine {
+            label: format!("{} ({})", m.label, m.algorithm),
+            points: r
+                .horizons
+                .iter()
+                .filter_map(|&h| r.entry(&m.label, h).map(|e| (h as f64, e.rmse.mean, e.rmse.std)))
+                .collect(),
+        })
+        .collect();
+    let dashed = r
+        .trivial_names()
+        .iter()
+        .map(|name| DashedLine {
+            label: format!("{name} (trivial)"),
+            points: r
+                .horizons
+                .iter()
+                .filter_map(|&h| r.any_entry(name, h).map(|e| (h as f64, e.rmse.mean)))
+                .collect(),
+        })
+        .collect();
+    let plot = RmseVsH {
+        caption: format!("{}: rollout RMSE vs rollout length h", r.env),
+        horizons: &r.horizons,
+        y,
+        log_y_desc: "RMSE (scaled targets, log scale)",
+        band_alpha: 0.18,
+        lines,
+        dashed,
+        dashed_marks: true,
+    };
+    rmse_vs_h(&plot, err)
 }
 
 /// The nominal level of the band drawn around a prediction in the trajectory plots.
@@ -213,14 +366,9 @@ pub fn trajectories(
 ) -> anyhow::Result<Vec<u8>> {
     let rollouts: Vec<&rlsysid_core::Rollout> = predicted.iter().map(|p| &p.rollout).collect();
     let z = z_for(TRAJECTORY_BAND_LEVEL);
-    font();
     let nq = ep.nq;
     let panel = 190u32;
-    let (w, ht) = (1280u32, 60 + panel * nq as u32);
-    let mut buf = vec![0u8; (w * ht * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, ht)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+    canvas((1280, 60 + panel * nq as u32), err, |root| {
         let banded = predicted.iter().any(|p| p.band.is_some());
         let title = format!(
             "episode {} ({} rows), h = {h}: true (black) vs {}{} (y clipped at ±1 true span)",
@@ -347,7 +495,7 @@ pub fn trajectories(
                     )))
                     .map_err(err)?
                     .label("true")
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
+                    .legend(legend_line(BLACK.stroke_width(2)));
                 for (k, m) in models.iter().enumerate() {
                     let c = colour(k);
                     chart
@@ -357,21 +505,13 @@ pub fn trajectories(
                         )))
                         .map_err(err)?
                         .label(format!("{} ({})", m.label, m.predictor.algorithm()))
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+                        .legend(legend_line(c.stroke_width(2)));
                 }
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .label_font((FONT_NAME, 13))
-                    .draw()
-                    .map_err(err)?;
+                legend(&mut chart, SeriesLabelPosition::UpperRight, 13).map_err(err)?;
             }
         }
-        root.present().map_err(err)?;
-    }
-    encode_png(&buf, w, ht)
+        Ok(())
+    })
 }
 
 /// `c` blended towards white by `f` ∈ [0, 1] (0: `c` itself), to tell a predictor's
@@ -387,22 +527,15 @@ fn lighter(c: RGBColor, f: f64) -> RGBColor {
 /// lies; the grey area is ±10 points around it, the tolerance of "honest". A line below
 /// the diagonal is a band too narrow (overconfident), above it too wide.
 pub fn reliability(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
-    font();
-    let (w, h) = (900u32, 760u32);
-    let mut buf = vec![0u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{}: band coverage vs nominal level (reliability)", r.env),
-                (FONT_NAME, 22),
-            )
-            .margin(14)
-            .x_label_area_size(46)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0f64..1f64, 0f64..1f64)
-            .map_err(err)?;
+    canvas((900, 760), err, |root| {
+        let mut chart = captioned(
+            root,
+            format!("{}: band coverage vs nominal level (reliability)", r.env),
+            60,
+            0f64..1f64,
+            0f64..1f64,
+        )
+        .map_err(err)?;
         chart
             .configure_mesh()
             .x_desc("nominal level of the central band")
@@ -428,7 +561,7 @@ pub fn reliability(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
             ))
             .map_err(err)?
             .label("honest (coverage = level; grey ±10 points)")
-            .legend(|(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, BLACK.stroke_width(2)));
+            .legend(legend_dashed(BLACK.stroke_width(2)));
         let steps = r.horizons.len().saturating_sub(1).max(1) as f64;
         for (k, m) in r.models.iter().enumerate() {
             for (i, &hz) in r.horizons.iter().enumerate() {
@@ -447,21 +580,13 @@ pub fn reliability(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(3)))
                     .map_err(err)?
                     .label(format!("{} ({}), h = {hz}", m.label, cal.source.name()))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+                    .legend(legend_line(c.stroke_width(3)));
                 chart
                     .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
                     .map_err(err)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT_NAME, 15))
-            .draw()
-            .map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    encode_png(&buf, w, h)
+        legend(&mut chart, SeriesLabelPosition::UpperLeft, 15).map_err(err)?;
+        Ok(())
+    })
 }

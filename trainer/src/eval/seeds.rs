@@ -17,12 +17,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use plotters::element::DashedPathElement;
-use plotters::prelude::*;
 use rlsysid_core::io::files;
 use serde::{Deserialize, Serialize};
 
-use super::plot::{encode_png, font, FONT_NAME, PALETTE, TRIVIAL_PALETTE};
+use super::plot::{rmse_vs_h, BandedLine, DashedLine, RmseVsH, YAxis};
 use super::EvalReport;
 
 /// Where a sweep's run keeps its evaluation, relative to the run folder.
@@ -473,122 +471,50 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
 /// (the paper's figure with the seeds' spread), hold and constvel dashed. The y axis is
 /// logarithmic past a 20-fold spread of the means, as `error_vs_h.png`'s.
 pub fn plot(t: &SystemTable) -> anyhow::Result<Vec<u8>> {
-    font();
-    let (w, h) = (960u32, 600u32);
-    let mut buf = vec![0u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let hmin = *t.horizons.iter().min().unwrap_or(&1) as f64;
-        let hmax = *t.horizons.iter().max().unwrap_or(&1) as f64;
-        let (x0, x1) = if hmax > hmin {
-            (hmin / 1.1, hmax * 1.1)
-        } else {
-            (hmin / 2.0, hmin * 2.0)
-        };
-        let means: Vec<f64> = t
-            .rows
-            .iter()
-            .map(|r| r.rmse.mean)
-            .chain(t.trivial.iter().map(|r| r.rmse.mean))
-            .filter(|v| *v > 0.0 && v.is_finite())
-            .collect();
-        let top = t
-            .rows
-            .iter()
-            .map(|r| r.rmse.mean + r.rmse.std)
-            .chain(t.trivial.iter().map(|r| r.rmse.mean))
-            .fold(0.0f64, f64::max)
-            .max(1e-6);
-        anyhow::ensure!(top.is_finite(), "an RMSE of {} is not finite", t.env);
-        let bottom = means.iter().copied().fold(f64::INFINITY, f64::min).min(top);
-        let log_y = means.iter().copied().fold(0.0f64, f64::max) / bottom > 20.0;
-        let floor = bottom / 2.0;
-        let fy = move |v: f64| if log_y { v.max(floor).log10() } else { v };
-        let (y0, y1) = if log_y {
-            (floor.log10(), top.log10() + 0.05)
-        } else {
-            (0.0, top * 1.08)
-        };
-        let runs = t.runs.len();
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{}: rollout RMSE vs h over seeds ({runs} runs)", t.env),
-                (FONT_NAME, 22),
-            )
-            .margin(14)
-            .x_label_area_size(46)
-            .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("rollout length h (log scale)")
-            .y_desc(if log_y {
-                "RMSE (log scale)"
-            } else {
-                "RMSE (scaled targets)"
-            })
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&move |v: &f64| {
-                if log_y {
-                    format!("{:.3}", 10f64.powf(*v))
-                } else {
-                    format!("{v:.2}")
-                }
-            })
-            .label_style((FONT_NAME, 15))
-            .draw()
-            .map_err(err)?;
-        for (k, l) in t.learners.iter().enumerate() {
-            let c = PALETTE[k % PALETTE.len()];
-            let pts: Vec<(f64, Spread)> = t
+    let y = YAxis::fit(
+        t.rows.iter().map(|r| (r.rmse.mean, r.rmse.std)),
+        t.trivial.iter().map(|r| r.rmse.mean),
+    );
+    anyhow::ensure!(y.top.is_finite(), "an RMSE of {} is not finite", t.env);
+    let lines = t
+        .learners
+        .iter()
+        .map(|l| {
+            let points: Vec<(f64, f64, f64)> = t
                 .horizons
                 .iter()
-                .filter_map(|&h| t.row(l, h).map(|r| (h as f64, r.rmse)))
+                .filter_map(|&h| t.row(l, h).map(|r| (h as f64, r.rmse.mean, r.rmse.std)))
                 .collect();
-            let mut band: Vec<(f64, f64)> = pts.iter().map(|(h, s)| (*h, fy(s.mean + s.std))).collect();
-            band.extend(pts.iter().rev().map(|(h, s)| (*h, fy((s.mean - s.std).max(0.0)))));
-            chart
-                .draw_series(std::iter::once(Polygon::new(band, c.mix(0.2))))
-                .map_err(err)?;
-            let n = pts.first().map_or(0, |(_, s)| s.n);
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|(h, s)| (*h, fy(s.mean))),
-                    c.stroke_width(3),
-                ))
-                .map_err(err)?
-                .label(format!("{l} (mean ± std, {n} seeds)"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
-            chart
-                .draw_series(pts.iter().map(|(h, s)| Circle::new((*h, fy(s.mean)), 4, c.filled())))
-                .map_err(err)?;
-        }
-        for (k, name) in t.trivial_names().iter().enumerate() {
-            let c = TRIVIAL_PALETTE[k % TRIVIAL_PALETTE.len()];
-            let pts: Vec<(f64, f64)> = t
+            let n = t.horizons.iter().find_map(|&h| t.row(l, h)).map_or(0, |r| r.rmse.n);
+            BandedLine {
+                label: format!("{l} (mean ± std, {n} seeds)"),
+                points,
+            }
+        })
+        .collect();
+    let dashed = t
+        .trivial_names()
+        .iter()
+        .map(|name| DashedLine {
+            label: format!("{name} (trivial)"),
+            points: t
                 .horizons
                 .iter()
-                .filter_map(|&h| t.trivial_row(name, h).map(|r| (h as f64, fy(r.rmse.mean))))
-                .collect();
-            chart
-                .draw_series(DashedLineSeries::new(pts, 12, 7, c.stroke_width(3)))
-                .map_err(err)?
-                .label(format!("{name} (trivial)"))
-                .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, c.stroke_width(3)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT_NAME, 16))
-            .draw()
-            .map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    encode_png(&buf, w, h)
+                .filter_map(|&h| t.trivial_row(name, h).map(|r| (h as f64, r.rmse.mean)))
+                .collect(),
+        })
+        .collect();
+    let p = RmseVsH {
+        caption: format!("{}: rollout RMSE vs h over seeds ({} runs)", t.env, t.runs.len()),
+        horizons: &t.horizons,
+        y,
+        log_y_desc: "RMSE (log scale)",
+        band_alpha: 0.2,
+        lines,
+        dashed,
+        dashed_marks: false,
+    };
+    rmse_vs_h(&p, err)
 }
 
 /// The file name of a system's plot: `hopper.png` for Hopper.

@@ -84,39 +84,33 @@ pub fn read_text(path: &Path, what: &str, max_bytes: u64) -> Result<String> {
         .map_err(|_| file_err(path, format!("is not UTF-8 text (expected a {what})")))
 }
 
-/// What kind of non-regular file `m` describes, for messages.
-#[cfg(unix)]
+/// What kind of non-regular file `m` describes, for messages (devices, FIFOs and sockets
+/// are named on Unix only, "a special file" elsewhere).
 pub fn kind(m: &Metadata) -> &'static str {
-    use std::os::unix::fs::FileTypeExt;
     let t = m.file_type();
     if t.is_dir() {
-        "a directory"
-    } else if t.is_symlink() {
-        "a symbolic link"
-    } else if t.is_char_device() {
-        "a character device"
-    } else if t.is_block_device() {
-        "a block device"
-    } else if t.is_fifo() {
-        "a FIFO"
-    } else if t.is_socket() {
-        "a socket"
-    } else if t.is_file() {
-        "a regular file"
-    } else {
-        "a special file"
+        return "a directory";
     }
-}
-
-/// What kind of non-regular file `m` describes, for messages.
-#[cfg(not(unix))]
-pub fn kind(m: &Metadata) -> &'static str {
-    let t = m.file_type();
-    if t.is_dir() {
-        "a directory"
-    } else if t.is_symlink() {
-        "a symbolic link"
-    } else if t.is_file() {
+    if t.is_symlink() {
+        return "a symbolic link";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_file() {
         "a regular file"
     } else {
         "a special file"

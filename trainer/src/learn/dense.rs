@@ -498,6 +498,30 @@ pub fn backward_trunk(
     }
 }
 
+/// [`backward_trunk`] for the trunk's weight gradients only, written over `grads` (no
+/// ∂x: the input is data, not something learned).
+pub fn trunk_weight_grads(
+    layers: &[Dense],
+    x: Mat,
+    tape: &Tape,
+    dh: &[f32],
+    scratch: &mut Scratch,
+    grads: &mut [Vec<f32>],
+) {
+    backward_trunk(
+        layers,
+        x,
+        tape,
+        dh,
+        scratch,
+        Some(WeightGrads {
+            grads,
+            accumulate: false,
+        }),
+        None,
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

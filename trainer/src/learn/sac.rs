@@ -29,7 +29,8 @@ use rlsysid_core::io::st::{Parsed, Tensors};
 use super::adam::{adam_scalar, polyak, Adam, AdamConfig};
 use super::checkpoint::{load_vars, save_vars, Checkpointed};
 use super::dense::{
-    backward_trunk, forward_trunk, input_grad, linear, weight_grads, Dense, Held, Mat, Scratch, Tape, WeightGrads,
+    backward_trunk, forward_trunk, input_grad, linear, trunk_weight_grads, weight_grads, Dense, Held, Mat, Scratch,
+    Tape,
 };
 use super::nets::QuantileCritic;
 use super::ops::{quantile_huber, tanh_log_det, taus};
@@ -440,18 +441,7 @@ impl Sac {
             let (hw, hb) = hg.split_at_mut(1);
             weight_grads(&head[0], h, &dtheta, &mut hw[0], &mut hb[0], false);
             input_grad(&head[0], &dtheta, bs, 0..head[0].inp, &mut w.dh, false);
-            backward_trunk(
-                trunk,
-                x,
-                &w.critics[k],
-                &w.dh,
-                &mut w.scratch,
-                Some(WeightGrads {
-                    grads: tg,
-                    accumulate: false,
-                }),
-                None,
-            );
+            trunk_weight_grads(trunk, x, &w.critics[k], &w.dh, &mut w.scratch, tg);
         }
         Ok(loss)
     }
@@ -575,18 +565,7 @@ impl Sac {
         let hin = heads[0].inp;
         input_grad(&heads[0], &dmu, bs, 0..hin, &mut w.dh, false);
         input_grad(&heads[1], &dls, bs, 0..hin, &mut w.dh, true);
-        backward_trunk(
-            trunk,
-            obs,
-            &w.actor,
-            &w.dh,
-            &mut w.scratch,
-            Some(WeightGrads {
-                grads: tg,
-                accumulate: false,
-            }),
-            None,
-        );
+        trunk_weight_grads(trunk, obs, &w.actor, &w.dh, &mut w.scratch, tg);
         Ok(())
     }
 

@@ -31,9 +31,7 @@ use rlsysid_core::{Actor, EpisodeSet, ModelMeta, Rng};
 use serde::{Deserialize, Serialize};
 
 use super::adam::{Adam, AdamConfig};
-use super::dense::{
-    self, backward_trunk, forward_trunk, input_grad, weight_grads, Held, Mat, Scratch, Tape, WeightGrads,
-};
+use super::dense::{self, forward_trunk, input_grad, trunk_weight_grads, weight_grads, Held, Mat, Scratch, Tape};
 use super::nets::mean_path_dims;
 use super::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork};
 
@@ -202,18 +200,7 @@ impl Sl {
             weight_grads(&head[0], h, &u, &mut hw[0], &mut hb[0], false);
             let mut dh = Vec::new();
             input_grad(&head[0], &u, b, 0..head[0].inp, &mut dh, false);
-            backward_trunk(
-                trunk,
-                x,
-                &self.tape,
-                &dh,
-                &mut self.scratch,
-                Some(WeightGrads {
-                    grads: tg,
-                    accumulate: false,
-                }),
-                None,
-            );
+            trunk_weight_grads(trunk, x, &self.tape, &dh, &mut self.scratch, tg);
             sum / (b * nq) as f64
         };
         self.opt.step_slices(&self.grads)?;

@@ -211,10 +211,33 @@ pub(crate) struct BandedLine {
     pub points: Vec<(f64, f64, f64)>,
 }
 
+impl BandedLine {
+    /// The line of the (mean, std) `at` each of `horizons` where it has one.
+    pub fn over(label: String, horizons: &[usize], at: impl Fn(usize) -> Option<(f64, f64)>) -> BandedLine {
+        let points = horizons
+            .iter()
+            .filter_map(|&h| at(h).map(|(m, s)| (h as f64, m, s)))
+            .collect();
+        BandedLine { label, points }
+    }
+}
+
 /// A trivial predictor's dashed grey line of an RMSE-vs-h plot: (h, mean) per point.
 pub(crate) struct DashedLine {
     pub label: String,
     pub points: Vec<(f64, f64)>,
+}
+
+impl DashedLine {
+    /// The trivial predictor `name`'s line of the mean `at` each of `horizons` where it
+    /// has one, labelled `NAME (trivial)`.
+    pub fn trivial(name: &str, horizons: &[usize], at: impl Fn(usize) -> Option<f64>) -> DashedLine {
+        let points = horizons.iter().filter_map(|&h| at(h).map(|m| (h as f64, m))).collect();
+        DashedLine {
+            label: format!("{name} (trivial)"),
+            points,
+        }
+    }
 }
 
 /// An RMSE-vs-h plot: the banded lines in the palette's colours, the dashed ones in
@@ -315,26 +338,16 @@ pub fn error_vs_h(r: &EvalReport) -> anyhow::Result<Vec<u8>> {
     let lines = r
         .models
         .iter()
-        .map(|m| BandedLine {
-            label: format!("{} ({})", m.label, m.algorithm),
-            points: r
-                .horizons
-                .iter()
-                .filter_map(|&h| r.entry(&m.label, h).map(|e| (h as f64, e.rmse.mean, e.rmse.std)))
-                .collect(),
+        .map(|m| {
+            BandedLine::over(format!("{} ({})", m.label, m.algorithm), &r.horizons, |h| {
+                r.entry(&m.label, h).map(|e| (e.rmse.mean, e.rmse.std))
+            })
         })
         .collect();
     let dashed = r
         .trivial_names()
         .iter()
-        .map(|name| DashedLine {
-            label: format!("{name} (trivial)"),
-            points: r
-                .horizons
-                .iter()
-                .filter_map(|&h| r.any_entry(name, h).map(|e| (h as f64, e.rmse.mean)))
-                .collect(),
-        })
+        .map(|name| DashedLine::trivial(name, &r.horizons, |h| r.any_entry(name, h).map(|e| e.rmse.mean)))
         .collect();
     let plot = RmseVsH {
         caption: format!("{}: rollout RMSE vs rollout length h", r.env),

@@ -480,29 +480,16 @@ pub fn plot(t: &SystemTable) -> anyhow::Result<Vec<u8>> {
         .learners
         .iter()
         .map(|l| {
-            let points: Vec<(f64, f64, f64)> = t
-                .horizons
-                .iter()
-                .filter_map(|&h| t.row(l, h).map(|r| (h as f64, r.rmse.mean, r.rmse.std)))
-                .collect();
             let n = t.horizons.iter().find_map(|&h| t.row(l, h)).map_or(0, |r| r.rmse.n);
-            BandedLine {
-                label: format!("{l} (mean ± std, {n} seeds)"),
-                points,
-            }
+            BandedLine::over(format!("{l} (mean ± std, {n} seeds)"), &t.horizons, |h| {
+                t.row(l, h).map(|r| (r.rmse.mean, r.rmse.std))
+            })
         })
         .collect();
     let dashed = t
         .trivial_names()
         .iter()
-        .map(|name| DashedLine {
-            label: format!("{name} (trivial)"),
-            points: t
-                .horizons
-                .iter()
-                .filter_map(|&h| t.trivial_row(name, h).map(|r| (h as f64, r.rmse.mean)))
-                .collect(),
-        })
+        .map(|name| DashedLine::trivial(name, &t.horizons, |h| t.trivial_row(name, h).map(|r| r.rmse.mean)))
         .collect();
     let p = RmseVsH {
         caption: format!("{}: rollout RMSE vs h over seeds ({} runs)", t.env, t.runs.len()),

@@ -537,7 +537,12 @@ fn below_cwd(path: &str) -> String {
         .map(|p| {
             std::env::current_dir()
                 .ok()
-                .and_then(|c| std::path::Path::new(p).strip_prefix(c).ok().map(|r| r.display().to_string()))
+                .and_then(|c| {
+                    std::path::Path::new(p)
+                        .strip_prefix(c)
+                        .ok()
+                        .map(|r| r.display().to_string())
+                })
                 .unwrap_or_else(|| p.to_string())
         })
         .collect::<Vec<_>>()

@@ -63,6 +63,17 @@ def table(ev):
     return rows, skill, algo, hold
 
 
+def level_codes():
+    """The generator's level names in code order (scripts/datagen/levels.py), [] without
+    its dependencies."""
+    try:
+        sys.path.insert(0, os.path.join(REPO, "scripts", "datagen"))
+        from levels import LEVELS
+    except ImportError:
+        return []
+    return list(LEVELS)
+
+
 def levels(data_file, names):
     """The level of each episode (by its index in the file, the `#k` of its name: episodes
     end at a terminal or timeout row), from the file's infos/level; {} without h5py or
@@ -71,6 +82,7 @@ def levels(data_file, names):
         import h5py
     except ImportError:
         return {}
+    codes = level_codes()
     p = data_file if os.path.isabs(data_file) else os.path.join(REPO, data_file)
     if not os.path.exists(p):
         return {}
@@ -82,8 +94,6 @@ def levels(data_file, names):
     if not ends or ends[-1] != len(lv) - 1:
         ends.append(len(lv) - 1)
     starts = [0] + [e + 1 for e in ends[:-1]]
-    # the generator's level codes (scripts/datagen/levels.py: LEVELS, in this order)
-    codes = ["random", "medium", "expert", "medium-replay"]
     lab = [codes[int(lv[s])] if 0 <= int(lv[s]) < len(codes) else str(lv[s]) for s in starts]
     out = {}
     for n in names:
@@ -112,7 +122,7 @@ def simulator(ev):
     out.append("")
     lv = levels(ev["data"], [p["episode"] for p in rows[0]["per_episode"]])
     if lv:
-        order = ["random", "medium", "expert", "medium-replay"]
+        order = level_codes()
         names = sorted(set(lv.values()), key=lambda n: order.index(n) if n in order else len(order))
         out.append("Relative error of the whole-episode return by the episode's level "
                    "(mean over its episodes, |predicted − true| / |true|):\n")

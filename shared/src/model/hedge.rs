@@ -106,12 +106,6 @@ impl Hedge {
         self.mean.len()
     }
 
-    /// The band of step k (≥ 1).
-    #[inline]
-    pub fn band(&self, k: usize) -> usize {
-        self.band_starts.partition_point(|&s| s <= k).saturating_sub(1)
-    }
-
     /// The reported positions at step `k` after the reset from the model's position
     /// `model`, the reset positions `q0` and velocities `v0` (written into `out`).
     #[inline]
@@ -179,10 +173,11 @@ mod tests {
             samples: vec![],
             shape: HedgeShape::Steps,
         };
-        assert_eq!(h.band(1), 0);
-        assert_eq!(h.band(3), 1);
-        assert_eq!(h.band(4), 2);
-        assert_eq!(h.band(5000), b.len() - 1);
+        let band = |k| knot_weight(&h.band_starts, h.shape, k).0;
+        assert_eq!(band(1), 0);
+        assert_eq!(band(3), 1);
+        assert_eq!(band(4), 2);
+        assert_eq!(band(5000), b.len() - 1);
     }
 
     /// A linear hedge equals its knots' coefficients at the knots, interpolates in ln k

@@ -117,12 +117,86 @@ fn dense_rollout_gradients_match_candle_autograd() {
         let mut work = RolloutWork::default();
         // twice through the same buffers: the second call must not see the first's state
         for _ in 0..2 {
-            let got = rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads).unwrap();
+            let got = rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads, None).unwrap();
             assert!(
                 (got - want).abs() < 1e-5 * want.max(1e-6),
                 "{dynamics:?}: loss {got} vs {want}"
             );
             assert_grads_floor(&grads, &store, &vars, 1e-4, 1e-9, &format!("{dynamics:?} grad"));
+        }
+    }
+}
+
+/// Training in standardised coordinates (`--net-scaling standard`): the dense loss of the
+/// network in training coordinates equals the loss of the folded network a model holds,
+/// and its gradients are the folded network's (candle's autograd) carried back through the
+/// fold by the chain rule: W₁ = W₁'/s_x, b₁ = b₁' − W₁(m_x/s_x) gives
+/// ∂L/∂W₁'[o][j] = (∂L/∂W₁[o][j] − ∂L/∂b₁[o]·m_x[j])/s_x[j] and ∂L/∂b₁' = ∂L/∂b₁; the μ head
+/// W_L = s_u ⊙ W_L', b_L = s_u ⊙ b_L' + m_u gives ∂L/∂W_L' = s_u ⊙ ∂L/∂W_L, ∂L/∂b_L' = s_u ⊙ ∂L/∂b_L;
+/// the layers between are the same.
+#[test]
+fn standardised_training_is_the_folded_network() {
+    use rlsysid::learn::standardise::Standardiser;
+    let set = hopper_train();
+    for dynamics in [Dynamics::StateDelta, Dynamics::PositionDelta] {
+        let cfg = ModelConfig {
+            window: 2,
+            hidden: vec![16, 12],
+            dynamics,
+            ..ModelConfig::default()
+        };
+        let meta = ModelMeta::fit(&set, &cfg, rlsysid_core::Algorithm::Untrained).unwrap();
+        let norm = Standardiser::fit(&meta, &set).unwrap();
+        // the moments are the data's, not the identity
+        assert!(norm.in_std.iter().any(|s| (s - 1.0).abs() > 0.05), "{:?}", norm.in_std);
+        assert!(norm.out_std.iter().all(|&s| s > 0.0 && s < 1.0), "{:?}", norm.out_std);
+        let trained = ForwardModel::init(meta.clone(), 5).unwrap().actor;
+        let folded = norm.fold(&trained).unwrap();
+        let k = 3;
+        let starts = Starts::new(&set, k).unwrap();
+        let batch = starts.sample(&meta, &set, 6, &mut Rng::new(4));
+        let loss = rollout_loss(&folded, &meta, &batch).unwrap();
+        let want = loss.to_scalar::<f32>().unwrap() as f64;
+        let store = loss.backward().unwrap();
+        let fv = folded.vars();
+        let n = fv.len() - 2;
+        let g = |i: usize| -> Vec<f32> {
+            store
+                .get(fv[i].as_tensor())
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1()
+                .unwrap()
+        };
+        let mut expect: Vec<Vec<f32>> = (0..n).map(g).collect();
+        let d_in = meta.network.input_dim;
+        let (gw1, gb1) = (g(0), g(1));
+        for (o, &gb) in gb1.iter().enumerate() {
+            for j in 0..d_in {
+                expect[0][o * d_in + j] = (gw1[o * d_in + j] - gb * norm.in_mean[j]) / norm.in_std[j];
+            }
+        }
+        let d_h = 12;
+        for (o, &s) in norm.out_std.iter().enumerate() {
+            expect[n - 2][o * d_h..(o + 1) * d_h].iter_mut().for_each(|x| *x *= s);
+            expect[n - 1][o] *= s;
+        }
+        let mut grads: Vec<Vec<f32>> = trained.vars()[..n].iter().map(|v| vec![0.0; v.elem_count()]).collect();
+        let mut work = RolloutWork::default();
+        let got = rollout_loss_grads(&trained, &meta, &batch, &mut work, &mut grads, Some(&norm)).unwrap();
+        assert!(
+            (got - want).abs() < 1e-4 * want.max(1e-6),
+            "{dynamics:?}: loss {got} vs folded {want}"
+        );
+        for (i, (a, b)) in grads.iter().zip(&expect).enumerate() {
+            let scale = b.iter().fold(0.0f32, |m, x| m.max(x.abs())).max(1e-9);
+            for (x, y) in a.iter().zip(b) {
+                assert!(
+                    (x - y).abs() <= 2e-3 * scale,
+                    "{dynamics:?} tensor {i}: {x} vs {y} (scale {scale})"
+                );
+            }
         }
     }
 }
@@ -193,7 +267,7 @@ fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
                 .map(|v| vec![0.0; v.elem_count()])
                 .collect();
             let mut work = RolloutWork::default();
-            rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads).unwrap();
+            rollout_loss_grads(&model.actor, &meta, &batch, &mut work, &mut grads, None).unwrap();
             for s in 0..k {
                 let u = policy.deterministic_rows(&work.inputs()[s], seg.len()).unwrap();
                 for (a, b) in work.outputs()[s].iter().zip(&u) {
@@ -318,4 +392,47 @@ fn rollout_cli_writes_a_hedged_state_model_and_resumes_bit_for_bit() {
     assert!(a.join("best.safetensors").exists());
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
+}
+
+/// Standardised coordinates, the cosine schedule and gradient clipping (the short-horizon
+/// recipe's options) survive a stop and resume bit for bit (the standardiser is fitted
+/// again from the same data, the schedule reads Adam's restored step count), change the
+/// model, and are recorded in its training configuration.
+#[test]
+fn standardised_cosine_clipped_run_resumes_bit_for_bit() {
+    let (a, b, plain) = (fresh("std-full"), fresh("std-resumed"), fresh("std-plain"));
+    let opts = [
+        "--net-scaling",
+        "standard",
+        "--lr-schedule",
+        "cosine",
+        "--grad-clip",
+        "0.001",
+    ];
+    cli_train(&a, &opts);
+    cli_train(&b, &[&opts[..], &["--stop-after", "3"]].concat());
+    cli_train(&plain, &[]);
+    let st = bin()
+        .arg("train")
+        .arg("--resume")
+        .arg(&b)
+        .arg("--no-progress")
+        .status()
+        .unwrap();
+    assert!(st.success(), "resume failed");
+    let model = |d: &Path| tensors(&d.join("model.safetensors"));
+    assert_eq!(model(&a), model(&b), "the resumed run's model differs");
+    assert_ne!(model(&a), model(&plain), "the options changed nothing");
+    let m = ForwardModel::from_bytes(&std::fs::read(a.join("model.safetensors")).unwrap()).unwrap();
+    let sl = &m.meta.training["config"]["sl"];
+    assert_eq!(sl["net_scaling"], "standard");
+    assert_eq!(sl["lr_schedule"], "cosine");
+    assert_eq!(sl["grad_clip"], 0.001);
+    // the clip bound is below the gradients' norm, so it was in force
+    let log = std::fs::read_to_string(a.join("metrics.jsonl")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(log.lines().next().unwrap()).unwrap();
+    assert!(first["grad_norm"].as_f64().unwrap() > 0.001, "{first}");
+    for d in [&a, &b, &plain] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

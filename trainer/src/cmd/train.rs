@@ -29,6 +29,7 @@ use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::learners::{self, Job, Report, Start};
 use rlsysid::learn::limits::{check_threads, parse_bytes};
 use rlsysid::learn::run::Checkpoint;
+use rlsysid::learn::sl::{LrSchedule, NetScaling};
 use rlsysid::learn::{Algo, ConfigError, Field, Limits, NewRun, Preset, RunDir, RunOptions, TrainConfig, WarmStart};
 use rlsysid_core::io::st;
 use rlsysid_core::{Dynamics, Ensemble, EpisodeSet, ForwardModel, RewardKind};
@@ -288,6 +289,27 @@ pub struct SupervisedArgs {
     /// works).
     #[arg(long, alias = "actor-lr")]
     pub lr: Option<f64>,
+    /// Clip the gradient's global L2 norm to this before each Adam step (PyTorch's
+    /// clip_grad_norm_); `none`: no clipping.
+    #[arg(long, value_parser = parse_grad_clip)]
+    pub grad_clip: Option<GradClipArg>,
+    /// How the learning rate changes over the run: `constant`, or `cosine` decay from --lr
+    /// at the first update to 0 after the last.
+    #[arg(long, value_enum)]
+    pub lr_schedule: Option<LrSchedule>,
+}
+
+/// `--grad-clip` values: a norm, or none.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GradClipArg(pub Option<f64>);
+
+fn parse_grad_clip(s: &str) -> Result<GradClipArg, String> {
+    if s == "none" {
+        return Ok(GradClipArg(None));
+    }
+    s.parse::<f64>()
+        .map(|v| GradClipArg(Some(v)))
+        .map_err(|_| format!("`{s}` is neither a number nor `none`"))
 }
 
 /// `train sl`.
@@ -313,6 +335,12 @@ pub struct RolloutArgs {
     /// state model) or `position-delta` (the paper's Δqpos, velocity Δqpos/dt).
     #[arg(long, value_enum)]
     pub dynamics: Option<Dynamics>,
+    /// The coordinates the network trains in: `min-max` (the model's scalers and Δ range)
+    /// or `standard` (inputs and pre-tanh outputs standardised on the training
+    /// transitions, folded into the first and last layers of every model written; the
+    /// file format and the metric are the same).
+    #[arg(long, value_enum)]
+    pub net_scaling: Option<NetScaling>,
     #[command(flatten)]
     pub sl: SupervisedArgs,
     #[command(flatten)]
@@ -413,6 +441,10 @@ impl SupervisedArgs {
         set(&mut c.sl.batches_per_round, &self.batches_per_round);
         set(&mut c.sl.batch_size, &self.batch_size);
         set(&mut c.sl.lr, &self.lr);
+        if let Some(GradClipArg(g)) = self.grad_clip {
+            c.sl.grad_clip = g;
+        }
+        set(&mut c.sl.lr_schedule, &self.lr_schedule);
         set(&mut c.sac.batch_size, &self.batch_size);
         set(&mut c.sac.actor_lr, &self.lr);
     }
@@ -504,6 +536,7 @@ fn build_config(l: &Learner) -> anyhow::Result<TrainConfig> {
         Learner::Rollout(a) => {
             a.sl.apply(&mut c);
             set(&mut c.sl.rollout_steps, &a.rollout_steps);
+            set(&mut c.sl.net_scaling, &a.net_scaling);
         }
     }
     if run.checkpoint_every.is_none() {
@@ -662,6 +695,9 @@ const DEFAULT_AT: &[(&str, &str)] = &[
     ("batches_per_round", "/sl/batches_per_round"),
     ("lr", "/sl/lr"),
     ("rollout_steps", "/sl/rollout_steps"),
+    ("grad_clip", "/sl/grad_clip"),
+    ("lr_schedule", "/sl/lr_schedule"),
+    ("net_scaling", "/sl/net_scaling"),
 ];
 
 /// The default of flag `id` in the quick and paper `configs`, as help shows it.
@@ -730,6 +766,7 @@ fn flag(algo: Algo, field: Field) -> String {
         BatchesPerRound => "--batches-per-round",
         SlLr => "--lr",
         RolloutSteps => "--rollout-steps",
+        GradClip => "--grad-clip",
         // set by the learner, not by a flag
         Holdout => "holdout fraction",
         DeltaMargin => "delta margin",

@@ -145,6 +145,21 @@ impl Adam {
         Adam { cfg, vars, state }
     }
 
+    /// The learning rate of the next steps (a schedule sets it before each step).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.cfg.lr = lr;
+    }
+
+    /// The learning rate of the next step.
+    pub fn lr(&self) -> f64 {
+        self.cfg.lr
+    }
+
+    /// Steps taken so far (restored with the moments from a checkpoint).
+    pub fn steps(&self) -> u64 {
+        self.state.step
+    }
+
     /// Restores saved moments (shapes must match).
     fn set_state(&mut self, state: AdamState) -> anyhow::Result<()> {
         let ok = state.m.len() == self.vars.len()

@@ -132,6 +132,7 @@ pub enum Field {
     SlBatchSize,
     SlLr,
     RolloutSteps,
+    GradClip,
     Holdout,
     DeltaMargin,
     StateClamp,
@@ -181,6 +182,7 @@ impl Field {
             SlBatchSize => "sl.batch_size",
             SlLr => "sl.lr",
             RolloutSteps => "sl.rollout_steps",
+            GradClip => "sl.grad_clip",
             Holdout => "holdout",
             DeltaMargin => "model.delta_margin",
             StateClamp => "model.state_clamp",
@@ -396,6 +398,9 @@ pub fn check_config(cfg: &TrainConfig, lim: &Limits) -> Result<(), ConfigError> 
     int(SlBatchSize, l.batch_size, 1, MAX_COUNT)?;
     real(SlLr, l.lr, 0.0, true, 1.0, false)?;
     int(RolloutSteps, l.rollout_steps, 1, 10_000)?;
+    if let Some(c) = l.grad_clip {
+        real(GradClip, c, 0.0, true, 1e9, false)?;
+    }
     real(Holdout, cfg.holdout, 0.0, false, 0.5, false)?;
     real(DeltaMargin, m.delta_margin as f64, 0.0, false, 10.0, false)?;
     if let Some(c) = m.state_clamp {

@@ -34,6 +34,7 @@ pub mod run;
 pub mod run_dir;
 pub mod sac;
 pub mod sl;
+pub mod standardise;
 
 pub use config::{Algo, Preset, TrainConfig, WarmStart};
 pub use learners::{SacLearner, Start, Supervised};

@@ -29,6 +29,7 @@ use rlsysid_core::{Actor, Dynamics, EpisodeSet, ModelMeta, Rng, RowLayout};
 
 use super::dense::{self, backward_trunk, forward_trunk, Held, Mat, Scratch, Tape, WeightGrads};
 use super::nets::mean_path_dims;
+use super::standardise::Standardiser;
 
 /// Every (episode, row) a K-step rollout can start from: rows t with t + K ≤ T − 1.
 #[derive(Clone, Debug, PartialEq)]
@@ -215,6 +216,8 @@ pub struct RolloutWork {
     tapes: Vec<Tape>,
     /// The network's input at each step (b × input_dim).
     xs: Vec<Vec<f32>>,
+    /// The standardised input x̃ at each step, when training standardised.
+    xn: Vec<Vec<f32>>,
     /// tanh(μ) at each step (b × output_dim).
     us: Vec<Vec<f32>>,
     /// ∂loss/∂(predicted state) of each step's own term (b × (nq + nv)).
@@ -245,12 +248,18 @@ impl RolloutWork {
 /// for state-delta dynamics) and the next window's newest row; the window's older rows pass
 /// their gradient one row back. Equal to candle's autograd of the same loss
 /// (`reference::losses::rollout_loss`, tested in `trainer/tests/rollout_train.rs`).
+///
+/// With a [`Standardiser`], `actor` is the network in training coordinates: it reads
+/// x̃ = (x − m_x)/s_x and its μ head writes z, μ = s_u ⊙ z + m_u; the loss is that of the
+/// folded network ([`Standardiser::fold`]) and the gradients are the training
+/// coordinates'.
 pub fn rollout_loss_grads(
     actor: &Actor,
     meta: &ModelMeta,
     batch: &RolloutBatch,
     work: &mut RolloutWork,
     grads: &mut [Vec<f32>],
+    norm: Option<&Standardiser>,
 ) -> anyhow::Result<f64> {
     let (nq, nv) = (meta.layout.nq, meta.layout.nv);
     let (b, k, sd) = (batch.b, batch.k, nq + nv);
@@ -274,6 +283,7 @@ pub fn rollout_loss_grads(
     let w = work;
     w.tapes.resize_with(k, Tape::default);
     w.xs.resize_with(k, Vec::new);
+    w.xn.resize_with(k, Vec::new);
     w.us.resize_with(k, Vec::new);
     w.dpred.resize_with(k, Vec::new);
     w.xs[0].clear();
@@ -287,9 +297,15 @@ pub fn rollout_loss_grads(
     let mut total = 0.0f64;
     // forward: K steps
     for s in 0..k {
-        let x = Mat::row_major(&w.xs[s], b, in_dim);
+        if let Some(n) = norm {
+            n.inputs(&w.xs[s], &mut w.xn[s]);
+        }
+        let x = Mat::row_major(if norm.is_some() { &w.xn[s] } else { &w.xs[s] }, b, in_dim);
         forward_trunk(trunk, x, &mut w.tapes[s], true);
         dense::linear(head, w.tapes[s].output(x, trunk), &mut w.us[s]);
+        if let Some(n) = norm {
+            n.outputs(&mut w.us[s]);
+        }
         w.us[s].iter_mut().for_each(|u| *u = u.tanh());
         let u = &w.us[s];
         w.dpred[s].resize(b * sd, 0.0);
@@ -388,8 +404,11 @@ pub fn rollout_loss_grads(
                 v.fill(0.0);
             }
         }
+        if let Some(n) = norm {
+            n.output_grads(&mut du);
+        }
         let accumulate = has_next;
-        let x = Mat::row_major(&w.xs[s], b, in_dim);
+        let x = Mat::row_major(if norm.is_some() { &w.xn[s] } else { &w.xs[s] }, b, in_dim);
         let h = w.tapes[s].output(x, trunk);
         {
             let (tg, hg) = grads.split_at_mut(trained - 2);
@@ -407,6 +426,9 @@ pub fn rollout_loss_grads(
             );
         }
         if s > 0 {
+            if let Some(n) = norm {
+                n.input_grads(&mut gx);
+            }
             if has_next {
                 // x_{s+1}[:, ..in − d] = x_s[:, d..]
                 for i in 0..b {

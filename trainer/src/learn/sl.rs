@@ -34,6 +34,7 @@ use super::adam::{Adam, AdamConfig};
 use super::dense::{self, forward_trunk, input_grad, trunk_weight_grads, weight_grads, Held, Mat, Scratch, Tape};
 use super::nets::mean_path_dims;
 use super::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork};
+use super::standardise::Standardiser;
 
 /// The supervised baseline's hyperparameters (defaults: the paper's).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -49,6 +50,55 @@ pub struct SlConfig {
     /// `rollout` learner: steps K of the bootstrapped rollouts the loss is measured on.
     #[serde(default = "one")]
     pub rollout_steps: usize,
+    /// Clip the gradient's global L2 norm to this before each step (PyTorch's
+    /// `clip_grad_norm_`; the rollout MLP of `scripts/reference/` clips at 10); none: no
+    /// clipping.
+    #[serde(default)]
+    pub grad_clip: Option<f64>,
+    /// How the learning rate changes over the run.
+    #[serde(default)]
+    pub lr_schedule: LrSchedule,
+    /// The coordinates the network trains in (`rollout` learner).
+    #[serde(default)]
+    pub net_scaling: NetScaling,
+}
+
+/// How Adam's learning rate changes over the run's updates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LrSchedule {
+    /// The same rate at every update.
+    #[default]
+    Constant,
+    /// Cosine decay from the rate at the first update to zero after the last:
+    /// lr_t = lr · ½(1 + cos(π t/T)) (Loshchilov & Hutter 2017, without restarts).
+    Cosine,
+}
+
+impl LrSchedule {
+    /// The rate of update `t` (0-based) of `total`.
+    pub fn at(self, lr: f64, t: u64, total: u64) -> f64 {
+        match self {
+            LrSchedule::Constant => lr,
+            LrSchedule::Cosine => {
+                let f = (t as f64 / total.max(1) as f64).min(1.0);
+                lr * 0.5 * (1.0 + (std::f64::consts::PI * f).cos())
+            }
+        }
+    }
+}
+
+/// The coordinates the `rollout` learner's network trains in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum NetScaling {
+    /// The model's own: min–max scaled inputs, the Δ range's unit outputs.
+    #[default]
+    MinMax,
+    /// Inputs and pre-tanh outputs standardised on the training transitions, folded into
+    /// the first and last layers of every model written
+    /// ([`standardise`](super::standardise)).
+    Standard,
 }
 
 fn one() -> usize {
@@ -63,6 +113,9 @@ impl Default for SlConfig {
             batch_size: 1024,
             lr: 3e-4,
             rollout_steps: 1,
+            grad_clip: None,
+            lr_schedule: LrSchedule::Constant,
+            net_scaling: NetScaling::MinMax,
         }
     }
 }
@@ -141,6 +194,11 @@ pub struct Sl {
     scratch: Scratch,
     grads: Vec<Vec<f32>>,
     rollout_work: RolloutWork,
+    /// The global L2 norm of the last step's gradient, before clipping.
+    pub last_grad_norm: f64,
+    /// The training coordinates of [`NetScaling::Standard`]: `actor` is then the network in
+    /// them, and [`model_actor`](Self::model_actor) the network a model holds.
+    pub norm: Option<Standardiser>,
 }
 
 impl Sl {
@@ -155,7 +213,40 @@ impl Sl {
             scratch: Scratch::default(),
             grads: Vec::new(),
             rollout_work: RolloutWork::default(),
+            last_grad_norm: 0.0,
+            norm: None,
         }
+    }
+
+    /// The network a model holds: `actor` itself, or with the standardiser folded in.
+    pub fn model_actor(&self) -> anyhow::Result<Actor> {
+        match &self.norm {
+            Some(n) => n.fold(&self.actor),
+            None => Ok(self.actor.clone()),
+        }
+    }
+
+    /// Before a step: the learning rate of the schedule at this update (of `total`), and
+    /// the gradients clipped to the configured global norm. Returns the norm before
+    /// clipping.
+    pub(crate) fn prepare_step(&mut self, total: u64) -> f64 {
+        let t = self.opt.steps();
+        self.opt.set_lr(self.cfg.lr_schedule.at(self.cfg.lr, t, total));
+        let norm = self
+            .grads
+            .iter()
+            .flat_map(|g| g.iter())
+            .map(|&x| (x as f64) * (x as f64))
+            .sum::<f64>()
+            .sqrt();
+        if let Some(max) = self.cfg.grad_clip {
+            if norm > max {
+                // PyTorch's clip_grad_norm_: the factor max/(norm + 1e-6)
+                let f = (max / (norm + 1e-6)) as f32;
+                self.grads.iter_mut().flatten().for_each(|x| *x *= f);
+            }
+        }
+        norm
     }
 
     /// One Adam step on a batch; returns the batch's loss before the step. On the dense
@@ -203,6 +294,8 @@ impl Sl {
             trunk_weight_grads(trunk, x, &self.tape, &dh, &mut self.scratch, tg);
             sum / (b * nq) as f64
         };
+        let total = (self.cfg.rounds * self.cfg.batches_per_round) as u64;
+        self.last_grad_norm = self.prepare_step(total);
         self.opt.step_slices(&self.grads)?;
         Ok(loss)
     }
@@ -215,7 +308,16 @@ impl Sl {
         if self.grads.len() != trained {
             self.grads = vars[..trained].iter().map(|v| vec![0.0; v.elem_count()]).collect();
         }
-        let v = rollout_loss_grads(&self.actor, meta, batch, &mut self.rollout_work, &mut self.grads)?;
+        let v = rollout_loss_grads(
+            &self.actor,
+            meta,
+            batch,
+            &mut self.rollout_work,
+            &mut self.grads,
+            self.norm.as_ref(),
+        )?;
+        let total = (self.cfg.rounds * self.cfg.batches_per_round) as u64;
+        self.last_grad_norm = self.prepare_step(total);
         self.opt.step_slices(&self.grads)?;
         Ok(v)
     }
@@ -242,6 +344,47 @@ mod tests {
     use crate::learn::reference::{assert_grads, losses::sl_loss};
     use candle_core::Device;
     use rlsysid_core::NetworkSpec;
+
+    /// The cosine schedule starts at the rate, halves it at mid-run and ends at 0; the
+    /// constant one never changes it.
+    #[test]
+    fn lr_schedules() {
+        let c = LrSchedule::Cosine;
+        assert_eq!(c.at(1e-3, 0, 100), 1e-3);
+        assert!((c.at(1e-3, 50, 100) - 5e-4).abs() < 1e-12);
+        assert!(c.at(1e-3, 100, 100).abs() < 1e-12);
+        assert!(c.at(1e-3, 25, 100) > c.at(1e-3, 26, 100));
+        assert_eq!(LrSchedule::Constant.at(1e-3, 77, 100), 1e-3);
+    }
+
+    /// Clipping scales a gradient of norm 5 to norm 1 (PyTorch's factor max/(norm + 1e-6))
+    /// and leaves one below the bound alone; the schedule's rate is what Adam gets.
+    #[test]
+    fn gradient_clipping_and_the_scheduled_rate() {
+        let spec = NetworkSpec::new(3, vec![4], 2);
+        let cfg = SlConfig {
+            grad_clip: Some(1.0),
+            lr_schedule: LrSchedule::Cosine,
+            ..SlConfig::default()
+        };
+        let mut sl = Sl::new(Actor::init(&spec, 1, &Device::Cpu).unwrap(), cfg);
+        sl.grads = vec![vec![3.0, 0.0], vec![0.0, 4.0]];
+        let norm = sl.prepare_step(10);
+        assert_eq!(norm, 5.0);
+        let after: f64 = sl
+            .grads
+            .iter()
+            .flatten()
+            .map(|&x| (x as f64).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!((after - 1.0).abs() < 1e-6, "{after}");
+        assert!((sl.grads[0][0] - 0.6).abs() < 1e-6);
+        assert_eq!(sl.opt.lr(), 3e-4);
+        sl.grads = vec![vec![0.3, 0.0], vec![0.0, 0.4]];
+        sl.prepare_step(10);
+        assert_eq!(sl.grads, vec![vec![0.3, 0.0], vec![0.0, 0.4]]);
+    }
 
     /// The dense step's loss and gradients equal candle's autograd of [`sl_loss`] on the
     /// same actor, and the log σ head is left alone.

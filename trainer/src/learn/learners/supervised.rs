@@ -17,7 +17,8 @@ use crate::learn::config::{Algo, TrainConfig};
 use crate::learn::rollout_loss::Starts;
 use crate::learn::run::{learner_state, save_parts, Ctx, Learner, StepOutcome};
 use crate::learn::run_dir::RunDir;
-use crate::learn::sl::{Pairs, Sl};
+use crate::learn::sl::{NetScaling, Pairs, Sl};
+use crate::learn::standardise::Standardiser;
 
 /// Where the mini-batches come from: one-step pairs (`sl`) or K-step rollout starts
 /// (`rollout`).
@@ -46,6 +47,9 @@ pub struct Supervised {
     pub sl: Sl,
     pub samples: Samples,
     pub sample_rng: Rng,
+    /// The network a model holds, refreshed after every round: the trained actor itself,
+    /// or a copy with the standardiser folded in ([`NetScaling::Standard`]).
+    model_actor: Actor,
 }
 
 /// One round's fields of `metrics.jsonl`.
@@ -55,6 +59,10 @@ pub struct RoundLog {
     pub loss: f64,
     pub round_s: f64,
     pub updates_per_s: f64,
+    /// Mean global L2 norm of the round's gradients, before any clipping (`--grad-clip`
+    /// compares with it).
+    #[serde(default)]
+    pub grad_norm: f64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -106,17 +114,29 @@ impl Learner for Supervised {
             Some(start) => crate::learn::sac::deep_copy(start)?,
             None => ForwardModel::init(meta.clone(), cfg.seed)?.actor,
         };
+        let mut sl = Sl::new(actor, cfg.sl.clone());
+        if cfg.sl.net_scaling == NetScaling::Standard {
+            if cfg.algo != Algo::Rollout {
+                bail!("--net-scaling standard trains the `rollout` learner only");
+            }
+            if ctx.start.is_some() {
+                bail!("--net-scaling standard starts from fresh weights, not from --init-from");
+            }
+            sl.norm = Some(Standardiser::fit(meta, train)?);
+        }
+        let model_actor = sl.model_actor()?;
         Ok(Supervised {
-            sl: Sl::new(actor, cfg.sl.clone()),
+            sl,
             samples,
             sample_rng: Rng::new(cfg.seed.wrapping_add(3)),
+            model_actor,
         })
     }
 
     fn step(&mut self, ctx: &Ctx) -> anyhow::Result<StepOutcome<RoundLog>> {
         let t0 = Instant::now();
         let (nb, bs) = (ctx.cfg.sl.batches_per_round, ctx.cfg.sl.batch_size);
-        let mut loss = 0.0;
+        let (mut loss, mut grad_norm) = (0.0, 0.0);
         for _ in 0..nb {
             loss += match &self.samples {
                 Samples::Pairs(p) => {
@@ -128,16 +148,19 @@ impl Learner for Supervised {
                     self.sl.update_rollout(ctx.meta, &b)?
                 }
             } / nb as f64;
+            grad_norm += self.sl.last_grad_norm / nb as f64;
         }
         if !loss.is_finite() {
             bail!("training diverged in round {} (loss {loss})", ctx.iteration);
         }
+        self.model_actor = self.sl.model_actor()?;
         let round_s = t0.elapsed().as_secs_f64();
         Ok(StepOutcome {
             log: RoundLog {
                 loss,
                 round_s,
                 updates_per_s: nb as f64 / round_s.max(1e-9),
+                grad_norm,
             },
             grad_steps: nb as u64,
             env_steps: 0,
@@ -145,7 +168,7 @@ impl Learner for Supervised {
     }
 
     fn actor(&self) -> &Actor {
-        &self.sl.actor
+        &self.model_actor
     }
 
     fn progress(&self, log: &RoundLog) -> String {
@@ -186,6 +209,7 @@ impl Learner for Supervised {
         }
         load_parts(p, parts!(self, mut))?;
         self.sample_rng = st.sample_rng;
+        self.model_actor = self.sl.model_actor()?;
         Ok(())
     }
 

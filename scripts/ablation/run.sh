@@ -26,7 +26,9 @@ elif [[ ! -f $run/model.safetensors ]]; then
 fi
 "$bin" eval --model "$run/model.safetensors" "$run/best.safetensors" --label hedged,unhedged \
   --data "$data-val.hdf5" --horizons 10,50,100,200,500 --out "$run/val" --no-progress --no-critics >/dev/null
-echo "$run: $(python3 -c "
-import json,sys
-d=json.load(open('$run/val/eval.json'))
-print(json.dumps(d)[:0])" 2>/dev/null)"
+python3 - "$run/val/eval.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+rows = [e for e in d["entries"] if e["model"] == "hedged"]
+print(sys.argv[1] + ": hedged RMSE " + "  ".join(f"h={e['horizon']}: {e['rmse']['mean']:.4f}" for e in rows))
+PY

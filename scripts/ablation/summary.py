@@ -23,8 +23,6 @@ def load(root, env):
         got = {}
         for e in d["entries"]:
             got.setdefault(e["model"], {})[e["horizon"]] = e["rmse"]["mean"]
-        for t in d.get("trivial", []):
-            pass
         runs.setdefault(name, {})[int(seed)] = (got, d)
     return runs
 
@@ -51,11 +49,30 @@ def main():
     print(f"| variant | model | seeds | " + " | ".join(f"h = {h}" for h in H) + " |")
     print("|---|---|---|" + "---|" * len(H))
     order = sorted(runs, key=lambda n: (n != "base", n))
+    labels = ("hedged", "unhedged") if "--unhedged" in sys.argv else ("hedged",)
     for name in order:
         seeds = runs[name]
-        for label in ("hedged", "unhedged"):
+        for label in labels:
             xs = {h: [g[label][h] for g, _ in seeds.values() if label in g and h in g[label]] for h in H}
             print(f"| {name} | {label} | {','.join(map(str, sorted(seeds)))} | " + " | ".join(cell(xs[h]) for h in H) + " |")
+
+
+    # hold on the same episodes (any run's eval: the val episodes are the same)
+    any_eval = next(iter(next(iter(runs.values())).values()))[1]
+    ho = {}
+    for t in any_eval["trivial"]:
+        if t["model"] == "hold":
+            ho[t["horizon"]] = t["rmse"]["mean"]
+    print("| hold (trivial) | – | – | " + " | ".join(f"{ho[h]:.4f}" if h in ho else "–" for h in H) + " |")
+    # the PyTorch rollout MLP of scripts/reference/ trained on the same FIT part
+    ref = os.path.join(root, "reference", env, "reference.json")
+    if os.path.exists(ref):
+        r = json.load(open(ref))
+        for res in r["results"]:
+            for name, hs in res["rmse"].items():
+                if name in ("rollout-mlp", "pets-ensemble"):
+                    cells = [f"{hs[str(h)]:.4f}" if str(h) in hs else "–" for h in H]
+                    print(f"| PyTorch {name} (reference) | – | {r['args']['seed']} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -586,7 +586,7 @@ fn every_preset_checkpoints_at_least_every_tenth_of_its_run() {
             );
         }
     }
-    // and the CLI applies it: the quick rollout run (40 rounds) checkpoints every 4
+    // and the CLI applies it: the quick rollout run (120 rounds) checkpoints every 12
     let _g = serial();
     let dir = temp_dir("ckpt");
     let run = dir.join("run");
@@ -594,8 +594,9 @@ fn every_preset_checkpoints_at_least_every_tenth_of_its_run() {
     assert_eq!(d.code, 0, "{}", d.stderr);
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
-    assert_eq!(cfg["checkpoint_every"], 4, "{cfg}");
-    // a kill after round 5 leaves the checkpoint of round 4: resume continues from it
+    let every = rlsysid::learn::config::QUICK_ROLLOUT_ROUNDS / 10;
+    assert_eq!(cfg["checkpoint_every"], every, "{cfg}");
+    // the stop after round 1 wrote a checkpoint: resume continues from it
     let d = resume(None, &run, &["--stop-after", "5"]);
     assert_eq!(d.code, 0, "{}", d.stderr);
     let _ = std::fs::remove_dir_all(&dir);

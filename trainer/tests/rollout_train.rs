@@ -152,6 +152,13 @@ fn standardised_training_is_the_folded_network() {
         assert!(norm.out_std.iter().all(|&s| s > 0.0 && s < 1.0), "{:?}", norm.out_std);
         let trained = ForwardModel::init(meta.clone(), 5).unwrap().actor;
         let folded = norm.fold(&trained).unwrap();
+        // unfold is its inverse (a warm start from a model trains in the same coordinates)
+        let back = norm.unfold(&folded).unwrap().to_vecs().unwrap();
+        for (a, b) in back.iter().zip(trained.to_vecs().unwrap()) {
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-4 * (1.0 + y.abs()), "unfold: {x} vs {y}");
+            }
+        }
         let k = 3;
         let starts = Starts::new(&set, k).unwrap();
         let batch = starts.sample(&meta, &set, 6, &mut Rng::new(4));
@@ -411,7 +418,7 @@ fn standardised_cosine_clipped_run_resumes_bit_for_bit() {
     ];
     cli_train(&a, &opts);
     cli_train(&b, &[&opts[..], &["--stop-after", "3"]].concat());
-    cli_train(&plain, &[]);
+    cli_train(&plain, &["--net-scaling", "min-max"]);
     let st = bin()
         .arg("train")
         .arg("--resume")

@@ -1056,7 +1056,7 @@ mod tests {
         assert!(learner_first(os(&["rlsysid", "train", "--algo"])).is_err());
     }
 
-    /// The defaults help shows are the presets' (quick 40 rounds for rollout, paper 300).
+    /// The defaults help shows are the presets' (quick 120 rounds for rollout, paper 300).
     #[test]
     fn help_shows_the_preset_defaults() {
         let train = with_defaults(<Args as clap::Args>::augment_args(clap::Command::new("train")));
@@ -1066,7 +1066,7 @@ mod tests {
             .get_help()
             .unwrap()
             .to_string()
-            .ends_with("[quick: 40, paper: 300]"));
+            .ends_with("[quick: 120, paper: 300]"));
         let sac = train.find_subcommand("sac").unwrap();
         let gamma = sac.get_arguments().find(|a| a.get_id() == "gamma").unwrap();
         assert!(gamma.get_help().unwrap().to_string().ends_with("[default: 0.99]"));

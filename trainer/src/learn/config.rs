@@ -8,12 +8,14 @@ use rlsysid_core::{EnvConfig, ModelConfig};
 use serde::{Deserialize, Serialize};
 
 use super::sac::SacConfig;
-use super::sl::SlConfig;
+use super::sl::{NetScaling, SlConfig};
 
 /// Rounds of the quick preset's supervised baseline: as many gradient steps as the
 /// quick SAC run makes (600 episodes × 10), at the paper's SL batch of 1024, i.e. 60 rounds
 /// of 100 mini-batches: ≈ 2 min on 2 shared cores for 3 × 128 on the bundled Hopper data.
 pub const QUICK_SL_ROUNDS: usize = 60;
+/// The quick preset's rounds of the `rollout` learner.
+pub const QUICK_ROLLOUT_ROUNDS: usize = 120;
 
 /// Compute threads unless told: 2 (the machines this project is measured on), or fewer
 /// where the machine has fewer cores (a run may not ask for more threads than cores, see
@@ -205,12 +207,15 @@ impl TrainConfig {
 
     /// The `rollout` learner's defaults on top of this preset: a Markov state-delta model
     /// (w = 1; 3 × 128 in the quick preset, 4 × 200 like the PETS reference otherwise),
-    /// 10-step rollout loss, a state box of 10 %, batch 256, Adam lr 1e-3, rounds of 100
-    /// mini-batches (40 quick, 300 paper), a fifth of the training episodes held out to
+    /// 10-step rollout loss, a state box of 10 %, batch 256, Adam lr 1e-3, inputs and
+    /// outputs standardised in training (folded into the model written), rounds of 100
+    /// mini-batches (120 quick, 300 paper), a fifth of the training episodes held out to
     /// pick the best round (evaluated every 2 rounds) and to fit the hedge on.
     ///
-    /// Measured on the bundled Hopper files (quick, ≈ 4 min on 2 busy cores): 3 × 128 and
-    /// 4 × 200 reach the same held-out RMSE at h = 50 (0.09–0.10) for 2.3× less CPU.
+    /// Measured on held-out episodes of the D4RL-like Hopper training file (never seen by
+    /// the runs; docs/models.md, "Short horizons"): 40 rounds with min–max coordinates, the
+    /// earlier defaults, were under-trained — 120 rounds lower the RMSE at h = 10 from 0.024
+    /// to 0.014 and standardised coordinates from 0.024 to 0.020 at no cost.
     pub fn rollout_defaults(&mut self) {
         let quick = self.preset == Preset::Quick;
         self.algo = Algo::Rollout;
@@ -220,12 +225,13 @@ impl TrainConfig {
         self.model.state_clamp = Some(0.1);
         self.model.delta_margin = 0.1;
         self.sl.rollout_steps = 10;
+        self.sl.net_scaling = NetScaling::Standard;
         self.holdout = 0.2;
         self.hedge = true;
         self.eval_every = 2;
         self.sl.batch_size = 256;
         self.sl.lr = 1e-3;
-        self.sl.rounds = if quick { 40 } else { 300 };
+        self.sl.rounds = if quick { QUICK_ROLLOUT_ROUNDS } else { 300 };
     }
 
     /// Iterations of a whole run: episodes for SAC, rounds for the supervised learners.
@@ -238,7 +244,7 @@ impl TrainConfig {
 
     /// Makes the checkpoint interval at most a tenth of the run (at least 1), so that a run
     /// killed at any moment loses at most 10 % of its work: the presets' fixed 50 left the
-    /// quick `rollout` run (40 rounds) and the quick `sl` run (60) without any checkpoint
+    /// quick `rollout` run (then 40 rounds) and the quick `sl` run (60) without any checkpoint
     /// before their end. For an interval the user did not choose; runs with the presets'
     /// lengths keep theirs where it is already within the bound (quick SAC: 50 of 600).
     pub fn bound_checkpoint_interval(&mut self) {

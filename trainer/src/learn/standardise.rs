@@ -133,12 +133,39 @@ impl Standardiser {
         }
     }
 
-    /// The actor a user gets: `trained` (whose first layer reads x̃ and whose μ head
-    /// writes z) with the two maps folded into its first layer and its μ head, so that it
-    /// reads x and writes μ. The log σ head is the trained actor's (the rollout never
-    /// reads it).
-    pub fn fold(&self, trained: &Actor) -> anyhow::Result<Actor> {
-        let spec = &trained.spec;
+    /// The inverse of [`fold`](Self::fold): a model's actor in training coordinates, for a
+    /// run that starts from a trained model (`--init-from`).
+    pub fn unfold(&self, model: &Actor) -> anyhow::Result<Actor> {
+        let spec = &model.spec;
+        self.check(spec)?;
+        let mut v = model.to_vecs()?;
+        let d_in = spec.input_dim;
+        let d_h = spec.hidden.last().copied().unwrap_or(d_in);
+        let head = v.len() - 4;
+        {
+            let (w, rest) = v.split_at_mut(head + 1);
+            let (w, b) = (&mut w[head], &mut rest[0]);
+            for (o, bo) in b.iter_mut().enumerate() {
+                let s = self.out_std[o];
+                w[o * d_h..(o + 1) * d_h].iter_mut().for_each(|x| *x /= s);
+                *bo = (*bo - self.out_mean[o]) / s;
+            }
+        }
+        let (w, rest) = v.split_at_mut(1);
+        let (w, b) = (&mut w[0], &mut rest[0]);
+        for (o, bo) in b.iter_mut().enumerate() {
+            let row = &mut w[o * d_in..(o + 1) * d_in];
+            let mut shift = 0.0f64;
+            for (j, x) in row.iter_mut().enumerate() {
+                shift += (*x as f64) * self.in_mean[j] as f64;
+                *x *= self.in_std[j];
+            }
+            *bo += shift as f32;
+        }
+        Ok(Actor::from_tensors(spec, v, &model.mu.weight.device().clone())?)
+    }
+
+    fn check(&self, spec: &rlsysid_core::NetworkSpec) -> anyhow::Result<()> {
         anyhow::ensure!(
             spec.input_dim == self.in_mean.len() && spec.output_dim == self.out_mean.len(),
             "a standardiser of {} inputs and {} outputs for a network of {} and {}",
@@ -147,6 +174,16 @@ impl Standardiser {
             spec.input_dim,
             spec.output_dim
         );
+        Ok(())
+    }
+
+    /// The actor a user gets: `trained` (whose first layer reads x̃ and whose μ head
+    /// writes z) with the two maps folded into its first layer and its μ head, so that it
+    /// reads x and writes μ. The log σ head is the trained actor's (the rollout never
+    /// reads it).
+    pub fn fold(&self, trained: &Actor) -> anyhow::Result<Actor> {
+        let spec = &trained.spec;
+        self.check(spec)?;
         let mut v = trained.to_vecs()?;
         // the first layer: the trunk's first, or the μ head of a network without hidden layers
         let first = 0;

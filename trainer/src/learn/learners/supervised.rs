@@ -114,16 +114,20 @@ impl Learner for Supervised {
             Some(start) => crate::learn::sac::deep_copy(start)?,
             None => ForwardModel::init(meta.clone(), cfg.seed)?.actor,
         };
+        let norm = match cfg.sl.net_scaling {
+            NetScaling::MinMax => None,
+            NetScaling::Standard if cfg.algo != Algo::Rollout => {
+                bail!("--net-scaling standard trains the `rollout` learner only")
+            }
+            NetScaling::Standard => Some(Standardiser::fit(meta, train)?),
+        };
+        // a trained model's network starts the run in the training coordinates
+        let actor = match (&norm, ctx.start) {
+            (Some(n), Some(_)) => n.unfold(&actor)?,
+            _ => actor,
+        };
         let mut sl = Sl::new(actor, cfg.sl.clone());
-        if cfg.sl.net_scaling == NetScaling::Standard {
-            if cfg.algo != Algo::Rollout {
-                bail!("--net-scaling standard trains the `rollout` learner only");
-            }
-            if ctx.start.is_some() {
-                bail!("--net-scaling standard starts from fresh weights, not from --init-from");
-            }
-            sl.norm = Some(Standardiser::fit(meta, train)?);
-        }
+        sl.norm = norm;
         let model_actor = sl.model_actor()?;
         Ok(Supervised {
             sl,

@@ -185,11 +185,11 @@ impl Standardiser {
         let spec = &trained.spec;
         self.check(spec)?;
         let mut v = trained.to_vecs()?;
-        // the first layer: the trunk's first, or the μ head of a network without hidden layers
-        let first = 0;
+        // the first layer (tensors 0 and 1): the trunk's first, or the μ head of a network
+        // without hidden layers, which then takes both maps in turn
         let d_in = spec.input_dim;
-        let (w, rest) = v.split_at_mut(first + 1);
-        let (w, b) = (&mut w[first], &mut rest[0]);
+        let (w, rest) = v.split_at_mut(1);
+        let (w, b) = (&mut w[0], &mut rest[0]);
         for (o, bo) in b.iter_mut().enumerate() {
             let row = &mut w[o * d_in..(o + 1) * d_in];
             let mut shift = 0.0f64;

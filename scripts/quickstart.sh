@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on the bundled data: train a forward model of Hopper with the `rollout`
-# learner (the quick preset: ≈ 4–5 min on 2 cores) on the D4RL-like Hopper file (random,
+# learner (the quick preset: 120 rounds, ≈ 3–4 min of training on 2 cores) on the D4RL-like Hopper file (random,
 # medium, expert and medium-replay behaviour policies; the hopper hops metres forward),
 # then evaluate it over rollout horizons on the D4RL-like test file beside the shipped
 # model of the same recipe and the trivial predictors hold and constvel, and print its

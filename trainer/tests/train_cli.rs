@@ -155,7 +155,7 @@ fn help_lists_the_learners_and_each_learner_its_own_flags_and_defaults() {
     }
     let rollout = help(&["train", "rollout", "--help"]);
     assert!(rollout.contains("--rollout-steps"), "{rollout}");
-    assert!(rollout.contains("[quick: 40, paper: 300]"), "{rollout}");
+    assert!(rollout.contains("[quick: 120, paper: 300]"), "{rollout}");
     assert!(!rollout.contains("--episodes"), "{rollout}");
     assert!(!rollout.contains("--gamma"), "{rollout}");
     let sac = help(&["train", "--algo", "sac", "--help"]);

@@ -142,7 +142,11 @@ def test_ensemble_members_and_band():
     ens = rlsysid.load(MODELS / "hopper-mixed-ensemble.safetensors")
     assert isinstance(ens, rlsysid.Ensemble)
     assert len(ens) == 5 and len(ens.members) == 5
-    assert abs(ens.spread_scale - 2.5615) < 1e-3
+    # the scale the file's header holds, read without rlsysid (8-byte length, JSON header)
+    raw = (MODELS / "hopper-mixed-ensemble.safetensors").read_bytes()
+    n = int.from_bytes(raw[:8], "little")
+    want = json.loads(json.loads(raw[8 : 8 + n])["__metadata__"]["rlsysid"])["spread_scale"]
+    assert want > 1.0 and abs(ens.spread_scale - want) < 1e-6
     eps = rlsysid.load(MODELS / "hopper-test-episodes.safetensors")
     r = ens.rollout_episode(eps, 0, 50)
     members = np.stack([mr.qpos for mr in r.members])

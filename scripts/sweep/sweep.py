@@ -39,7 +39,10 @@ written).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
+import errno
+import fcntl
 import json
 import os
 import shutil
@@ -68,6 +71,10 @@ MAX_RUNS = 10_000
 
 class SweepError(Exception):
     """A bad sweep file or command line: one line for the user, exit status 2."""
+
+
+class RunInUse(RuntimeError):
+    """A run folder another process holds (its `lock`): the run is refused, the folder untouched."""
 
 
 @dataclass(frozen=True)
@@ -123,7 +130,10 @@ def _file(path: str, base: Path, where: str) -> str:
 
 
 def load_sweep(path: Path, out: Path | None = None) -> Sweep:
-    """Reads and checks a sweep file; every problem is one line naming the key."""
+    """Reads and checks a sweep file; every problem is one line naming the key.
+
+    `out` (the command line's --out) is relative to the current directory, as any path
+    on a command line; the file's own paths, its `out` among them, to the repository."""
     try:
         raw = path.read_bytes()
     except OSError as e:
@@ -142,9 +152,8 @@ def load_sweep(path: Path, out: Path | None = None) -> Sweep:
     if out is None:
         if not isinstance(doc.get("out"), str):
             raise SweepError(f"{path}: `out` (the sweep's folder) must be a string, or give --out")
-        out = Path(doc["out"])
-    if not out.is_absolute():
-        out = base / out
+        out = base / doc["out"]
+    out = Path.cwd() / out
     preset = doc.get("preset", "quick")
     if preset not in PRESETS:
         raise SweepError(f"{path}: preset {preset!r} is not one of {', '.join(PRESETS)}")
@@ -243,28 +252,78 @@ def _completed_iterations(run_dir: Path) -> int:
         return 0
 
 
+LOCK_FILE = "lock"
+
+
+@contextlib.contextmanager
+def holding(d: Path):
+    """Holds run folder `d` while the body runs, by the lock `rlsysid train` holds it with
+    for its whole life: an exclusive `flock` of `d/lock`, taken without waiting (Rust's
+    `File::try_lock`). A folder another process holds -- a trainer of another sweep over
+    the same output before its first checkpoint -- raises RunInUse and is never emptied
+    or written. The lock file itself is never removed: a process that opened it before
+    a removal would lock a file nobody else sees."""
+    lock = d / LOCK_FILE
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as e:  # a symlink, FIFO or folder put there is not a lock
+        raise RunInUse(f"{d}: cannot open its lock {lock} ({e.strerror}); the run is left as it is") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            if e.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise
+            pid = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            raise RunInUse(f"{d} is in use by another process (PID {pid}): this run is not started "
+                           "and its folder not touched; run the sweep again when that process is done") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def _empty(d: Path) -> None:
+    """Removes everything in `d` but its lock (held by the caller)."""
+    for p in d.iterdir():
+        if p.name == LOCK_FILE:
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+
+
+def _start(d: Path) -> str:
+    """How the run in `d` goes on, with `d` prepared for it and the attempt logged; under
+    `d`'s lock, which is released before the trainer takes it."""
+    d.mkdir(parents=True, exist_ok=True)
+    with holding(d):
+        if (d / "model.safetensors").is_file():
+            start = "trained"
+        elif (d / "checkpoint.safetensors").is_file():
+            start = "checkpoint"
+        else:
+            start = "fresh"
+            # killed before its first checkpoint: nothing worth keeping, and a new run
+            # refuses a folder that holds parts of another
+            _empty(d)
+        with open(d / "attempts.jsonl", "a") as f:
+            f.write(json.dumps({"start": start, "pid": os.getpid(), "host": socket.gethostname(),
+                                "metrics_lines": _completed_iterations(d), "time": time.time()}) + "\n")
+    return start
+
+
 def run_task(spec: RunSpec, root: str, binary: str) -> dict:
-    """One run, start to finish or from its checkpoint; the body of a Ray task."""
+    """One run, start to finish or from its checkpoint; the body of a Ray task. A run
+    folder another process holds is refused (RunInUse), not emptied: between this
+    task's check and its trainer's start another process can still take it, and then the
+    trainer refuses it the same way."""
     d = Path(root) / spec.system / f"{spec.learner}-s{spec.seed}"
     result = d / "eval" / "eval.json"
     if result.is_file():
         return {"run": spec.name, "status": "complete", "eval": str(result)}
-    d.parent.mkdir(parents=True, exist_ok=True)
     log = d.parent / f"{spec.learner}-s{spec.seed}.log"
-    if (d / "model.safetensors").is_file():
-        start = "trained"
-    elif (d / "checkpoint.safetensors").is_file():
-        start = "checkpoint"
-    else:
-        start = "fresh"
-        # killed before its first checkpoint: nothing worth keeping, and a new run
-        # refuses a folder that holds parts of another
-        if d.exists():
-            shutil.rmtree(d)
-    d.mkdir(exist_ok=True)
-    with open(d / "attempts.jsonl", "a") as f:
-        f.write(json.dumps({"start": start, "pid": os.getpid(), "host": socket.gethostname(),
-                            "metrics_lines": _completed_iterations(d), "time": time.time()}) + "\n")
+    start = _start(d)
     t0 = time.time()
     if start == "checkpoint":
         _run([binary, "train", "--resume", str(d), "--threads", "1", "--no-progress"], log)

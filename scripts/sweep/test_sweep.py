@@ -156,3 +156,90 @@ def test_bad_sweep_files_are_refused_in_one_line(tmp_path: Path, body: str, mess
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], r.stderr
     assert not out.exists()
+
+
+# holds a run folder's lock as `rlsysid train` does for its whole life (an exclusive flock
+# of DIR/lock with its PID in it) until its stdin closes
+HOLD = """
+import fcntl, os, sys
+fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT, 0o644)
+fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+os.ftruncate(fd, 0)
+os.write(fd, f"{os.getpid()}\\n".encode())
+print("held", flush=True)
+sys.stdin.read()
+"""
+
+ONE_RUN = """
+seeds = [0]
+learners = ["rollout"]
+[systems.hopper]
+train = ["data/hopper-train-v2.hdf5"]
+test = ["data/hopper-test-v2.hdf5"]
+"""
+
+
+def _sweep_module():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("sweep_under_test", SWEEP)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # its dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_a_run_folder_another_process_holds_is_refused_not_removed(tmp_path: Path):
+    """Another sweep's trainer over the same output, before its first checkpoint: no
+    checkpoint and no model in the folder, but its lock held. The sweep must report the
+    run failed and leave every file of the folder as it is."""
+    out = tmp_path / "sweep"
+    run = out / "hopper" / "rollout-s0"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text("{}")
+    (run / "metrics.jsonl").write_text('{"round": 0}\n')
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(run / "lock")], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        before = {p.name: p.read_bytes() for p in run.iterdir()}
+        f = tmp_path / "one.toml"
+        f.write_text(ONE_RUN)
+        # the trainer is never started: any executable stands in for it and for `report`
+        r = subprocess.run([sys.executable, str(SWEEP), str(f), "--out", str(out), "--cpus", "1",
+                            "--rlsysid", "/bin/true"], capture_output=True, text=True, cwd=REPO, timeout=180,
+                           env={**os.environ, "RAY_DISABLE_USAGE_STATS": "1"})
+        assert r.returncode == 1, r.stdout + r.stderr
+        assert "hopper/rollout-s0: FAILED" in r.stdout, r.stdout
+        assert f"is in use by another process (PID {holder.pid})" in r.stdout, r.stdout
+        assert {p.name: p.read_bytes() for p in run.iterdir()} == before
+    finally:
+        holder.stdin.close()
+        holder.wait(timeout=10)
+    # released, the same folder is the sweep's again (emptied but for its lock)
+    mod = _sweep_module()
+    assert mod._start(run) == "fresh"
+    assert sorted(p.name for p in run.iterdir()) == ["attempts.jsonl", "lock"]
+
+
+def test_the_sweep_takes_the_trainers_lock(tmp_path: Path):
+    """The lock the sweep tests is the one `rlsysid train` holds: held by the sweep, the
+    trainer refuses the folder."""
+    binary = _binary()
+    mod = _sweep_module()
+    run = tmp_path / "run"
+    run.mkdir()
+    with mod.holding(run):
+        r = subprocess.run([str(binary), "train", "rollout", "--preset", "quick", "--out", str(run),
+                            "--data", str(REPO / "data" / "hopper-train-v2.hdf5"), "--threads", "1", "--no-progress"],
+                           capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "is in use by another rlsysid process" in r.stderr, r.stderr
+    assert sorted(p.name for p in run.iterdir()) == ["lock"]
+
+
+def test_a_relative_out_is_the_callers_directory(tmp_path: Path):
+    f = tmp_path / "one.toml"
+    f.write_text(ONE_RUN)
+    r = subprocess.run([sys.executable, str(SWEEP), str(f), "--out", "rel/sweep", "--dry-run",
+                        "--rlsysid", "/bin/true"], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == f"1 runs into {(tmp_path / 'rel' / 'sweep').resolve()}", r.stdout

@@ -110,7 +110,9 @@ def main():
     w("Run from the repository root with `.venv-torch` (torch CPU, d3rlpy 2.8.1: "
       "`bash scripts/torch/setup.sh`); the driver `scripts/offline/run.sh` runs them in "
       "this order, niced, one at a time, skipping finished results and resuming "
-      "interrupted runs from their checkpoints.")
+      "interrupted runs from their checkpoints: `STEPS=40000 nohup bash scripts/offline/run.sh "
+      "> runs/offline/driver.log 2>&1 &` (each command below under `nice -n 19`, "
+      "`OMP_NUM_THREADS=1`).")
     w("")
     w("| date (UTC) | result | command |")
     w("|---|---|---|")

@@ -179,8 +179,15 @@ def train(args, run_dir):
         with open(state_path) as f:
             state = json.load(f)
         if state.get("steps_target") not in (None, args.steps):
-            raise SystemExit(f"{run_dir} was started with --steps {state['steps_target']}, "
-                             f"not {args.steps}; remove it or use the same --steps")
+            # IQL's LR schedule depends on --steps; TD3+BC and BC have none, so their
+            # target may change as long as no more updates than it have been done
+            if args.method == "iql" or state["steps_done"] > args.steps:
+                raise SystemExit(f"{run_dir} was started with --steps {state['steps_target']}"
+                                 f", not {args.steps}; remove it or use the same --steps")
+            print(f"{run_dir}: target {state['steps_target']} -> {args.steps} updates "
+                  f"({args.method} has no step-dependent schedule)", flush=True)
+            state.setdefault("retargeted", []).append(
+                {"at": state["steps_done"], "from": state["steps_target"], "to": args.steps})
         algo = d3rlpy.load_learnable(ckpt, device="cpu:0")
         algo._grad_step = state["steps_done"]  # TD3+BC's actor-update interval counts it
         print(f"resuming {run_dir} at {state['steps_done']} / {args.steps} updates", flush=True)
@@ -227,6 +234,7 @@ def train(args, run_dir):
            "train_cpu_s": round(state["train_cpu_s"], 1),
            "train_wall_s": round(state["train_wall_s"], 1),
            "segments": state["segments"], "resumed": len(state["segments"]) > 1,
+           "retargeted": state.get("retargeted", []),
            "dataset": data_info}
     return algo, rec
 
@@ -322,7 +330,7 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=100_000,
                     help="gradient updates (default 100000, the CPU budget; d3rlpy's "
                          "reproductions use 500000)")
-    ap.add_argument("--save-every", type=int, default=5000, help="checkpoint interval (updates)")
+    ap.add_argument("--save-every", type=int, default=2000, help="checkpoint interval (updates)")
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--eval-seed-base", type=int, default=10_000)
     ap.add_argument("--threads", type=int, default=1)

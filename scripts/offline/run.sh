@@ -7,11 +7,11 @@
 # docs/results/offline/references/ only.
 #
 #   nohup bash scripts/offline/run.sh > runs/offline/driver.log 2>&1 &
-#   STEPS=40000 SEEDS="0 1 2" COMMIT=0 bash scripts/offline/run.sh
+#   STEPS=20000 SEEDS="0 1 2" COMMIT=0 bash scripts/offline/run.sh
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
-STEPS="${STEPS:-40000}"
+STEPS="${STEPS:-20000}"
 SEEDS="${SEEDS:-0 1 2}"
 COMMIT="${COMMIT:-1}"
 PY="$ROOT/.venv-torch/bin/python"

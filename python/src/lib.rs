@@ -7,24 +7,47 @@
 //! (with one-line messages) and maps the core's errors onto Python exceptions: a
 //! [`FileError`] (an `OSError`) for a path that cannot be read, a [`FormatError`] (a
 //! `ValueError`) for everything else. Long computations release the interpreter lock.
+//!
+//! Nothing a caller passes may abort or panic the interpreter: every array is checked
+//! where it is read ([`view`]: sizes against [`MAX_CALL_BYTES`] before anything is copied,
+//! values against the core's [`MAX_ABS_VALUE`]), and every buffer a call sizes from its
+//! arguments is counted against the same [`Budget`] before it is allocated (a failed
+//! allocation in Rust aborts the process; a refused one is a `MemoryError`).
 
 use std::borrow::Cow;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use numpy::ndarray::IxDyn;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArrayDyn, PyArrayLike, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArrayDyn, PyArrayLike, PyArrayMethods, PyUntypedArray,
+    PyUntypedArrayMethods,
+};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyIndexError, PyOSError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyMemoryError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 
 use rlsysid_core::engine::metrics::SimilarityConfig;
-use rlsysid_core::error::CoreError;
+use rlsysid_core::envs::MAX_ABS_VALUE;
+use rlsysid_core::error::{shown, CoreError};
 use rlsysid_core::io::st;
 use rlsysid_core::{
-    open_file, rollout, Ensemble, EnsembleRollout, EnvKind, EpisodeSet, ForwardModel, GymTask, Loaded, OpenLoop,
+    open_file, rollout, Ensemble, EnsembleRollout, EnvKind, EpisodeSet, ForwardModel, GymTask, Loaded, ModelMeta,
+    OpenLoop,
 };
 
 /// The size limit of a file `load` reads: the CLI's (`rlsysid eval`).
 const MAX_FILE_BYTES: u64 = 1 << 30;
+
+/// The most bytes one call may allocate for buffers sized from its arguments (copies of
+/// its inputs, its outputs, the network's activations). Far above what a learned env or a
+/// planner asks for (a stepper of 100 000 Hopper states under a 256-wide model needs
+/// ≈ 240 MB), far below where an allocation fails: `ModelStepper(model, 10**8)` once
+/// asked for gigabytes and the failed allocation aborted the interpreter.
+const MAX_CALL_BYTES: usize = 1 << 30;
+
+/// Batches of more rows than this release the interpreter lock while the core computes;
+/// smaller ones are quicker with it held (a release costs about what one row does).
+const DETACH_ROWS: usize = 64;
 
 create_exception!(
     _rlsysid,
@@ -53,16 +76,140 @@ fn bad(msg: String) -> PyErr {
 /// Positions and velocities returned together.
 type Pair<'py> = (Bound<'py, PyArrayDyn<f32>>, Bound<'py, PyArrayDyn<f32>>);
 
-/// Any array-like of numbers, converted to float32 (numpy's rules) on the way in.
-type Arr<'py> = PyArrayLike<'py, f32, IxDyn, AllowTypeChange>;
+/// An array argument: any array-like of numbers, converted to float32 (numpy's rules) on
+/// the way in. An ndarray of another dtype is converted by numpy into a new array of its
+/// size, which is refused first when that alone is beyond [`MAX_CALL_BYTES`]
+/// (`np.broadcast_to` makes a float64 view of 10⁹ rows in a few bytes; converted, it is
+/// 12 GB). [`view`] counts the conversion in its call's budget.
+struct Arr<'py> {
+    a: PyArrayLike<'py, f32, IxDyn, AllowTypeChange>,
+    /// Whether the argument was converted into a new array (anything but a float32 ndarray).
+    converted: bool,
+}
 
-/// An array's shape and its data in row-major order (copied only when it is not C-contiguous).
-fn view<'a>(a: &'a Arr<'_>, _name: &str) -> PyResult<(Vec<usize>, Cow<'a, [f32]>)> {
+impl<'a, 'py> FromPyObject<'a, 'py> for Arr<'py> {
+    type Error = PyErr;
+
+    fn extract(ob: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let converted = ob.cast::<PyArrayDyn<f32>>().is_err();
+        if let Ok(u) = ob.cast::<PyUntypedArray>() {
+            if converted {
+                Budget::new().take("an array converted to float32", u.shape(), 4)?;
+            }
+        }
+        Ok(Arr {
+            a: PyArrayLike::extract(ob)?,
+            converted,
+        })
+    }
+}
+
+/// The bytes one call may still allocate, counted before each buffer is allocated.
+struct Budget {
+    left: usize,
+}
+
+impl Budget {
+    fn new() -> Self {
+        Budget { left: MAX_CALL_BYTES }
+    }
+
+    /// Reserves a buffer of `dims` elements of `elem` bytes each for `what`, or refuses it
+    /// with a `MemoryError` naming its size (the product is checked: a count of 2⁶³ once
+    /// overflowed the multiplication and panicked).
+    fn take(&mut self, what: &str, dims: &[usize], elem: usize) -> PyResult<()> {
+        let bytes = dims.iter().try_fold(elem, |b, &d| b.checked_mul(d));
+        match bytes {
+            Some(b) if b <= self.left => {
+                self.left -= b;
+                Ok(())
+            }
+            _ => {
+                let size = bytes.map_or_else(|| format!("more than {}", usize::MAX), |b| b.to_string());
+                let left = match self.left {
+                    MAX_CALL_BYTES => String::new(),
+                    l => format!("{l} left of the "),
+                };
+                Err(PyMemoryError::new_err(format!(
+                    "{what} {dims:?} needs {size} bytes, beyond the {left}{MAX_CALL_BYTES} bytes one rlsysid call may allocate (rlsysid.MAX_CALL_BYTES)"
+                )))
+            }
+        }
+    }
+
+    /// Reserves what `n` rows through `meta`'s network allocate: the input, two activations
+    /// of the widest layer (the core swaps two buffers) and the output.
+    fn take_network(&mut self, meta: &ModelMeta, n: usize) -> PyResult<()> {
+        let s = &meta.network;
+        let widest = s
+            .hidden
+            .iter()
+            .copied()
+            .chain([s.input_dim, s.output_dim])
+            .max()
+            .unwrap_or(0);
+        self.take("the network's input", &[n, s.input_dim], 4)?;
+        self.take("the network's activations", &[2, n, widest], 4)?;
+        self.take("the network's output", &[n, s.output_dim], 4)
+    }
+}
+
+/// `flat`'s position in an array of `shape`, as numpy writes an index ("3, 2").
+fn index_of(mut flat: usize, shape: &[usize]) -> String {
+    let mut at = vec![0; shape.len()];
+    for (k, &d) in shape.iter().enumerate().rev() {
+        if d > 0 {
+            at[k] = flat % d;
+            flat /= d;
+        }
+    }
+    at.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
+}
+
+/// Refuses a state or action value that is not finite or lies beyond the core's
+/// ±[`MAX_ABS_VALUE`] (the bound episode files and `Episodes.from_arrays` are held to),
+/// naming the argument and the index: a qpos of 10³⁷ was accepted and rolled out to NaN.
+fn check_bounds(name: &str, shape: &[usize], v: &[f32]) -> PyResult<()> {
+    let Some(k) = v.iter().position(|x| !x.is_finite() || x.abs() > MAX_ABS_VALUE) else {
+        return Ok(());
+    };
+    let at = format!("{name}[{}]", index_of(k, shape));
+    if !v[k].is_finite() {
+        return Err(err(CoreError::NonFinite(at)));
+    }
+    Err(bad(format!(
+        "{at} is {}, beyond the ±{MAX_ABS_VALUE:e} any state or action of these systems stays within",
+        shown(v[k])
+    )))
+}
+
+/// An array's shape and its data in row-major order, every value checked
+/// ([`check_bounds`]: every array argument is a state or an action). A copy is made only
+/// when the array is not C-contiguous, and is counted against `budget` first: a zero-stride
+/// view (`np.broadcast_to`) of 10⁹ rows is a few bytes until it is copied.
+fn view<'a>(arg: &'a Arr<'_>, name: &str, budget: &mut Budget) -> PyResult<(Vec<usize>, Cow<'a, [f32]>)> {
+    let a = &arg.a;
+    let shape = a.shape().to_vec();
+    if arg.converted {
+        budget.take(name, &shape, 4)?;
+    }
     let data = match a.as_slice() {
         Ok(s) => Cow::Borrowed(s),
-        Err(_) => Cow::Owned(a.as_array().iter().copied().collect()),
+        Err(_) => {
+            budget.take(name, &shape, 4)?;
+            Cow::Owned(a.as_array().iter().copied().collect())
+        }
     };
-    Ok((a.shape().to_vec(), data))
+    check_bounds(name, &shape, &data)?;
+    Ok((shape, data))
+}
+
+/// `data` as an owned vector; a borrowed one is copied, within `budget`.
+fn owned(data: Cow<'_, [f32]>, name: &str, budget: &mut Budget) -> PyResult<Vec<f32>> {
+    if let Cow::Borrowed(s) = &data {
+        budget.take(name, &[s.len()], 4)?;
+    }
+    Ok(data.into_owned())
 }
 
 fn array<'py>(py: Python<'py>, v: Vec<f32>, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
@@ -89,6 +236,20 @@ impl Model {
     fn dims(&self) -> (usize, usize, usize) {
         let l = &self.model.meta.layout;
         (l.nq, l.nv, l.na)
+    }
+
+    /// Reserves what a rollout of `n` starts and `steps` steps allocates: its outputs of
+    /// (steps + 1) rows each, the states and windows it advances, and the network's rows.
+    fn take_rollout(&self, budget: &mut Budget, n: usize, steps: usize) -> PyResult<()> {
+        let (nq, nv, _) = self.dims();
+        let rows = steps.saturating_add(1);
+        budget.take("the rollout's positions and velocities", &[n, rows, nq + nv], 4)?;
+        budget.take(
+            "the rollout's states and windows",
+            &[n, nq + nv + self.model.meta.network.input_dim],
+            4,
+        )?;
+        budget.take_network(&self.model.meta, n)
     }
 
     /// Start states (N × nq, N × nv) of 1-D (one state) or 2-D (a batch) arrays: (N, batched).
@@ -182,9 +343,10 @@ impl Model {
         qvel0: Arr<'py>,
         actions: Arr<'py>,
     ) -> PyResult<Pair<'py>> {
-        let (qs, q) = view(&qpos0, "qpos0")?;
-        let (vs, v) = view(&qvel0, "qvel0")?;
-        let (as_, a) = view(&actions, "actions")?;
+        let budget = &mut Budget::new();
+        let (qs, q) = view(&qpos0, "qpos0", budget)?;
+        let (vs, v) = view(&qvel0, "qvel0", budget)?;
+        let (as_, a) = view(&actions, "actions", budget)?;
         let (n, batched) = self.states(&qs, &vs)?;
         let (nq, nv, na) = self.dims();
         let steps = match (batched, as_.as_slice()) {
@@ -199,6 +361,7 @@ impl Model {
                 return Err(shape_error("actions", &as_, &want));
             }
         };
+        self.take_rollout(budget, n, steps)?;
         let r = py.detach(|| self.ol.rollout(&q, &v, &a, n, steps)).map_err(err)?;
         let lead: Vec<usize> = if batched { vec![n, steps + 1] } else { vec![steps + 1] };
         let with = |d: usize| lead.iter().copied().chain([d]).collect::<Vec<_>>();
@@ -208,11 +371,12 @@ impl Model {
     /// One step of a Markov model (window 1) from state(s) `qpos` (nq,) or (N, nq), `qvel`,
     /// under `action` (na,) or (N, na): the model's next (qpos, qvel), without the hedge.
     fn step<'py>(&self, py: Python<'py>, qpos: Arr<'py>, qvel: Arr<'py>, action: Arr<'py>) -> PyResult<Pair<'py>> {
-        let (qs, q) = view(&qpos, "qpos")?;
-        let (vs, v) = view(&qvel, "qvel")?;
-        let (as_, a) = view(&action, "action")?;
+        let budget = &mut Budget::new();
+        let (qs, q) = view(&qpos, "qpos", budget)?;
+        let (vs, v) = view(&qvel, "qvel", budget)?;
+        let (as_, a) = view(&action, "action", budget)?;
         let (n, batched) = self.states(&qs, &vs)?;
-        let na = self.dims().2;
+        let (nq, nv, na) = self.dims();
         let ok = if batched { as_ == [n, na] } else { as_ == [na] };
         if !ok {
             let want = if batched {
@@ -222,7 +386,9 @@ impl Model {
             };
             return Err(shape_error("action", &as_, &want));
         }
-        let (q1, v1) = if n > 64 {
+        budget.take("the next states", &[n, nq + nv], 4)?;
+        budget.take_network(&self.model.meta, n)?;
+        let (q1, v1) = if n > DETACH_ROWS {
             py.detach(|| self.ol.step(&q, &v, &a, n))
         } else {
             self.ol.step(&q, &v, &a, n)
@@ -361,23 +527,26 @@ impl Episodes {
         let kind = EnvKind::parse(env)
             .ok_or_else(|| bad(format!("unknown system {env:?}: Hopper, Walker2d or HalfCheetah")))?;
         let mut set = EpisodeSet::for_env(kind);
-        let (nq, na) = (kind.nq(), kind.act_dim());
+        // the core's EnvKind has no nv(): the episodes' velocity width is their names'
+        let (nq, nv, na) = (set.qpos_names.len(), set.qvel_names.len(), set.action_names.len());
+        let budget = &mut Budget::new();
         for (k, (q, v, a)) in episodes.iter().enumerate() {
-            let (qs, q) = view(q, "qpos")?;
-            let (vs, v) = view(v, "qvel")?;
-            let (as_, a) = view(a, "actions")?;
+            let name = |key: &str| format!("episode {k} {key}");
+            let (qs, q) = view(q, &name("qpos"), budget)?;
+            let (vs, v) = view(v, &name("qvel"), budget)?;
+            let (as_, a) = view(a, &name("actions"), budget)?;
             let t = qs.first().copied().unwrap_or(0);
-            if qs != [t, nq] || vs != [t, nq] || as_ != [t, na] {
+            if qs != [t, nq] || vs != [t, nv] || as_ != [t, na] {
                 return Err(bad(format!(
-                    "episode {k}: qpos {qs:?}, qvel {vs:?}, actions {as_:?}; expected (T, {nq}), (T, {nq}), (T, {na})"
+                    "episode {k}: qpos {qs:?}, qvel {vs:?}, actions {as_:?}; expected (T, {nq}), (T, {nv}), (T, {na})"
                 )));
             }
             let ep = rlsysid_core::Episode::new(
                 format!("array#{k}"),
-                q.into_owned(),
-                v.into_owned(),
-                a.into_owned(),
-                (nq, nq, na),
+                owned(q, &name("qpos"), budget)?,
+                owned(v, &name("qvel"), budget)?,
+                owned(a, &name("actions"), budget)?,
+                (nq, nv, na),
             )
             .map_err(err)?;
             set.episodes.push(ep);
@@ -530,6 +699,18 @@ impl EnsembleResult {
     }
 }
 
+/// The (nq, nv, na) a [`GymTask`] of `env` scores rows of. The core's `EnvKind` has no
+/// `nv()`; the velocities' width it exposes is that of its velocity names.
+fn task_dims(env: EnvKind) -> (usize, usize, usize) {
+    (env.nq(), env.qvel_names().len(), env.act_dim())
+}
+
+/// Reserves what scoring `n` transitions allocates: rewards (f64), flags, observations (f64).
+fn take_scores(budget: &mut Budget, n: usize, obs_dim: usize) -> PyResult<()> {
+    budget.take("the rewards and flags", &[n, 9], 1)?;
+    budget.take("the observations", &[n, obs_dim], 8)
+}
+
 /// The Gymnasium v5 reward, termination and observation of a system (the core's definitions).
 #[pyclass(module = "rlsysid._rlsysid", frozen)]
 pub struct Task {
@@ -589,17 +770,20 @@ impl Task {
         Bound<'py, PyArrayDyn<f64>>,
     )> {
         let env = self.task.env;
-        let (nq, na, od) = (env.nq(), env.act_dim(), self.task.obs_dim());
-        let (s0, q0) = view(&qpos_before, "qpos_before")?;
-        let (s1, q1) = view(&qpos_after, "qpos_after")?;
-        let (s2, v1) = view(&qvel_after, "qvel_after")?;
-        let (s3, a) = view(&actions, "actions")?;
+        let (nq, nv, na) = task_dims(env);
+        let od = self.task.obs_dim();
+        let budget = &mut Budget::new();
+        let (s0, q0) = view(&qpos_before, "qpos_before", budget)?;
+        let (s1, q1) = view(&qpos_after, "qpos_after", budget)?;
+        let (s2, v1) = view(&qvel_after, "qvel_after", budget)?;
+        let (s3, a) = view(&actions, "actions", budget)?;
         let n = s0.first().copied().unwrap_or(0);
-        if s0 != [n, nq] || s1 != [n, nq] || s2 != [n, nq] || s3 != [n, na] {
+        if s0 != [n, nq] || s1 != [n, nq] || s2 != [n, nv] || s3 != [n, na] {
             return Err(bad(format!(
-                "shapes {s0:?}, {s1:?}, {s2:?}, {s3:?}; expected (N, {nq}), (N, {nq}), (N, {nq}), (N, {na})"
+                "shapes {s0:?}, {s1:?}, {s2:?}, {s3:?}; expected (N, {nq}), (N, {nq}), (N, {nv}), (N, {na})"
             )));
         }
+        take_scores(budget, n, od)?;
         let (mut r, mut t, mut o) = (vec![0.0; n], vec![false; n], vec![0.0; n * od]);
         self.task
             .score_batch(env.dt(), &q0, &q1, &v1, &a, &mut r, &mut t, &mut o);
@@ -613,18 +797,89 @@ impl Task {
 
 /// N copies of a system stepped by a Markov model: the state, the model's step, the
 /// Gymnasium v5 reward, termination and observation, in one call per step.
-#[pyclass(module = "rlsysid._rlsysid")]
+///
+/// Safe to share between threads: the states are behind a lock, so concurrent calls run
+/// one after another (four threads stepping one stepper once raised "Already borrowed").
+#[pyclass(module = "rlsysid._rlsysid", frozen)]
 pub struct ModelStepper {
     ol: OpenLoop,
     task: GymTask,
     n: usize,
+    /// (nq, nv, na) of the model, which are the task's ([`ModelStepper::py_new`] checks).
+    dims: (usize, usize, usize),
+    states: Mutex<States>,
+}
+
+/// The N states of a [`ModelStepper`], row-major.
+struct States {
     qpos: Vec<f32>,
     qvel: Vec<f32>,
 }
 
+impl ModelStepper {
+    /// Refuses a model whose layout is not its system's: the task scores rows of the
+    /// system's widths, and rows of other widths would be sliced out of bounds.
+    fn check_layout(meta: &ModelMeta) -> PyResult<(usize, usize, usize)> {
+        let l = &meta.layout;
+        let want = task_dims(meta.env);
+        if (l.nq, l.nv, l.na) != want {
+            return Err(bad(format!(
+                "the model's (nq, nv, na) = ({}, {}, {}) are not {}'s {want:?}",
+                l.nq, l.nv, l.na, meta.env
+            )));
+        }
+        Ok(want)
+    }
+
+    /// Reserves what the stepper holds and what each of its steps allocates, so that a
+    /// stepper that is built can always step.
+    fn take_stepper(budget: &mut Budget, meta: &ModelMeta, n: usize, obs_dim: usize) -> PyResult<()> {
+        let l = &meta.layout;
+        budget.take("the states", &[n, l.nq + l.nv], 4)?;
+        budget.take("a step's next states and clipped actions", &[n, l.nq + l.nv + l.na], 4)?;
+        budget.take_network(meta, n)?;
+        take_scores(budget, n, obs_dim)
+    }
+
+    /// Runs `f` on the states under their lock. A large batch releases the interpreter
+    /// lock first and takes the states' lock without it, so a thread waiting for the states
+    /// never holds the interpreter that the thread holding them needs (a small batch keeps
+    /// the interpreter, which already serialises its callers).
+    fn with_states<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut States) -> T + Send) -> T {
+        let run = || f(&mut self.lock());
+        if self.n > DETACH_ROWS {
+            py.detach(run)
+        } else {
+            run()
+        }
+    }
+
+    /// The states' lock; a panic while it was held (none is known) left whole states,
+    /// since a step replaces them only once it is complete.
+    fn lock(&self) -> MutexGuard<'_, States> {
+        self.states.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// The observations of `k` states (`q` k × nq, `v` k × nv), k × obs_dim.
+    fn observations(&self, q: &[f32], v: &[f32], k: usize) -> Vec<f64> {
+        let (nq, nv, _) = self.dims;
+        let od = self.task.obs_dim();
+        let mut o = vec![0.0; k * od];
+        for i in 0..k {
+            self.task.observation(
+                &q[i * nq..(i + 1) * nq],
+                &v[i * nv..(i + 1) * nv],
+                &mut o[i * od..(i + 1) * od],
+            );
+        }
+        o
+    }
+}
+
 #[pymethods]
 impl ModelStepper {
-    /// `model` must be a Markov model (window 1) of a known system.
+    /// `model` must be a Markov model (window 1) of a known system; `n` ≥ 1 states, as
+    /// many as fit in the bytes one call may allocate (a `MemoryError` names the size).
     #[new]
     fn py_new(model: &Model, n: usize) -> PyResult<Self> {
         let meta = &model.model.meta;
@@ -637,14 +892,19 @@ impl ModelStepper {
         if n == 0 {
             return Err(bad("a stepper needs at least 1 state".into()));
         }
+        let dims = Self::check_layout(meta)?;
         let task = GymTask::v5(meta.env);
-        let (nq, nv) = (meta.layout.nq, meta.layout.nv);
+        Self::take_stepper(&mut Budget::new(), meta, n, task.obs_dim())?;
+        let (nq, nv, _) = dims;
         Ok(ModelStepper {
             ol: model.ol.clone(),
             task,
             n,
-            qpos: vec![0.0; n * nq],
-            qvel: vec![0.0; n * nv],
+            dims,
+            states: Mutex::new(States {
+                qpos: vec![0.0; n * nq],
+                qvel: vec![0.0; n * nv],
+            }),
         })
     }
 
@@ -658,65 +918,48 @@ impl ModelStepper {
     /// and returns its observation(s).
     #[pyo3(signature = (qpos, qvel, i=None))]
     fn set_state<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         qpos: Arr<'py>,
         qvel: Arr<'py>,
         i: Option<usize>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let (nq, nv) = (self.task.env.nq(), self.task.env.nq());
+        let (nq, nv, _) = self.dims;
         let od = self.task.obs_dim();
-        let (qs, q) = view(&qpos, "qpos")?;
-        let (vs, v) = view(&qvel, "qvel")?;
-        if q.iter().chain(v.iter()).any(|x| !x.is_finite()) {
-            return Err(bad("the state holds NaN or infinity".into()));
-        }
-        match i {
-            Some(i) => {
-                if i >= self.n {
-                    return Err(PyIndexError::new_err(format!(
-                        "no state {i}: the stepper holds {}",
-                        self.n
-                    )));
-                }
-                if qs != [nq] || vs != [nv] {
-                    return Err(bad(format!("qpos {qs:?}, qvel {vs:?}; expected ({nq},), ({nv},)")));
-                }
-                self.qpos[i * nq..(i + 1) * nq].copy_from_slice(&q);
-                self.qvel[i * nv..(i + 1) * nv].copy_from_slice(&v);
-                let mut o = vec![0.0; od];
-                self.task.observation(&q, &v, &mut o);
-                o.into_pyarray(py).reshape(vec![od])
+        let budget = &mut Budget::new();
+        let (qs, q) = view(&qpos, "qpos", budget)?;
+        let (vs, v) = view(&qvel, "qvel", budget)?;
+        let (rows, at, shape) = match i {
+            Some(i) if i >= self.n => {
+                return Err(PyIndexError::new_err(format!(
+                    "no state {i}: the stepper holds {}",
+                    self.n
+                )))
             }
-            None => {
-                if qs != [self.n, nq] || vs != [self.n, nv] {
-                    return Err(bad(format!(
-                        "qpos {qs:?}, qvel {vs:?}; expected ({}, {nq}), ({}, {nv})",
-                        self.n, self.n
-                    )));
-                }
-                self.qpos.copy_from_slice(&q);
-                self.qvel.copy_from_slice(&v);
-                let mut o = vec![0.0; self.n * od];
-                for k in 0..self.n {
-                    self.task.observation(
-                        &q[k * nq..(k + 1) * nq],
-                        &v[k * nv..(k + 1) * nv],
-                        &mut o[k * od..(k + 1) * od],
-                    );
-                }
-                o.into_pyarray(py).reshape(vec![self.n, od])
-            }
+            Some(i) => (1, i, vec![od]),
+            None => (self.n, 0, vec![self.n, od]),
+        };
+        let want = |d: usize| if i.is_some() { vec![d] } else { vec![self.n, d] };
+        if qs != want(nq) || vs != want(nv) {
+            return Err(bad(format!(
+                "qpos {qs:?}, qvel {vs:?}; expected {:?}, {:?}",
+                want(nq),
+                want(nv)
+            )));
         }
+        let (q, v) = (&q[..], &v[..]);
+        self.with_states(py, |s| {
+            s.qpos[at * nq..(at + rows) * nq].copy_from_slice(q);
+            s.qvel[at * nv..(at + rows) * nv].copy_from_slice(v);
+        });
+        self.observations(q, v, rows).into_pyarray(py).reshape(shape)
     }
 
     /// The states, (qpos (N, nq), qvel (N, nv)).
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Pair<'py>> {
-        let (nq, nv) = (self.task.env.nq(), self.task.env.nq());
-        Ok((
-            array(py, self.qpos.clone(), &[self.n, nq])?,
-            array(py, self.qvel.clone(), &[self.n, nv])?,
-        ))
+        let (nq, nv, _) = self.dims;
+        let (q, v) = self.with_states(py, |s| (s.qpos.clone(), s.qvel.clone()));
+        Ok((array(py, q, &[self.n, nq])?, array(py, v, &[self.n, nv])?))
     }
 
     /// Steps every state under `actions` (N, na), float32, clipped to [−1, 1] as the real
@@ -724,7 +967,7 @@ impl ModelStepper {
     /// terminated (N,)). The reward's control cost is of the action as given, as in Gymnasium.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         actions: Arr<'py>,
     ) -> PyResult<(
@@ -732,33 +975,39 @@ impl ModelStepper {
         Bound<'py, PyArray1<f64>>,
         Bound<'py, PyArray1<bool>>,
     )> {
-        let na = self.task.env.act_dim();
+        let (_, _, na) = self.dims;
         let od = self.task.obs_dim();
-        let (s, a) = view(&actions, "actions")?;
-        if s != [self.n, na] {
-            return Err(shape_error("actions", &s, &format!("({}, {na})", self.n)));
-        }
-        if let Some(k) = a.iter().position(|x| !x.is_finite()) {
-            return Err(bad(format!("actions[{}] holds NaN or infinity", k / na)));
-        }
         let n = self.n;
-        let run = |me: &mut Self| -> Result<(Vec<f64>, Vec<bool>, Vec<f64>), CoreError> {
+        let (s, a) = view(&actions, "actions", &mut Budget::new())?;
+        if s != [n, na] {
+            return Err(shape_error("actions", &s, &format!("({n}, {na})")));
+        }
+        let a = &a[..];
+        let run = |st: &mut States| -> Result<(Vec<f64>, Vec<bool>, Vec<f64>), CoreError> {
             let clipped: Vec<f32> = a.iter().map(|x| x.clamp(-1.0, 1.0)).collect();
-            let (q1, v1) = me.ol.step(&me.qpos, &me.qvel, &clipped, n)?;
+            let (q1, v1) = self.ol.step(&st.qpos, &st.qvel, &clipped, n)?;
             let (mut r, mut t, mut o) = (vec![0.0; n], vec![false; n], vec![0.0; n * od]);
-            me.task
-                .score_batch(me.task.env.dt(), &me.qpos, &q1, &v1, &a, &mut r, &mut t, &mut o);
-            me.qpos = q1;
-            me.qvel = v1;
+            self.task
+                .score_batch(self.task.env.dt(), &st.qpos, &q1, &v1, a, &mut r, &mut t, &mut o);
+            st.qpos = q1;
+            st.qvel = v1;
             Ok((r, t, o))
         };
-        let (r, t, o) = if n > 64 { py.detach(|| run(self)) } else { run(self) }.map_err(err)?;
+        let (r, t, o) = self.with_states(py, run).map_err(err)?;
         Ok((
             o.into_pyarray(py).reshape(vec![n, od])?,
             r.into_pyarray(py),
             t.into_pyarray(py),
         ))
     }
+}
+
+/// Checks `values` as every state and action argument is checked where it is read (finite,
+/// within ±[`MAX_ABS_VALUE`]; a `FormatError` names `name` and the index), for Python code
+/// that reads states itself (`rlsysid.gym`'s start states).
+#[pyfunction]
+fn check_values(name: &str, values: Arr<'_>) -> PyResult<()> {
+    view(&values, name, &mut Budget::new()).map(|_| ())
 }
 
 /// Reads the file at `path`: (kind, object) with kind "model", "ensemble" or "episodes".
@@ -795,6 +1044,9 @@ fn _rlsysid(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Task>()?;
     m.add_class::<ModelStepper>()?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(check_values, m)?)?;
+    m.add("MAX_ABS_VALUE", MAX_ABS_VALUE)?;
+    m.add("MAX_CALL_BYTES", MAX_CALL_BYTES)?;
     m.add("FileError", m.py().get_type::<FileError>())?;
     m.add("FormatError", m.py().get_type::<FormatError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

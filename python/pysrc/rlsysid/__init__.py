@@ -23,6 +23,8 @@ from ._rlsysid import (
     EnsembleModel as Ensemble,
     EnsembleResult,
     Episodes,
+    MAX_ABS_VALUE,
+    MAX_CALL_BYTES,
     FileError,
     FormatError,
     Model,
@@ -44,6 +46,8 @@ __all__ = [
     "ModelStepper",
     "FileError",
     "FormatError",
+    "MAX_ABS_VALUE",
+    "MAX_CALL_BYTES",
     "__version__",
 ]
 

@@ -7,6 +7,8 @@ from ._rlsysid import (
     Episodes as Episodes,
     FileError as FileError,
     FormatError as FormatError,
+    MAX_ABS_VALUE as MAX_ABS_VALUE,
+    MAX_CALL_BYTES as MAX_CALL_BYTES,
     Model as Model,
     ModelStepper as ModelStepper,
     Rollout as Rollout,

@@ -12,6 +12,11 @@ F64 = npt.NDArray[np.float64]
 Bools = npt.NDArray[np.bool_]
 
 __version__: str
+MAX_ABS_VALUE: float
+"""The largest magnitude of a state or action value any call takes (1e6, the core's)."""
+MAX_CALL_BYTES: int
+"""The most bytes one call allocates for buffers sized from its arguments (1 GiB);
+beyond it a MemoryError names the size."""
 
 class FileError(OSError):
     """A path that cannot be read as a model, ensemble or episode file."""
@@ -157,9 +162,11 @@ class Task:
         """(rewards (N,), terminated (N,), observations (N, obs_dim)) of N transitions."""
 
 class ModelStepper:
-    """N states of a system stepped by a window-1 model, scored by the v5 task."""
+    """N states of a system stepped by a window-1 model, scored by the v5 task. Safe to
+    share between threads: concurrent calls run one after another."""
 
-    def __init__(self, model: Model, n: int) -> None: ...
+    def __init__(self, model: Model, n: int) -> None:
+        """n >= 1 states; MemoryError when they and a step of them need more than MAX_CALL_BYTES."""
     @property
     def n(self) -> int: ...
     def set_state(self, qpos: ArrayLike, qvel: ArrayLike, i: Optional[int] = None) -> F64: ...
@@ -168,3 +175,6 @@ class ModelStepper:
         """(observations (N, obs_dim), rewards (N,), terminated (N,))."""
 
 def load(path: Union[str, PathLike]) -> Tuple[str, Union[Model, EnsembleModel, Episodes]]: ...
+def check_values(name: str, values: ArrayLike) -> None:
+    """Refuses (FormatError naming `name` and the index) a value that is NaN, infinite or
+    beyond +-MAX_ABS_VALUE, as every state and action argument is checked."""

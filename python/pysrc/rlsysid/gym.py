@@ -17,8 +17,9 @@ changes only what rollouts report, not the state, and is not used here.
 
 from __future__ import annotations
 
+import operator
 import os
-from typing import Any, Optional, Tuple, Union
+from typing import Any, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -36,7 +37,7 @@ try:  # gymnasium >= 1.1 names the autoreset modes; 1.0 has none
 except ImportError:  # pragma: no cover - depends on the installed gymnasium
     _SAME_STEP = "SameStep"
 
-from . import Episodes, FormatError, Model, ModelStepper, Task, load
+from . import Episodes, FormatError, Model, ModelStepper, Task, _rlsysid, load
 
 __all__ = ["LearnedEnv", "LearnedVecEnv", "start_states"]
 
@@ -51,6 +52,28 @@ def _model(model: ModelLike) -> Model:
     if not isinstance(m, Model):
         raise FormatError(f"{os.fspath(model)} is not a model file (it holds {type(m).__name__})")
     return m
+
+
+def _integer(name: str, value: Any, low: int) -> int:
+    """`value` as an int >= `low`; a float (2.7), a bool or a string is refused, not rounded."""
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be an integer, not a bool ({value!r})")
+    try:
+        v = operator.index(value)
+    except TypeError:
+        raise TypeError(f"{name} must be an integer, not {type(value).__name__} ({value!r})") from None
+    if v < low:
+        raise ValueError(f"{name} must be an integer >= {low}, not {v}")
+    return v
+
+
+def _seed(name: str, seed: Any) -> Optional[int]:
+    """A reset's seed: None or an integer >= 0 (what ``np.random.default_rng`` takes)."""
+    return None if seed is None else _integer(name, seed, 0)
+
+
+def _steps_limit(max_episode_steps: Any) -> Optional[int]:
+    return None if max_episode_steps is None else _integer("max_episode_steps", max_episode_steps, 1)
 
 
 def start_states(data: DataLike, env: str, starts: str = "initial") -> Tuple[np.ndarray, np.ndarray]:
@@ -90,8 +113,9 @@ def start_states(data: DataLike, env: str, starts: str = "initial") -> Tuple[np.
             q, v = np.concatenate(qs), np.concatenate(vs)
     if q.ndim != 2 or q.shape[1] != nq or v.shape != q.shape or len(q) == 0:
         raise FormatError(f"start states of shapes {q.shape} and {v.shape}; expected (K, {nq}) with K ≥ 1 for {task.env}")
-    if not (np.isfinite(q).all() and np.isfinite(v).all()):
-        raise FormatError("the start states hold NaN or infinity")
+    # the bounds every state argument is held to, checked by the same code
+    _rlsysid.check_values("start qpos", q)
+    _rlsysid.check_values("start qvel", v)
     return np.ascontiguousarray(q), np.ascontiguousarray(v)
 
 
@@ -163,8 +187,10 @@ class LearnedEnv(gym.Env):
         self._q0, self._v0 = start_states(data, self.model.env, starts)
         self._stepper = ModelStepper(self.model, 1)
         self.observation_space, self.action_space = _spaces(self.task, self.model.na)
-        self.max_episode_steps = max_episode_steps
+        self.max_episode_steps = _steps_limit(max_episode_steps)
         self._t = 0
+        # the stepper's state is all zeros until the first reset: stepping it is an error
+        self._needs_reset = True
 
     @property
     def spec_id(self) -> str:
@@ -172,13 +198,15 @@ class LearnedEnv(gym.Env):
         return self.task.gym_id
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        super().reset(seed=seed)
+        super().reset(seed=_seed("seed", seed))
         i = int(self.np_random.integers(len(self._q0)))
         obs = self._stepper.set_state(self._q0[i], self._v0[i], 0)
         self._t = 0
+        self._needs_reset = False
         return obs, {"start_index": i}
 
     def step(self, action):
+        _check_reset(self._needs_reset)
         a = np.asarray(action, dtype=np.float32).reshape(1, -1)
         obs, reward, terminated = self._stepper.step(a)
         self._t += 1
@@ -192,8 +220,16 @@ class LearnedEnv(gym.Env):
         return q[0], v[0]
 
     def set_state(self, qpos, qvel) -> np.ndarray:
-        """Sets the state and returns its observation."""
-        return self._stepper.set_state(np.asarray(qpos, np.float32), np.asarray(qvel, np.float32), 0)
+        """Sets the state and returns its observation (a state set by hand can be stepped
+        without a reset)."""
+        obs = self._stepper.set_state(np.asarray(qpos, np.float32), np.asarray(qvel, np.float32), 0)
+        self._needs_reset = False
+        return obs
+
+
+def _check_reset(needed: bool) -> None:
+    if needed:
+        raise gym.error.ResetNeeded("call reset() before step(): the environment has no state yet")
 
 
 class LearnedVecEnv(VectorEnv):
@@ -218,24 +254,39 @@ class LearnedVecEnv(VectorEnv):
         self.model = _model(model)
         self.task = Task(self.model.env)
         self._q0, self._v0 = start_states(data, self.model.env, starts)
-        self.num_envs = int(num_envs)
+        self.num_envs = _integer("num_envs", num_envs, 1)
         self._stepper = ModelStepper(self.model, self.num_envs)
         self.single_observation_space, self.single_action_space = _spaces(self.task, self.model.na)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.max_episode_steps = max_episode_steps
+        self.max_episode_steps = _steps_limit(max_episode_steps)
         self._t = np.zeros(self.num_envs, dtype=np.int64)
-        self._np_random = None
+        self._np_random: Optional[np.random.Generator] = None
+        # the stepper's states are all zeros until the first reset: stepping them is an error
+        self._needs_reset = True
 
-    def reset(self, *, seed: Optional[Union[int, list]] = None, options: Optional[dict] = None):
+    def reset(self, *, seed: Optional[Union[int, Sequence[Optional[int]]]] = None, options: Optional[dict] = None):
+        """Draws every sub-env's start. ``seed``: None, an integer, or a list of
+        ``num_envs`` integers (or None) of which the first seeds the one generator all
+        sub-envs draw from."""
+        seed = self._vec_seed(seed)
         if seed is not None or self._np_random is None:
-            self._np_random, _ = gym.utils.seeding.np_random(seed if not isinstance(seed, list) else seed[0])
+            self._np_random, _ = gym.utils.seeding.np_random(seed)
         idx = self._np_random.integers(len(self._q0), size=self.num_envs)
         obs = self._stepper.set_state(self._q0[idx], self._v0[idx])
         self._t[:] = 0
+        self._needs_reset = False
         return obs, {}
 
+    def _vec_seed(self, seed: Any) -> Optional[int]:
+        if not isinstance(seed, (list, tuple)):
+            return _seed("seed", seed)
+        if len(seed) != self.num_envs:
+            raise ValueError(f"seed is a list of {len(seed)}; a list must hold one seed per sub-env ({self.num_envs})")
+        return [_seed(f"seed[{i}]", s) for i, s in enumerate(seed)][0]
+
     def step(self, actions):
+        _check_reset(self._needs_reset)
         a = np.ascontiguousarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
         obs, rewards, terminated = self._stepper.step(a)
         self._t += 1

@@ -159,5 +159,7 @@ pub fn rollout_js(model: &Model, episodes: &Episodes, index: usize, horizon: usi
         ))
     })?;
     let r = rollout(&model.inner, ep, horizon, &SimilarityConfig::default()).map_err(js)?;
+    // as `rlsysid eval`: a prediction of NaN is an error, never a number on a page
+    r.check_finite(&ep.name).map_err(js)?;
     Ok(RolloutResult { inner: r })
 }

@@ -63,3 +63,37 @@ fn fixture_rollouts_match_native_through_the_js_api() {
     }
     assert!(Model::new(b"not a model").is_err());
 }
+
+/// A model whose numbers are each within their bounds and whose rollout still overflows
+/// (scalers of span 1e-30 make inputs of 1e30, first-layer weights of ±9e8 make them ±inf)
+/// is an error through the JS API too, never a rollout of NaN drawn on a page.
+#[cfg(target_arch = "wasm32")]
+#[wasm_bindgen_test]
+fn a_diverging_rollout_is_an_error_through_the_js_api() {
+    use rlsysid_core::io::st::{self, Tensors};
+    use rlsysid_core::wasm::{rollout_js, Episodes, Model};
+    let p = st::parse(MODEL, "fixture").unwrap();
+    let mut meta: serde_json::Value = serde_json::from_str(p.meta_json()).unwrap();
+    for key in ["qpos", "qvel"] {
+        let n = meta["scalers"][key]["min"].as_array().unwrap().len();
+        meta["scalers"][key]["min"] = vec![0.0; n].into();
+        meta["scalers"][key]["max"] = vec![1e-30; n].into();
+    }
+    let mut t = Tensors::new();
+    for n in p.names() {
+        let (s, mut d) = p.f32_any(&n).unwrap();
+        if n == "actor.trunk.0.weight" {
+            for (i, x) in d.iter_mut().enumerate() {
+                *x = if i % 2 == 0 { 9e8 } else { -9e8 };
+            }
+        }
+        t.f32(n, &s, &d);
+    }
+    let wild = t.to_bytes(meta.to_string()).unwrap();
+    let model = Model::new(&wild).unwrap_or_else(|_| panic!("the wild model reads"));
+    let eps = Episodes::new(EPISODES).unwrap_or_else(|_| panic!("episodes"));
+    assert!(
+        rollout_js(&model, &eps, 0, 50).is_err(),
+        "a rollout of NaN was returned"
+    );
+}

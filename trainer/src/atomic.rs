@@ -91,6 +91,25 @@ pub fn check_output(path: &Path, force: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Refuses an output that is one of the command's own inputs (`ensemble --out A --force A
+/// B` once overwrote its member A; `hedge --out MODEL` its model): compared by canonical
+/// paths, so `./a` and `a` and a link to `a` are one file.
+pub fn check_not_input<'a>(out: &Path, inputs: impl IntoIterator<Item = &'a Path>, what: &str) -> anyhow::Result<()> {
+    let Ok(o) = out.canonicalize() else {
+        return Ok(()); // not there yet: no input can be it
+    };
+    for i in inputs {
+        if i.canonicalize().ok().as_ref() == Some(&o) {
+            anyhow::bail!(
+                "--out {} is {what} {} itself; write elsewhere and move it",
+                out.display(),
+                i.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Whether `name` is one of [`write_atomic`]'s temporary files (`.NAME.PID.N.tmp`).
 fn is_temporary(name: &str) -> bool {
     let Some(inner) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else {

@@ -25,6 +25,7 @@ fn number() -> impl Strategy<Value = String> {
         Just("1e308".to_string()),
         Just("-1e308".to_string()),
         Just("1e39".to_string()),
+        Just("1e-300".to_string()),
         Just("0".to_string()),
         Just("\"NaN\"".to_string()),
         Just("null".to_string()),

@@ -118,5 +118,58 @@ fn other_episodes_no_summary_and_the_model_itself_as_out_are_refused() {
     model(&none, 3, None);
     refused(&hedge(&none, &out), "held none out", &out);
     let o = hedge(&wrong, &wrong);
-    refused(&o, "--out is the model file itself", &dir.join("never"));
+    refused(&o, "is the model file", &dir.join("never"));
+}
+
+/// The episodes are checked by what the model records, not by their count alone: the test
+/// file whose held-out count matches the recorded one, or another --min-len, is refused
+/// (`hedge --data TEST --min-len 11` once fitted on the test file); --allow-other-episodes
+/// fits anyway and the output says so.
+#[test]
+fn episodes_other_than_the_recorded_ones_are_refused_by_content() {
+    let dir = fresh("hedge-content");
+    let test_file = "hopper-test-v2.hdf5";
+    let test_held = Data::new(load(test_file), None, 0.2).holdout.unwrap().episodes.len();
+    let src = dir.join("m.safetensors");
+    let mut m = model(&src, 4, Some(test_held));
+    let rec = rlsysid::provenance::DataFile::of(&common::data(FILE)).unwrap();
+    m.meta.training = serde_json::json!({"config": {"data": [FILE], "min_len": 100, "holdout": 0.2},
+        "holdout_episodes": test_held, "data_files": [rec]});
+    std::fs::write(&src, m.to_bytes().unwrap()).unwrap();
+    let out = dir.join("out.safetensors");
+    let run = |data: &str, extra: &[&str]| {
+        bin()
+            .arg("hedge")
+            .arg(&src)
+            .args(["--data", &data_arg(data), "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    refused(
+        &run(test_file, &[]),
+        "holds other bytes than the model's training files",
+        &out,
+    );
+    refused(
+        &run(FILE, &["--min-len", "11"]),
+        "--min-len 11 is not the run's 100",
+        &out,
+    );
+    refused(
+        &run(FILE, &["--holdout", "0.25"]),
+        "--holdout 0.25 is not the run's 0.2",
+        &out,
+    );
+    let o = run(test_file, &["--allow-other-episodes"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("warning: fitting on episodes other than"));
+    let got = ForwardModel::from_bytes(&std::fs::read(&out).unwrap()).unwrap();
+    let w = got.meta.training["hedge_refit"]["warning"].as_str().unwrap();
+    assert!(w.contains("other bytes"), "{w}");
+    let used = &got.meta.training["hedge_refit"]["data_files"][0];
+    let want = rlsysid::provenance::DataFile::of(&common::data(test_file)).unwrap();
+    assert_eq!(used["sha256"], want.sha256.as_str());
+    assert!(used["path"].as_str().unwrap().ends_with(test_file));
 }

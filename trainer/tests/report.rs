@@ -42,6 +42,14 @@ fn fake_run(eval: &Path, dir: &Path, algo: &str, seed: u64, rmse: [f64; 2]) {
     std::fs::write(dir.join("config.json"), config.to_string()).unwrap();
 }
 
+/// Edits a run folder's eval/eval.json in place.
+fn edit_eval(run: &Path, edit: impl Fn(&mut Value)) {
+    let p = run.join("eval/eval.json");
+    let mut doc: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    edit(&mut doc);
+    std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+}
+
 fn report(paths: &[&Path], out: &Path) -> std::process::Output {
     bin().arg("report").args(paths).arg("--out").arg(out).output().unwrap()
 }
@@ -174,6 +182,35 @@ fn bad_sweeps_are_refused_with_nothing_written() {
             }),
             "not an eval.json written by rlsysid eval",
         ),
+        (
+            "no-horizons",
+            Box::new(|d: &Path| {
+                fake_run(&eval, &d.join("a"), "sac", 1, [0.1, 0.2]);
+                edit_eval(&d.join("a"), |doc| doc["horizons"] = serde_json::json!([]));
+            }),
+            "it has no horizon",
+        ),
+        (
+            "negative-rmse",
+            Box::new(|d: &Path| fake_run(&eval, &d.join("a"), "sac", 1, [-0.1, 0.2])),
+            "the RMSE mean of",
+        ),
+        (
+            "huge-skill",
+            Box::new(|d: &Path| {
+                fake_run(&eval, &d.join("a"), "sac", 1, [0.1, 0.2]);
+                edit_eval(&d.join("a"), |doc| doc["entries"][0]["skill"] = 1e300.into());
+            }),
+            "the skill of",
+        ),
+        (
+            "infinite-std",
+            Box::new(|d: &Path| {
+                fake_run(&eval, &d.join("a"), "sac", 1, [0.1, 0.2]);
+                edit_eval(&d.join("a"), |doc| doc["trivial"][0]["rmse"]["std"] = 1e300.into());
+            }),
+            "the RMSE std of",
+        ),
     ];
     for (name, make, message) in cases {
         let sweep = root.join(name);
@@ -189,4 +226,76 @@ fn bad_sweeps_are_refused_with_nothing_written() {
     // a file, not a folder
     let o = report(&[&eval], &root.join("file-out"));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is not a folder"));
+}
+
+/// `report --out` into a folder that holds another command's files (a run's evaluation, a
+/// training run) is refused, and those files are all still there: it once deleted the
+/// run's eval.json, eval.csv, eval.md and plots and exited 0.
+#[test]
+fn a_report_never_clears_an_evaluation_or_a_run() {
+    let root = fresh("report-foreign");
+    let eval = real_eval(&root);
+    let sweep = root.join("sweep");
+    fake_run(&eval, &sweep.join("hopper/rollout-s0"), "rollout", 0, [0.1, 0.2]);
+    let run = sweep.join("hopper/rollout-s0");
+    // the real evaluation's other outputs beside the run's eval.json
+    for name in ["eval.csv", "eval.md", "error_vs_h.png"] {
+        std::fs::copy(eval.with_file_name(name), run.join("eval").join(name)).unwrap();
+    }
+    let before: Vec<_> = std::fs::read_dir(run.join("eval"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    for out in [run.join("eval"), run.clone()] {
+        let o = report(&[&sweep], &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "report --out {} accepted", out.display());
+        assert!(
+            err.contains("rlsysid report writes only into a folder of its own"),
+            "{err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!out.join("report.json").exists());
+    }
+    for p in &before {
+        assert!(p.exists(), "{} was removed", p.display());
+    }
+    // and an evaluation into a report's folder is refused the same way
+    let rep = root.join("report");
+    assert!(report(&[&sweep], &rep).status.success());
+    let o = bin()
+        .args(["eval", "--model"])
+        .arg(data("models/hopper-rollout.safetensors"))
+        .arg("--data")
+        .arg(data("hopper-test-v2.hdf5"))
+        .args(["--horizons", "10", "--episodes", "1", "--no-progress", "--out"])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("of `rlsysid report`: rlsysid eval writes only into a folder of its own"));
+    assert!(rep.join("report.json").exists() && !rep.join("eval.json").exists());
+}
+
+/// Two systems whose names differ only in case get two plots, not one written over the
+/// other.
+#[test]
+fn systems_named_alike_get_a_plot_each() {
+    let root = fresh("report-case");
+    let eval = real_eval(&root);
+    let sweep = root.join("sweep");
+    fake_run(&eval, &sweep.join("a"), "rollout", 0, [0.1, 0.2]);
+    fake_run(&eval, &sweep.join("b"), "rollout", 0, [0.1, 0.2]);
+    edit_eval(&sweep.join("b"), |doc| doc["env"] = "hopper".into());
+    let out = root.join("out");
+    let o = report(&[&sweep], &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rep: Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(rep["systems"].as_array().unwrap().len(), 2);
+    let a = std::fs::read(out.join("hopper.png")).unwrap();
+    let b = std::fs::read(out.join("hopper-2.png")).unwrap();
+    assert!(a.starts_with(b"\x89PNG") && b.starts_with(b"\x89PNG"));
+    assert_ne!(a, b, "the two systems' captions differ, so their plots do");
 }

@@ -33,9 +33,9 @@ fn sl_loss_falls_and_model_reads_back_as_sl() {
     let mut t = Run::<Supervised>::new(tiny(), train.clone(), None, &dir, &Limits::default()).unwrap();
     let pairs = Pairs::build(&t.meta, &train).unwrap();
     assert_eq!(pairs.len(), train.episodes.iter().map(|e| e.len() - 1).sum::<usize>());
-    let before = t.learner.sl.mse(&pairs).unwrap();
+    let before = t.learner.sl.mse(&pairs, &t.meta, &train).unwrap();
     assert!(t.train(&RunOptions::default()).unwrap());
-    let after = t.learner.sl.mse(&pairs).unwrap();
+    let after = t.learner.sl.mse(&pairs, &t.meta, &train).unwrap();
     eprintln!(
         "SL training MSE over all {} pairs: {before:.5} → {after:.5}",
         pairs.len()
@@ -57,10 +57,10 @@ fn sl_loss_falls_and_model_reads_back_as_sl() {
     assert_eq!(m.meta.training["algorithm"], "sl");
     assert_eq!(m.meta.training["counters"]["round"], 8);
     assert_eq!(m.meta.training["counters"]["grad_steps"], 80);
-    let x = &pairs.inputs[..5 * pairs.input_dim];
+    let (x, _) = pairs.rows(&t.meta, &train, 0..5);
     assert_eq!(
-        m.actor.deterministic_rows(x, 5).unwrap(),
-        t.learner.sl.actor.deterministic_rows(x, 5).unwrap()
+        m.actor.deterministic_rows(&x, 5).unwrap(),
+        t.learner.sl.actor.deterministic_rows(&x, 5).unwrap()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -75,14 +75,22 @@ fn sl_pairs_are_true_windows_and_unit_deltas() {
     let k = train.episodes[0].len() - 1 + 37; // row 37 of the second episode
     let mut w = vec![0.0; p.input_dim];
     true_window(&t.meta, e, 37).write_flat(&mut w);
-    assert_eq!(&p.inputs[k * p.input_dim..(k + 1) * p.input_dim], &w[..]);
+    let (inputs, targets) = p.rows(&t.meta, &train, k..k + 1);
+    assert_eq!(inputs, w);
     let d: Vec<f32> = (0..p.nq).map(|j| e.qpos_row(38)[j] - e.qpos_row(37)[j]).collect();
     let mut back = vec![0.0; p.nq];
-    t.meta.delta.to_delta(&p.targets[k * p.nq..(k + 1) * p.nq], &mut back);
+    t.meta.delta.to_delta(&targets, &mut back);
     for j in 0..p.nq {
         assert!((back[j] - d[j]).abs() < 1e-6, "Δ{j}: {} vs {}", back[j], d[j]);
-        assert!(p.targets[k * p.nq + j].abs() < 1.0);
+        assert!(targets[j].abs() < 1.0);
     }
+    // the last pair of an episode and the first of the next are told apart
+    let last = train.episodes[0].len() - 2;
+    let (a, _) = p.rows(&t.meta, &train, last..last + 2);
+    true_window(&t.meta, &train.episodes[0], last).write_flat(&mut w);
+    assert_eq!(&a[..p.input_dim], &w[..]);
+    true_window(&t.meta, &train.episodes[1], 0).write_flat(&mut w);
+    assert_eq!(&a[p.input_dim..], &w[..]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

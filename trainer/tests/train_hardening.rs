@@ -143,6 +143,23 @@ fn out_of_range_numbers_are_refused_with_their_bounds_and_nothing_is_created() {
         let arg = format!("{flag}={value}");
         refused(&base, &["--data", &train, &arg], want);
     }
+    // a negative number as its own argument is a value for the range check, not a flag;
+    // a huge one is written as it was given, not as 309 digits
+    refused(
+        &base,
+        &["--algo", "rollout", "--data", &train, "--lr", "-1"],
+        "--lr must be a number in (0, 1], not -1",
+    );
+    refused(
+        &base,
+        &["--data", &train, "--gamma", "1e308"],
+        "--gamma must be a number in [0, 1), not 1e308",
+    );
+    refused(
+        &base,
+        &["--algo", "rollout", "--data", &train, "--stop-after", "0"],
+        "--stop-after must be at least 1",
+    );
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -240,6 +257,28 @@ fn a_second_writer_of_a_run_folder_is_refused_naming_the_first() {
     let mut first = spawn(&args);
     wait_for_lock(&dir, first.id());
     second_is_refused(&args, first.id());
+    // a report or an evaluation into the folder in use is refused the same way, and the
+    // run's files are all still there
+    let base_s = base.display().to_string();
+    second_is_refused(&["report", &base_s, "--out", &d], first.id());
+    let model = common::data_arg("models/hopper-rollout.safetensors");
+    let test = data("hopper-test-v2.hdf5");
+    second_is_refused(
+        &[
+            "eval",
+            "--model",
+            &model,
+            "--data",
+            &test,
+            "--horizons",
+            "10",
+            "--no-progress",
+            "--out",
+            &d,
+        ],
+        first.id(),
+    );
+    assert!(dir.join("config.json").is_file() && dir.join("metrics.jsonl").is_file());
     first.kill().unwrap();
     first.wait().unwrap();
     let _ = std::fs::remove_dir_all(&dir);

@@ -138,10 +138,12 @@ fn warm_started_run_resumes_bit_for_bit() {
         tensors(&b.join("model.safetensors")),
     );
     assert!(ta == tb, "the resumed warm start differs from the uninterrupted one");
-    // the actor did train: its network is no longer the start's
+    // the actor did train: its network is no longer the start's (the model written is the
+    // best held-out round, which may be the start itself: the checkpoint holds the actor)
     let start = tensors(&start_model());
+    let trained = tensors(&a.join("checkpoint.safetensors"));
     let mu = |t: &[(String, Vec<u8>)]| t.iter().find(|(n, _)| n == "actor.mu.weight").unwrap().1.clone();
-    assert!(mu(&ta) != mu(&start), "the actor never moved");
+    assert!(mu(&trained) != mu(&start), "the actor never moved");
     // the anchor term was active and logged
     let log = std::fs::read_to_string(a.join("metrics.jsonl")).unwrap();
     let last: serde_json::Value = serde_json::from_str(log.lines().last().unwrap()).unwrap();
@@ -290,4 +292,86 @@ fn sac_trains_a_state_delta_model() {
     let meta = rlsysid_core::io::st::parse(&critics, "critics").unwrap();
     let v: serde_json::Value = serde_json::from_str(meta.meta_json()).unwrap();
     assert_eq!(v["input_dim"], m.meta.network.input_dim + l.nq + l.nv);
+}
+
+/// A warm start's own model is a candidate for the best round: two rounds at a rate that
+/// wrecks the network (Adam at 0.5) leave the model no worse on the held-out episodes than
+/// the one it started from (it once wrote one five times worse, exit 0).
+#[test]
+fn a_warm_start_never_ends_worse_than_its_start_on_held_out_episodes() {
+    let out = fresh("init-best").join("run");
+    let o = bin()
+        .args([
+            "train",
+            "rollout",
+            "--rounds",
+            "2",
+            "--batches-per-round",
+            "3",
+            "--lr",
+            "0.5",
+        ])
+        .args([
+            "--eval-every",
+            "1",
+            "--eval-episodes",
+            "1",
+            "--threads",
+            "1",
+            "--no-progress",
+        ])
+        .arg("--init-from")
+        .arg(start_model())
+        .arg("--data")
+        .arg(data(TRAIN))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = read_model(&out.join("model.safetensors"));
+    let held = rlsysid::learn::Data::new(load(TRAIN), None, 0.2).holdout.unwrap();
+    let sim = SimilarityConfig::default();
+    let start = rlsysid::learn::evaluate(&bare(read_model(&start_model())), &held, 50, usize::MAX, &sim)
+        .unwrap()
+        .rmse;
+    let best = &m.meta.training["best_round"];
+    let (round, rmse) = (best[0].as_u64().unwrap(), best[1].as_f64().unwrap());
+    eprintln!("start's held-out RMSE {start:.5}; best round {round} at {rmse:.5}");
+    assert!(
+        rmse <= start * (1.0 + 1e-6),
+        "best {rmse} is worse than the start's {start}"
+    );
+    let written = rlsysid::learn::evaluate(&bare(m), &held, 50, usize::MAX, &sim)
+        .unwrap()
+        .rmse;
+    assert!(
+        (written - rmse).abs() <= 1e-6 * rmse,
+        "the model written ({written}) is not the best round's ({rmse})"
+    );
+}
+
+/// A model that reads and rolls out but whose action scaler has a span of 1e-30 (a gain of
+/// 2e30) is refused at the start of a warm start, in one line naming the scaler, with
+/// nothing written: it once trained to the end and then refused its own best model.
+#[test]
+fn a_start_model_whose_scaler_gain_no_model_file_may_hold_is_refused_at_once() {
+    let dir = fresh("init-gain-model");
+    let mut m = read_model(&start_model());
+    m.meta.scalers.action.min[0] = 0.0;
+    m.meta.scalers.action.max[0] = 1e-30;
+    let wild = dir.join("wild.safetensors");
+    std::fs::write(&wild, m.to_bytes().unwrap()).unwrap();
+    assert!(
+        ForwardModel::from_bytes(&std::fs::read(&wild).unwrap()).is_ok(),
+        "the model itself reads"
+    );
+    let t0 = std::time::Instant::now();
+    refused(
+        "init-gain",
+        &[],
+        Some(&wild),
+        "scalers.action: variable 0 spans 0 .. 1e-30",
+    );
+    assert!(t0.elapsed().as_secs_f64() < 5.0);
 }

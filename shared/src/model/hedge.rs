@@ -149,8 +149,16 @@ impl Hedge {
                 self.band_starts.len()
             ));
         }
-        if self.coef.iter().chain(&self.mean).any(|x| !x.is_finite()) {
-            return Err("hedge coefficients must be finite".into());
+        // finite is not enough: a coefficient of 1e30 multiplies a position into an RMSE of
+        // 1e30, reported as a result; every other number of a model file has this bound
+        for (key, v) in [("hedge.coef", &self.coef), ("hedge.mean", &self.mean)] {
+            if let Some(j) = v.iter().position(|x| !x.is_finite() || x.abs() > crate::envs::MAX_MODEL_ABS) {
+                return Err(format!(
+                    "{key}[{j}] = {} is not finite within ±{:e}",
+                    crate::error::shown(v[j]),
+                    crate::envs::MAX_MODEL_ABS
+                ));
+            }
         }
         Ok(())
     }
@@ -233,5 +241,22 @@ mod tests {
         })
         .unwrap();
         assert!(j.contains(r#""shape":"linear""#), "{j}");
+    }
+
+    /// Coefficients beyond the bound every model number has are refused when read, with
+    /// the coefficient named: 1e30 once loaded and was reported as an RMSE of 4.5e30.
+    #[wasm_bindgen_test(unsupported = test)]
+    fn huge_coefficients_are_refused() {
+        let mut h: Hedge = serde_json::from_str(r#"{"band_starts":[1],"coef":[1,0,0,0],"mean":[0]}"#).unwrap();
+        assert!(h.validate(1).is_ok());
+        h.coef[2] = 1e30;
+        let e = h.validate(1).unwrap_err();
+        assert!(e.contains("hedge.coef[2] = 1e30"), "{e}");
+        h.coef[2] = 1e9;
+        assert!(h.validate(1).is_ok());
+        h.mean[0] = -2e9;
+        assert!(h.validate(1).unwrap_err().contains("hedge.mean[0]"));
+        h.mean[0] = f32::NAN;
+        assert!(h.validate(1).unwrap_err().contains("hedge.mean[0] = NaN"));
     }
 }

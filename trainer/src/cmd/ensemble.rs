@@ -18,9 +18,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use rlsysid::atomic::{check_output, write_atomic};
+use rlsysid::atomic::{check_not_input, check_output, write_atomic};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::learn::Data;
+use rlsysid::provenance::DataFile;
 use rlsysid_core::io::st;
 use rlsysid_core::uncertainty::calibration::LEVELS;
 use rlsysid_core::{Ensemble, EpisodeSet, ForwardModel, SimilarityConfig};
@@ -84,14 +85,22 @@ fn calibration_set(a: &Args, members: &[ForwardModel]) -> anyhow::Result<Episode
             .unwrap_or_default()
     };
     let Some(frac) = a.calibrate_holdout else {
+        // by content where the member records it (a path says nothing on another machine)
+        let given = DataFile::all(&a.calibrate_on)?;
         for (k, m) in members.iter().enumerate() {
-            if let Some(p) = trained_on(m)
-                .iter()
-                .find(|p| a.calibrate_on.iter().any(|c| same_file(c, p)))
-            {
+            let hit = match DataFile::recorded(&m.meta.training) {
+                Some(rec) => rec
+                    .into_iter()
+                    .find(|r| given.iter().any(|g| g.sha256 == r.sha256))
+                    .map(|r| r.path),
+                None => trained_on(m)
+                    .into_iter()
+                    .find(|p| a.calibrate_on.iter().any(|c| same_file(c, p)))
+                    .map(|p| p.display().to_string()),
+            };
+            if let Some(p) = hit {
                 bail!(
-                    "member {k} trained on {}; calibrate on other episodes, or add --calibrate-holdout F to use only those its run held out",
-                    p.display()
+                    "member {k} trained on {p}; calibrate on other episodes, or add --calibrate-holdout F to use only those its run held out"
                 );
             }
         }
@@ -123,6 +132,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     if a.models.len() < 2 {
         bail!("an ensemble needs at least two model files, got {}", a.models.len());
     }
+    check_not_input(&a.out, a.models.iter().map(PathBuf::as_path), "the member")?;
     check_output(&a.out, a.force)?;
     let mut members = Vec::with_capacity(a.models.len());
     for p in &a.models {

@@ -20,7 +20,7 @@ use anyhow::{bail, Context};
 use rlsysid::data::{load_datasets, LoadOptions};
 use rlsysid::eval::{
     check_out_dir, check_predictor, default_labels, evaluate, paper_horizons, render, write_files, Critics,
-    EvalOptions, NamedModel, Predictor,
+    EvalOptions, NamedModel, Outputs, Predictor,
 };
 use rlsysid::learn::run_dir::CRITICS_FILE;
 use rlsysid_core::io::st;
@@ -206,7 +206,7 @@ fn read_predictor(a: &Args, i: usize, path: &std::path::Path) -> anyhow::Result<
 /// loaded and long before anything is written.
 pub fn run(a: &Args) -> anyhow::Result<()> {
     // before anything is computed: a folder that cannot take the outputs costs nothing
-    check_out_dir(&a.out)?;
+    check_out_dir(&a.out, Outputs::Eval)?;
     let horizons = horizons(a)?;
     let labels = labels(a)?;
     if !a.critics.is_empty() && a.critics.len() != a.model.len() {
@@ -251,7 +251,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let report = evaluate(&models, &set, &opts, || pb.inc(1))?;
     pb.finish_and_clear();
     let files = render(&report, &models, &set, &opts)?;
-    write_files(&a.out, &files)?;
+    write_files(&a.out, &files, Outputs::Eval)?;
     println!(
         "evaluated {} models × {} horizons × {} episodes; wrote {}",
         models.len(),

@@ -8,7 +8,7 @@
 
 use std::path::PathBuf;
 
-use rlsysid::eval::{seeds, write_files};
+use rlsysid::eval::{seeds, write_files, Outputs};
 
 /// Arguments of `rlsysid report`.
 #[derive(clap::Args, Debug)]
@@ -24,7 +24,7 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(a: &Args) -> anyhow::Result<()> {
-    rlsysid::eval::check_out_dir(&a.out)?;
+    rlsysid::eval::check_out_dir(&a.out, Outputs::Report)?;
     let dirs = seeds::find_runs(&a.paths)?;
     let runs = dirs
         .iter()
@@ -32,7 +32,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let report = seeds::aggregate(&runs)?;
     let files = seeds::render(&report)?;
-    write_files(&a.out, &files)?;
+    write_files(&a.out, &files, Outputs::Report)?;
     print!("{}", seeds::markdown(&report));
     eprintln!(
         "report of {} runs ({} systems) in {}",

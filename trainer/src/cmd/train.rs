@@ -472,7 +472,30 @@ fn read_init(path: &Path) -> anyhow::Result<ForwardModel> {
             path.display()
         );
     }
-    ForwardModel::from_bytes(&bytes).with_context(|| format!("reading --init-from {}", path.display()))
+    let model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading --init-from {}", path.display()))?;
+    check_trainable(&model).with_context(|| format!("--init-from {}", path.display()))?;
+    Ok(model)
+}
+
+/// Refuses a warm start from a model whose scalers multiply a variable by more than the
+/// bound of every model number (±1e9): such a model reads and rolls out, but the first
+/// updates of its network, folded back through that gain, give weights that no model file
+/// may hold, and the run would fail only at its end (a span of 1e-30 trained for a whole
+/// run and then refused its own `best.safetensors`).
+fn check_trainable(m: &ForwardModel) -> anyhow::Result<()> {
+    let max = rlsysid_core::envs::MAX_MODEL_ABS;
+    let s = &m.meta.scalers;
+    for (key, sc) in [("qpos", &s.qpos), ("qvel", &s.qvel), ("action", &s.action)] {
+        if let Some(j) = (0..sc.dim()).find(|&j| sc.gain(j) > max) {
+            bail!(
+                "scalers.{key}: variable {j} spans {} .. {}, a gain of {} beyond ±{max:e}: a network trained on it cannot be written as a model file",
+                rlsysid_core::error::shown(sc.min[j]),
+                rlsysid_core::error::shown(sc.max[j]),
+                rlsysid_core::error::shown(sc.gain(j))
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The flags a warm start takes from its model, with what the user gave.
@@ -629,6 +652,14 @@ pub fn with_defaults(train: clap::Command) -> clap::Command {
         let Some(algo) = algo_of(sub.get_name()) else {
             return sub;
         };
+        // `--lr -1` is a value for the range check to name, not an unknown flag `-1`
+        let sub = sub.mut_args(|a| {
+            if a.get_action().takes_values() {
+                a.allow_negative_numbers(true)
+            } else {
+                a
+            }
+        });
         let configs = [Preset::Quick, Preset::Paper].map(|p| {
             let mut c = TrainConfig::for_learner(p, algo);
             c.bound_checkpoint_interval();
@@ -956,6 +987,10 @@ fn resume(dir: &Path, a: &Args, from: LearnerFrom, m: &ArgMatches) -> anyhow::Re
 /// learner subcommand's parsed flags (which were given).
 pub fn run(a: &Args, from: LearnerFrom, m: &ArgMatches) -> anyhow::Result<()> {
     let run = a.learner.run_args();
+    if run.stop_after == Some(0) {
+        // 0 once trained one iteration: stopping before the first is no run at all
+        bail!("--stop-after must be at least 1 (iterations complete before the run stops)");
+    }
     let lim = limits(run);
     let start = match &run.resume {
         Some(dir) => resume(dir, a, from, m)?,

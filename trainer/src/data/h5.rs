@@ -76,7 +76,7 @@ pub(crate) fn open(path: &Path) -> Result<hdf5::File, DataError> {
 
 /// The largest HDF5 file handed to the library: 16 GiB, checked before it opens it (what
 /// is read of it is bounded further by [`MAX_ROWS`]).
-const MAX_HDF5_BYTES: u64 = 16 << 30;
+const MAX_HDF5_BYTES: u64 = super::MAX_DATA_BYTES;
 
 /// The `stored_eof = N` of HDF5's "truncated file" message.
 fn stored_eof(msg: &str) -> Option<u64> {

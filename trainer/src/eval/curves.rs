@@ -49,7 +49,9 @@ pub fn training_curves(metrics: &str, title: &str) -> anyhow::Result<Option<Vec<
             // a hand-edited or damaged log may hold anything: values this far out would
             // make the axes' ranges overflow, and plotters' tick loop never ends on those
             let sane = |x: f64| x.is_finite() && x.abs() <= MAX_PLOTTED;
-            if sane(y) && sane(u) && sane(s) && (!log || y > 0.0) {
+            // on a log axis the small end bounds the decades too: 1e-300 beside 1e15 spans
+            // more than 308 decades, and the tick loop never ended on that either
+            if sane(y) && sane(u) && sane(s) && (!log || y >= 1.0 / MAX_PLOTTED) {
                 a.push((u, y));
                 b.push((s, y));
             }
@@ -121,4 +123,31 @@ pub fn write_curves(dir: &std::path::Path, title: &str) -> anyhow::Result<()> {
         crate::atomic::write_atomic(&path, &png).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A log series spanning more than f64's 308 decades (1e-300 in one round, 1e15 in
+    /// another: both pass the plotted-value bound) once made the tick loop spin forever;
+    /// now the panel draws in bounded time. The drawing runs in a thread so that a
+    /// regression fails here instead of hanging the suite.
+    #[test]
+    fn a_log_series_over_300_decades_draws_in_bounded_time() {
+        let log = [
+            r#"{"round":1,"grad_steps":100,"elapsed_s":1.0,"loss":1e-300}"#,
+            r#"{"round":2,"grad_steps":200,"elapsed_s":2.0,"loss":1e15}"#,
+            r#"{"round":3,"grad_steps":300,"elapsed_s":3.0,"loss":0.5}"#,
+        ]
+        .join("\n");
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(training_curves(&log, "decades").map(|p| p.is_some()));
+        });
+        let drawn = rx
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .expect("drawing the curves did not finish in 30 s");
+        assert!(drawn.unwrap(), "the loss panel has two drawable points");
+    }
 }

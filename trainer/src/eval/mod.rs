@@ -687,26 +687,92 @@ fn is_output(name: &str) -> bool {
 
 /// Refuses an output folder `dir` that cannot take the outputs: not a folder, or held by
 /// another process. Cheap, without creating anything: checked before the rollouts.
-pub fn check_out_dir(dir: &std::path::Path) -> anyhow::Result<()> {
+pub fn check_out_dir(dir: &std::path::Path, outputs: Outputs) -> anyhow::Result<()> {
     if dir.exists() && !dir.is_dir() {
         bail!("--out {} exists and is not a folder", dir.display());
     }
-    crate::learn::run_dir::check_unheld(dir)
+    crate::learn::run_dir::check_unheld(dir)?;
+    check_foreign(dir, outputs)
+}
+
+/// The commands that write their result files into a folder, each owning its file names:
+/// one command's writer never clears or overwrites another's files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outputs {
+    /// `rlsysid eval`: eval.json, eval.csv, eval.md, simulator.csv and the plots [`render`] makes.
+    Eval,
+    /// `rlsysid report`: report.json, report.md, report.csv (and a plot per system).
+    Report,
+}
+
+/// The files that mark a folder as a training run's (`rlsysid train --out`).
+const RUN_FILES: [&str; 4] = [
+    "config.json",
+    "checkpoint.safetensors",
+    "metrics.jsonl",
+    "model.safetensors",
+];
+
+impl Outputs {
+    /// The command, as messages name it.
+    pub fn command(self) -> &'static str {
+        match self {
+            Outputs::Eval => "rlsysid eval",
+            Outputs::Report => "rlsysid report",
+        }
+    }
+
+    /// Whether `name` is a file this command writes and may replace or clear.
+    fn owns(self, name: &str) -> bool {
+        match self {
+            Outputs::Eval => is_output(name),
+            Outputs::Report => seeds::is_report_output(name),
+        }
+    }
+
+    /// The first file of `dir` that another command wrote: the other writer's outputs, or a
+    /// training run's files.
+    fn foreign(self, dir: &std::path::Path) -> Option<(String, &'static str)> {
+        let other = match self {
+            Outputs::Eval => Outputs::Report,
+            Outputs::Report => Outputs::Eval,
+        };
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names.into_iter().find_map(|n| {
+            if other.owns(&n) {
+                Some((n, other.command()))
+            } else if RUN_FILES.contains(&n.as_str()) {
+                Some((n, "rlsysid train"))
+            } else {
+                None
+            }
+        })
+    }
 }
 
 /// Writes rendered files into `dir` (created if needed), each atomically (a temporary
 /// file, then a rename), holding the folder's lock (as a training run does), and removes
-/// the earlier outputs of an evaluation into the same folder that this one does not write (a
-/// `calibration.csv` of a run with bands beside the `eval.json` of one without). Two
-/// evaluations into one folder are thus one after the other, never mixed. On a failure
-/// (a full disk) no evaluation's outputs are left (the earlier ones are partly replaced
-/// by then), and where this call created the folder, not the folder either.
-pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
-    check_out_dir(dir)?;
+/// the earlier outputs of the same command (`outputs`) in the folder that this one does not
+/// write (a `calibration.csv` of a run with bands beside the `eval.json` of one without).
+/// Two evaluations into one folder are thus one after the other, never mixed; a folder
+/// that holds another command's files (a training run, an evaluation under a report) is
+/// refused, never cleared. On a failure (a full disk) no outputs of this command are left
+/// (the earlier ones are partly replaced by then), and where this call created the
+/// folder, not the folder either.
+pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)], outputs: Outputs) -> anyhow::Result<()> {
+    check_out_dir(dir, outputs)?;
     let created = !dir.exists();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let write = || -> anyhow::Result<()> {
         let _lock = crate::learn::run_dir::lock_folder(dir)?;
+        // again under the lock: another command may have written there since the check
+        check_foreign(dir, outputs)?;
         for (name, bytes) in files {
             let path = dir.join(name);
             crate::atomic::write_atomic(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
@@ -714,7 +780,7 @@ pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow
         for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
             let entry = entry?;
             let name = entry.file_name().to_string_lossy().into_owned();
-            if is_output(&name) && !files.iter().any(|(n, _)| *n == name) && entry.file_type()?.is_file() {
+            if outputs.owns(&name) && !files.iter().any(|(n, _)| *n == name) && entry.file_type()?.is_file() {
                 std::fs::remove_file(entry.path())
                     .with_context(|| format!("removing the earlier {}", entry.path().display()))?;
             }
@@ -722,11 +788,10 @@ pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow
         Ok(())
     };
     let result = write();
-    if result.is_err() {
-        // the earlier evaluation's files are partly replaced by now: a mixed set is worse
-        // than none
+    if result.is_err() && check_foreign(dir, outputs).is_ok() {
+        // the earlier outputs are partly replaced by now: a mixed set is worse than none
         for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-            if is_output(&entry.file_name().to_string_lossy()) {
+            if outputs.owns(&entry.file_name().to_string_lossy()) {
                 let _ = std::fs::remove_file(entry.path());
             }
         }
@@ -736,4 +801,15 @@ pub fn write_files(dir: &std::path::Path, files: &[(String, Vec<u8>)]) -> anyhow
         }
     }
     result
+}
+
+fn check_foreign(dir: &std::path::Path, outputs: Outputs) -> anyhow::Result<()> {
+    if let Some((name, by)) = outputs.foreign(dir) {
+        bail!(
+            "--out {} holds {name} of `{by}`: {} writes only into a folder of its own (give another --out)",
+            dir.display(),
+            outputs.command()
+        );
+    }
+    Ok(())
 }

@@ -216,12 +216,54 @@ pub fn load_run(dir: &Path) -> anyhow::Result<SeedRun> {
             report.models.len()
         );
     }
+    check_numbers(&report).with_context(|| format!("{}: not an evaluation rlsysid eval writes", path.display()))?;
     Ok(SeedRun {
         dir: dir.to_path_buf(),
         learner,
         seed,
         report,
     })
+}
+
+/// The largest RMSE an evaluation reports: the bound every model number has
+/// ([`rlsysid_core::envs::MAX_MODEL_ABS`]); `eval` fails where a rollout goes beyond it.
+const MAX_RMSE: f64 = rlsysid_core::envs::MAX_MODEL_ABS as f64;
+
+/// Refuses an evaluation whose numbers `rlsysid eval` cannot have written: no horizon, an
+/// RMSE that is negative, not finite or beyond [`MAX_RMSE`], a skill above 1 or not
+/// finite. Checked where it is read, so that the report never averages such a number
+/// into a mean of ± inf or a `std` of null.
+fn check_numbers(r: &EvalReport) -> anyhow::Result<()> {
+    if r.horizons.is_empty() {
+        bail!("it has no horizon");
+    }
+    for e in r.entries.iter().chain(&r.trivial) {
+        let at = || format!("{} at h = {}", e.model, e.horizon);
+        for (what, x) in [
+            ("mean", e.rmse.mean),
+            ("std", e.rmse.std),
+            ("min", e.rmse.min),
+            ("max", e.rmse.max),
+        ] {
+            if !(0.0..=MAX_RMSE).contains(&x) {
+                bail!(
+                    "the RMSE {what} of {} is {}, not in [0, {MAX_RMSE:e}]",
+                    at(),
+                    rlsysid_core::error::shown(x)
+                );
+            }
+        }
+        if let Some(k) = e.skill {
+            if !(-MAX_RMSE..=1.0).contains(&k) {
+                bail!(
+                    "the skill of {} is {}, not in [−{MAX_RMSE:e}, 1]",
+                    at(),
+                    rlsysid_core::error::shown(k)
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 fn learner_rank(l: &str) -> (usize, String) {
@@ -347,7 +389,9 @@ pub fn aggregate(runs: &[SeedRun]) -> anyhow::Result<SeedReport> {
         });
         systems.push(SystemTable {
             env: env.to_string(),
-            data: below_cwd(&first.report.data),
+            // the sweep gives its runs absolute paths, so that they hold on a cluster; the
+            // table of a sweep in the repository then names the repository's file
+            data: crate::provenance::below_cwd(&first.report.data),
             episodes: first.report.episodes.len(),
             horizons,
             learners,
@@ -514,6 +558,30 @@ pub fn plot_name(env: &str) -> String {
     format!("{}.png", if stem.is_empty() { "system" } else { &stem })
 }
 
+/// Whether `name` is a file a report writes (the names `write_files` may replace and
+/// clear in a report's folder): its tables; its plots are replaced, never cleared.
+pub fn is_report_output(name: &str) -> bool {
+    matches!(name, "report.json" | "report.md" | "report.csv")
+}
+
+/// Each system's plot file, in the order of `r.systems`: [`plot_name`], and where two
+/// systems' names give one file (`Hopper` and `hopper`), the later ones numbered
+/// (`hopper-2.png`), so that no plot overwrites another.
+pub fn plot_names(r: &SeedReport) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for t in &r.systems {
+        let base = plot_name(&t.env);
+        let mut name = base.clone();
+        let mut k = 1;
+        while out.contains(&name) {
+            k += 1;
+            name = format!("{}-{k}.png", base.trim_end_matches(".png"));
+        }
+        out.push(name);
+    }
+    out
+}
+
 /// Every output of a report, rendered in memory: report.json, report.md, report.csv and a
 /// plot per system.
 pub fn render(r: &SeedReport) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
@@ -522,31 +590,10 @@ pub fn render(r: &SeedReport) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
         ("report.md".to_string(), markdown(r).into_bytes()),
         ("report.csv".to_string(), csv(r).into_bytes()),
     ];
-    for t in &r.systems {
-        files.push((plot_name(&t.env), plot(t)?));
+    for (t, name) in r.systems.iter().zip(plot_names(r)) {
+        files.push((name, plot(t)?));
     }
     Ok(files)
-}
-
-/// `path` relative to the current folder where it lies below it (the sweep gives its runs
-/// absolute paths, so that they hold on a cluster; the table of a sweep in the repository
-/// then names the repository's file, not this machine's path), else as it is.
-fn below_cwd(path: &str) -> String {
-    // several files are joined by ", " in an evaluation's `data`
-    path.split(", ")
-        .map(|p| {
-            std::env::current_dir()
-                .ok()
-                .and_then(|c| {
-                    std::path::Path::new(p)
-                        .strip_prefix(c)
-                        .ok()
-                        .map(|r| r.display().to_string())
-                })
-                .unwrap_or_else(|| p.to_string())
-        })
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 #[cfg(test)]

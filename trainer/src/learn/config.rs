@@ -109,6 +109,12 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Training data files and the minimum episode length kept.
     pub data: Vec<String>,
+    /// The training files by content (SHA-256, size, the path as given), recorded when the
+    /// run is created: a model's summary names its episodes by these, never by this
+    /// machine's paths, and `--resume` refuses data that changed. Empty in runs saved
+    /// before they were recorded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub data_files: Vec<crate::provenance::DataFile>,
     pub min_len: usize,
     /// Evaluation data files (empty: the training episodes).
     pub eval_data: Vec<String>,
@@ -174,6 +180,7 @@ impl TrainConfig {
             eval_episodes: 10,
             threads: default_threads(),
             data: Vec::new(),
+            data_files: Vec::new(),
             min_len: 500,
             eval_data: Vec::new(),
             holdout: 0.0,

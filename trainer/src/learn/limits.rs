@@ -331,11 +331,14 @@ fn real(field: Field, v: f64, lo: f64, open_lo: bool, hi: f64, open_hi: bool) ->
     Err(ConfigError::OutOfRange {
         field,
         expected: format!(
-            "a number in {}{lo}, {hi}{}",
+            "a number in {}{}, {}{}",
             if open_lo { "(" } else { "[" },
+            rlsysid_core::error::shown(lo),
+            rlsysid_core::error::shown(hi),
             if open_hi { ")" } else { "]" }
         ),
-        value: v.to_string(),
+        // 1e308 as written, not as 309 digits
+        value: rlsysid_core::error::shown(v),
     })
 }
 
@@ -485,7 +488,6 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
     let hidden: f64 = meta.network.hidden.iter().map(|&h| h as f64).sum();
     // weights, two Adam moments, one gradient
     let actor = 4.0 * f * mlp_params(meta.network.input_dim, &meta.network.hidden, 2 * out);
-    let rows: f64 = train.episodes.iter().map(|e| e.len() as f64).sum();
     let longest = train.episodes.iter().map(|e| e.len()).max().unwrap_or(0) as f64;
     let mut e = Estimate::default();
     match cfg.algo {
@@ -515,7 +517,8 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
             let k = if cfg.algo == Algo::Rollout {
                 cfg.sl.rollout_steps as f64
             } else {
-                e.samples = rows * (input + nq as f64) * f;
+                // the pairs' index: a word per episode (windows are built when drawn)
+                e.samples = train.episodes.len() as f64 * 8.0;
                 1.0
             };
             // the input and target per step, activations forward and back per step

@@ -34,6 +34,7 @@ use super::checkpoint::{CheckpointKind, Checkpointed};
 use super::config::TrainConfig;
 use super::limits::{self, ConfigError, Field, Limits};
 use super::run_dir::{RunDir, BEST_FILE, CHECKPOINT_FILE, CONFIG_FILE, MAX_METRICS_BYTES, METRICS_FILE, MODEL_FILE};
+use crate::provenance::{below_cwd, DataFile};
 
 /// The largest checkpoint `--resume` reads: a paper-size SAC run with a full 10⁶-transition
 /// replay buffer is ≈ 1 GB; anything much larger is not a checkpoint of this program.
@@ -182,6 +183,8 @@ pub fn evaluate(
     let (mut rmse, mut rew) = (0.0, 0.0);
     for e in &eps {
         let r = rollout(model, e, h, sim)?;
+        // a diverged model is an error, never an RMSE of NaN in the log or a best round
+        r.check_finite(&e.name)?;
         rmse += r.rmse;
         rew += r.mean_rollout_reward;
     }
@@ -325,12 +328,13 @@ impl<L: Learner> Run<L> {
     /// the warm start's network where there is one), and only then the folder.
     pub fn create(new: NewRun, train: EpisodeSet, eval: Option<EpisodeSet>) -> anyhow::Result<Self> {
         let NewRun {
-            cfg,
+            mut cfg,
             start,
             dir,
             limits: lim,
         } = new;
         limits::check_data(&cfg, &train, eval.as_ref())?;
+        cfg.data_files = DataFile::all(&cfg.data)?;
         let meta = match &start {
             Some(m) => {
                 m.meta.check_matches(&train).map_err(mismatch(Field::Init))?;
@@ -388,6 +392,16 @@ impl<L: Learner> Run<L> {
         m.model
             .check_matches(&train)
             .context("the training data do not fit the run")?;
+        for (was, path) in m.config.data_files.iter().zip(&m.config.data) {
+            let now = DataFile::of(Path::new(path))?;
+            if now.sha256 != was.sha256 {
+                bail!(
+                    "{path} changed since the run started (SHA-256 {} then, {} now): resume on the data it trained on",
+                    &was.sha256[..12],
+                    &now.sha256[..12]
+                );
+            }
+        }
         let data = Data::new(train, eval, m.config.holdout);
         let ctx = Ctx {
             cfg: &m.config,
@@ -479,8 +493,18 @@ impl<L: Learner> Run<L> {
     pub fn train(&mut self, opts: &RunOptions) -> anyhow::Result<bool> {
         let total = L::total(&self.cfg);
         let n_eval = self.cfg.eval_episodes;
+        self.check_writable()?;
         if self.counters.done == 0 && self.cfg.eval_every > 0 && self.untrained.is_none() {
             self.untrained = Some(self.evaluate(self.data.eval_set(), n_eval)?);
+        }
+        if self.counters.done == 0 && self.cfg.init.is_some() && self.best.is_none() {
+            // a warm start's own model is the first candidate for the best round: two
+            // short rounds once wrote a model five times worse than the one they started from
+            if let Some(ho) = &self.data.holdout {
+                let h = self.evaluate(ho, usize::MAX)?;
+                self.dir.write(BEST_FILE, &self.model().to_bytes()?)?;
+                self.best = Some((0, h.rmse));
+            }
         }
         let pb = if opts.progress {
             let pb = indicatif::ProgressBar::new(total as u64);
@@ -573,6 +597,23 @@ impl<L: Learner> Run<L> {
         Ok(true)
     }
 
+    /// Refuses, before any training, a model that the end of the run could not write:
+    /// the model as it would be written now is read back with every check a model file
+    /// gets. A warm start from a model with an action span of 1e-30 once trained to the
+    /// end and then refused its own `best.safetensors` ("a weight beyond ±1e9"), and so
+    /// did every `--resume` of it.
+    fn check_writable(&self) -> anyhow::Result<()> {
+        let what = match &self.cfg.init {
+            Some(w) if self.counters.done == 0 => format!("the --init-from model {}", w.model),
+            _ if self.counters.done == 0 => "the initial model".to_string(),
+            _ => format!("the model of {}", self.dir.file(CHECKPOINT_FILE).display()),
+        };
+        let bytes = self.model().to_bytes()?;
+        ForwardModel::from_bytes(&bytes)
+            .map(drop)
+            .with_context(|| format!("{what} could not be written as a model file"))
+    }
+
     /// Writes the whole state to `DIR/checkpoint.safetensors` (atomically).
     pub fn save_checkpoint(&self) -> anyhow::Result<()> {
         let mut t = Tensors::new();
@@ -599,9 +640,10 @@ impl<L: Learner> Run<L> {
         let mut hedge_report = Value::Null;
         if let Some(ho) = &self.data.holdout {
             if self.best.is_some() {
-                let bytes = st::read_file(&self.dir.file(BEST_FILE), "model file", MAX_CHECKPOINT_BYTES)
+                let best = self.dir.file(BEST_FILE);
+                let bytes = st::read_file(&best, "model file", MAX_CHECKPOINT_BYTES)
                     .context("reading the best evaluation's model")?;
-                model = ForwardModel::from_bytes(&bytes)?;
+                model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading {}", best.display()))?;
             }
             if self.cfg.hedge {
                 let (h, sim) = (self.cfg.eval_horizon, &self.cfg.env.similarity);
@@ -618,7 +660,8 @@ impl<L: Learner> Run<L> {
         model.meta.algorithm = self.cfg.algo.into();
         let mut summary = Map::new();
         summary.insert("algorithm".into(), json!(algo));
-        summary.insert("config".into(), serde_json::to_value(&self.cfg)?);
+        summary.insert("config".into(), portable(&self.cfg)?);
+        summary.insert("data_files".into(), json!(self.cfg.data_files));
         summary.insert("counters".into(), self.counters.to_json(L::UNIT));
         summary.insert("untrained_eval".into(), json!(self.untrained));
         summary.insert("final_eval".into(), json!(self.last_eval));
@@ -638,6 +681,23 @@ impl<L: Learner> Run<L> {
         );
         crate::eval::curves::write_curves(self.dir.path(), &title)
     }
+}
+
+/// The configuration as a model file records it: the paths of its data and warm start
+/// relative to the folder the run was started in where they lie below it (the run's own
+/// `config.json` keeps them absolute, for `--resume` from anywhere). A model file is
+/// copied to other machines, and this machine's layout is nobody's business there; its
+/// data are named by content in `data_files`.
+fn portable(cfg: &TrainConfig) -> anyhow::Result<Value> {
+    let mut c = cfg.clone();
+    c.data_files.clear();
+    let rel = |ps: &mut Vec<String>| ps.iter_mut().for_each(|p| *p = below_cwd(p));
+    rel(&mut c.data);
+    rel(&mut c.eval_data);
+    if let Some(w) = &mut c.init {
+        w.model = below_cwd(&w.model);
+    }
+    Ok(serde_json::to_value(&c)?)
 }
 
 /// The choices that shaped `meta`'s model, as a [`ModelConfig`] (what `config.json` of a

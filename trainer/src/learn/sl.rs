@@ -120,13 +120,15 @@ impl Default for SlConfig {
     }
 }
 
-/// All (input, target) pairs of a set of episodes, flattened row-major.
+/// The (input, target) pairs of a set of episodes, by index: pair k is row t of episode e
+/// in episode-then-row order, and its window and target are built from the episode when
+/// it is drawn. Why not precomputed: a pair holds a window of w rows (w = 20 in the paper),
+/// so materialising every pair took 2.3 GB at 4 M rows — w times the data — where the
+/// index takes a word per episode; the batches drawn are the same numbers either way.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pairs {
-    /// n × input_dim: the true windows.
-    pub inputs: Vec<f32>,
-    /// n × nq: the targets in the policy's output space.
-    pub targets: Vec<f32>,
+    /// ends[e]: pairs in episodes 0..=e (each episode of T rows has T − 1).
+    ends: Vec<usize>,
     pub input_dim: usize,
     pub nq: usize,
 }
@@ -136,49 +138,59 @@ impl Pairs {
     pub fn build(meta: &ModelMeta, set: &EpisodeSet) -> anyhow::Result<Self> {
         meta.check_matches(set)?;
         let (input_dim, nq) = (meta.network.input_dim, meta.layout.nq);
-        let n: usize = set.episodes.iter().map(|e| e.len() - 1).sum();
-        if n == 0 {
+        let ends: Vec<usize> = set
+            .episodes
+            .iter()
+            .scan(0, |n, e| {
+                *n += e.len() - 1;
+                Some(*n)
+            })
+            .collect();
+        if ends.last().is_none_or(|&n| n == 0) {
             bail!("no transitions to train the supervised baseline on");
         }
-        let mut inputs = vec![0.0; n * input_dim];
-        let mut targets = vec![0.0; n * nq];
-        let mut delta = vec![0.0; nq];
-        let mut k = 0;
-        for e in &set.episodes {
-            for t in 0..e.len() - 1 {
-                true_window(meta, e, t).write_flat(&mut inputs[k * input_dim..(k + 1) * input_dim]);
-                for (j, d) in delta.iter_mut().enumerate() {
-                    *d = e.qpos_row(t + 1)[j] - e.qpos_row(t)[j];
-                }
-                meta.delta.to_unit(&delta, &mut targets[k * nq..(k + 1) * nq]);
-                k += 1;
-            }
-        }
-        Ok(Pairs {
-            inputs,
-            targets,
-            input_dim,
-            nq,
-        })
+        Ok(Pairs { ends, input_dim, nq })
     }
 
     /// Number of pairs.
     pub fn len(&self) -> usize {
-        self.targets.len() / self.nq
+        self.ends.last().copied().unwrap_or(0)
     }
 
     /// True when there are no pairs.
     pub fn is_empty(&self) -> bool {
-        self.targets.is_empty()
+        self.len() == 0
     }
 
-    /// A mini-batch of `b` pairs drawn uniformly with replacement.
-    pub fn sample(&self, b: usize, rng: &mut Rng) -> (Vec<f32>, Vec<f32>) {
-        let (mut x, mut y) = (Vec::with_capacity(b * self.input_dim), Vec::with_capacity(b * self.nq));
-        for _ in 0..b {
-            let i = rng.below(self.len());
-            x.extend_from_slice(&self.inputs[i * self.input_dim..(i + 1) * self.input_dim]);
-            y.extend_from_slice(&self.targets[i * self.nq..(i + 1) * self.nq]);
+    /// Writes pair `k` of `set` (the set it was built on): the true window into `x`
+    /// (input_dim values), the target u = to_unit(qpos_{t+1} − qpos_t) into `y` (nq).
+    pub fn write(&self, meta: &ModelMeta, set: &EpisodeSet, k: usize, x: &mut [f32], y: &mut [f32]) {
+        let e = self.ends.partition_point(|&end| end <= k);
+        let t = k - if e == 0 { 0 } else { self.ends[e - 1] };
+        let ep = &set.episodes[e];
+        true_window(meta, ep, t).write_flat(x);
+        let (now, next) = (ep.qpos_row(t), ep.qpos_row(t + 1));
+        let delta: Vec<f32> = (0..self.nq).map(|j| next[j] - now[j]).collect();
+        meta.delta.to_unit(&delta, y);
+    }
+
+    /// Pairs `range` of `set`, flattened row-major: (inputs, targets).
+    pub fn rows(&self, meta: &ModelMeta, set: &EpisodeSet, range: std::ops::Range<usize>) -> (Vec<f32>, Vec<f32>) {
+        let (d, nq) = (self.input_dim, self.nq);
+        let (mut x, mut y) = (vec![0.0; range.len() * d], vec![0.0; range.len() * nq]);
+        for (i, k) in range.enumerate() {
+            self.write(meta, set, k, &mut x[i * d..(i + 1) * d], &mut y[i * nq..(i + 1) * nq]);
+        }
+        (x, y)
+    }
+
+    /// A mini-batch of `b` pairs of `set` drawn uniformly with replacement.
+    pub fn sample(&self, meta: &ModelMeta, set: &EpisodeSet, b: usize, rng: &mut Rng) -> (Vec<f32>, Vec<f32>) {
+        let (d, nq) = (self.input_dim, self.nq);
+        let (mut x, mut y) = (vec![0.0; b * d], vec![0.0; b * nq]);
+        for i in 0..b {
+            let k = rng.below(self.len());
+            self.write(meta, set, k, &mut x[i * d..(i + 1) * d], &mut y[i * nq..(i + 1) * nq]);
         }
         (x, y)
     }
@@ -322,17 +334,15 @@ impl Sl {
         Ok(v)
     }
 
-    /// The MSE over all of `pairs` (no gradient), in chunks to bound memory.
-    pub fn mse(&self, pairs: &Pairs) -> anyhow::Result<f64> {
-        let (n, d, nq) = (pairs.len(), pairs.input_dim, pairs.nq);
+    /// The MSE over all of `pairs` of `set` (no gradient), in chunks to bound memory.
+    pub fn mse(&self, pairs: &Pairs, meta: &ModelMeta, set: &EpisodeSet) -> anyhow::Result<f64> {
+        let (n, nq) = (pairs.len(), pairs.nq);
         let mut sum = 0.0f64;
         for start in (0..n).step_by(4096) {
             let b = (n - start).min(4096);
-            let u = self
-                .actor
-                .deterministic_rows(&pairs.inputs[start * d..(start + b) * d], b)?;
-            let y = &pairs.targets[start * nq..(start + b) * nq];
-            sum += u.iter().zip(y).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>();
+            let (x, y) = pairs.rows(meta, set, start..start + b);
+            let u = self.actor.deterministic_rows(&x, b)?;
+            sum += u.iter().zip(&y).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>();
         }
         Ok(sum / (n * nq) as f64)
     }

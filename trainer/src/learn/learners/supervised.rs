@@ -144,7 +144,7 @@ impl Learner for Supervised {
         for _ in 0..nb {
             loss += match &self.samples {
                 Samples::Pairs(p) => {
-                    let (x, y) = p.sample(bs, &mut self.sample_rng);
+                    let (x, y) = p.sample(ctx.meta, &ctx.data.train, bs, &mut self.sample_rng);
                     self.sl.update(&x, &y, bs)?
                 }
                 Samples::Starts(s) => {
@@ -218,11 +218,11 @@ impl Learner for Supervised {
     }
 
     /// The training target and, for `sl`, the final MSE over all training pairs.
-    fn finish(&self, _ctx: &Ctx, _dir: &RunDir) -> anyhow::Result<Map<String, Value>> {
+    fn finish(&self, ctx: &Ctx, _dir: &RunDir) -> anyhow::Result<Map<String, Value>> {
         let (target_space, final_mse) = match &self.samples {
             Samples::Pairs(p) => (
                 "DeltaRange::to_unit(qpos[t+1] - qpos[t]), MSE on tanh(mu)".to_string(),
-                Some(self.sl.mse(p)?),
+                Some(self.sl.mse(p, ctx.meta, &ctx.data.train)?),
             ),
             Samples::Starts(s) => (
                 format!("scaled states along {}-step bootstrapped rollouts, MSE", s.k),

@@ -17,6 +17,13 @@ same sweep twice is free, and a sweep cut short continues where it stopped. Each
 of a task is one line in `DIR/attempts.jsonl` (how it started: fresh, from a checkpoint, or
 with a trained model), so that a retry can be seen and checked.
 
+A run folder belongs to whoever holds its lock (`DIR/lock`, the `flock` that `rlsysid train`
+holds for its whole life): the task takes that lock, without waiting, before it looks at,
+empties or writes anything in the folder, and releases it just before the trainer takes it.
+A folder another process holds -- a trainer of a second sweep pointed at the same output,
+even before its first checkpoint -- is refused: that run is reported failed with the
+holder's PID, and the other process's run goes on intact.
+
 The trainer is started with the kernel's parent-death signal set, so that when Ray's
 worker process dies (killed, out of memory, its node lost) the training process dies with
 it instead of going on as an orphan that holds the run folder's lock.
@@ -25,7 +32,8 @@ At the end `rlsysid report` turns the run folders into one table and plot per sy
 (mean +- std and min / max over seeds of RMSE and skill per h and learner, with hold and
 constvel): `OUT/report/`.
 
-    # on this machine: a local Ray instance with its CPUs (one run per CPU)
+    # on this machine: a local Ray instance with its CPUs (one run per CPU); --out is
+    # relative to the current directory, the sweep file's paths to the repository
     .venv-py/bin/python scripts/sweep/sweep.py scripts/sweep/quick.toml
     # on a cluster: the same command on a node of it, with the run folders on storage
     # every node mounts at the same path (docs/scaling.md)

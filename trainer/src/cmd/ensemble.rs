@@ -107,7 +107,10 @@ fn calibration_set(a: &Args, members: &[ForwardModel]) -> anyhow::Result<Episode
         return Ok(set);
     };
     if !(frac > 0.0 && frac < 1.0) {
-        bail!("--calibrate-holdout must be in (0, 1), got {frac}");
+        bail!(
+            "--calibrate-holdout must be in (0, 1), got {}",
+            rlsysid_core::error::shown(frac)
+        );
     }
     let source = set.source.clone();
     let Some(held) = Data::new(set, None, frac).holdout else {

@@ -152,7 +152,10 @@ impl Hedge {
         // finite is not enough: a coefficient of 1e30 multiplies a position into an RMSE of
         // 1e30, reported as a result; every other number of a model file has this bound
         for (key, v) in [("hedge.coef", &self.coef), ("hedge.mean", &self.mean)] {
-            if let Some(j) = v.iter().position(|x| !x.is_finite() || x.abs() > crate::envs::MAX_MODEL_ABS) {
+            if let Some(j) = v
+                .iter()
+                .position(|x| !x.is_finite() || x.abs() > crate::envs::MAX_MODEL_ABS)
+            {
                 return Err(format!(
                     "{key}[{j}] = {} is not finite within ±{:e}",
                     crate::error::shown(v[j]),

@@ -58,9 +58,10 @@ def main():
       "Walker2d 1.6 / 4592.3, HalfCheetah −280.2 / 12135.0); **seed spread**: std over seeds "
       "of the per-seed normalised mean (— for one seed).")
     w("* **updates**: gradient updates per run. d3rlpy's reproductions train 500 000; "
-      "these runs train far fewer for the CPU budget (one thread, `nice -n 19`, 2 cores "
-      "shared with compilers), so they are references at this budget, not converged "
-      "scores.")
+      "these runs train 20 000, the CPU budget (one thread, `nice -n 19`, 2 cores shared "
+      "with compilers that left it 2–45 % of a core; the choice and the measured update "
+      "rates: [scripts/offline/README.md](../../../../scripts/offline/README.md#times-and-the-budget)), "
+      "so they are references at this budget, not converged scores.")
     w("* **Hyperparameters** are d3rlpy's published reproduction settings for D4RL mujoco "
       "(`reproductions/offline/td3_plus_bc.py`, `iql.py`; IQL's cosine learning-rate "
       "schedule spans the run's updates, as in the reproduction, where T_max equals its "

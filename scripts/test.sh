@@ -7,8 +7,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export PATH="$HOME/.cargo/bin:$PATH"
-step() { printf '\n=== %s\n' "$*"; }
 start=$(date +%s)
+# each stage's wall time, printed in a table at the end (where a fresh machine spends it)
+stages=() stage="" stage_t0=$start
+step() {
+  local now; now=$(date +%s)
+  [ -n "$stage" ] && stages+=("$(printf '%6d s  %s' $((now - stage_t0)) "$stage")")
+  stage="$*" stage_t0=$now
+  printf '\n=== %s\n' "$*"
+}
 
 step "setup (installs only what is missing)"
 bash scripts/setup.sh all
@@ -54,4 +61,5 @@ if [ -f tests/browser/run.mjs ]; then
 fi
 
 step "target/ holds $(du -sh "${CARGO_TARGET_DIR:-target}" 2>/dev/null | cut -f1); $(df -h . | awk 'NR==2 {print $4}') left on the disk"
+printf '%s\n' "${stages[@]}"
 step "all tests passed in $(( $(date +%s) - start )) s"

@@ -461,6 +461,41 @@ fn calibrate_on_fits_stores_and_reports_a_spread_scale() {
         "{err}"
     );
     assert!(!refused.exists());
+    // a member that records its training file by content: the test file is refused even
+    // where its held-out count is the one the member recorded, and so is another --min-len
+    let test_held = rlsysid::learn::Data::new(load("hopper-test-v2.hdf5"), None, 0.2)
+        .holdout
+        .unwrap()
+        .episodes
+        .len();
+    let hashed = dir.join("hashed.safetensors");
+    let mut h = ma.clone();
+    let rec = rlsysid::provenance::DataFile::of(&data("hopper-train-v2.hdf5")).unwrap();
+    h.meta.training = serde_json::json!({"config": {"data": ["data/hopper-train-v2.hdf5"], "min_len": 100},
+        "holdout_episodes": test_held, "data_files": [rec]});
+    std::fs::write(&hashed, h.to_bytes().unwrap()).unwrap();
+    let on = |file: &str, extra: &[&str]| {
+        bin()
+            .arg("ensemble")
+            .arg("--out")
+            .arg(&refused)
+            .args([&hashed, &hashed])
+            .arg("--calibrate-on")
+            .arg(data(file))
+            .args(["--calibrate-horizons", "10", "--calibrate-holdout", "0.2"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    for (o, want) in [
+        (on("hopper-test-v2.hdf5", &[]), "not on --calibrate-on"),
+        (on("hopper-train-v2.hdf5", &["--min-len", "50"]), "--min-len 50 differs"),
+    ] {
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!refused.exists());
+    }
     // their own split is taken
     let good = dir.join("held.safetensors");
     let o = cal(&["--calibrate-holdout", "0.2"], &good);

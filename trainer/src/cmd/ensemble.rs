@@ -112,6 +112,26 @@ fn calibration_set(a: &Args, members: &[ForwardModel]) -> anyhow::Result<Episode
             rlsysid_core::error::shown(frac)
         );
     }
+    // the members' own episodes: their training files by content and their length filter
+    let given = DataFile::all(&a.calibrate_on)?;
+    for (k, m) in members.iter().enumerate() {
+        if let Some(rec) = DataFile::recorded(&m.meta.training) {
+            if rec.iter().map(|f| &f.sha256).ne(given.iter().map(|g| &g.sha256)) {
+                bail!(
+                    "member {k} trained on {} (by SHA-256), not on --calibrate-on: --calibrate-holdout takes only its own training files",
+                    rec.iter().map(|f| f.path.as_str()).collect::<Vec<_>>().join(", ")
+                );
+            }
+        }
+        if let Some(n) = m.meta.training["config"]["min_len"].as_u64() {
+            if n as usize != a.min_len {
+                bail!(
+                    "member {k}'s run kept episodes of at least {n} rows, --min-len {} differs: not its held-out episodes",
+                    a.min_len
+                );
+            }
+        }
+    }
     let source = set.source.clone();
     let Some(held) = Data::new(set, None, frac).holdout else {
         bail!("--calibrate-holdout {frac} holds out no episode of {source}: too few episodes");

@@ -28,15 +28,7 @@ fn tiny_rollout(root: &Path, data: &str, out: &Path, extra: &[&str]) -> std::pro
             "--hidden",
             "8",
         ])
-        .args([
-            "--eval-every",
-            "1",
-            "--eval-episodes",
-            "1",
-            "--threads",
-            "1",
-            "--no-progress",
-        ])
+        .args(common::EVAL_EVERY_ROUND)
         .args(["--data", data, "--out"])
         .arg(out)
         .args(extra)

@@ -152,36 +152,27 @@ fn warm_started_run_resumes_bit_for_bit() {
     assert!((alpha - 0.001).abs() < 1e-15, "a fixed temperature moved: {alpha}");
 }
 
-#[test]
-fn rollout_learner_continues_from_a_model() {
-    let out = fresh("init-rollout").join("run");
-    let o = bin()
-        .args([
-            "train",
-            "--algo",
-            "rollout",
-            "--rounds",
-            "1",
-            "--batches-per-round",
-            "2",
-        ])
-        .args([
-            "--eval-every",
-            "1",
-            "--eval-episodes",
-            "1",
-            "--threads",
-            "1",
-            "--no-progress",
-        ])
+/// `train rollout` warm-started from the shipped model with `args`, evaluated every round
+/// on one episode, on one thread, into `out`.
+fn rollout_from_start(out: &Path, args: &[&str]) -> std::process::Output {
+    bin()
+        .args(["train", "rollout"])
+        .args(args)
+        .args(common::EVAL_EVERY_ROUND)
         .arg("--init-from")
         .arg(start_model())
         .arg("--data")
         .arg(data(TRAIN))
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+#[test]
+fn rollout_learner_continues_from_a_model() {
+    let out = fresh("init-rollout").join("run");
+    let o = rollout_from_start(&out, &["--rounds", "1", "--batches-per-round", "2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m = read_model(&out.join("model.safetensors"));
     assert_eq!(m.meta.algorithm, "rollout");
@@ -300,34 +291,7 @@ fn sac_trains_a_state_delta_model() {
 #[test]
 fn a_warm_start_never_ends_worse_than_its_start_on_held_out_episodes() {
     let out = fresh("init-best").join("run");
-    let o = bin()
-        .args([
-            "train",
-            "rollout",
-            "--rounds",
-            "2",
-            "--batches-per-round",
-            "3",
-            "--lr",
-            "0.5",
-        ])
-        .args([
-            "--eval-every",
-            "1",
-            "--eval-episodes",
-            "1",
-            "--threads",
-            "1",
-            "--no-progress",
-        ])
-        .arg("--init-from")
-        .arg(start_model())
-        .arg("--data")
-        .arg(data(TRAIN))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = rollout_from_start(&out, &["--rounds", "2", "--batches-per-round", "3", "--lr", "0.5"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m = read_model(&out.join("model.safetensors"));
     let held = rlsysid::learn::Data::new(load(TRAIN), None, 0.2).holdout.unwrap();

@@ -17,6 +17,18 @@ pub fn bin() -> Command {
     c
 }
 
+/// A run's evaluation every iteration on one episode, one thread, no progress bar: the
+/// flags of the small CLI runs.
+pub const EVAL_EVERY_ROUND: [&str; 7] = [
+    "--eval-every",
+    "1",
+    "--eval-episodes",
+    "1",
+    "--threads",
+    "1",
+    "--no-progress",
+];
+
 /// A bundled data file, `data/NAME`.
 pub fn data(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data").join(name)

@@ -486,12 +486,12 @@ fn check_trainable(m: &ForwardModel) -> anyhow::Result<()> {
     let max = rlsysid_core::envs::MAX_MODEL_ABS;
     let s = &m.meta.scalers;
     for (key, sc) in [("qpos", &s.qpos), ("qvel", &s.qvel), ("action", &s.action)] {
-        if let Some(j) = (0..sc.dim()).find(|&j| sc.gain(j) > max) {
+        if let Some((j, gain)) = (0..sc.dim()).map(|j| (j, sc.gain(j))).find(|&(_, g)| g > max) {
             bail!(
-                "scalers.{key}: variable {j} spans {} .. {}, a gain of {} beyond ±{max:e}: a network trained on it cannot be written as a model file",
+                "scalers.{key}: variable {j} spans {} .. {}, a gain of {} beyond ±{max:e}: a network trained on it cannot be written as a model file (widen the span or train afresh)",
                 rlsysid_core::error::shown(sc.min[j]),
                 rlsysid_core::error::shown(sc.max[j]),
-                rlsysid_core::error::shown(sc.gain(j))
+                rlsysid_core::error::shown(gain)
             );
         }
     }

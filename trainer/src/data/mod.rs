@@ -23,13 +23,13 @@ use rlsysid_core::{EnvKind, Episode, EpisodeSet};
 use serde::Serialize;
 
 pub use check::Mismatch;
+pub use error::DataError;
+pub use export::{parse_selection, select, write_atomic, write_episode_file};
+pub use table::Format;
 
 /// The largest data file read (HDF5, D4RL or Minari): 16 GiB, checked before the HDF5
 /// library opens it, and the bound of hashing one ([`crate::provenance`]).
 pub const MAX_DATA_BYTES: u64 = 16 << 30;
-pub use error::DataError;
-pub use export::{parse_selection, select, write_atomic, write_episode_file};
-pub use table::Format;
 
 use table::Table;
 

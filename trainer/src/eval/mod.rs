@@ -706,12 +706,10 @@ pub enum Outputs {
 }
 
 /// The files that mark a folder as a training run's (`rlsysid train --out`).
-const RUN_FILES: [&str; 4] = [
-    "config.json",
-    "checkpoint.safetensors",
-    "metrics.jsonl",
-    "model.safetensors",
-];
+const RUN_FILES: [&str; 4] = {
+    use crate::learn::run_dir::{CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, MODEL_FILE};
+    [CONFIG_FILE, CHECKPOINT_FILE, METRICS_FILE, MODEL_FILE]
+};
 
 impl Outputs {
     /// The command, as messages name it.

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The rollout benchmark of the core crate: one 1000-step episode at h = 50 and h = 500 with
 # the paper's network (6 × 512 Mish, w = 20, Hopper dimensions), natively, in wasm (Node)
-# and, where a PyTorch venv exists (.venv-torch, made by scripts/torch/setup.sh), the PyTorch reference
+# and, where a PyTorch venv exists (.venv-torch, made by lab/pytorch/setup.sh), the PyTorch reference
 # of the same batched rollout, all in one run; then wasm in headless Chromium (where Chromium
 # and tests/browser's npm packages are installed: bash scripts/setup.sh browser), and the
 # shipped Hopper models (3 × 128) on the playground's episode natively, in Node and in
@@ -19,7 +19,7 @@ out=$(mktemp)
 for t in 1 2; do
   RAYON_NUM_THREADS=$t ./target/release/bench-rollout "$reps" | tee -a "$out"
   if [ -x .venv-torch/bin/python ]; then
-    TORCH_THREADS=$t .venv-torch/bin/python tests/bench/rollout_torch.py "$reps" | tee -a "$out"
+    TORCH_THREADS=$t .venv-torch/bin/python lab/pytorch/bench_rollout.py "$reps" | tee -a "$out"
   fi
 done
 # Node 20 runs relaxed SIMD only with this flag (later versions by default)

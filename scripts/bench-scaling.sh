@@ -7,9 +7,9 @@
 # so that the numbers do not depend on what else the machine runs beside it (its load
 # still moves wall times; the memory does not move).
 #
-# The files are D4RL-size Hopper files made by scripts/datagen/make_big.py (simulated
+# The files are D4RL-size Hopper files made by lab/datagen/make_big.py (simulated
 # episodes tiled; never committed): they are made in DIR where missing (needs the MuJoCo
-# venv .venv-torch, scripts/torch/setup.sh). Several minutes per size.
+# venv .venv-torch, lab/pytorch/setup.sh). Several minutes per size.
 #   bash scripts/bench-scaling.sh DIR [OUT.md]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,7 +20,7 @@ bin="${RLSYSID_BIN:-target/release/rlsysid}"
 [ -x "$bin" ] || cargo build -q --release -p rlsysid
 make() { # make FILE ROWS SEED
   [ -f "$1" ] && return 0
-  .venv-torch/bin/python scripts/datagen/make_big.py "$1" --rows "$2" --seed "$3" --sim-steps 10000 >&2
+  .venv-torch/bin/python lab/datagen/make_big.py "$1" --rows "$2" --seed "$3" --sim-steps 10000 >&2
 }
 make "$dir/hopper-100k-v2.hdf5" 100000 7
 for s in 7 8 9 10; do make "$dir/hopper-big-s$s-v2.hdf5" 1000000 "$s"; done

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The training benchmark: one update of ours (trainer/examples/bench_update.rs) against the
-# PyTorch reference (trainer/bench/update.py) doing the same work, alternating A B A B, on
+# PyTorch reference (lab/pytorch/bench_update.py) doing the same work, alternating A B A B, on
 # 1 and 2 threads, for
 #   sac-paper  SAC at the paper's size (w = 20, actor and critics 6 × 512, batch 1024, 64 quantiles)
 #   sac-quick  SAC at the quick preset's size (w = 10, 3 × 128, batch 256, 32 quantiles)
@@ -9,7 +9,7 @@
 # With --long it also times whole runs' worth of updates: the quick preset's 6 000 and
 # 1 000 at the paper's size (2 threads; several minutes).
 #
-# Needs the PyTorch venv: bash scripts/torch/setup.sh (makes .venv-torch).
+# Needs the PyTorch venv: bash lab/pytorch/setup.sh (makes .venv-torch).
 #   bash scripts/bench-train.sh [REPS (default 3)] [--long]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,7 +23,7 @@ for a in "$@"; do
   esac
 done
 py=.venv-torch/bin/python
-[ -x "$py" ] || { echo "bench-train: no PyTorch venv at .venv-torch: run bash scripts/torch/setup.sh" >&2; exit 1; }
+[ -x "$py" ] || { echo "bench-train: no PyTorch venv at .venv-torch: run bash lab/pytorch/setup.sh" >&2; exit 1; }
 # PyTorch is fastest with tcmalloc (Debian libtcmalloc-minimal4): use it where present
 tc=/usr/lib/x86_64-linux-gnu/libtcmalloc_minimal.so.4
 preload=""; [ -f "$tc" ] && preload="$tc"
@@ -45,7 +45,7 @@ run_pair() { # run_pair CASE LABEL THREADS EXTRA...
   # shellcheck disable=SC2046
   $ours $(case_args "$c") --threads "$t" "$@" | sed "s/^{/{\"case\":\"$label\",/" | tee -a "$out"
   # shellcheck disable=SC2046
-  LD_PRELOAD="$preload" "$py" trainer/bench/update.py $(case_args "$c") --threads "$t" "$@" \
+  LD_PRELOAD="$preload" "$py" lab/pytorch/bench_update.py $(case_args "$c") --threads "$t" "$@" \
     | sed "s/^{/{\"case\":\"$label\",/" | tee -a "$out"
 }
 

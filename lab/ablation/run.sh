@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # One ablation run: trains the `rollout` learner on the FIT part of a system's D4RL-like
-# training file (scripts/ablation/split.py) with the given flags, then scores the trained
+# training file (lab/ablation/split.py) with the given flags, then scores the trained
 # model (hedged) and its best round without the hedge on the VAL part: episodes of the
 # training file that the run never saw. The test file is not touched.
 #
-#   scripts/ablation/run.sh NAME ENV SEED [train flags...]
+#   lab/ablation/run.sh NAME ENV SEED [train flags...]
 #   RLSYSID=path/to/rlsysid to use another build; ABL=runs/ablation (default) for the folder
 # A finished run (its val/eval.json exists) is not trained again.
 set -euo pipefail

@@ -11,7 +11,7 @@ Episodes end where `terminals` or `timeouts` is set, as rlsysid reads them. Ever
 dataset (top level and `infos/`) is cut the same way; `metadata/` and the file's attributes
 are copied, with `n_episodes`, `n_steps`, `split` and `note` rewritten.
 
-    python scripts/ablation/split.py data/hopper-mixed-train-v2.hdf5 --out runs/ablation/data
+    python lab/ablation/split.py data/hopper-mixed-train-v2.hdf5 --out runs/ablation/data
 """
 
 import argparse
@@ -21,14 +21,17 @@ import sys
 import h5py
 import numpy as np
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the episodes of a file)
+
 
 def episode_bounds(f):
-    ends = np.flatnonzero(np.asarray(f["terminals"]) | np.asarray(f["timeouts"]))
-    n = f["actions"].shape[0]
-    starts = np.concatenate([[0], ends[:-1] + 1])
-    if len(ends) == 0 or ends[-1] != n - 1:
+    """The file's episodes (d4rl_like.episode_bounds); a file whose last row ends no
+    episode is refused (its tail would be split as if it were whole)."""
+    term, tout = np.asarray(f["terminals"]), np.asarray(f["timeouts"])
+    if len(term) == 0 or not (term[-1] or tout[-1]):
         sys.exit(f"split.py: {f.filename}: the last row does not end an episode")
-    return list(zip(starts, ends + 1))
+    return dl.episode_bounds(term, tout)
 
 
 def write(src, path, rows, n_eps, split):
@@ -39,7 +42,7 @@ def write(src, path, rows, n_eps, split):
         out.attrs["n_episodes"] = np.int64(n_eps)
         out.attrs["n_steps"] = np.int64(len(rows))
         out.attrs["split"] = split
-        out.attrs["note"] = f"{split} part of {os.path.basename(src.filename)} (scripts/ablation/split.py)"
+        out.attrs["note"] = f"{split} part of {os.path.basename(src.filename)} (lab/ablation/split.py)"
 
         def copy(name, obj):
             if isinstance(obj, h5py.Dataset):

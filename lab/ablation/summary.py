@@ -1,8 +1,8 @@
-"""Tables of the ablation runs of scripts/ablation/run.sh: per variant, the mean ± sample
+"""Tables of the ablation runs of lab/ablation/run.sh: per variant, the mean ± sample
 std over seeds of the mean episode RMSE on the VAL episodes (never seen by the runs), for
 the hedged model and for its best round without the hedge, with hold beside.
 
-    python3 scripts/ablation/summary.py runs/ablation hopper [--md]
+    python3 lab/ablation/summary.py runs/ablation hopper [--md]
 """
 
 import glob
@@ -64,7 +64,7 @@ def main():
         if t["model"] == "hold":
             ho[t["horizon"]] = t["rmse"]["mean"]
     print("| hold (trivial) | – | – | " + " | ".join(f"{ho[h]:.4f}" if h in ho else "–" for h in H) + " |")
-    # the PyTorch rollout MLP of scripts/reference/ trained on the same FIT part
+    # the PyTorch rollout MLP of lab/pytorch/ trained on the same FIT part
     ref = os.path.join(root, "reference", env, "reference.json")
     if os.path.exists(ref):
         r = json.load(open(ref))

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Time h5py reading every D4RL key of FILE into numpy; print the median as one JSON line.
 
-    python scripts/datagen/bench_h5py.py FILE [--reps 7]
+    python lab/datagen/bench_h5py.py FILE [--reps 7]
 
 Each repetition opens the file, reads observations, actions, rewards, terminals,
 timeouts, next_observations, infos/qpos and infos/qvel fully into numpy arrays

@@ -8,7 +8,7 @@ R_random) with D4RL's reference returns, mean episode length and mean rootx gain
 Actions are sampled (``--deterministic`` for the mean action): the datasets are
 recorded with sampled actions, so that is the return the levels are chosen by.
 
-    .venv-datagen/bin/python scripts/datagen/eval_policies.py --env hopper \\
+    .venv-datagen/bin/python lab/datagen/eval_policies.py --env hopper \\
         --episodes 10 runs/policies/hopper-ppo-s1/snap-0*.safetensors
 """
 
@@ -21,28 +21,18 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [HERE, os.path.join(HERE, "..")]
+import d4rl_like as dl  # noqa: E402  (the env table, D4RL's normalised score)
 from policy_np import load_policy  # noqa: E402
-
-# D4RL's reference returns (random, expert) for the normalised score
-D4RL_REF = {"hopper": (-20.272305, 3234.3), "walker2d": (1.629008, 4592.3),
-            "halfcheetah": (-280.178953, 12135.0)}
-ENV_IDS = {"hopper": ("Hopper-v5", {"terminate_when_unhealthy": True}),
-           "walker2d": ("Walker2d-v5", {"terminate_when_unhealthy": True}),
-           "halfcheetah": ("HalfCheetah-v5", {})}
-
-
-def normalised(env_key, ret):
-    lo, hi = D4RL_REF[env_key]
-    return 100.0 * (ret - lo) / (hi - lo)
 
 
 def run_episodes(env_key, policy, episodes, seed, deterministic=False, uniform=False):
     """Returns, lengths and rootx gains of whole episodes (seeded resets and noise)."""
     import gymnasium as gym
 
-    env_id, kw = ENV_IDS[env_key]
-    env = gym.make(env_id, max_episode_steps=1000, **kw)
+    e = dl.ENVS[env_key]
+    env = gym.make(e.gym_id, max_episode_steps=dl.MAX_EPISODE_STEPS, **e.kwargs)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
     rets, lens, dx = [], [], []
     for ep in range(episodes):
@@ -67,7 +57,7 @@ def run_episodes(env_key, policy, episodes, seed, deterministic=False, uniform=F
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--env", choices=sorted(D4RL_REF), required=True)
+    ap.add_argument("--env", choices=sorted(dl.ENVS), required=True)
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--seed", type=int, default=12345)
     ap.add_argument("--deterministic", action="store_true")
@@ -84,7 +74,7 @@ def main(argv=None):
                           "return_std": round(float(rets.std()), 1),
                           "return_min": round(float(rets.min()), 1),
                           "return_max": round(float(rets.max()), 1),
-                          "normalised": round(normalised(args.env, rets.mean()), 1),
+                          "normalised": round(dl.normalised(args.env, rets.mean()), 1),
                           "len_mean": float(lens.mean()),
                           "rootx_gain_mean": round(float(dx.mean()), 2)}), flush=True)
     return 0

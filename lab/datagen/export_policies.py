@@ -11,7 +11,7 @@ the log-probabilities to 1e-4 relative to max(1, |log pi|), and for SAC only on 
 whose actions are all inside |a| < 0.99, since SAC's inverse tanh near the action
 bounds amplifies the float32 rounding of the action), or nothing is written.
 
-    .venv-torch/bin/python scripts/datagen/export_policies.py --run runs/policies/hopper-ppo-s1 \\
+    .venv-torch/bin/python lab/datagen/export_policies.py --run runs/policies/hopper-ppo-s1 \\
         --step 200000 --level medium --out data/policies/hopper-medium.safetensors \\
         --eval '{"return_mean": ...}'
 
@@ -169,13 +169,13 @@ def main(argv=None):
     from safetensors.numpy import save_file
 
     out_meta = {"format": "rlsysid behaviour policy (SB3 actor weights; run by "
-                          "scripts/datagen/policy_np.py)",
+                          "lab/datagen/policy_np.py)",
                 "env": state["env"], "env_id": state["env_id"],
                 "env_kwargs": json.dumps(state["env_kwargs"]),
                 "level": args.level, "algo": state["algo"], "step": str(args.step),
                 "seed": str(state["seed"]), "net": json.dumps(state["net"]),
                 "hyperparameters": json.dumps(state["hyperparameters"]),
-                "train_command": "scripts/datagen/train_policies.py " + " ".join(state["argv"]),
+                "train_command": "lab/datagen/train_policies.py " + " ".join(state["argv"]),
                 "versions": json.dumps(state["versions"]),
                 "eval": args.eval, "export_check_max_abs_diff": json.dumps(errs)}
     for k in ("clip_obs", "obs_epsilon"):

@@ -96,13 +96,13 @@ levels.py. The rows then carry ``infos/level`` instead of ``infos/episode_policy
 
 CLI
 ---
-    python scripts/datagen/generate.py --env hopper --split train --seed 101 \
+    python lab/datagen/generate.py --env hopper --split train --seed 101 \
         --steps 18000 --out data/hopper-train-v2.hdf5
-    python scripts/datagen/generate.py --all            # every bundled file, recorded seeds
-    python scripts/datagen/generate.py --all --list     # show the recorded commands
-    python scripts/datagen/generate.py --env hopper --levels random,medium,expert,medium-replay \
+    python lab/datagen/generate.py --all            # every bundled file, recorded seeds
+    python lab/datagen/generate.py --all --list     # show the recorded commands
+    python lab/datagen/generate.py --env hopper --levels random,medium,expert,medium-replay \
         --split train --seed 111 --steps 50000 --out data/hopper-mixed-train-v2.hdf5
-    python scripts/datagen/generate.py --all-levels     # every bundled mixed-level file
+    python lab/datagen/generate.py --all-levels     # every bundled mixed-level file
 """
 
 from __future__ import annotations
@@ -116,20 +116,31 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the env table, the D4RL layout)
+
 GENERATOR_NAME = "rlsysid-datagen"
 GENERATOR_VERSION = "1.0.0"
-MAX_EPISODE_STEPS = 1000
+MAX_EPISODE_STEPS = dl.MAX_EPISODE_STEPS
+# The generator's path as the files record it (root attributes `generator_script` and
+# `note`): where it lived when the committed files were made. Kept so that the same
+# command still gives a byte-identical file; the script is lab/datagen/generate.py.
+RECORDED_SCRIPT = "scripts/datagen/generate.py"
 
 POLICY_CODES = {"uniform": 0, "smooth": 1, "pd_gait": 2}
+
+
+def _env(key):
+    """The system's id, name, kwargs and observation clipping (lab/d4rl_like.py)."""
+    e = dl.ENVS[key]
+    return {"env_id": e.gym_id, "env_name": e.name, "kwargs": dict(e.kwargs), "clip_qvel": e.clip_qvel}
+
 
 # Per-env configuration. `feet` are the action indices of the ankle actuators that
 # receive the balance feedback; `mix` are the policy mixture weights.
 ENVS = {
     "hopper": {
-        "env_id": "Hopper-v5",
-        "env_name": "Hopper",
-        "kwargs": {"terminate_when_unhealthy": True},
-        "clip_qvel": True,
+        **_env("hopper"),
         "feet": [2],
         "squat_pattern": [-0.5, -1.0, 1.0],
         "mix": {"uniform": 0.15, "smooth": 0.20, "pd_gait": 0.65},
@@ -141,10 +152,7 @@ ENVS = {
         },
     },
     "walker2d": {
-        "env_id": "Walker2d-v5",
-        "env_name": "Walker2d",
-        "kwargs": {"terminate_when_unhealthy": True},
-        "clip_qvel": True,
+        **_env("walker2d"),
         "feet": [2, 5],
         "squat_pattern": [1.0, -2.0, 1.0, 1.0, -2.0, 1.0],
         "mix": {"uniform": 0.15, "smooth": 0.20, "pd_gait": 0.65},
@@ -156,10 +164,7 @@ ENVS = {
         },
     },
     "halfcheetah": {
-        "env_id": "HalfCheetah-v5",
-        "env_name": "HalfCheetah",
-        "kwargs": {},
-        "clip_qvel": False,
+        **_env("halfcheetah"),
         "feet": [],
         "squat_pattern": [],
         "mix": {"uniform": 0.3, "smooth": 0.35, "pd_gait": 0.35},
@@ -387,19 +392,7 @@ def simulate(env_key, seed, steps, max_episode_steps=MAX_EPISODE_STEPS, log=True
     if log:
         print(f"[{env_key}] simulated {total} steps, {ep} episodes in {time.time() - t0:.1f}s",
               file=sys.stderr)
-    arrays = {
-        "observations": np.asarray(cols["observations"], dtype=np.float32),
-        "actions": np.asarray(cols["actions"], dtype=np.float32),
-        "rewards": np.asarray(cols["rewards"], dtype=np.float32),
-        "terminals": np.asarray(cols["terminals"], dtype=bool),
-        "timeouts": np.asarray(cols["timeouts"], dtype=bool),
-        "next_observations": np.asarray(cols["next_observations"], dtype=np.float32),
-        "infos/qpos": np.asarray(cols["qpos"], dtype=np.float64),
-        "infos/qvel": np.asarray(cols["qvel"], dtype=np.float64),
-        "infos/action_log_probs": np.asarray(cols["logp"], dtype=np.float64),
-        "infos/episode_policy": np.asarray(cols["kind"], dtype=np.int8),
-    }
-    return arrays, episodes, env
+    return dl.d4rl_arrays(cols, "infos/episode_policy", "kind"), episodes, env
 
 
 def validate(arrays, env_key):
@@ -474,7 +467,7 @@ def build_attrs(env_key, env, seed, split, steps, episodes, extra_note=""):
     return {
         "generator": GENERATOR_NAME,
         "generator_version": GENERATOR_VERSION,
-        "generator_script": "scripts/datagen/generate.py",
+        "generator_script": RECORDED_SCRIPT,
         "mujoco_version": vers["mujoco"],
         "gymnasium_version": vers["gymnasium"],
         "h5py_version": vers["h5py"],
@@ -498,7 +491,7 @@ def build_attrs(env_key, env, seed, split, steps, episodes, extra_note=""):
         "note": ("Simulated with the real MuJoCo simulator (Gymnasium v5 env, default "
                  "parameters) by the rlsysid generator; D4RL v2 layout; infos/qpos and "
                  "infos/qvel are the simulator state BEFORE step t. Regenerate with: "
-                 f"python scripts/datagen/generate.py --env {env_key} --split {split} "
+                 f"python {RECORDED_SCRIPT} --env {env_key} --split {split} "
                  f"--seed {seed} --steps {steps}." + (" " + extra_note if extra_note else "")),
     }
 
@@ -569,11 +562,11 @@ def generate_levels(env_key, split, seed, steps, levels, out, replay_src=None, p
             _, meta = read_safetensors(policy_file(env_key, lv, policy_dir))
             pols[lv] = {k: meta.get(k) for k in ("algo", "step", "seed", "net", "train_command",
                                                  "versions", "eval")}
-    cmd = (f"python scripts/datagen/generate.py --env {env_key} --levels {','.join(levels)} "
+    cmd = (f"python {RECORDED_SCRIPT} --env {env_key} --levels {','.join(levels)} "
            f"--split {split} --seed {seed} --steps {steps}")
     attrs = {
         "generator": GENERATOR_NAME, "generator_version": GENERATOR_VERSION,
-        "generator_script": "scripts/datagen/generate.py (levels.py, policy_np.py)",
+        "generator_script": f"{RECORDED_SCRIPT} (levels.py, policy_np.py)",
         **{f"{k}_version": v for k, v in library_versions().items()},
         "env_id": cfg["env_id"], "env_name": cfg["env_name"],
         "env_kwargs": json.dumps({**cfg["kwargs"], "max_episode_steps": MAX_EPISODE_STEPS},
@@ -635,7 +628,7 @@ def main(argv=None):
         for env_key, split, seed, steps in BUNDLED:
             out = os.path.normpath(os.path.join(args.data_dir, f"{env_key}-{split}-v2.hdf5"))
             if args.list:
-                print(f"python scripts/datagen/generate.py --env {env_key} --split {split} "
+                print(f"python lab/datagen/generate.py --env {env_key} --split {split} "
                       f"--seed {seed} --steps {steps} --out {os.path.relpath(out)}")
             else:
                 generate_one(env_key, split, seed, steps, out)
@@ -656,16 +649,15 @@ def main(argv=None):
                           "bytes": os.path.getsize(args.out)}))
         return 0
     if args.all_levels:
-        from levels import LEVELS
         for env_key, split, seed, steps in BUNDLED_LEVELS:
             out = os.path.normpath(os.path.join(args.data_dir, f"{env_key}-mixed-{split}-v2.hdf5"))
-            cmd = (f"python scripts/datagen/generate.py --env {env_key} --levels "
-                   f"{','.join(LEVELS)} --split {split} --seed {seed} --steps {steps} "
+            cmd = (f"python lab/datagen/generate.py --env {env_key} --levels "
+                   f"{','.join(dl.LEVELS)} --split {split} --seed {seed} --steps {steps} "
                    f"--out {os.path.relpath(out)}")
             if args.list:
                 print(cmd)
             else:
-                generate_levels(env_key, split, seed, steps, LEVELS, out, args.replay,
+                generate_levels(env_key, split, seed, steps, dl.LEVELS, out, args.replay,
                                 args.policy_dir)
         return 0
     if not (args.env and args.seed is not None):

@@ -30,25 +30,22 @@ from __future__ import annotations
 import glob
 import json
 import os
+import sys
 
 import numpy as np
 
 from policy_np import load_policy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, ".."))
+import d4rl_like as dl  # noqa: E402  (the levels, the D4RL score, the D4RL layout)
+from d4rl_like import LEVELS, normalised  # noqa: E402
+
 POLICY_DIR = os.path.normpath(os.path.join(HERE, "..", "..", "data", "policies"))
-LEVELS = ["random", "medium", "expert", "medium-replay"]
 LEVEL_CODES = {k: i for i, k in enumerate(LEVELS)}
-D4RL_REF = {"hopper": (-20.272305, 3234.3), "walker2d": (1.629008, 4592.3),
-            "halfcheetah": (-280.178953, 12135.0)}
 # every fifth recorded medium-replay episode (index % 5 == 4) is kept for test files,
 # the others for train files, so the two never share an episode
 REPLAY_TEST_EVERY = 5
-
-
-def normalised(env_key, ret):
-    lo, hi = D4RL_REF[env_key]
-    return 100.0 * (ret - lo) / (hi - lo)
 
 
 def policy_file(env_key, level, policy_dir=POLICY_DIR):
@@ -216,16 +213,4 @@ def simulate_levels(env_key, env_cfg, seed, steps, levels, split, replay=None,
                        "rootx_gain_mean": round(float(np.mean(dxs)), 3),
                        "rootx_gain_max": round(float(np.max(dxs)), 3)}
         log(f"[{env_key}] {level}: {json.dumps(info[level])}")
-    arrays = {
-        "observations": np.asarray(cols["observations"], dtype=np.float32),
-        "actions": np.asarray(cols["actions"], dtype=np.float32),
-        "rewards": np.asarray(cols["rewards"], dtype=np.float32),
-        "terminals": np.asarray(cols["terminals"], dtype=bool),
-        "timeouts": np.asarray(cols["timeouts"], dtype=bool),
-        "next_observations": np.asarray(cols["next_observations"], dtype=np.float32),
-        "infos/qpos": np.asarray(cols["qpos"], dtype=np.float64),
-        "infos/qvel": np.asarray(cols["qvel"], dtype=np.float64),
-        "infos/action_log_probs": np.asarray(cols["logp"], dtype=np.float64),
-        "infos/level": np.asarray(cols["level"], dtype=np.int8),
-    }
-    return arrays, episodes, info, env
+    return dl.d4rl_arrays(cols, "infos/level", "level"), episodes, info, env

@@ -11,7 +11,7 @@ and marked ``timeouts`` (a time-limit cut). Layout and attributes are those of
 generate.py (plus ``tiled_from_steps``). The output must NEVER be committed: write it
 outside the repository or under an ignored path.
 
-    python scripts/datagen/make_big.py /tmp/hopper-big-v2.hdf5 [--rows 1000000] [--seed 7]
+    python lab/datagen/make_big.py /tmp/hopper-big-v2.hdf5 [--rows 1000000] [--seed 7]
 """
 import argparse
 import json

@@ -53,17 +53,23 @@ def read_safetensors(path):
     return out, meta
 
 
+def _linear_layers(t, prefix):
+    """(weight, bias) of the Linear layers <prefix>.0, <prefix>.2, ... of an SB3 Sequential
+    (an activation between each two)."""
+    layers, i = [], 0
+    while f"{prefix}.{i}.weight" in t:
+        layers.append((t[f"{prefix}.{i}.weight"], t[f"{prefix}.{i}.bias"]))
+        i += 2
+    return layers
+
+
 class SACPolicy:
     """An SB3 SAC actor loaded from a safetensors file of its state dict."""
 
     def __init__(self, path):
         self.path = path
         t, self.meta = read_safetensors(path)
-        self.layers = []
-        i = 0
-        while f"latent_pi.{i}.weight" in t:
-            self.layers.append((t[f"latent_pi.{i}.weight"], t[f"latent_pi.{i}.bias"]))
-            i += 2  # SB3's Sequential: Linear, ReLU, Linear, ReLU, ...
+        self.layers = _linear_layers(t, "latent_pi")  # SB3's Sequential: Linear, ReLU, ...
         self.w_mu, self.b_mu = t["mu.weight"], t["mu.bias"]
         self.w_ls, self.b_ls = t["log_std.weight"], t["log_std.bias"]
         self.obs_dim = self.layers[0][0].shape[1] if self.layers else self.w_mu.shape[1]
@@ -109,12 +115,7 @@ class PPOPolicy:
     def __init__(self, path):
         self.path = path
         t, self.meta = read_safetensors(path)
-        self.layers = []
-        i = 0
-        while f"mlp_extractor.policy_net.{i}.weight" in t:
-            self.layers.append((t[f"mlp_extractor.policy_net.{i}.weight"],
-                                t[f"mlp_extractor.policy_net.{i}.bias"]))
-            i += 2  # Linear, Tanh, Linear, Tanh, ...
+        self.layers = _linear_layers(t, "mlp_extractor.policy_net")  # Linear, Tanh, ...
         self.w, self.b = t["action_net.weight"], t["action_net.bias"]
         self.log_std = t["log_std"]
         self.mean_o, self.var_o = t.get("obs_rms.mean"), t.get("obs_rms.var")

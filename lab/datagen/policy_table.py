@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Markdown table of the committed policy files (their metadata) for data/README.md.
 
-    .venv-datagen/bin/python scripts/datagen/policy_table.py data/policies/*.safetensors
+    .venv-datagen/bin/python lab/datagen/policy_table.py data/policies/*.safetensors
 """
 
 import json

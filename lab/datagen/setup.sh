@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Idempotently create the dataset generator's virtual environment at
-# <repo root>/.venv-datagen and install scripts/datagen/requirements.txt into it.
+# <repo root>/.venv-datagen and install lab/datagen/requirements.txt into it.
 # Re-running it does nothing when everything pinned is already installed.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -59,4 +59,4 @@ else
     echo "setup.sh: done; installed versions:"
     "$VENV/bin/python" -m pip freeze --disable-pip-version-check | grep -Ei '^(mujoco|gymnasium|h5py|numpy)==' | sed 's/^/  /'
 fi
-echo "setup.sh: use $VENV/bin/python scripts/datagen/generate.py --help"
+echo "setup.sh: use $VENV/bin/python lab/datagen/generate.py --help"

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Markdown tables of D4RL-like files for data/README.md (from the files themselves).
 
-    .venv-datagen/bin/python scripts/datagen/table.py data/*-mixed-*-v2.hdf5
+    .venv-datagen/bin/python lab/datagen/table.py data/*-mixed-*-v2.hdf5
 
 One table of files (episodes, rows, lengths, size) and one of levels per file (episodes,
 rows, mean return +- std, D4RL normalised score, mean / max rootx gain per episode, mean
@@ -15,13 +15,15 @@ import sys
 import h5py
 import numpy as np
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the episodes of a file, the levels)
+
 
 def main(paths):
     files, levels = [], []
     for p in paths:
         with h5py.File(p, "r") as f:
-            ends = f["terminals"][()] | f["timeouts"][()]
-            L = np.diff(np.concatenate([[-1], np.flatnonzero(ends)]))
+            L = np.array([b - a for a, b in dl.episode_bounds(f["terminals"][()], f["timeouts"][()])])
             info = json.loads(f.attrs["levels"])
             eps = json.loads(f["metadata/episode_policies"][()])
             name = os.path.basename(p)
@@ -29,8 +31,7 @@ def main(paths):
                          f"{L.sum()} | {L.min()} / {int(np.median(L))} / {L.max()} | "
                          f"{(L >= 100).sum()} | {(L >= 500).sum()} | "
                          f"{os.path.getsize(p) / 1e6:.1f} MB |")
-            order = ["random", "medium", "expert", "medium-replay"]
-            for lv, d in sorted(info.items(), key=lambda kv: order.index(kv[0])):
+            for lv, d in sorted(info.items(), key=lambda kv: dl.LEVELS.index(kv[0])):
                 ll = [e["length"] for e in eps if e["level"] == lv]
                 levels.append(f"| `{name}` | {lv} | {d['episodes']} | {d['rows']} | "
                               f"{np.mean(ll):.0f} | {d['return_mean']:.0f} ± {d['return_std']:.0f} | "

@@ -24,7 +24,7 @@ as the generator) and keeps what the datasets need:
 
 Runs on one thread (``torch.set_num_threads(1)``); run it under ``nice``.
 
-    nice -n 10 .venv-torch/bin/python scripts/datagen/train_policies.py \\
+    nice -n 10 .venv-torch/bin/python lab/datagen/train_policies.py \\
         --env hopper --seed 1 --steps 300000 --run runs/policies/hopper-sac-s1
     ... same command with --resume to continue
 """
@@ -41,18 +41,17 @@ import time
 import gymnasium as gym
 import numpy as np
 
-ENVS = {
-    "hopper": ("Hopper-v5", {"terminate_when_unhealthy": True}),
-    "walker2d": ("Walker2d-v5", {"terminate_when_unhealthy": True}),
-    "halfcheetah": ("HalfCheetah-v5", {}),
-}
-MAX_EPISODE_STEPS = 1000
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the env table)
+
+ENVS = dl.ENVS
+MAX_EPISODE_STEPS = dl.MAX_EPISODE_STEPS
 
 
 def make_env(env_key):
     """The generator's env (same id, kwargs and time limit), wrapped by the recorder."""
-    env_id, kwargs = ENVS[env_key]
-    return Recorder(gym.make(env_id, max_episode_steps=MAX_EPISODE_STEPS, **kwargs))
+    e = ENVS[env_key]
+    return Recorder(gym.make(e.gym_id, max_episode_steps=MAX_EPISODE_STEPS, **e.kwargs))
 
 
 class Recorder(gym.Wrapper):
@@ -345,7 +344,8 @@ def main(argv=None):
                   "tau": model.tau, "gamma": model.gamma, "train_freq": 1,
                   "gradient_steps": 1, "ent_coef": "auto",
                   "learning_starts": args.learning_starts}
-        state = {"env": args.env, "env_id": ENVS[args.env][0], "env_kwargs": ENVS[args.env][1],
+        state = {"env": args.env, "env_id": ENVS[args.env].gym_id,
+                 "env_kwargs": dict(ENVS[args.env].kwargs),
                  "max_episode_steps": MAX_EPISODE_STEPS, "algo": args.algo, "seed": args.seed,
                  "net": net, "total_steps_target": args.steps, "steps": 0, "wall_s": 0.0,
                  "steps_per_s": 0.0, "versions": versions(), "argv": sys.argv[1:],

@@ -13,23 +13,21 @@ the env's MuJoCo model substep by substep under uniform random actions and repor
 max |dq - h * sum(v_substep)| (exact for MuJoCo's semi-implicit Euler; RK4 envs differ)
 and how much a joint velocity changes inside one env step compared with its spread.
 
-    .venv-datagen/bin/python scripts/datagen/velocity.py data/walker2d-train-v2.hdf5 --by infos/episode_policy
-    .venv-datagen/bin/python scripts/datagen/velocity.py --substeps Walker2d-v5
+    .venv-datagen/bin/python lab/datagen/velocity.py data/walker2d-train-v2.hdf5 --by infos/episode_policy
+    .venv-datagen/bin/python lab/datagen/velocity.py --substeps Walker2d-v5
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
 
-QNAMES = {"Hopper": ["rootx", "rootz", "rooty", "thigh", "leg", "foot"],
-          "Walker2d": ["rootx", "rootz", "rooty", "thigh", "leg", "foot",
-                       "thigh_left", "leg_left", "foot_left"],
-          "HalfCheetah": ["rootx", "rootz", "rooty", "bthigh", "bshin", "bfoot",
-                          "fthigh", "fshin", "ffoot"]}
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the position names)
 
 
 def fit(x, y):
@@ -102,7 +100,8 @@ def main(argv=None):
             ends = f["terminals"][()] | f["timeouts"][()]
             codes = f[args.by][()] if args.by and args.by in f else None
             env, dt = f.attrs["env_name"], float(f.attrs["dt"])
-        for r in analyse(qpos, qvel, ends, codes, QNAMES.get(env)):
+        e = dl.ENVS_BY_NAME.get(env)
+        for r in analyse(qpos, qvel, ends, codes, list(e.qpos_names) if e else None):
             print(json.dumps({"file": p, "dt": dt, **r}))
     return 0
 

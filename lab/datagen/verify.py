@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Read D4RL v2 files back with h5py and check them; print per-file stats as JSON lines.
 
-    python scripts/datagen/verify.py data/*-v2.hdf5
+    python lab/datagen/verify.py data/*-v2.hdf5
 
 Checks (independent of generate.py's code): the exact key set and dtypes/shapes,
 episodes split on terminals | timeouts (never both on one row, last row ends an
@@ -10,22 +10,26 @@ consistency (docs/method.md §1.1) observations[t] == qpos[1:] ++ clip(qvel, ±1
 qpos[1:] ++ qvel (HalfCheetah) to 1e-5 for every row. Exits non-zero on failure.
 """
 import json
+import os
 import sys
 
 import h5py
 import numpy as np
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the systems' dimensions)
+
 REQUIRED = {"observations": np.float32, "actions": np.float32, "rewards": np.float32,
             "terminals": np.bool_, "timeouts": np.bool_, "next_observations": np.float32,
             "infos/qpos": np.float64, "infos/qvel": np.float64,
             "infos/action_log_probs": np.float64}
-DIMS = {"Hopper": (11, 3, 6), "Walker2d": (17, 6, 9), "HalfCheetah": (17, 6, 9)}
 
 
 def check(path):
     with h5py.File(path, "r") as f:
         env = f.attrs["env_name"]
-        obs_d, act_d, nq = DIMS[env]
+        e = dl.ENVS_BY_NAME[env]
+        obs_d, act_d, nq = e.obs_dim, e.act_dim, e.nq
         d = {}
         for k, dt in REQUIRED.items():
             assert k in f, f"{path}: missing {k}"
@@ -43,7 +47,7 @@ def check(path):
     ends = term | tout
     assert ends[-1], "last row does not end an episode"
     v = d["infos/qvel"]
-    if env != "HalfCheetah":
+    if e.clip_qvel:
         v = np.clip(v, -10, 10)
     rebuilt = np.concatenate([d["infos/qpos"][:, 1:], v], axis=1)
     err = float(np.abs(d["observations"] - rebuilt).max())

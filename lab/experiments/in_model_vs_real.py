@@ -2,17 +2,17 @@
 """A policy trained inside the learned Hopper model, evaluated in the real Hopper-v5, next
 to the same algorithm trained for the same number of steps in the real env.
 
-  python scripts/python/in_model_vs_real.py --steps 200000 --out runs/in-model   # ≈ 10-20 min on 2 cores
+  python lab/experiments/in_model_vs_real.py --steps 200000 --out runs/in-model   # ≈ 10-20 min on 2 cores
 
 Needs torch, stable-baselines3, gymnasium[mujoco], h5py and the rlsysid wheel (the
-PyTorch venv of scripts/torch/setup.sh plus `pip install target/wheels/rlsysid-*.whl`).
+PyTorch venv of lab/pytorch/setup.sh plus `pip install target/wheels/rlsysid-*.whl`).
 
 What it does, with one torch thread:
 1. steps/s of the real env and of the learned env, one env and batched over 256 states
    (random actions; the learned env through `LearnedEnv`, `LearnedVecEnv` and the raw
    `ModelStepper`; the real one through `gym.make` and a `SyncVectorEnv` of 256);
 2. PPO (SB3's defaults with VecNormalize, as the dataset's behaviour policies were
-   trained: scripts/datagen/train_policies.py) for --steps steps in `LearnedEnv` over
+   trained: lab/datagen/train_policies.py) for --steps steps in `LearnedEnv` over
    data/models/hopper-mixed-rollout.safetensors (start states: the first rows of the
    episodes of data/hopper-mixed-train-v2.hdf5), then evaluated for --episodes episodes
    in the real Hopper-v5;
@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -41,11 +42,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "data/models/hopper-mixed-rollout.safetensors"
 DATA = ROOT / "data/hopper-mixed-train-v2.hdf5"
-D4RL_RANDOM, D4RL_EXPERT = -20.272305, 3234.3
+sys.path[:0] = [str(ROOT / "lab"), str(ROOT / "lab/datagen")]
+import d4rl_like as dl  # noqa: E402  (D4RL's normalised score)
 
 
 def normalised(r: float) -> float:
-    return 100.0 * (r - D4RL_RANDOM) / (D4RL_EXPERT - D4RL_RANDOM)
+    return dl.normalised("hopper", r)
 
 
 def bench(seconds: float = 3.0) -> dict:
@@ -194,9 +196,6 @@ def evaluate(label, act, episodes, seed0):
 def behaviour(episodes):
     """The dataset's behaviour policies (data/policies, numpy) in the real env and, from the
     same start states, in the learned env: how well the model predicts their returns."""
-    import sys
-
-    sys.path.insert(0, str(ROOT / "scripts/datagen"))
     from policy_np import load_policy
 
     out = {}

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Evaluates the shipped models with `rlsysid eval` (which adds hold and constvel and the
-# model-as-a-simulator rows), then writes the report's tables (scripts/models/report.py):
+# model-as-a-simulator rows), then writes the report's tables (lab/models/report.py):
 # - scripted: data/models/<env>-{rollout,sac,sl}.safetensors on the bundled test file
 #   (episodes >= 500 rows, h up to 1000) and, where it exists, on unseen generator episodes
-#   (runs/reference/unseen/, made by the command in scripts/reference/README.md);
+#   (runs/reference/unseen/, made by the command in lab/pytorch/README.md);
 # - mixed: data/models/<env>-mixed-{rollout,ensemble,sac}.safetensors on the D4RL-like
 #   test file (episodes >= 100 rows, h up to 500).
-#   bash scripts/models/evaluate.sh [scripted|mixed|all]   # → docs/results/models/
+#   bash lab/models/evaluate.sh [scripted|mixed|all]   # → docs/results/models/
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 which="${1:-all}"
@@ -38,5 +38,5 @@ done
 # the per-level tables need h5py (the MuJoCo venv has it)
 py=python3
 [ -x .venv-torch/bin/python ] && py=.venv-torch/bin/python
-"$py" scripts/models/report.py "$out" > "$out/tables.md"
+"$py" lab/models/report.py "$out" > "$out/tables.md"
 echo "tables: $out/tables.md"

@@ -7,19 +7,20 @@ episodes. Only the safetensors header's metadata is rewritten: every tensor's by
 so every prediction, stay as they are (checked: the data part of each file is compared
 before it is replaced).
 
-    python3 scripts/models/portable_metadata.py data/models/*.safetensors
+    python3 lab/models/portable_metadata.py data/models/*.safetensors
 
 The files a model records must be the ones in data/ it was trained on (they are: the
 D4RL-like files have not changed since the shipped models were trained). Standard library
 only. Each file is written to a temporary file beside it and renamed over it.
 """
-import hashlib
 import json
 import os
 import struct
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "lab"))
+from d4rl_like import sha256  # noqa: E402  (standard library)
 
 
 def repo_path(p):
@@ -32,14 +33,6 @@ def repo_path(p):
         if i >= 0:
             return p[i + 1:]
     return os.path.relpath(p, ROOT) if p.startswith(ROOT + os.sep) else p
-
-
-def sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def portable(meta):

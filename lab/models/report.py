@@ -3,10 +3,10 @@
 predictors and the PyTorch references, measured on the same episodes with the same metric.
 
 Reads the `eval.json` files written by `rlsysid eval` (models + hold/constvel) and the
-`reference.json` files written by scripts/reference/forward_models.py (PETS-style ensemble,
+`reference.json` files written by lab/pytorch/forward_models.py (PETS-style ensemble,
 rollout-loss MLP), matched by test file, and prints Markdown:
 
-    python3 scripts/models/report.py docs/results/models > docs/results/models/tables.md
+    python3 lab/models/report.py docs/results/models > docs/results/models/tables.md
 
 Layout expected under DIR: <env>/<tag>/eval.json (tag: test or unseen; env: hopper,
 walker2d, halfcheetah for the scripted files, <env>-mixed for the D4RL-like ones), and the
@@ -25,6 +25,8 @@ HS = [10, 50, 100, 200, 500, 1000]
 ENVS = ["hopper", "walker2d", "halfcheetah", "hopper-mixed", "walker2d-mixed", "halfcheetah-mixed"]
 REPO = os.path.join(os.path.dirname(__file__), "..", "..")
 REF = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "results", "reference")
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the levels of a file's episodes)
 
 
 def fmt(x):
@@ -63,38 +65,20 @@ def table(ev):
     return rows, skill, algo, hold
 
 
-def level_codes():
-    """The generator's level names in code order (scripts/datagen/levels.py), [] without
-    its dependencies."""
-    try:
-        sys.path.insert(0, os.path.join(REPO, "scripts", "datagen"))
-        from levels import LEVELS
-    except ImportError:
-        return []
-    return list(LEVELS)
-
-
 def levels(data_file, names):
-    """The level of each episode (by its index in the file, the `#k` of its name: episodes
-    end at a terminal or timeout row), from the file's infos/level; {} without h5py or
-    without levels."""
+    """The level of each episode (by its index in the file, the `#k` of its name), from the
+    file's infos/level (d4rl_like.episode_levels); {} without h5py or without levels."""
     try:
         import h5py
     except ImportError:
         return {}
-    codes = level_codes()
     p = data_file if os.path.isabs(data_file) else os.path.join(REPO, data_file)
     if not os.path.exists(p):
         return {}
     with h5py.File(p, "r") as f:
-        if "infos/level" not in f:
-            return {}
-        lv = f["infos/level"][()]
-        ends = [i for i, (t, o) in enumerate(zip(f["terminals"][()], f["timeouts"][()])) if t or o]
-    if not ends or ends[-1] != len(lv) - 1:
-        ends.append(len(lv) - 1)
-    starts = [0] + [e + 1 for e in ends[:-1]]
-    lab = [codes[int(lv[s])] if 0 <= int(lv[s]) < len(codes) else str(lv[s]) for s in starts]
+        lab = dl.episode_levels(f)
+    if lab is None:
+        return {}
     out = {}
     for n in names:
         tail = n.rsplit("#", 1)[-1]
@@ -122,7 +106,7 @@ def simulator(ev):
     out.append("")
     lv = levels(ev["data"], [p["episode"] for p in rows[0]["per_episode"]])
     if lv:
-        order = level_codes()
+        order = dl.LEVELS
         names = sorted(set(lv.values()), key=lambda n: order.index(n) if n in order else len(order))
         out.append("Relative error of the whole-episode return by the episode's level "
                    "(mean over its episodes, |predicted − true| / |true|):\n")

@@ -9,7 +9,7 @@
 # episodes the members held out. An interrupted run resumes from its checkpoint; a finished
 # one is not trained again.
 #
-#   bash scripts/models/train-mixed.sh [ENV...]      (default: hopper walker2d halfcheetah)
+#   bash lab/models/train-mixed.sh [ENV...]      (default: hopper walker2d halfcheetah)
 #   P=2 RUNS=runs/mixed RLSYSID=target/release/rlsysid
 set -euo pipefail
 cd "$(dirname "$0")/../.."

@@ -7,7 +7,7 @@ Gymnasium v5 env (default kwargs: terminate_when_unhealthy, 1000-step limit) for
 ``--episodes`` episodes with deterministic actions on the evaluation seeds
 ``--eval-seed-base + i`` (10_000 … 10_009 by default; no training or data seed uses
 them). ``--method behaviour`` plays the data's behaviour policies (random, medium,
-expert; numpy runner ``scripts/datagen/policy_np.py``, deterministic) on the same seeds.
+expert; numpy runner ``lab/datagen/policy_np.py``, deterministic) on the same seeds.
 
 One JSON per (env, method, seed): ``docs/results/offline/references/<env>/<method>-s<seed>.json``
 (behaviour policies: ``behaviour-<level>.json``). An existing result is not recomputed
@@ -15,8 +15,8 @@ One JSON per (env, method, seed): ``docs/results/offline/references/<env>/<metho
 a killed run started again with the same command loads the last checkpoint and trains
 the remaining updates.
 
-    .venv-torch/bin/python scripts/offline/references.py --env hopper --method td3bc --seed 0 --steps 40000
-    .venv-torch/bin/python scripts/offline/references.py --env hopper --method behaviour
+    .venv-torch/bin/python lab/offline/references.py --env hopper --method td3bc --seed 0 --steps 40000
+    .venv-torch/bin/python lab/offline/references.py --env hopper --method behaviour
 
 Hyperparameters are d3rlpy's published reproduction settings for D4RL mujoco
 (reproductions/offline/td3_plus_bc.py, iql.py at tag v2.8.1) and BCConfig's defaults,
@@ -32,7 +32,6 @@ for _v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 
 import argparse
 import datetime
-import hashlib
 import json
 import platform
 import shlex
@@ -43,32 +42,17 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
-sys.path.insert(0, os.path.join(ROOT, "scripts", "datagen"))
+sys.path[:0] = [os.path.join(ROOT, "lab"), os.path.join(ROOT, "lab", "datagen")]
+import d4rl_like as dl  # noqa: E402  (the env table, D4RL's normalised score, sha256)
+from d4rl_like import normalised, sha256  # noqa: E402
 
-ENVS = {"hopper": "Hopper-v5", "walker2d": "Walker2d-v5", "halfcheetah": "HalfCheetah-v5"}
-# D4RL's reference returns (random, expert), as data/README.md and scripts/datagen use them
-D4RL_REF = {"hopper": (-20.272305, 3234.3), "walker2d": (1.629008, 4592.3),
-            "halfcheetah": (-280.178953, 12135.0)}
 METHODS = ("td3bc", "iql", "bc", "behaviour")
 LEVELS = ("random", "medium", "expert")
 N_STEPS_PER_EPOCH = 1000
 
 
-def normalised(env_key, ret):
-    lo, hi = D4RL_REF[env_key]
-    return 100.0 * (ret - lo) / (hi - lo)
-
-
 def rel(path):
     return os.path.relpath(path, ROOT)
-
-
-def sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def atomic_json(path, obj):
@@ -245,7 +229,7 @@ def evaluate(env_key, act_fn, episodes, seed_base):
     """Deterministic episodes in the real env, reset seeds seed_base + i."""
     import gymnasium as gym
 
-    env = gym.make(ENVS[env_key])  # default kwargs: terminate_when_unhealthy, 1000 steps
+    env = gym.make(dl.ENVS[env_key].gym_id)  # default kwargs: terminate_when_unhealthy, 1000 steps
     lo, hi = env.action_space.low, env.action_space.high
     cpu0, wall0 = time.process_time(), time.time()
     rets, lens = [], []
@@ -262,7 +246,7 @@ def evaluate(env_key, act_fn, episodes, seed_base):
         lens.append(n)
     env.close()
     rets_a = np.array(rets)
-    return {"env_id": ENVS[env_key], "env_kwargs": "default (terminate_when_unhealthy=True, "
+    return {"env_id": dl.ENVS[env_key].gym_id, "env_kwargs": "default (terminate_when_unhealthy=True, "
                                                    "max_episode_steps=1000)",
             "episodes": episodes, "seeds": [seed_base + i for i in range(episodes)],
             "deterministic": True, "returns": rets, "lengths": lens,
@@ -292,7 +276,7 @@ def base_record(args, method):
                                 [".venv-torch/bin/python", rel(os.path.abspath(sys.argv[0]))]
                                 + sys.argv[1:]),
             "normalisation": "100 (R - R_random) / (R_expert - R_random), D4RL's reference "
-                             f"returns {D4RL_REF[args.env]} (data/README.md)",
+                             f"returns {dl.ENVS[args.env].d4rl_ref} (data/README.md)",
             "host": {"cpus": os.cpu_count(), "threads": args.threads,
                      "nice": os.nice(0), "load_avg": [round(x, 2) for x in os.getloadavg()]}}
 
@@ -310,7 +294,7 @@ def run_behaviour(args):
         rec = base_record(args, f"behaviour-{level}")
         rec.update({"seed": None, "policy": {"file": rel(path), "sha256": sha256(path),
                                              "algo": pol.meta.get("algo"),
-                                             "runner": "scripts/datagen/policy_np.py, deterministic"},
+                                             "runner": "lab/datagen/policy_np.py, deterministic"},
                     "updates": None, "train_cpu_s": None})
         rec["eval"] = evaluate(args.env, lambda o: pol.act(o, None, deterministic=True)[0],
                                args.episodes, args.eval_seed_base)
@@ -324,7 +308,7 @@ def run_behaviour(args):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--env", choices=sorted(ENVS), required=True)
+    ap.add_argument("--env", choices=sorted(dl.ENVS), required=True)
     ap.add_argument("--method", choices=METHODS, required=True)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=100_000,

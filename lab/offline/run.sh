@@ -3,11 +3,11 @@
 # compilers): behaviour policies, then TD3+BC and IQL seed 0 per env, BC seed 0, then
 # seeds 1 and 2. Finished (env, method, seed) results are skipped, interrupted runs resume
 # from their last checkpoint, so the same command continues after a kill. After every
-# result: scripts/offline/summary.py, and (COMMIT=1, the default) a commit of
+# result: lab/offline/summary.py, and (COMMIT=1, the default) a commit of
 # docs/results/offline/references/ only.
 #
-#   nohup bash scripts/offline/run.sh > runs/offline/driver.log 2>&1 &
-#   STEPS=20000 SEEDS="0 1 2" COMMIT=0 bash scripts/offline/run.sh
+#   nohup bash lab/offline/run.sh > runs/offline/driver.log 2>&1 &
+#   STEPS=20000 SEEDS="0 1 2" COMMIT=0 bash lab/offline/run.sh
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
@@ -20,7 +20,7 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 PYTHONWARNINGS
 mkdir -p runs/offline
 
 commit() {
-  python3 scripts/offline/summary.py || return 0
+  python3 lab/offline/summary.py || return 0
   [ "$COMMIT" = 1 ] || return 0
   for _ in 1 2 3 4 5 6 7 8 9 10; do
     if git add -- "$RES" 2>/dev/null; then
@@ -36,7 +36,7 @@ job() {  # env method seed
   local log="runs/offline/$1/$2-s$3.log"
   mkdir -p "runs/offline/$1"
   echo "$(date -u +%FT%TZ) start $1 $2 s$3 ($STEPS updates)"
-  if nice -n 19 "$PY" scripts/offline/references.py --env "$1" --method "$2" --seed "$3" \
+  if nice -n 19 "$PY" lab/offline/references.py --env "$1" --method "$2" --seed "$3" \
       --steps "$STEPS" >> "$log" 2>&1; then
     grep -E "^$1 " "$log" | tail -1
     commit "$1 $2 s$3, $STEPS updates"
@@ -48,7 +48,7 @@ job() {  # env method seed
 for env in hopper walker2d halfcheetah; do
   log="runs/offline/$env/behaviour.log"; mkdir -p "runs/offline/$env"
   echo "$(date -u +%FT%TZ) behaviour policies $env"
-  nice -n 19 "$PY" scripts/offline/references.py --env "$env" --method behaviour >> "$log" 2>&1 \
+  nice -n 19 "$PY" lab/offline/references.py --env "$env" --method behaviour >> "$log" 2>&1 \
     && grep -E "^$env " "$log" | tail -3
 done
 commit "behaviour policies, deterministic, seeds 10000-10009"

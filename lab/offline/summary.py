@@ -5,7 +5,7 @@ One table per env: method, seeds, updates, real return mean ± std over all seed
 episodes, normalised score, episode length, CPU seconds of training and evaluation;
 then the commands that produced each row (from the JSON files) and their dates.
 
-    python3 scripts/offline/summary.py            # standard library only
+    python3 lab/offline/summary.py            # standard library only
 """
 
 from __future__ import annotations
@@ -19,23 +19,19 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
+sys.path.insert(0, os.path.join(HERE, ".."))
+import d4rl_like as dl  # noqa: E402  (the env table, D4RL's normalised score; standard library)
+from d4rl_like import normalised as norm  # noqa: E402
+
 RES = os.path.join(ROOT, "docs", "results", "offline", "references")
-ENVS = [("hopper", "Hopper-v5"), ("walker2d", "Walker2d-v5"), ("halfcheetah", "HalfCheetah-v5")]
 ORDER = ["behaviour-random", "behaviour-medium", "behaviour-expert", "bc", "td3bc", "iql"]
 NAMES = {"behaviour-random": "behaviour: random", "behaviour-medium": "behaviour: medium",
          "behaviour-expert": "behaviour: expert", "bc": "BC (d3rlpy)",
          "td3bc": "TD3+BC (d3rlpy)", "iql": "IQL (d3rlpy)"}
-D4RL_REF = {"hopper": (-20.272305, 3234.3), "walker2d": (1.629008, 4592.3),
-            "halfcheetah": (-280.178953, 12135.0)}
 
 
 def pstd(x):
     return statistics.pstdev(x) if len(x) > 1 else 0.0
-
-
-def norm(env, r):
-    lo, hi = D4RL_REF[env]
-    return 100.0 * (r - lo) / (hi - lo)
 
 
 def main():
@@ -49,8 +45,8 @@ def main():
       "data's own behaviour policies, all evaluated in the real Gymnasium v5 env (default "
       "kwargs: terminate_when_unhealthy, 1000-step limit), 10 episodes per run, deterministic "
       "actions, reset seeds 10000 … 10009 (used for nothing else). Made by "
-      "`scripts/offline/references.py` (see [scripts/offline/README.md]"
-      "(../../../../scripts/offline/README.md)); this page by `scripts/offline/summary.py`.")
+      "`lab/offline/references.py` (see [lab/offline/README.md]"
+      "(../../../../lab/offline/README.md)); this page by `lab/offline/summary.py`.")
     w("")
     w("* **return**: mean ± std over all episodes of all seeds (seeds × 10 episodes); "
       "**normalised**: 100 (R − R_random) / (R_expert − R_random) of the mean return with "
@@ -60,7 +56,7 @@ def main():
     w("* **updates**: gradient updates per run. d3rlpy's reproductions train 500 000; "
       "these runs train 20 000, the CPU budget (one thread, `nice -n 19`, 2 cores shared "
       "with compilers that left it 2–45 % of a core; the choice and the measured update "
-      "rates: [scripts/offline/README.md](../../../../scripts/offline/README.md#times-and-the-budget)), "
+      "rates: [lab/offline/README.md](../../../../lab/offline/README.md#times-and-the-budget)), "
       "so they are references at this budget, not converged scores.")
     w("* **Hyperparameters** are d3rlpy's published reproduction settings for D4RL mujoco "
       "(`reproductions/offline/td3_plus_bc.py`, `iql.py`; IQL's cosine learning-rate "
@@ -74,7 +70,7 @@ def main():
       "its numbers differ.")
     w("")
     cmds = []
-    for env, env_id in ENVS:
+    for env, env_id in ((e.key, e.gym_id) for e in dl.ENVS.values()):
         files = sorted(glob.glob(os.path.join(RES, env, "*.json")))
         if not files:
             continue
@@ -109,9 +105,9 @@ def main():
     w("## The commands, as each JSON file records them")
     w("")
     w("Run from the repository root with `.venv-torch` (torch CPU, d3rlpy 2.8.1: "
-      "`bash scripts/torch/setup.sh`); the driver `scripts/offline/run.sh` runs them in "
+      "`bash lab/pytorch/setup.sh`); the driver `lab/offline/run.sh` runs them in "
       "this order, niced, one at a time, skipping finished results and resuming "
-      "interrupted runs from their checkpoints: `STEPS=40000 nohup bash scripts/offline/run.sh "
+      "interrupted runs from their checkpoints: `STEPS=40000 nohup bash lab/offline/run.sh "
       "> runs/offline/driver.log 2>&1 &` (each command below under `nice -n 19`, "
       "`OMP_NUM_THREADS=1`).")
     w("")

@@ -6,7 +6,7 @@ package (so it also shows that those files load in PyTorch), re-implements the w
 scaling and integration in numpy/torch, checks its predictions against ours to 1e-3, and
 prints one JSON line per horizon with the median of REPS runs.
 
-    .venv-torch/bin/python tests/bench/rollout_torch.py [REPS]
+    .venv-torch/bin/python lab/pytorch/bench_rollout.py [REPS]
 """
 import json, sys, time
 from pathlib import Path

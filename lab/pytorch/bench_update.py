@@ -9,8 +9,8 @@ temperature step, Adam lr 3e-4, Polyak τ = 0.005.
 trunk and the μ head.
 
 Prints one JSON line: median and minimum wall time of one update, total of the timed ones.
-Run by hand (never in CI) with the venv of scripts/torch/setup.sh (docs/toolchain.md):
-    .venv-torch/bin/python trainer/bench/update.py --threads 2
+Run by hand (never in CI) with the venv of lab/pytorch/setup.sh (docs/toolchain.md):
+    .venv-torch/bin/python lab/pytorch/bench_update.py --threads 2
 """
 import argparse
 import json

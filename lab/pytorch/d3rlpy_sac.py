@@ -25,7 +25,7 @@ Three parts, each usable alone:
   μ head, log σ head clamped to [-20, 2], prediction tanh(μ)), and the trunk is built with
   Mish through a custom encoder factory (d3rlpy's VectorEncoderFactory has no Mish).
 
-Run: see scripts/reference/README.md (section "d3rlpy's SAC").
+Run: see lab/pytorch/README.md (section "d3rlpy's SAC").
 """
 
 import argparse
@@ -40,103 +40,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the file reader, the env table, the scaler, the metric)
+from d4rl_like import Dataset, Episode, MinMaxScaler, kl_series, pearson_distance, z_e  # noqa: E402
+
 F32 = np.float32
-ENV_DT = {"hopper": 0.008, "walker2d": 0.008, "halfcheetah": 0.05}
-ENV_KIND = {"hopper": "Hopper", "walker2d": "Walker2d", "halfcheetah": "HalfCheetah"}
-QPOS_NAMES = {
-    "hopper": ["rootx", "rootz", "rooty", "thigh", "leg", "foot"],
-    "walker2d": ["rootx", "rootz", "rooty", "thigh", "leg", "foot", "thigh_left", "leg_left", "foot_left"],
-    "halfcheetah": ["rootx", "rootz", "rooty", "bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"],
-}
 
 
-# ----------------------------------------------------------------------------- data
-
-@dataclass
-class Episode:
-    name: str
-    qpos: np.ndarray  # (T, nq) float32: the state before step t
-    qvel: np.ndarray  # (T, nv) float32
-    act: np.ndarray  # (T, na) float32: the action of step t
-
-
-@dataclass
-class Dataset:
-    path: str
-    env: str
-    dt: float
-    episodes: list
-
-
-def env_name(path, attrs):
-    for key in ("env_name", "env_id", "env_spec", "dataset_id"):
-        if key in attrs:
-            v = attrs[key]
-            v = (v.decode() if isinstance(v, bytes) else str(v)).lower().replace("-", "").replace("_", "")
-            for e in ENV_DT:
-                if e in v:
-                    return e
-    base = os.path.basename(path).lower()
-    for e in ENV_DT:
-        if base.startswith(e):
-            return e
-    sys.exit(f"{path}: cannot tell the env")
-
+# ----------------------------------------------------------------------------- data, Δ range, model metadata
+# (the episodes, the scalers and the metrics: lab/d4rl_like.py)
 
 def load_d4rl(path, min_len):
-    """Episodes of a D4RL v2 file as trainer/src/data/d4rl.rs cuts them: an episode ends
-    after every row whose `terminals` or `timeouts` flag is set, and at the end of the file;
-    episodes of fewer than max(min_len, 2) rows are dropped; positions read as float64 and
-    stored as float32."""
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        qpos = f["infos/qpos"][:].astype(np.float64).astype(F32)
-        qvel = f["infos/qvel"][:].astype(np.float64).astype(F32)
-        act = f["actions"][:].astype(F32)
-        end = np.logical_or(f["terminals"][:].reshape(-1).astype(bool), f["timeouts"][:].reshape(-1).astype(bool))
-        attrs = dict(f.attrs)
-    env = env_name(path, attrs)
-    dt = float(attrs["dt"]) if "dt" in attrs else ENV_DT[env]
-    eps, start, count = [], 0, 0
-    label = os.path.basename(path)
-    for t in range(len(qpos)):
-        if end[t] or t + 1 == len(qpos):
-            if t + 1 - start >= max(min_len, 2):
-                eps.append(Episode(f"{label}#{count}", qpos[start:t + 1], qvel[start:t + 1], act[start:t + 1]))
-            start, count = t + 1, count + 1
-    return Dataset(path, env, dt, eps)
-
-
-# ----------------------------------------------------------------------------- scalers, Δ range, model metadata
-
-class MinMaxScaler:
-    """shared/src/model/scaler.rs with the [-1, 1] range: x' = -1 + (x - min) * gain, gain =
-    2 / (max - min), all in float32."""
-
-    def __init__(self, mn, mx):
-        self.min = np.asarray(mn, F32)
-        self.max = np.asarray(mx, F32)
-        span = self.max - self.min
-        self.gain = (F32(2.0) / np.where(span > 0, span, F32(1.0))).astype(F32)
-
-    @classmethod
-    def fit(cls, rows):
-        """Fitted on `rows`, then MinMaxScaler::widen_constant: a span of 0 (or one too small
-        for a finite gain) becomes 1."""
-        mn, mx = rows.min(0).astype(F32), rows.max(0).astype(F32)
-        with np.errstate(divide="ignore", over="ignore"):
-            span = mx - mn
-            ok = (span > 0) & np.isfinite(F32(2.0) / np.where(span > 0, span, F32(1.0)))
-        up = mn + F32(1.0)
-        mx = np.where(ok, mx, np.where(np.isfinite(up) & (up > mn), up, np.nextafter(mn, F32(np.inf)))).astype(F32)
-        return cls(mn, mx)
-
-    def scale(self, x):
-        return (F32(-1.0) + (np.asarray(x, F32) - self.min) * self.gain).astype(F32)
-
-    def to_json(self):
-        return {"min": [float(v) for v in self.min], "max": [float(v) for v in self.max], "range": "minus_one_one"}
+    """Episodes of a D4RL v2 file as trainer/src/data/d4rl.rs cuts them (d4rl_like.read_episodes);
+    the env must be known (its position names go into the model file)."""
+    data = dl.read_episodes(path, min_len)
+    if data.env not in dl.ENVS:
+        sys.exit(f"{path}: cannot tell the env")
+    return data
 
 
 def fit_delta(episodes, margin=0.05):
@@ -210,12 +130,12 @@ class Meta:
 
     def to_json(self, hidden, algorithm, training):
         """The model file's metadata (shared/src/model/forward.rs ModelMeta)."""
-        qn = QPOS_NAMES[self.env]
+        qn = list(dl.ENVS[self.env].qpos_names)
         vn = [f"{n}_vel" for n in qn]
         an = [f"a{i}" for i in range(self.na)]
         skip = 0 if self.include_rootx else 1
         return {
-            "format_version": 1, "kind": "model", "env": ENV_KIND[self.env], "algorithm": algorithm,
+            "format_version": 1, "kind": "model", "env": dl.ENVS[self.env].name, "algorithm": algorithm,
             "network": {"input_dim": self.obs_dim, "hidden": list(hidden), "output_dim": self.nq, "activation": "mish",
                         "log_std_min": -20.0, "log_std_max": 2.0},
             "window": self.window, "dt": self.dt,
@@ -238,59 +158,6 @@ class Meta:
     def to_delta(self, u):
         """DeltaRange::to_delta: lo + 0.5 (u + 1) (hi - lo), in float32 and in that order."""
         return (self.delta_lo + (F32(0.5) * (u + F32(1.0))) * (self.delta_hi - self.delta_lo)).astype(F32)
-
-
-# ----------------------------------------------------------------------------- metrics (shared/src/engine/metrics.rs)
-
-FLAT = 1e-14
-
-
-def rmse(y, yh):
-    """Per-variable RMSE over the rows, then the root of their mean square (float64)."""
-    e = y.astype(np.float64) - yh.astype(np.float64)
-    per = np.sqrt((e * e).sum(0) / max(len(y), 1))
-    return float(np.sqrt((per * per).sum() / y.shape[1]))
-
-
-def pearson_distance(a, b):
-    n = len(a)
-    if n < 2:
-        return 0.0 if np.array_equal(a, b) else 1.0
-    da, db = a - a.mean(), b - b.mean()
-    sab, saa, sbb = float((da * db).sum()), float((da * da).sum()), float((db * db).sum())
-    fa, fb = saa / n <= FLAT, sbb / n <= FLAT
-    if fa and fb:
-        return 0.0
-    if fa or fb:
-        return 1.0
-    return min(max(1.0 - sab / (math.sqrt(saa) * math.sqrt(sbb)), 0.0), 2.0)
-
-
-def kl_series(a, b, bins=10, pc=0.5):
-    lo = min(a.min(), b.min())
-    hi = max(a.max(), b.max())
-    if hi - lo <= 1e-12 or math.isnan(hi) or math.isnan(lo) or bins == 0:
-        return 0.0
-
-    def hist(s):
-        k = np.minimum(((s - lo) / (hi - lo) * bins).astype(np.int64), bins - 1)
-        c = np.bincount(k, minlength=bins).astype(np.float64)
-        return (c + pc) / (len(s) + bins * pc)
-
-    p, q = hist(a), hist(b)
-    m = p > 0
-    return float((p[m] * np.log(p[m] / q[m])).sum())
-
-
-def z_e(y, yh, bins=10, pc=0.5):
-    """Z_E = (1 + L2)(1 + corr)(1 + KL) of two trajectories (n x d, scaled), eq. (15)."""
-    y, yh = y.astype(np.float64), yh.astype(np.float64)
-    d = y.shape[1]
-    l2 = float(((y - yh) ** 2).sum()) / d
-    dy, dyh = np.diff(y, axis=0), np.diff(yh, axis=0)
-    corr = sum(pearson_distance(dy[:, j], dyh[:, j]) for j in range(d)) / d
-    kl = sum(kl_series(y[:, j], yh[:, j], bins, pc) for j in range(d)) / d
-    return (1.0 + l2) * (1.0 + corr) * (1.0 + kl)
 
 
 # ----------------------------------------------------------------------------- the MDP (shared/src/engine/mdp.rs)
@@ -469,7 +336,7 @@ def score(meta, policy, episodes, horizons):
         per = []
         for ep in episodes:
             pred, r, ends = rollout_in_env(meta, policy, ep, h)
-            e = rmse(meta.qpos_scaler.scale(ep.qpos[1:]), meta.qpos_scaler.scale(pred[1:]))
+            e = dl.episode_rmse(ep.qpos, pred, meta.qpos_scaler)
             per.append({"episode": ep.name, "rmse": e, "mean_rollout_reward": float(r[ends].mean()),
                         "reward_mean": float(r.mean())})
         out[h] = {"rmse_mean": float(np.mean([p["rmse"] for p in per])), "per_episode": per}
@@ -786,7 +653,7 @@ def train(args):
     log.close()
     ru = resource.getrusage(resource.RUSAGE_SELF)
     cpu = (ru.ru_utime - ru0.ru_utime) + (ru.ru_stime - ru0.ru_stime)
-    training = {"trainer": "scripts/reference/d3rlpy_sac.py", "d3rlpy": d3rlpy.__version__, "torch": torch.__version__,
+    training = {"trainer": "lab/pytorch/d3rlpy_sac.py", "d3rlpy": d3rlpy.__version__, "torch": torch.__version__,
                 "config": {k: v for k, v in vars(args).items() if k != "func"}, "data": [args.data],
                 "counters": {"episode": args.episodes, "grad_steps": grad_steps, "env_steps": steps_total},
                 "cpu_s": cpu, "wall_s": time.time() - t_start, "untrained_eval": {"rmse": untrained[0]}}

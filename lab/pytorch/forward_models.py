@@ -29,7 +29,7 @@ per variable, the scaler fitted on all rows of the training file's kept episodes
 reported number is the mean over episodes of the episode RMSEs (eval.json's
 ``rmse.mean``).
 
-Run: see scripts/reference/README.md. ``--self-test`` checks the trivial predictors and
+Run: see lab/pytorch/README.md. ``--self-test`` checks the trivial predictors and
 the metric on synthetic trajectories in a few seconds.
 """
 
@@ -41,7 +41,6 @@ import os
 import platform
 import sys
 import time
-from dataclasses import dataclass
 
 import h5py
 import numpy as np
@@ -49,8 +48,10 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import d4rl_like as dl  # noqa: E402  (the file reader, the env table, the metric)
+
 PREDICTORS = ["hold", "constvel", "pets-ensemble", "rollout-mlp"]
-ENV_DT = {"hopper": 0.008, "walker2d": 0.008, "halfcheetah": 0.05}  # frame_skip x 0.002 / 0.01
 
 
 def parse_args(argv=None):
@@ -93,94 +94,8 @@ def parse_args(argv=None):
     return a
 
 
-# ----------------------------------------------------------------------------- data
-
-@dataclass
-class Episode:
-    name: str
-    qpos: np.ndarray  # (T, nq) float32, simulator state before step t
-    qvel: np.ndarray  # (T, nv) float32
-    act: np.ndarray  # (T, na) float32, action taken at row t
-
-
-@dataclass
-class Dataset:
-    path: str
-    env: str
-    dt: float
-    episodes: list
-    episodes_in_file: int
-    rows_in_file: int
-
-
-def env_name(path, attrs):
-    for key in ("env_name", "env_id", "env_spec", "dataset_id"):
-        if key in attrs:
-            v = attrs[key]
-            v = v.decode() if isinstance(v, bytes) else str(v)
-            for e in ENV_DT:
-                if e in v.lower().replace("-", "").replace("_", ""):
-                    return e
-    base = os.path.basename(path).lower()
-    for e in ENV_DT:
-        if base.startswith(e):
-            return e
-    return "unknown"
-
-
-def load_d4rl(path, min_len, dt=None):
-    """Episodes of a D4RL v2 file (trainer/src/data/d4rl.rs): an episode ends after every row
-    whose `terminals` or `timeouts` flag is set, and at the end of the file; episodes of fewer
-    than max(min_len, 2) rows are dropped. States are stored as float32, as the core does."""
-    with h5py.File(path, "r") as f:
-        qpos = f["infos/qpos"][:].astype(np.float32)
-        qvel = f["infos/qvel"][:].astype(np.float32)
-        act = f["actions"][:].astype(np.float32)
-        end = np.logical_or(f["terminals"][:].reshape(-1).astype(bool), f["timeouts"][:].reshape(-1).astype(bool))
-        attrs = dict(f.attrs)
-    env = env_name(path, attrs)
-    if dt is None:
-        dt = float(attrs["dt"]) if "dt" in attrs else ENV_DT.get(env)
-        if dt is None:
-            sys.exit(f"{path}: no dt attribute and unknown env; pass --dt")
-    n, label = len(qpos), os.path.basename(path)
-    episodes, start, count = [], 0, 0
-    for t in range(n):
-        if end[t] or t + 1 == n:
-            if t + 1 - start >= max(min_len, 2):
-                episodes.append(Episode(f"{label}#{count}", qpos[start:t + 1], qvel[start:t + 1], act[start:t + 1]))
-            start, count = t + 1, count + 1
-    if not episodes:
-        sys.exit(f"{path}: no episode has at least {min_len} rows")
-    return Dataset(path, env, dt, episodes, count, n)
-
-
-class MinMaxScaler:
-    """shared/src/model/scaler.rs: x' = -1 + (x - min) * 2/(max - min), a constant column's span
-    taken as 1; in float32 like the core."""
-
-    def __init__(self, rows):
-        self.min = rows.min(0).astype(np.float32)
-        self.max = rows.max(0).astype(np.float32)
-        span = self.max - self.min
-        self.gain = (np.float32(2.0) / np.where(span > 0, span, np.float32(1.0))).astype(np.float32)
-
-    def scale(self, x):
-        return np.float32(-1.0) + (x.astype(np.float32) - self.min) * self.gain
-
-
-# ----------------------------------------------------------------------------- metric
-
-def episode_rmse(true_qpos, pred_qpos, scaler):
-    """shared/src/engine/metrics.rs::rmse over rows 1..T-1: per-variable RMSE, then the root of
-    their mean square. Non-finite predictions give inf."""
-    if not np.all(np.isfinite(pred_qpos[1:])):
-        return math.inf
-    e = scaler.scale(true_qpos[1:]).astype(np.float64) - scaler.scale(pred_qpos[1:]).astype(np.float64)
-    per_var = np.sqrt((e * e).mean(0))
-    r = float(np.sqrt((per_var ** 2).mean()))
-    return r if math.isfinite(r) else math.inf
-
+# ----------------------------------------------------------------------------- the evaluation protocol
+# (the files, the scaler and the episode RMSE: lab/d4rl_like.py)
 
 def segment_start(T, h):
     """For rows t = 1..T-1, the start row t0 of the segment that predicts row t (a reset
@@ -230,7 +145,7 @@ def score(predict, episodes, horizons, scaler):
     """Mean over episodes of the episode RMSE, per horizon (and the per-episode values)."""
     out = {}
     for h in horizons:
-        per = [episode_rmse(ep.qpos, predict(ep, h), scaler) for ep in episodes]
+        per = [dl.episode_rmse(ep.qpos, predict(ep, h), scaler) for ep in episodes]
         out[h] = {"mean": float(np.mean(per)), "per_episode": per}
     return out
 
@@ -530,7 +445,7 @@ def fmt(x):
 
 def markdown(rep):
     L = ["# Reference forward models on rlsysid's metric", "",
-         f"Generated by `scripts/reference/forward_models.py` ({rep['date']}). Command:", "",
+         f"Generated by `lab/pytorch/forward_models.py` ({rep['date']}). Command:", "",
          "```", rep["command"], "```", "",
          f"Training file `{rep['train']['file']}` ({rep['train']['env']}, dt {rep['train']['dt']}): "
          f"{rep['train']['episodes_kept']} of {rep['train']['episodes_in_file']} episodes with ≥ {rep['train']['min_len']} rows "
@@ -577,31 +492,31 @@ def self_test():
     T, nq, dt = 1000, 3, 0.01
     rng = np.random.default_rng(0)
     act = rng.uniform(-1, 1, (T, 2)).astype(np.float32)
-    const = Episode("const", np.tile(np.float32([0.3, -1.0, 2.0]), (T, 1)), np.zeros((T, nq), np.float32), act)
+    const = dl.Episode("const", np.tile(np.float32([0.3, -1.0, 2.0]), (T, 1)), np.zeros((T, nq), np.float32), act)
     vel = np.float32([0.5, -0.25, 1.0])
     line_q = (np.float32([0.1, 0.2, -0.3]) + (np.arange(T)[:, None] * dt * vel)).astype(np.float32)
-    line = Episode("line", line_q, np.tile(vel, (T, 1)), act)
-    scaler = MinMaxScaler(np.concatenate([line.qpos, const.qpos]))
+    line = dl.Episode("line", line_q, np.tile(vel, (T, 1)), act)
+    scaler = dl.MinMaxScaler.fit(np.concatenate([line.qpos, const.qpos]))
     hs = [1, 7, 10, 50, 999, 1000, 5000]
     hold_step = lambda q, v, a: (q, v)
     cv_step = lambda q, v, a: (q + dt * v, v)
     for h in hs:
-        r = episode_rmse(const.qpos, rollout_hold(const, h, dt), scaler)
+        r = dl.episode_rmse(const.qpos, rollout_hold(const, h, dt), scaler)
         assert r == 0.0, f"hold on a constant trajectory h={h}: {r}"
-        r = episode_rmse(line.qpos, rollout_constvel(line, h, dt), scaler)
+        r = dl.episode_rmse(line.qpos, rollout_constvel(line, h, dt), scaler)
         assert r < 1e-6, f"constvel on a straight line h={h}: {r}"
-        r = episode_rmse(const.qpos, rollout_constvel(const, h, dt), scaler)
+        r = dl.episode_rmse(const.qpos, rollout_constvel(const, h, dt), scaler)
         assert r == 0.0, f"constvel on a constant trajectory h={h}: {r}"
         assert np.allclose(rollout_model(hold_step, line, h), rollout_hold(line, h, dt)), f"model rollout vs hold h={h}"
         assert np.allclose(rollout_model(cv_step, line, h), rollout_constvel(line, h, dt), atol=1e-4), f"model rollout vs constvel h={h}"
         if h > 1:
-            assert episode_rmse(line.qpos, rollout_hold(line, h, dt), scaler) > 0, "hold on a line must err"
+            assert dl.episode_rmse(line.qpos, rollout_hold(line, h, dt), scaler) > 0, "hold on a line must err"
     t, t0 = segment_start(6, 2)
     assert list(t0) == [0, 0, 2, 2, 4], list(t0)  # rows 1..5; reset row 2 predicted by segment 0
     off = np.float32(0.125) / scaler.gain  # 0.125 in scaled units on every variable
-    r = episode_rmse(line.qpos, line.qpos + off, scaler)
+    r = dl.episode_rmse(line.qpos, line.qpos + off, scaler)
     assert abs(r - 0.125) < 1e-6, r
-    assert episode_rmse(line.qpos, np.full_like(line.qpos, np.inf), scaler) == math.inf
+    assert dl.episode_rmse(line.qpos, np.full_like(line.qpos, np.inf), scaler) == math.inf
     print("self-test passed: hold = 0 on a constant trajectory, constvel = 0 on a straight line "
           f"(h = {', '.join(map(str, hs))}), model rollout matches both, offset metric, segment rule")
 
@@ -626,11 +541,11 @@ def main(argv=None):
         print(line, flush=True)
         log_lines.append(line)
 
-    train = load_d4rl(args.train, args.train_min_len, args.dt)
+    train = dl.read_episodes(args.train, args.train_min_len, args.dt)
     dt = train.dt
     nq = train.episodes[0].qpos.shape[1]
     nv = train.episodes[0].qvel.shape[1]
-    scaler = MinMaxScaler(np.concatenate([ep.qpos for ep in train.episodes]))
+    scaler = dl.MinMaxScaler.fit(np.concatenate([ep.qpos for ep in train.episodes]))
     order = gen.permutation(len(train.episodes))
     n_val = max(1, int(round(args.val_frac * len(train.episodes))))
     val_eps = [train.episodes[i] for i in sorted(order[:n_val])]
@@ -661,7 +576,7 @@ def main(argv=None):
     results = []
     for path in args.test:
         t0 = time.time()
-        test = load_d4rl(path, args.min_len, dt)
+        test = dl.read_episodes(path, args.min_len, dt)
         if test.env != train.env and "unknown" not in (test.env, train.env):
             sys.exit(f"{path} is {test.env} but the training file is {train.env}")
         res = {"file": path, "env": test.env, "episodes": [[ep.name, len(ep.qpos)] for ep in test.episodes],
@@ -675,8 +590,8 @@ def main(argv=None):
         results.append(res)
 
     rep = {
-        "script": "scripts/reference/forward_models.py",
-        "command": " ".join([".venv-torch/bin/python", "scripts/reference/forward_models.py"] + (argv if argv is not None else sys.argv[1:])),
+        "script": "lab/pytorch/forward_models.py",
+        "command": " ".join([".venv-torch/bin/python", "lab/pytorch/forward_models.py"] + (argv if argv is not None else sys.argv[1:])),
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "args": vars(args),
         "versions": {"torch": torch.__version__, "numpy": np.__version__, "h5py": h5py.__version__,

@@ -3,7 +3,7 @@
 engine and metric; forward_models.py's hold row must agree with it (same scaler: the
 model's scalers are fitted on the training episodes the model was trained on).
 
-    .venv-torch/bin/python scripts/reference/hold_model.py data/models/hopper-sl.safetensors runs/reference/hold.safetensors
+    .venv-torch/bin/python lab/pytorch/hold_model.py data/models/hopper-sl.safetensors runs/reference/hold.safetensors
 
 The μ head's weights are set to 0 and its bias to atanh(u0), u0 the output that the
 model's Δ range maps to Δ = 0 (shared/src/model/features.rs::DeltaRange::to_unit); the

@@ -3,7 +3,7 @@ hand, never in CI).
 
     rlsysid train sac --preset quick --data D --threads 1 --seed S --episodes 1 --updates-per-episode 0 --out U0
     rlsysid train sac --preset quick --data D --threads 1 --seed S --episodes 1 --updates-per-episode N --out U1
-    .venv-torch/bin/python scripts/reference/sac_one_update.py U0/checkpoint.safetensors U1/checkpoint.safetensors
+    .venv-torch/bin/python lab/pytorch/sac_one_update.py U0/checkpoint.safetensors U1/checkpoint.safetensors
 
 Both runs collect the same episode (same seed); U0 stops before any update, U1 after N.
 From U0's checkpoint this script takes the actor, critics, targets, the replay buffer and
@@ -55,15 +55,6 @@ class RustRng:
         return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
 
 
-def load_ckpt(path):
-    from safetensors.numpy import load_file
-
-    with open(path, "rb") as f:
-        n = int.from_bytes(f.read(8), "little")
-        meta = json.loads(json.loads(f.read(n))["__metadata__"]["rlsysid"])
-    return meta, load_file(path)
-
-
 def batch_from_replay(t, window, row_dim, act_dim, size, rng):
     cap, row_cap, _rows_total, total, length = (int(x) for x in t["replay.scalars"])
     rows = t["replay.rows"].reshape(-1, row_dim)
@@ -89,8 +80,8 @@ def main(u0, u1):
     import torch
 
     torch.set_num_threads(1)
-    m0, t0 = load_ckpt(u0)
-    m1, t1 = load_ckpt(u1)
+    m0, t0 = R.read_model(u0)
+    m1, t1 = R.read_model(u1)
     cfg, model = m0["config"], m0["model"]
     w, nq = model["window"], model["layout"]["nq"]
     row_dim = model["network"]["input_dim"] // w
@@ -197,7 +188,7 @@ def replay_vs_env(u0, data_path):
     """The episode rlsysid collected into U0's replay buffer, replayed through the Python MDP:
     the same episode and start (the Rust env generator, seed + 2), the stored actions; every
     stored window and reward compared with the Python env's."""
-    m0, t0 = load_ckpt(u0)
+    m0, t0 = R.read_model(u0)
     cfg, model = m0["config"], m0["model"]
     meta = R.Meta.from_json(model)
     data = R.load_d4rl(data_path, cfg["min_len"])

@@ -2,7 +2,7 @@
 writes DIR/README.md (one h = 50 table across envs in the shape of the paper's Table 2,
 then per env and test file the RMSE at every h).
 
-    .venv-torch/bin/python scripts/reference/summary.py docs/results/reference
+    .venv-torch/bin/python lab/pytorch/summary.py docs/results/reference
 """
 
 import glob
@@ -23,8 +23,8 @@ def main(root):
         sys.exit(f"no */reference.json under {root}")
     preds = ["hold", "constvel", "pets-ensemble", "rollout-mlp"]
     L = ["# Reference forward models: results", "",
-         "Written by `scripts/reference/summary.py` from the `reference.json` files beside it; how they were made: "
-         "[scripts/reference/README.md](../../../scripts/reference/README.md). RMSE of the scaled qpos "
+         "Written by `lab/pytorch/summary.py` from the `reference.json` files beside it; how they were made: "
+         "[lab/pytorch/README.md](../../../lab/pytorch/README.md). RMSE of the scaled qpos "
          "(`rlsysid eval`'s metric: whole episodes, reset to the truth every h rows, mean over episodes "
          "of the test episodes with at least `--min-len` rows)."
          + (" What the numbers mean and where they differ from the goals they were measured for: [NOTES.md](NOTES.md)."

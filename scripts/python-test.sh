@@ -3,7 +3,7 @@
 # compile than release, and fast enough for the tests), installs it into .venv-py and
 # runs pytest on python/tests.
 # The stable-baselines3 smoke test needs torch, which .venv-py does not hold (it is
-# gigabytes): it runs with the PyTorch venv .venv-torch (scripts/torch/setup.sh) where
+# gigabytes): it runs with the PyTorch venv .venv-torch (lab/pytorch/setup.sh) where
 # there is one, with the wheel and pytest installed into it, and is skipped otherwise,
 # saying so.
 #   bash scripts/python-test.sh            (after bash scripts/setup.sh python)
@@ -27,5 +27,5 @@ if [ -x .venv-torch/bin/python ]; then
   "$tpy" -m pip install --quiet --force-reinstall --no-deps "$wheel"
   (cd python && OMP_NUM_THREADS=1 "../$tpy" -m pytest -q -rs tests/test_sb3.py)
 else
-  echo "python-test: the stable-baselines3 smoke test is skipped: no .venv-torch (bash scripts/torch/setup.sh makes it; torch is too large for the test command's own venv)"
+  echo "python-test: the stable-baselines3 smoke test is skipped: no .venv-torch (bash lab/pytorch/setup.sh makes it; torch is too large for the test command's own venv)"
 fi

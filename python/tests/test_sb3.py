@@ -3,14 +3,14 @@ usable as SB3 expects (its own env checker, a vectorised wrapper, learn and pred
 
 Skipped, with the reason, where stable-baselines3 is not importable: it needs torch, which
 is too large for the test command's own venv; scripts/test.sh runs this file with the
-PyTorch venv (.venv-torch, scripts/torch/setup.sh) where there is one."""
+PyTorch venv (.venv-torch, lab/pytorch/setup.sh) where there is one."""
 
 import numpy as np
 import pytest
 
 sb3 = pytest.importorskip(
     "stable_baselines3",
-    reason="stable-baselines3 is not importable here (it needs torch: bash scripts/torch/setup.sh makes .venv-torch)",
+    reason="stable-baselines3 is not importable here (it needs torch: bash lab/pytorch/setup.sh makes .venv-torch)",
 )
 
 from conftest import DATA, MODELS  # noqa: E402

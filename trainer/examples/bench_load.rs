@@ -2,7 +2,7 @@
 //!
 //! Runs [`rlsysid::data::load_datasets`] on FILE N times (default 7; min length 1, the
 //! consistency check on, i.e. everything training pays for) and prints one JSON line with
-//! the median, like `scripts/datagen/bench_h5py.py` does for h5py, so the two compare.
+//! the median, like `lab/datagen/bench_h5py.py` does for h5py, so the two compare.
 
 use std::path::PathBuf;
 use std::time::Instant;

@@ -1,5 +1,5 @@
 //! Benchmark of one training update, to compare with the PyTorch reference
-//! `trainer/bench/update.py` (same sizes, losses and optimisers; `scripts/bench-train.sh`
+//! `lab/pytorch/bench_update.py` (same sizes, losses and optimisers; `scripts/bench-train.sh`
 //! runs both, alternating).
 //!
 //! - `--algo sac` (default): one SAC update (docs/method.md §3): TD target, twin quantile

@@ -19,7 +19,7 @@ const FILES: [(&str, EnvKind); 6] = [
     ("halfcheetah-mixed-test-v2.hdf5", EnvKind::HalfCheetah),
 ];
 
-/// Level code of `infos/level` (scripts/datagen/levels.py: random 0, medium 1, expert 2,
+/// Level code of `infos/level` (lab/d4rl_like.py LEVELS: random 0, medium 1, expert 2,
 /// medium-replay 3).
 const MEDIUM: i8 = 1;
 

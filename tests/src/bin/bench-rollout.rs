@@ -1,7 +1,7 @@
 //! Benchmark: one whole-episode rollout of 1000 steps (1001 rows) at h = 50 (and h = 500)
 //! with the paper's network (6 × 512 Mish, w = 20, Hopper dimensions), natively. Writes
 //! the untrained model and the episode to `target/bench-rollout/` so the Node benchmark
-//! (`tests/node/bench.mjs`) and the PyTorch reference (`tests/bench/rollout_torch.py`)
+//! (`tests/node/bench.mjs`) and the PyTorch reference (`lab/pytorch/bench_rollout.py`)
 //! time exactly the same work. Prints one JSON line per horizon with the median.
 //!
 //! Run: `cargo run --release -p rlsysid-tests --bin bench-rollout [-- REPS]`.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Tables of the model-quality report (docs/models.md): rlsysid's models beside the trivial
+"""Tables of the model-quality report (docs/results/models.md): rlsysid's models beside the trivial
 predictors and the PyTorch references, measured on the same episodes with the same metric.
 
 Reads the `eval.json` files written by `rlsysid eval` (models + hold/constvel) and the

@@ -2,7 +2,7 @@
 # The shipped D4RL-like `rollout` models and ensembles of all three systems, with the
 # `rollout` learner's defaults (quick preset: 3 × 128, standardised coordinates) trained
 # for 180 rounds instead of the preset's 120 (on held-out training episodes of Hopper the
-# error at h = 10 and 50 still falls from 120 to 180 rounds: docs/models.md, "Short
+# error at h = 10 and 50 still falls from 120 to 180 rounds: docs/results/models.md, "Short
 # horizons"): for each system five runs (seeds 0–4, one thread each, P at a time) on data/<env>-mixed-train-v2.hdf5, then seed 0 copied to
 # data/models/<env>-mixed-rollout.safetensors and the five combined into
 # data/models/<env>-mixed-ensemble.safetensors with a spread scale fitted on the training

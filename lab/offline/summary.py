@@ -107,7 +107,7 @@ def main():
     w("Run from the repository root with `.venv-torch` (torch CPU, d3rlpy 2.8.1: "
       "`bash lab/pytorch/setup.sh`); the driver `lab/offline/run.sh` runs them in "
       "this order, niced, one at a time, skipping finished results and resuming "
-      "interrupted runs from their checkpoints: `STEPS=40000 nohup bash lab/offline/run.sh "
+      "interrupted runs from their checkpoints: `nohup bash lab/offline/run.sh "
       "> runs/offline/driver.log 2>&1 &` (each command below under `nice -n 19`, "
       "`OMP_NUM_THREADS=1`).")
     w("")

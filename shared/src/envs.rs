@@ -16,6 +16,22 @@ pub const MAX_ABS_VALUE: f32 = 1e6;
 /// 3 × 10³⁸ made every prediction NaN).
 pub const MAX_MODEL_ABS: f32 = 1e9;
 
+/// The widths of a system's rows: positions (nq), velocities (nv), actions (na).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Dims {
+    pub nq: usize,
+    pub nv: usize,
+    pub na: usize,
+}
+
+impl Dims {
+    /// Size of the Gymnasium (and D4RL) observation with the current x position excluded:
+    /// qpos[1:] ‖ qvel, nq − 1 + nv.
+    pub fn obs_dim(self) -> usize {
+        self.nq - 1 + self.nv
+    }
+}
+
 /// A known MuJoCo locomotion system.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum EnvKind {
@@ -52,11 +68,30 @@ impl EnvKind {
         }
     }
 
-    /// Number of positions (nq) and velocities (nv); equal for these systems.
+    /// Number of positions (MuJoCo's nq: the length of qpos).
     pub fn nq(self) -> usize {
         match self {
             EnvKind::Hopper => 6,
             _ => 9,
+        }
+    }
+
+    /// Number of velocities (MuJoCo's nv: the length of qvel). Equal to [`nq`](Self::nq)
+    /// for these systems, whose joints are all hinges and slides, but a different quantity
+    /// (a free or ball joint has more positions than velocities): use each where it is meant.
+    pub fn nv(self) -> usize {
+        match self {
+            EnvKind::Hopper => 6,
+            _ => 9,
+        }
+    }
+
+    /// The widths of this system's rows: (nq, nv, na).
+    pub fn dims(self) -> Dims {
+        Dims {
+            nq: self.nq(),
+            nv: self.nv(),
+            na: self.act_dim(),
         }
     }
 
@@ -68,9 +103,9 @@ impl EnvKind {
         }
     }
 
-    /// Observation size in D4RL files: qpos[1:] ‖ qvel.
+    /// Observation size in D4RL files: qpos[1:] ‖ qvel ([`Dims::obs_dim`]).
     pub fn obs_dim(self) -> usize {
-        2 * self.nq() - 1
+        self.dims().obs_dim()
     }
 
     /// Control time step in seconds (frame_skip × timestep).
@@ -132,7 +167,8 @@ impl EnvKind {
         v.iter().map(|s| s.to_string()).collect()
     }
 
-    /// Names of the velocity variables: `<position>_vel`.
+    /// Names of the velocity variables (nv of them): `<position>_vel`, one per joint as
+    /// every joint of these systems has one position and one velocity.
     pub fn qvel_names(self) -> Vec<String> {
         self.qpos_names().into_iter().map(|n| format!("{n}_vel")).collect()
     }
@@ -155,5 +191,26 @@ impl EnvKind {
 impl std::fmt::Display for EnvKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wasm_bindgen_test::wasm_bindgen_test;
+
+    #[wasm_bindgen_test(unsupported = test)]
+    fn observation_size_counts_velocities_by_nv() {
+        // a system with a ball joint: 4 + 3 positions, 3 + 3 velocities
+        assert_eq!(Dims { nq: 7, nv: 6, na: 2 }.obs_dim(), 12);
+        for env in EnvKind::ALL {
+            let d = env.dims();
+            assert_eq!((d.nq, d.nv, d.na), (env.nq(), env.nv(), env.act_dim()));
+            assert_eq!(env.obs_dim(), d.nq - 1 + d.nv, "{env}");
+            assert_eq!(env.qvel_names().len(), env.nv(), "{env}");
+            assert_eq!(env.qpos_names().len(), env.nq(), "{env}");
+        }
+        assert_eq!(EnvKind::Hopper.obs_dim(), 11);
+        assert_eq!(EnvKind::Walker2d.obs_dim(), 17);
     }
 }

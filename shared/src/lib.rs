@@ -43,7 +43,7 @@ pub use engine::metrics::SimilarityConfig;
 pub use engine::open_loop::{OpenLoop, OpenLoopRollout};
 pub use engine::rollout::{rollout, Rollout, RolloutRun};
 pub use engine::trivial::{trivial_rollout, TrivialPredictor};
-pub use envs::EnvKind;
+pub use envs::{Dims, EnvKind};
 pub use error::{CoreError, Result};
 pub use io::episode::{Episode, EpisodeSet};
 pub use io::kind::FileKind;

@@ -25,7 +25,7 @@
 //! Walker2d ([`EnvKind::obs_velocity_clip`]): `exclude_current_positions_from_observation`
 //! is on by default, so the reward's rootx is not part of it.
 
-use crate::envs::EnvKind;
+use crate::envs::{Dims, EnvKind};
 
 /// The parameters of an environment's reward and termination (Gymnasium v5 defaults).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -128,7 +128,22 @@ impl GymTask {
         terminated: &mut [bool],
         obs: &mut [f64],
     ) {
-        let (nq, nv, na, od) = (self.env.nq(), self.env.nq(), self.env.act_dim(), self.obs_dim());
+        let rows = (qpos_before, qpos_after, qvel_after, actions);
+        self.score_rows(self.dims(), dt, rows, rewards, terminated, obs);
+    }
+
+    /// [`score_batch`](Self::score_batch) of rows of widths `d` (the system's; a test's
+    /// system whose nq and nv differ).
+    fn score_rows(
+        &self,
+        d: Dims,
+        dt: f64,
+        (qpos_before, qpos_after, qvel_after, actions): (&[f32], &[f32], &[f32], &[f32]),
+        rewards: &mut [f64],
+        terminated: &mut [bool],
+        obs: &mut [f64],
+    ) {
+        let (Dims { nq, nv, na }, od) = (d, d.obs_dim());
         for i in 0..rewards.len() {
             let q1 = &qpos_after[i * nq..(i + 1) * nq];
             let v1 = &qvel_after[i * nv..(i + 1) * nv];
@@ -145,9 +160,14 @@ impl GymTask {
         }
     }
 
+    /// The widths of the system's rows: (nq, nv, na).
+    pub fn dims(&self) -> Dims {
+        self.env.dims()
+    }
+
     /// Size of the observation: nq − 1 + nv.
     pub fn obs_dim(&self) -> usize {
-        self.env.obs_dim()
+        self.dims().obs_dim()
     }
 
     /// Writes the observation of (qpos, qvel) into `out` (length [`obs_dim`](Self::obs_dim)).
@@ -237,5 +257,29 @@ mod tests {
         let mut o = vec![0.0; c.obs_dim()];
         c.observation(&[0.0f32; 9], &[20.0f32; 9], &mut o);
         assert_eq!(o[8..], [20.0; 9]);
+    }
+
+    /// The batch reads velocities in rows of nv, not nq: a system of 4 positions and 3
+    /// velocities (the known three have nq = nv, which hid a row stride of nq).
+    #[wasm_bindgen_test(unsupported = test)]
+    fn score_rows_strides_velocities_by_nv() {
+        let t = GymTask::v5(EnvKind::Hopper);
+        let d = Dims { nq: 4, nv: 3, na: 2 };
+        let before = [0.0f32, 1.2, 0.0, 0.0, 1.0, 1.2, 0.0, 0.0];
+        let after = [0.008f32, 1.25, 0.01, 0.5, 1.016, 1.3, -0.05, 0.25];
+        // row 1's last velocity is beyond Hopper's ±100 state range: unhealthy
+        let qvel = [1.0f32, 2.0, 3.0, -4.0, 50.0, 150.0];
+        let actions = [0.5f32, -0.5, 1.0, 0.0];
+        let (mut r, mut term, mut o) = ([0.0; 2], [false; 2], [0.0; 12]);
+        t.score_rows(d, 0.008, (&before, &after, &qvel, &actions), &mut r, &mut term, &mut o);
+        assert_eq!(term, [false, true]);
+        // 1 m/s + healthy 1 − 1e-3 · 0.5; 2 m/s, not healthy, − 1e-3 · 1
+        let want = [1.0 + 1.0 - 5e-4, 2.0 - 1e-3];
+        for (r, w) in r.iter().zip(want) {
+            assert!((r - w).abs() < 1e-4, "{r} vs {w}");
+        }
+        let f = |x: f32| x as f64;
+        let want_obs = [1.25, 0.01, 0.5, 1.0, 2.0, 3.0, 1.3, -0.05, 0.25, -4.0, 10.0, 10.0].map(f);
+        assert_eq!(o, want_obs);
     }
 }

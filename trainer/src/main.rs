@@ -65,29 +65,27 @@ fn usage_error(msg: &str) -> ! {
 }
 
 fn main() {
-    // the flat `train --algo X` spelling, and `train` without a learner, read as `train X`
-    let (argv, from) = cmd::train::learner_first(std::env::args_os().collect()).unwrap_or_else(|m| usage_error(&m));
-    let command = Cli::command().mut_subcommand("train", cmd::train::with_defaults);
-    let matches = command.try_get_matches_from(&argv).unwrap_or_else(|e| {
-        match cmd::train::explain_parse_error(&argv, from, &e) {
-            Some(m) => usage_error(&m),
-            None => e.exit(),
-        }
-    });
+    let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    // each learner's settings as flags of its subcommand, from their declarations
+    let command = Cli::command().mut_subcommand("train", |t| t.mut_subcommands(cmd::flags::with_settings));
+    let matches =
+        command
+            .try_get_matches_from(&argv)
+            .unwrap_or_else(|e| match cmd::flags::explain_parse_error(&argv, &e) {
+                Some(m) => usage_error(&m),
+                None => e.exit(),
+            });
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match &cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Export(a) => cmd::export::run(a),
         Command::Train(a) => {
-            // the learner's own flags: which were given
+            // the learner's own flags: which settings were given
             let given = matches
                 .subcommand_matches("train")
                 .and_then(|t| t.subcommand())
                 .map(|(_, m)| m);
-            match given {
-                Some(m) => cmd::train::run(a, from, m),
-                None => Err(anyhow::anyhow!("train needs a learner")),
-            }
+            cmd::train::run(a, given)
         }
         Command::Eval(a) => cmd::eval::run(a),
         Command::Ensemble(a) => cmd::ensemble::run(a),

@@ -198,7 +198,7 @@ fn mismatched_members_are_refused_and_nothing_is_written() {
 }
 
 /// A critics file for `model` whose two critics output the constant `c` for every
-/// quantile (zero weights, bias c), in the layout `rlsysid train --algo sac` writes.
+/// quantile (zero weights, bias c), in the layout `rlsysid train sac` writes.
 fn constant_critics(model: &ForwardModel, c: f32, n_quantiles: usize) -> Vec<u8> {
     let input = model.meta.network.input_dim + model.meta.network.output_dim;
     let hidden = 8;

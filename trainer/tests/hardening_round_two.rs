@@ -176,9 +176,10 @@ fn a_fifo_given_as_hdf5_data_is_refused_at_once() {
     for args in [
         vec!["info", &f],
         vec!["eval", "--model", &model, "--data", &f, "--out", &out, "--no-progress"],
-        vec!["train", "--data", &f, "--out", &out, "--no-progress"],
+        vec!["train", "sac", "--data", &f, "--out", &out, "--no-progress"],
         vec![
             "train",
+            "sac",
             "--data",
             &test,
             "--eval-data",
@@ -256,7 +257,6 @@ fn huge_values_and_time_steps_are_refused_before_any_rollout() {
         None,
         &[
             "train",
-            "--algo",
             "sl",
             "--rounds",
             "1",
@@ -369,7 +369,6 @@ fn small_run(cwd: Option<&Path>, dir: &Path, data: &str, stop: usize) -> Done {
         cwd,
         &[
             "train",
-            "--algo",
             "rollout",
             "--data",
             data,
@@ -572,17 +571,13 @@ fn every_preset_checkpoints_at_least_every_tenth_of_its_run() {
     use rlsysid::learn::{Algo, Preset, TrainConfig};
     for preset in [Preset::Quick, Preset::Paper] {
         for algo in [Algo::Sac, Algo::Sl, Algo::Rollout] {
-            let mut c = TrainConfig::preset(preset);
-            c.algo = algo;
-            if algo == Algo::Rollout {
-                c.rollout_defaults();
-            }
+            let mut c = TrainConfig::for_learner(preset, algo);
             c.bound_checkpoint_interval();
             let n = c.iterations();
             assert!(
-                c.checkpoint_every * 10 <= n,
+                c.run.checkpoint_every * 10 <= n,
                 "{preset:?} {algo:?}: every {} of {n}",
-                c.checkpoint_every
+                c.run.checkpoint_every
             );
         }
     }
@@ -594,7 +589,7 @@ fn every_preset_checkpoints_at_least_every_tenth_of_its_run() {
     assert_eq!(d.code, 0, "{}", d.stderr);
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
-    let every = rlsysid::learn::config::QUICK_ROLLOUT_ROUNDS / 10;
+    let every = rlsysid::learn::sl::QUICK_ROLLOUT_ROUNDS / 10;
     assert_eq!(cfg["checkpoint_every"], every, "{cfg}");
     // the stop after round 1 wrote a checkpoint: resume continues from it
     let d = resume(None, &run, &["--stop-after", "5"]);
@@ -614,7 +609,7 @@ fn the_consistency_error_advises_no_check_only_to_export() {
     let model = s(&fixture("fixture-model.safetensors"));
     let out = s(&dir.join("out"));
     for args in [
-        vec!["train", "--data", &s(&f), "--out", &out, "--no-progress"],
+        vec!["train", "sac", "--data", &s(&f), "--out", &out, "--no-progress"],
         vec![
             "eval",
             "--model",
@@ -739,8 +734,8 @@ fn a_run_resumes_from_any_directory_and_refuses_flags_it_would_ignore() {
     let test = data("hopper-test-v2.hdf5");
     let d = resume(None, &run, &["--data", &test, "--seed", "3"]);
     refused(&d, "--data, --seed would not apply");
-    let d = resume(None, &run, &["--algo", "sac"]);
-    refused(&d, "--algo would not apply");
+    let d = resume(None, &run, &["--gamma", "0.5"]);
+    refused(&d, "--gamma would not apply");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

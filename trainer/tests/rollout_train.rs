@@ -1,5 +1,5 @@
 //! The `rollout` learner: its K-step loss equals the MSE of states stepped by the core's own
-//! integration (both dynamics), and `rlsysid train --algo rollout` writes a hedged
+//! integration (both dynamics), and `rlsysid train rollout` writes a hedged
 //! state-delta model, picks its best round on held-out episodes, and stopped and resumed
 //! equals the uninterrupted run bit for bit.
 
@@ -325,7 +325,7 @@ fn trained_window_model_predicts_alike_in_training_and_in_the_rollout_engine() {
 fn cli_train(dir: &Path, extra: &[&str]) {
     let st = bin()
         .arg("train")
-        .args(["--algo", "rollout", "--data"])
+        .args(["rollout", "--data"])
         .arg(data("hopper-train-v2.hdf5"))
         .arg("--out")
         .arg(dir)
@@ -352,7 +352,7 @@ fn cli_train(dir: &Path, extra: &[&str]) {
         .args(extra)
         .status()
         .unwrap();
-    assert!(st.success(), "rlsysid train --algo rollout failed");
+    assert!(st.success(), "rlsysid train rollout failed");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! The supervised baseline: a tiny run's loss falls (on every training pair, not only the
 //! sampled batches), its model file reads back with `algorithm: "sl"` and the trained
 //! weights, the targets are the true Δqpos mapped by `DeltaRange::to_unit`, and
-//! `rlsysid train --algo sl` stopped and resumed equals the uninterrupted run bit for bit.
+//! `rlsysid train sl` stopped and resumed equals the uninterrupted run bit for bit.
 
 mod common;
 
@@ -14,15 +14,15 @@ use rlsysid_core::ForwardModel;
 
 /// A run of a few seconds: w = 4, 2 × 32, 8 rounds of 10 batches of 256.
 fn tiny() -> TrainConfig {
-    let mut c = TrainConfig::quick();
-    c.algo = rlsysid::learn::Algo::Sl;
+    let mut c = TrainConfig::for_learner(rlsysid::learn::Preset::Quick, rlsysid::learn::Algo::Sl);
     c.model.window = 4;
     c.model.hidden = vec![32, 32];
-    c.sl.rounds = 8;
-    c.sl.batches_per_round = 10;
-    c.sl.batch_size = 256;
-    c.eval_every = 8;
-    c.eval_episodes = 2;
+    let sl = c.learner.sl_mut().unwrap();
+    sl.rounds = 8;
+    sl.batches_per_round = 10;
+    sl.batch_size = 256;
+    c.run.eval_every = 8;
+    c.run.eval_episodes = 2;
     c
 }
 
@@ -97,7 +97,7 @@ fn sl_pairs_are_true_windows_and_unit_deltas() {
 fn cli_train(dir: &Path, extra: &[&str]) {
     let st = bin()
         .arg("train")
-        .args(["--algo", "sl", "--data"])
+        .args(["sl", "--data"])
         .arg(data("hopper-train-v2.hdf5"))
         .arg("--out")
         .arg(dir)
@@ -123,7 +123,7 @@ fn cli_train(dir: &Path, extra: &[&str]) {
         .args(extra)
         .status()
         .unwrap();
-    assert!(st.success(), "rlsysid train --algo sl failed");
+    assert!(st.success(), "rlsysid train sl failed");
 }
 
 #[test]

@@ -1,7 +1,7 @@
-//! `rlsysid train LEARNER`: one subcommand per learner with only its own flags. The flat
-//! `train --algo X` spelling gives the same run as `train X`, a flag of another learner is
-//! refused in one line naming the flag and the learners, and the help lists the learners
-//! and each learner's defaults from the presets.
+//! `rlsysid train LEARNER`: one subcommand per learner with only its own flags and only its
+//! own settings in `config.json`; a flag of another learner is refused in one line naming
+//! the flag and the learners, and the help lists the learners and each learner's defaults
+//! from the presets.
 
 mod common;
 
@@ -46,56 +46,21 @@ fn tiny(out: &Path) -> Vec<String> {
 }
 
 #[test]
-fn the_flat_algo_form_and_the_subcommand_give_the_same_run() {
+fn a_run_writes_only_its_learners_settings() {
     let base = fresh("cli-forms");
-    let (a, b, c) = (base.join("sub"), base.join("algo"), base.join("algo-eq"));
+    let a = base.join("sub");
     let sub = [vec!["train".to_string(), "rollout".into()], tiny(&a)].concat();
-    // `--algo` anywhere among the flags, and as `--algo=X`
-    let mut algo = [vec!["train".to_string()], tiny(&b)].concat();
-    algo.splice(3..3, ["--algo".to_string(), "rollout".into()]);
-    let algo_eq = [vec!["train".to_string()], tiny(&c), vec!["--algo=rollout".into()]].concat();
-    for args in [&sub, &algo, &algo_eq] {
-        let args: Vec<&str> = args.iter().map(String::as_str).collect();
-        let o = run(&args);
-        assert_eq!(o.code, 0, "{args:?}: {}", o.stderr);
+    let args: Vec<&str> = sub.iter().map(String::as_str).collect();
+    let o = run(&args);
+    assert_eq!(o.code, 0, "{args:?}: {}", o.stderr);
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["algo"], "rollout");
+    assert_eq!(config["sl"]["rollout_steps"], 2, "{config}");
+    assert_eq!(config["model"]["hidden"], serde_json::json!([16, 16]));
+    for sac in ["sac", "env", "episodes", "updates_per_episode", "buffer_capacity"] {
+        assert!(config.get(sac).is_none(), "a rollout run wrote SAC's `{sac}`: {config}");
     }
-    let config = |d: &Path| std::fs::read_to_string(d.join("config.json")).unwrap();
-    let want = config(&a);
-    assert!(want.contains("\"algo\": \"rollout\""), "{want}");
-    assert_eq!(config(&b), want, "`--algo rollout` configured another run");
-    assert_eq!(config(&c), want, "`--algo=rollout` configured another run");
-    // and a flat run without a learner is SAC, as before
-    let d = base.join("default");
-    let ds = d.display().to_string();
-    let test = data("hopper-test-v2.hdf5");
-    let o = run(&[
-        "train",
-        "--data",
-        &test,
-        "--out",
-        &ds,
-        "--hidden",
-        "8",
-        "--critic-hidden",
-        "8",
-        "--n-quantiles",
-        "4",
-        "--batch-size",
-        "16",
-        "--episodes",
-        "1",
-        "--updates-per-episode",
-        "1",
-        "--eval-every",
-        "0",
-        "--threads",
-        "1",
-        "--no-progress",
-        "--stop-after",
-        "1",
-    ]);
-    assert_eq!(o.code, 0, "{}", o.stderr);
-    assert!(config(&d).contains("\"algo\": \"sac\""));
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -125,7 +90,7 @@ fn a_flag_of_another_learner_is_refused_in_one_line() {
         &["--episodes is a flag of the sac learner, not of rollout"],
     );
     refused(
-        &["train", "--algo", "sl", "--gamma=0.9"],
+        &["train", "sl", "--gamma=0.9"],
         &["--gamma is a flag of the sac learner, not of sl"],
     );
     refused(
@@ -133,12 +98,17 @@ fn a_flag_of_another_learner_is_refused_in_one_line() {
         &["--rounds is a flag of the sl and rollout learners, not of sac"],
     );
     refused(
-        &["train", "--algo", "sac", "--rollout-steps", "3"],
+        &["train", "sac", "--rollout-steps", "3"],
         &["--rollout-steps is a flag of the rollout learner, not of sac"],
     );
-    // the flat command without a learner is SAC's
-    refused(&["train", "--rounds", "3"], &["--rounds", "not of sac"]);
-    refused(&["train", "--algo", "ppo"], &["--algo ppo", "sac, sl and rollout"]);
+    refused(
+        &["train", "sl", "--dynamics", "state-delta"],
+        &["--dynamics is a flag of the sac and rollout learners, not of sl"],
+    );
+    refused(
+        &["train", "rollout", "--resume", "x"],
+        &["`rlsysid train --resume DIR`, without `rollout`"],
+    );
 }
 
 fn help(args: &[&str]) -> String {
@@ -158,7 +128,7 @@ fn help_lists_the_learners_and_each_learner_its_own_flags_and_defaults() {
     assert!(rollout.contains("[quick: 120, paper: 300]"), "{rollout}");
     assert!(!rollout.contains("--episodes"), "{rollout}");
     assert!(!rollout.contains("--gamma"), "{rollout}");
-    let sac = help(&["train", "--algo", "sac", "--help"]);
+    let sac = help(&["train", "sac", "--help"]);
     assert!(sac.contains("--gamma"), "{sac}");
     assert!(!sac.contains("--rounds"), "{sac}");
 }

@@ -16,12 +16,17 @@ fn run(args: &[&str]) -> Outcome {
     common::run(&a)
 }
 
-/// Runs `train` with `args` into `base/run` and checks the refusal: exit 1, one line
-/// holding `want`, < 1 s, < 100 MB, and no `base/run`.
+/// Runs `train LEARNER` with `args` into `base/run` and checks the refusal: exit 1, one
+/// line holding `want`, < 1 s, < 100 MB, and no `base/run`. The learner is `args`' first
+/// where it names one, else SAC.
 fn refused(base: &Path, args: &[&str], want: &str) {
     let out = base.join("run");
     let out_s = out.display().to_string();
-    let mut all = vec!["train", "--no-progress", "--out", &out_s];
+    let (learner, args) = match args.first() {
+        Some(&l) if ["sac", "sl", "rollout"].contains(&l) => (l, &args[1..]),
+        _ => ("sac", args),
+    };
+    let mut all = vec!["train", learner, "--no-progress", "--out", &out_s];
     all.extend_from_slice(args);
     let o = run(&all);
     eprintln!(
@@ -58,10 +63,9 @@ fn a_window_longer_than_every_episode_is_refused_before_any_allocation() {
     );
     // SL: the pairs alone would be 91 GB
     let sl = [
+        "sl",
         "--data",
         &train,
-        "--algo",
-        "sl",
         "--rounds",
         "1",
         "--batches-per-round",
@@ -88,7 +92,7 @@ fn networks_and_batches_over_the_memory_limit_are_refused_with_the_estimate() {
     refused(
         &base,
         &["--data", &train, "--hidden", "100000,100000"],
-        "--hidden must be between 1 and 65536",
+        "--hidden must be layers of between 1 and 65536 units, not 100000",
     );
     refused(
         &base,
@@ -147,7 +151,7 @@ fn out_of_range_numbers_are_refused_with_their_bounds_and_nothing_is_created() {
     // a huge one is written as it was given, not as 309 digits
     refused(
         &base,
-        &["--algo", "rollout", "--data", &train, "--lr", "-1"],
+        &["rollout", "--data", &train, "--lr", "-1"],
         "--lr must be a number in (0, 1], not -1",
     );
     refused(
@@ -157,7 +161,7 @@ fn out_of_range_numbers_are_refused_with_their_bounds_and_nothing_is_created() {
     );
     refused(
         &base,
-        &["--algo", "rollout", "--data", &train, "--stop-after", "0"],
+        &["rollout", "--data", &train, "--stop-after", "0"],
         "--stop-after must be at least 1",
     );
     let _ = std::fs::remove_dir_all(&base);
@@ -251,7 +255,7 @@ fn a_second_writer_of_a_run_folder_is_refused_naming_the_first() {
     let dir = base.join("run");
     let d = dir.display().to_string();
     let train = data("hopper-train-v2.hdf5");
-    let mut args = vec!["train", "--data", &train, "--out", &d];
+    let mut args = vec!["train", "sac", "--data", &train, "--out", &d];
     args.extend_from_slice(LONG);
     // two `train --out d`
     let mut first = spawn(&args);

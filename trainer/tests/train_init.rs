@@ -19,8 +19,6 @@ const TRAIN: &str = "hopper-mixed-train-v2.hdf5";
 
 /// Tiny critics and batches: the actor is the start's 3 × 128 network.
 const SAC_FLAGS: &[&str] = &[
-    "--algo",
-    "sac",
     "--critic-hidden",
     "16,16",
     "--n-quantiles",
@@ -40,7 +38,7 @@ const SAC_FLAGS: &[&str] = &[
 
 fn train(out: &Path, extra: &[&str]) -> std::process::Output {
     bin()
-        .arg("train")
+        .args(["train", "sac"])
         .arg("--init-from")
         .arg(start_model())
         .arg("--data")
@@ -192,7 +190,7 @@ fn rollout_learner_continues_from_a_model() {
 fn refused(tag: &str, args: &[&str], init: Option<&Path>, want: &str) {
     let out = fresh(tag).join("run");
     let mut c = bin();
-    c.args(["train", "--algo", "sac", "--no-progress"])
+    c.args(["train", "sac", "--no-progress"])
         .arg("--data")
         .arg(data(TRAIN))
         .arg("--out")
@@ -256,7 +254,7 @@ fn warm_start_options_are_checked_before_anything_is_written() {
 fn sac_trains_a_state_delta_model() {
     let out = fresh("sac-state-delta").join("run");
     let o = bin()
-        .args(["train", "--algo", "sac", "--dynamics", "state-delta", "--window", "1"])
+        .args(["train", "sac", "--dynamics", "state-delta", "--window", "1"])
         .args([
             "--hidden",
             "8",

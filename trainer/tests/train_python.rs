@@ -36,12 +36,13 @@ fn model_files_load_in_python_safetensors() {
         },
     )
     .unwrap();
-    let mut c = TrainConfig::quick();
-    c.episodes = 2;
+    let mut c = TrainConfig::for_learner(rlsysid::learn::Preset::Quick, rlsysid::learn::Algo::Sac);
     c.model.hidden = vec![8];
-    c.sac.critic_hidden = vec![8];
-    c.sac.batch_size = 16;
-    c.eval_every = 0;
+    let s = c.learner.sac_mut().unwrap();
+    s.schedule.episodes = 2;
+    s.sac.critic_hidden = vec![8];
+    s.sac.batch_size = 16;
+    c.run.eval_every = 0;
     let dir = std::env::temp_dir().join(format!("rlsysid-py-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut t = Run::<SacLearner>::new(c, train, None, &dir, &Limits::default()).unwrap();

@@ -35,7 +35,7 @@ const FLAGS: &[&str] = &[
 
 fn train(dir: &Path, extra: &[&str]) {
     let st = bin()
-        .arg("train")
+        .args(["train", "sac"])
         .arg("--data")
         .arg(data("hopper-train-v2.hdf5"))
         .arg("--out")
@@ -106,7 +106,7 @@ fn stop_and_resume_equals_uninterrupted_run() {
 fn killed_process_resumes_from_its_last_checkpoint() {
     let d = fresh("killed");
     let mut child = bin()
-        .arg("train")
+        .args(["train", "sac"])
         .arg("--data")
         .arg(data("hopper-train-v2.hdf5"))
         .arg("--out")

@@ -4,21 +4,22 @@
 mod common;
 
 use common::load;
-use rlsysid::learn::{evaluate, Limits, Run, RunOptions, SacLearner, TrainConfig};
+use rlsysid::learn::{evaluate, Algo, Limits, Preset, Run, RunOptions, SacLearner, TrainConfig};
 use rlsysid_core::ForwardModel;
 
 /// A configuration small enough for a test (a few seconds).
 pub fn tiny() -> TrainConfig {
-    let mut c = TrainConfig::quick();
-    c.episodes = 60;
+    let mut c = TrainConfig::for_learner(Preset::Quick, Algo::Sac);
     c.model.window = 4;
     c.model.hidden = vec![32, 32];
-    c.sac.critic_hidden = vec![32, 32];
-    c.sac.n_quantiles = 16;
-    c.sac.batch_size = 128;
-    c.eval_every = 60;
-    c.eval_episodes = 4;
-    c.checkpoint_every = 1000;
+    let s = c.learner.sac_mut().unwrap();
+    s.schedule.episodes = 60;
+    s.sac.critic_hidden = vec![32, 32];
+    s.sac.n_quantiles = 16;
+    s.sac.batch_size = 128;
+    c.run.eval_every = 60;
+    c.run.eval_episodes = 4;
+    c.run.checkpoint_every = 1000;
     c
 }
 
@@ -44,9 +45,9 @@ fn tiny_run_beats_untrained_rollout_rmse() {
     let again = evaluate(
         &m,
         &test,
-        t.cfg.eval_horizon,
-        t.cfg.eval_episodes,
-        &t.cfg.env.similarity,
+        t.cfg.run.eval_horizon,
+        t.cfg.run.eval_episodes,
+        &t.cfg.similarity(),
     )
     .unwrap();
     assert!((again.rmse - e.rmse).abs() < 1e-9);

@@ -11,15 +11,16 @@
 //! activations — and is meant to be right within a factor of about 2: enough to refuse
 //! settings 10× over the machine at once, not to budget a run to the megabyte.
 //!
-//! A refusal is a [`ConfigError`] naming the configuration's fields ([`Field`]), not the
+//! A refusal is a [`ConfigError`] naming the configuration's fields (their paths), not the
 //! flags of a command line: the library has callers besides the CLI (the tests build runs
 //! directly), and only the CLI knows which flag sets which field (it maps them in its message).
 
 use anyhow::{bail, ensure};
 use rlsysid_core::{EpisodeSet, ModelMeta};
 
-use super::config::{Algo, TrainConfig};
+use super::config::{LearnerConfig, TrainConfig};
 use super::replay::ReplayBuffer;
+use super::settings::OutOfRange;
 
 /// The machine limits a run is checked against.
 #[derive(Clone, Debug)]
@@ -97,109 +98,23 @@ pub fn parse_bytes(s: &str) -> anyhow::Result<u64> {
     Ok(v as u64)
 }
 
-/// A field of the configuration a check refers to: its place in [`TrainConfig`] (or in
-/// [`Limits`]). Errors name fields, not command-line flags, so that this library speaks its
-/// own terms to every caller; the CLI maps each field to the flag that sets it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Field {
-    Episodes,
-    UpdatesPerEpisode,
-    Window,
-    Hidden,
-    CriticHidden,
-    NQuantiles,
-    Gamma,
-    Tau,
-    ActorLr,
-    CriticLr,
-    TempLr,
-    SacBatchSize,
-    InitialTemperature,
-    TargetEntropy,
-    BcWeight,
-    CriticWarmup,
-    InitLogStd,
-    Horizon,
-    MaxStart,
-    BufferCapacity,
-    CheckpointEvery,
-    EvalEvery,
-    EvalHorizon,
-    EvalEpisodes,
-    MinLen,
-    Rounds,
-    BatchesPerRound,
-    SlBatchSize,
-    SlLr,
-    RolloutSteps,
-    GradClip,
-    Holdout,
-    DeltaMargin,
-    StateClamp,
-    Threads,
-    /// The warm start ([`TrainConfig::init`]) and its model.
-    Init,
-    Data,
-    EvalData,
-    /// [`Limits::force_threads`].
-    ForceThreads,
-    /// [`Limits::max_bytes`].
-    MaxBytes,
-}
-
-impl Field {
-    /// The field's path in the configuration as `config.json` spells it (`sac.gamma`).
-    pub fn path(self) -> &'static str {
-        use Field::*;
-        match self {
-            Episodes => "episodes",
-            UpdatesPerEpisode => "updates_per_episode",
-            Window => "model.window",
-            Hidden => "model.hidden",
-            CriticHidden => "sac.critic_hidden",
-            NQuantiles => "sac.n_quantiles",
-            Gamma => "sac.gamma",
-            Tau => "sac.tau",
-            ActorLr => "sac.actor_lr",
-            CriticLr => "sac.critic_lr",
-            TempLr => "sac.temp_lr",
-            SacBatchSize => "sac.batch_size",
-            InitialTemperature => "sac.initial_temperature",
-            TargetEntropy => "sac.target_entropy",
-            BcWeight => "sac.bc_weight",
-            CriticWarmup => "init.critic_warmup",
-            InitLogStd => "init.init_log_std",
-            Horizon => "env.horizon",
-            MaxStart => "env.max_start",
-            BufferCapacity => "buffer_capacity",
-            CheckpointEvery => "checkpoint_every",
-            EvalEvery => "eval_every",
-            EvalHorizon => "eval_horizon",
-            EvalEpisodes => "eval_episodes",
-            MinLen => "min_len",
-            Rounds => "sl.rounds",
-            BatchesPerRound => "sl.batches_per_round",
-            SlBatchSize => "sl.batch_size",
-            SlLr => "sl.lr",
-            RolloutSteps => "sl.rollout_steps",
-            GradClip => "sl.grad_clip",
-            Holdout => "holdout",
-            DeltaMargin => "model.delta_margin",
-            StateClamp => "model.state_clamp",
-            Threads => "threads",
-            Init => "init.model",
-            Data => "data",
-            EvalData => "eval_data",
-            ForceThreads => "limits.force_threads",
-            MaxBytes => "limits.max_bytes",
-        }
-    }
-}
-
-impl std::fmt::Display for Field {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.path())
-    }
+/// The fields a check across settings refers to, by their paths in `config.json` (or in
+/// [`Limits`]): errors name fields, not command-line flags, so that this library speaks its
+/// own terms to every caller; the CLI names each by the flag that sets it. A declared
+/// setting's path comes from its declaration ([`Setting::path`](super::settings::Setting)).
+pub mod field {
+    pub const THREADS: &str = "threads";
+    pub const MIN_LEN: &str = "min_len";
+    pub const WINDOW: &str = "model.window";
+    pub const BC_WEIGHT: &str = "sac.bc_weight";
+    /// The warm start ([`TrainConfig::init`](super::TrainConfig)) and its model.
+    pub const INIT: &str = "init.model";
+    pub const DATA: &str = "data";
+    pub const EVAL_DATA: &str = "eval_data";
+    /// [`Limits::force_threads`](super::Limits).
+    pub const FORCE_THREADS: &str = "limits.force_threads";
+    /// [`Limits::max_bytes`](super::Limits).
+    pub const MAX_BYTES: &str = "limits.max_bytes";
 }
 
 /// Why a run's configuration is refused. [`Display`](std::fmt::Display) names fields by
@@ -210,12 +125,10 @@ pub enum ConfigError {
     /// A number outside its range; `expected` says the range ("between 1 and 4096", "a
     /// number in [0, 1)").
     OutOfRange {
-        field: Field,
+        field: &'static str,
         expected: String,
         value: String,
     },
-    /// More hidden layers than [`MAX_LAYERS`].
-    TooDeep { field: Field, layers: usize },
     /// An anchor weight without a warm start to anchor to.
     AnchorWithoutStart,
     /// No compute thread.
@@ -232,7 +145,7 @@ pub enum ConfigError {
     NoEvalEpisodes { min_len: usize },
     /// Data or a warm start's model of another system than the training data.
     Mismatch {
-        field: Field,
+        field: &'static str,
         #[source]
         source: Box<dyn std::error::Error + Send + Sync>,
     },
@@ -246,41 +159,41 @@ pub enum ConfigError {
 
 impl std::fmt::Display for ConfigError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.render(&|field| field.path().to_string()))
+        f.write_str(&self.render(&|field| field.to_string()))
     }
 }
 
 impl ConfigError {
     /// The message with each field named by `name` (the source of a mismatch is not
     /// included: it is the error's [`source`](std::error::Error::source)).
-    pub fn render(&self, name: &dyn Fn(Field) -> String) -> String {
+    pub fn render(&self, name: &dyn Fn(&'static str) -> String) -> String {
+        use field::*;
         use ConfigError::*;
         match self {
-            OutOfRange { field, expected, value } => format!("{} must be {expected}, not {value}", name(*field)),
-            TooDeep { field, layers } => format!("{} has {layers} layers, at most {MAX_LAYERS}", name(*field)),
+            OutOfRange { field, expected, value } => format!("{} must be {expected}, not {value}", name(field)),
             AnchorWithoutStart => format!(
                 "{} anchors the actor to the model it started from, so it needs {}",
-                name(Field::BcWeight),
-                name(Field::Init)
+                name(BC_WEIGHT),
+                name(INIT)
             ),
-            NoThreads => format!("{} must be at least 1", name(Field::Threads)),
-            TooManyThreads { n } => format!("{} must be at most {MAX_THREADS}, not {n}", name(Field::Threads)),
+            NoThreads => format!("{} must be at least 1", name(THREADS)),
+            TooManyThreads { n } => format!("{} must be at most {MAX_THREADS}, not {n}", name(THREADS)),
             ThreadsOverCores { n, cores } => format!(
                 "{} {n} is more than this machine's {cores} cores (add {} to insist)",
-                name(Field::Threads),
-                name(Field::ForceThreads)
+                name(THREADS),
+                name(FORCE_THREADS)
             ),
             NoTrainingEpisodes { min_len } => {
-                format!("no training episodes of at least {min_len} rows ({})", name(Field::MinLen))
+                format!("no training episodes of at least {min_len} rows ({})", name(MIN_LEN))
             }
             WindowTooLong { window, longest } => format!(
                 "{} {window} is longer than the longest kept training episode ({longest} rows)",
-                name(Field::Window)
+                name(WINDOW)
             ),
             NoEvalEpisodes { min_len } => {
-                format!("{} has no episodes of at least {min_len} rows", name(Field::EvalData))
+                format!("{} has no episodes of at least {min_len} rows", name(EVAL_DATA))
             }
-            Mismatch { field, .. } => format!("{} does not fit the training data", name(*field)),
+            Mismatch { field, .. } => format!("{} does not fit the training data", name(field)),
             OverMemory { estimate: e, limit, origin } => format!(
                 "this run needs ≈ {} (networks {}, replay buffer {}, samples {}, one batch {}), over the limit of {} ({origin}; set {} to change it)",
                 bytes(e.total()),
@@ -289,125 +202,47 @@ impl ConfigError {
                 bytes(e.samples),
                 bytes(e.batch),
                 bytes(*limit as f64),
-                name(Field::MaxBytes)
+                name(MAX_BYTES)
             ),
         }
     }
 
     /// The field the error is about, where it is about one.
-    pub fn field(&self) -> Option<Field> {
+    pub fn field(&self) -> &'static str {
+        use field::*;
         use ConfigError::*;
         match self {
-            OutOfRange { field, .. } | TooDeep { field, .. } | Mismatch { field, .. } => Some(*field),
-            AnchorWithoutStart => Some(Field::BcWeight),
-            NoThreads | TooManyThreads { .. } | ThreadsOverCores { .. } => Some(Field::Threads),
-            NoTrainingEpisodes { .. } => Some(Field::MinLen),
-            WindowTooLong { .. } => Some(Field::Window),
-            NoEvalEpisodes { .. } => Some(Field::EvalData),
-            OverMemory { .. } => Some(Field::MaxBytes),
+            OutOfRange { field, .. } | Mismatch { field, .. } => field,
+            AnchorWithoutStart => BC_WEIGHT,
+            NoThreads | TooManyThreads { .. } | ThreadsOverCores { .. } => THREADS,
+            NoTrainingEpisodes { .. } => MIN_LEN,
+            WindowTooLong { .. } => WINDOW,
+            NoEvalEpisodes { .. } => EVAL_DATA,
+            OverMemory { .. } => MAX_BYTES,
         }
     }
 }
 
-type Checked = Result<(), ConfigError>;
-
-fn int(field: Field, v: usize, lo: usize, hi: usize) -> Checked {
-    if (lo..=hi).contains(&v) {
-        return Ok(());
+impl From<OutOfRange> for ConfigError {
+    fn from(e: OutOfRange) -> Self {
+        ConfigError::OutOfRange {
+            field: e.path,
+            expected: e.expected,
+            value: e.value,
+        }
     }
-    Err(ConfigError::OutOfRange {
-        field,
-        expected: format!("between {lo} and {hi}"),
-        value: v.to_string(),
-    })
 }
 
-/// A real number in a range: `open_lo`/`open_hi` exclude the bound.
-fn real(field: Field, v: f64, lo: f64, open_lo: bool, hi: f64, open_hi: bool) -> Checked {
-    let ok = v.is_finite() && if open_lo { v > lo } else { v >= lo } && if open_hi { v < hi } else { v <= hi };
-    if ok {
-        return Ok(());
-    }
-    Err(ConfigError::OutOfRange {
-        field,
-        expected: format!(
-            "a number in {}{}, {}{}",
-            if open_lo { "(" } else { "[" },
-            rlsysid_core::error::shown(lo),
-            rlsysid_core::error::shown(hi),
-            if open_hi { ")" } else { "]" }
-        ),
-        // 1e308 as written, not as 309 digits
-        value: rlsysid_core::error::shown(v),
-    })
-}
-
-/// Most iterations (episodes, rounds) and most transitions in a buffer: far above any run
-/// this program can finish, low enough that counts times sizes stay exact in u64.
-const MAX_COUNT: usize = 1_000_000_000;
-/// Widest layer and deepest network accepted (the paper's is 6 × 512).
-const MAX_WIDTH: usize = 1 << 16;
-pub const MAX_LAYERS: usize = 64;
 /// Most compute threads, forced or not.
 pub const MAX_THREADS: usize = 4096;
 
-fn layers(field: Field, h: &[usize]) -> Checked {
-    if h.len() > MAX_LAYERS {
-        return Err(ConfigError::TooDeep { field, layers: h.len() });
-    }
-    for &w in h {
-        int(field, w, 1, MAX_WIDTH)?;
-    }
-    Ok(())
-}
-
-/// The range of every number of `cfg`, and its threads against the machine.
+/// Every setting within its declared range, the checks across settings, and the threads
+/// against the machine.
 pub fn check_config(cfg: &TrainConfig, lim: &Limits) -> Result<(), ConfigError> {
-    use Field::*;
-    let (s, l, m, e) = (&cfg.sac, &cfg.sl, &cfg.model, &cfg.env);
-    int(Episodes, cfg.episodes, 1, MAX_COUNT)?;
-    int(UpdatesPerEpisode, cfg.updates_per_episode, 0, 1_000_000)?;
-    int(Window, m.window, 1, MAX_COUNT)?;
-    layers(Hidden, &m.hidden)?;
-    layers(CriticHidden, &s.critic_hidden)?;
-    int(NQuantiles, s.n_quantiles, 1, 4096)?;
-    real(Gamma, s.gamma, 0.0, false, 1.0, true)?;
-    real(Tau, s.tau, 0.0, true, 1.0, false)?;
-    real(ActorLr, s.actor_lr, 0.0, true, 1.0, false)?;
-    real(CriticLr, s.critic_lr, 0.0, true, 1.0, false)?;
-    real(TempLr, s.temp_lr, 0.0, true, 1.0, false)?;
-    int(SacBatchSize, s.batch_size, 1, MAX_COUNT)?;
-    real(InitialTemperature, s.initial_temperature, 0.0, true, 1e6, false)?;
-    if let Some(h) = s.target_entropy {
-        real(TargetEntropy, h, -1e6, false, 1e6, false)?;
-    }
-    real(BcWeight, s.bc_weight, 0.0, false, 1e6, false)?;
-    if let Some(w) = &cfg.init {
-        int(CriticWarmup, w.critic_warmup, 0, MAX_COUNT)?;
-        real(InitLogStd, w.init_log_std as f64, -20.0, false, 2.0, false)?;
-    } else if s.bc_weight != 0.0 {
+    cfg.check_ranges()?;
+    let anchored = cfg.learner.sac().is_some_and(|s| s.sac.bc_weight != 0.0);
+    if anchored && cfg.init.is_none() {
         return Err(ConfigError::AnchorWithoutStart);
-    }
-    int(Horizon, e.horizon, 1, MAX_COUNT)?;
-    int(MaxStart, e.max_start, 0, MAX_COUNT)?;
-    int(BufferCapacity, cfg.buffer_capacity, 1, MAX_COUNT)?;
-    int(CheckpointEvery, cfg.checkpoint_every, 1, MAX_COUNT)?;
-    int(EvalEvery, cfg.eval_every, 0, MAX_COUNT)?;
-    int(EvalHorizon, cfg.eval_horizon, 1, MAX_COUNT)?;
-    int(EvalEpisodes, cfg.eval_episodes, 1, MAX_COUNT)?;
-    int(MinLen, cfg.min_len, 1, MAX_COUNT)?;
-    int(Rounds, l.rounds, 1, MAX_COUNT)?;
-    int(BatchesPerRound, l.batches_per_round, 1, MAX_COUNT)?;
-    int(SlBatchSize, l.batch_size, 1, MAX_COUNT)?;
-    real(SlLr, l.lr, 0.0, true, 1.0, false)?;
-    int(RolloutSteps, l.rollout_steps, 1, 10_000)?;
-    if let Some(c) = l.grad_clip {
-        real(GradClip, c, 0.0, true, 1e9, false)?;
-    }
-    real(Holdout, cfg.holdout, 0.0, false, 0.5, false)?;
-    real(DeltaMargin, m.delta_margin as f64, 0.0, false, 10.0, false)?;
-    if let Some(c) = m.state_clamp {
-        real(StateClamp, c as f64, 0.0, false, 10.0, false)?;
     }
     check_threads(cfg.threads, lim)
 }
@@ -432,7 +267,9 @@ pub fn check_threads(n: usize, lim: &Limits) -> Result<(), ConfigError> {
 /// every window mostly padding and costs memory for nothing).
 pub fn check_data(cfg: &TrainConfig, train: &EpisodeSet, eval: Option<&EpisodeSet>) -> Result<(), ConfigError> {
     if train.episodes.is_empty() {
-        return Err(ConfigError::NoTrainingEpisodes { min_len: cfg.min_len });
+        return Err(ConfigError::NoTrainingEpisodes {
+            min_len: cfg.run.min_len,
+        });
     }
     let longest = train.episodes.iter().map(|e| e.len()).max().unwrap_or(0);
     if cfg.model.window > longest {
@@ -443,8 +280,29 @@ pub fn check_data(cfg: &TrainConfig, train: &EpisodeSet, eval: Option<&EpisodeSe
     }
     if eval.is_some_and(|e| e.episodes.is_empty()) {
         return Err(ConfigError::NoEvalEpisodes {
-            min_len: cfg.min_len.min(100),
+            min_len: cfg.run.min_len.min(100),
         });
+    }
+    Ok(())
+}
+
+/// Refuses a warm start from a model whose scalers multiply a variable by more than the
+/// bound of every model number (±1e9): such a model reads and rolls out, but the first
+/// updates of its network, folded back through that gain, give weights that no model file
+/// may hold, and the run would fail only at its end (a span of 1e-30 trained for a whole
+/// run and then refused its own `best.safetensors`).
+pub fn check_trainable(m: &rlsysid_core::ForwardModel) -> anyhow::Result<()> {
+    let max = rlsysid_core::envs::MAX_MODEL_ABS;
+    let s = &m.meta.scalers;
+    for (key, sc) in [("qpos", &s.qpos), ("qvel", &s.qvel), ("action", &s.action)] {
+        if let Some((j, gain)) = (0..sc.dim()).map(|j| (j, sc.gain(j))).find(|&(_, g)| g > max) {
+            bail!(
+                "scalers.{key}: variable {j} spans {} .. {}, a gain of {} beyond ±{max:e}: a network trained on it cannot be written as a model file (widen the span or train afresh)",
+                rlsysid_core::error::shown(sc.min[j]),
+                rlsysid_core::error::shown(sc.max[j]),
+                rlsysid_core::error::shown(gain)
+            );
+        }
     }
     Ok(())
 }
@@ -490,19 +348,19 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
     let actor = 4.0 * f * mlp_params(meta.network.input_dim, &meta.network.hidden, 2 * out);
     let longest = train.episodes.iter().map(|e| e.len()).max().unwrap_or(0) as f64;
     let mut e = Estimate::default();
-    match cfg.algo {
-        Algo::Sac => {
-            let s = &cfg.sac;
+    match &cfg.learner {
+        LearnerConfig::Sac(run) => {
+            let (s, sched) = (&run.sac, &run.schedule);
             let pc = mlp_params(meta.network.input_dim + out, &s.critic_hidden, s.n_quantiles);
             // two critics with moments and gradients, two targets
             e.networks = actor + (2.0 * 4.0 + 2.0) * f * pc;
-            let filled = (cfg.buffer_capacity as f64).min(cfg.episodes as f64 * longest);
+            let filled = (sched.buffer_capacity as f64).min(sched.episodes as f64 * longest);
             let b = ReplayBuffer::new(
-                cfg.buffer_capacity,
+                sched.buffer_capacity,
                 cfg.model.window,
                 meta.layout.dim(),
                 out,
-                cfg.env.horizon,
+                run.env.horizon,
             );
             e.replay = filled * b.bytes_per_transition();
             let ch: f64 = s.critic_hidden.iter().map(|&h| h as f64).sum();
@@ -512,10 +370,10 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
             let per_sample = 4.0 * input + 8.0 * hidden + 16.0 * ch + 6.0 * q * q;
             e.batch = s.batch_size as f64 * per_sample * f;
         }
-        Algo::Sl | Algo::Rollout => {
+        LearnerConfig::Sl(run) | LearnerConfig::Rollout(run) => {
             e.networks = actor;
-            let k = if cfg.algo == Algo::Rollout {
-                cfg.sl.rollout_steps as f64
+            let k = if matches!(cfg.learner, LearnerConfig::Rollout(_)) {
+                run.sl.rollout_steps as f64
             } else {
                 // the pairs' index: a word per episode (windows are built when drawn)
                 e.samples = train.episodes.len() as f64 * 8.0;
@@ -523,7 +381,7 @@ pub fn estimate(cfg: &TrainConfig, meta: &ModelMeta, train: &EpisodeSet) -> Esti
             };
             // the input and target per step, activations forward and back per step
             let per_sample = k * (2.0 * input + 4.0 * hidden + 4.0 * (nq + meta.layout.nv) as f64);
-            e.batch = cfg.sl.batch_size as f64 * per_sample * f;
+            e.batch = run.sl.batch_size as f64 * per_sample * f;
         }
     }
     e

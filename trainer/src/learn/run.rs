@@ -11,7 +11,8 @@
 //! iterations — and when it stops — writes the whole state to `DIR/checkpoint.safetensors`
 //! atomically. A resumed run continues from there and, on one thread, reproduces the
 //! uninterrupted run's weights bit for bit. At the end the loop writes `DIR/model.safetensors`
-//! (the best model where episodes were held out, hedged where asked) and `DIR/curves.png`.
+//! (the best model where episodes were held out, hedged where asked); the CLI then draws
+//! `DIR/curves.png` from the metrics (plots are the evaluation layer's, above this one).
 //!
 //! Adding a learner: implement [`Learner`] in one file of [`learners`](super::learners), add
 //! its [`Algo`](super::Algo) variant, and one line to
@@ -32,7 +33,7 @@ use serde_json::{json, Map, Value};
 
 use super::checkpoint::{CheckpointKind, Checkpointed};
 use super::config::TrainConfig;
-use super::limits::{self, ConfigError, Field, Limits};
+use super::limits::{self, field, ConfigError, Limits};
 use super::run_dir::{RunDir, BEST_FILE, CHECKPOINT_FILE, CONFIG_FILE, MAX_METRICS_BYTES, METRICS_FILE, MODEL_FILE};
 use crate::provenance::{below_cwd, DataFile};
 
@@ -242,7 +243,7 @@ fn parse_json<T: DeserializeOwned>(s: &str, path: &Path) -> anyhow::Result<T> {
 }
 
 /// The error of data (or a warm start's model) of another system than the training data.
-fn mismatch<E: std::error::Error + Send + Sync + 'static>(field: Field) -> impl Fn(E) -> ConfigError {
+fn mismatch<E: std::error::Error + Send + Sync + 'static>(field: &'static str) -> impl Fn(E) -> ConfigError {
     move |e| ConfigError::Mismatch {
         field,
         source: Box::new(e),
@@ -337,19 +338,19 @@ impl<L: Learner> Run<L> {
         cfg.data_files = DataFile::all(&cfg.data)?;
         let meta = match &start {
             Some(m) => {
-                m.meta.check_matches(&train).map_err(mismatch(Field::Init))?;
+                m.meta.check_matches(&train).map_err(mismatch(field::INIT))?;
                 let mut meta = m.meta.clone();
                 meta.hedge = None;
-                meta.algorithm = cfg.algo.into();
+                meta.algorithm = cfg.algo().into();
                 meta.training = Value::Null;
                 meta
             }
-            None => ModelMeta::fit(&train, &cfg.model, cfg.algo.into())?,
+            None => ModelMeta::fit(&train, &cfg.model, cfg.algo().into())?,
         };
         if let Some(e) = &eval {
-            meta.check_matches(e).map_err(mismatch(Field::EvalData))?;
+            meta.check_matches(e).map_err(mismatch(field::EVAL_DATA))?;
         }
-        let data = Data::new(train, eval, cfg.holdout);
+        let data = Data::new(train, eval, cfg.run.holdout);
         limits::check_memory(&cfg, &meta, &data.train, &lim)?;
         let learner = L::new(&Ctx {
             cfg: &cfg,
@@ -402,7 +403,7 @@ impl<L: Learner> Run<L> {
                 );
             }
         }
-        let data = Data::new(train, eval, m.config.holdout);
+        let data = Data::new(train, eval, m.config.run.holdout);
         let ctx = Ctx {
             cfg: &m.config,
             meta: &m.model,
@@ -482,9 +483,9 @@ impl<L: Learner> Run<L> {
         evaluate(
             &self.model(),
             set,
-            self.cfg.eval_horizon,
+            self.cfg.run.eval_horizon,
             episodes,
-            &self.cfg.env.similarity,
+            &self.cfg.similarity(),
         )
     }
 
@@ -492,9 +493,9 @@ impl<L: Learner> Run<L> {
     /// results. Returns true when the run is complete.
     pub fn train(&mut self, opts: &RunOptions) -> anyhow::Result<bool> {
         let total = L::total(&self.cfg);
-        let n_eval = self.cfg.eval_episodes;
+        let n_eval = self.cfg.run.eval_episodes;
         self.check_writable()?;
-        if self.counters.done == 0 && self.cfg.eval_every > 0 && self.untrained.is_none() {
+        if self.counters.done == 0 && self.cfg.run.eval_every > 0 && self.untrained.is_none() {
             self.untrained = Some(self.evaluate(self.data.eval_set(), n_eval)?);
         }
         if self.counters.done == 0 && self.cfg.init.is_some() && self.best.is_none() {
@@ -547,7 +548,7 @@ impl<L: Learner> Run<L> {
                 line.extend(m);
             }
             line.insert("elapsed_s".into(), json!(c.elapsed_s));
-            if self.cfg.eval_every > 0 && (i.is_multiple_of(self.cfg.eval_every) || i == total) {
+            if self.cfg.run.eval_every > 0 && (i.is_multiple_of(self.cfg.run.eval_every) || i == total) {
                 let e = self.evaluate(self.data.eval_set(), n_eval)?;
                 line.insert("eval_rmse".into(), json!(e.rmse));
                 line.insert("eval_rollout_reward".into(), json!(e.rollout_reward));
@@ -577,7 +578,7 @@ impl<L: Learner> Run<L> {
             }
             let interrupted = opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
             let stop = opts.stop_after.is_some_and(|n| i >= n) || interrupted;
-            if i.is_multiple_of(self.cfg.checkpoint_every.max(1)) || i == total || stop {
+            if i.is_multiple_of(self.cfg.run.checkpoint_every.max(1)) || i == total || stop {
                 metrics
                     .flush()
                     .with_context(|| format!("writing {}", self.dir.file(METRICS_FILE).display()))?;
@@ -633,8 +634,7 @@ impl<L: Learner> Run<L> {
     }
 
     /// Writes `model.safetensors` (the best model where episodes were held out, with the
-    /// hedge where configured, and a training summary), the learner's files, and
-    /// `curves.png`.
+    /// hedge where configured, and a training summary) and the learner's files.
     pub fn write_results(&self) -> anyhow::Result<()> {
         let mut model = self.model();
         let mut hedge_report = Value::Null;
@@ -645,8 +645,8 @@ impl<L: Learner> Run<L> {
                     .context("reading the best evaluation's model")?;
                 model = ForwardModel::from_bytes(&bytes).with_context(|| format!("reading {}", best.display()))?;
             }
-            if self.cfg.hedge {
-                let (h, sim) = (self.cfg.eval_horizon, &self.cfg.env.similarity);
+            if self.cfg.run.hedge {
+                let (h, sim) = (self.cfg.run.eval_horizon, &self.cfg.similarity());
                 let bare = evaluate(&model, ho, h, usize::MAX, sim)?.rmse;
                 let hedge = super::hedge_fit::fit_held_out(&model, ho)?;
                 let max_k = ho.episodes.iter().map(|e| e.len() - 1).max().unwrap_or(1);
@@ -656,8 +656,8 @@ impl<L: Learner> Run<L> {
                     "fitted_on_episodes": ho.episodes.len(), "max_k": max_k, "stride": super::hedge_fit::STRIDE});
             }
         }
-        let algo = self.cfg.algo.name();
-        model.meta.algorithm = self.cfg.algo.into();
+        let algo = self.cfg.algo().name();
+        model.meta.algorithm = self.cfg.algo().into();
         let mut summary = Map::new();
         summary.insert("algorithm".into(), json!(algo));
         summary.insert("config".into(), portable(&self.cfg)?);
@@ -673,13 +673,7 @@ impl<L: Learner> Run<L> {
         summary.insert("hedge".into(), hedge_report);
         summary.extend(self.learner.finish(&self.ctx(self.counters.done), &self.dir)?);
         model.meta.training = Value::Object(summary);
-        self.dir.write(MODEL_FILE, &model.to_bytes()?)?;
-        let title = format!(
-            "{algo} run {} ({})",
-            self.dir.path().display(),
-            self.cfg.data.join(", ")
-        );
-        crate::eval::curves::write_curves(self.dir.path(), &title)
+        self.dir.write(MODEL_FILE, &model.to_bytes()?)
     }
 }
 

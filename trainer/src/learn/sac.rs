@@ -35,53 +35,57 @@ use super::dense::{
 use super::nets::QuantileCritic;
 use super::ops::{quantile_huber, tanh_log_det, taus};
 use super::replay::Batch;
+use super::settings::{Algo, Declared, Defaults, Preset, Range};
 
-/// SAC's hyperparameters (defaults: d3rlpy's).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SacConfig {
-    /// Critic hidden layers (the actor's come from the model config).
-    pub critic_hidden: Vec<usize>,
-    pub n_quantiles: usize,
-    pub gamma: f64,
-    /// Polyak factor of the target critics.
-    pub tau: f64,
-    pub actor_lr: f64,
-    pub critic_lr: f64,
-    pub temp_lr: f64,
-    pub batch_size: usize,
-    pub initial_temperature: f64,
-    /// H̄; `None` means −dim(A).
-    pub target_entropy: Option<f64>,
-    /// Keep α at `initial_temperature` (no temperature step). A warm-started model should
-    /// stay nearly deterministic, which a learned α drives it away from: with H̄ = −dim(A)
-    /// the automatic tuning keeps the policy at the entropy of σ ≈ 0.09 per output
-    /// (log σ + ½ log 2πe = −1), i.e. ± 9 % of each Δ's range of noise at every step.
-    #[serde(default)]
-    pub fixed_temperature: bool,
-    /// λ of the anchor term λ·mean‖tanh μ(s) − a₀(s)‖² in the actor loss, a₀ the
-    /// deterministic action of the actor the run started from (TD3+BC's idea, with the
-    /// starting model in place of the dataset's actions: here the data has no actions of
-    /// the agent, only the states it should reach). 0: no anchor (the paper).
-    #[serde(default)]
-    pub bc_weight: f64,
+const SAC: &[Algo] = &[Algo::Sac];
+
+crate::settings! {
+    /// SAC's hyperparameters (defaults: d3rlpy's).
+    pub struct SacConfig in "sac." {
+        /// Critic hidden layers (the actor's come from the model config).
+        critic_hidden: Vec<usize> = |d| if d.quick() { vec![128; 3] } else { vec![512; 6] },
+            Some("critic-hidden"), Range::Layers, SAC;
+        /// Quantiles per critic, 1 to 4096.
+        n_quantiles: usize = |d| if d.quick() { 32 } else { 64 }, Some("n-quantiles"), Range::Int(1, 4096), SAC;
+        /// Discount γ in [0, 1).
+        gamma: f64 = |_| 0.99, Some("gamma"), Range::closed_open(0.0, 1.0), SAC;
+        /// Polyak factor τ of the target critics, in (0, 1].
+        tau: f64 = |_| 0.005, Some("tau"), Range::open_closed(0.0, 1.0), SAC;
+        /// Adam's learning rate of the actor, in (0, 1].
+        actor_lr: f64 = |_| 3e-4, Some("actor-lr"), Range::open_closed(0.0, 1.0), SAC;
+        /// Adam's learning rate of the critics, in (0, 1].
+        critic_lr: f64 = |_| 3e-4, Some("critic-lr"), Range::open_closed(0.0, 1.0), SAC;
+        /// Adam's learning rate of log α, in (0, 1].
+        temp_lr: f64 = |_| 3e-4, Some("temp-lr"), Range::open_closed(0.0, 1.0), SAC;
+        /// Mini-batch size of an update (transitions from the replay buffer).
+        batch_size: usize = |d| if d.quick() { 256 } else { 1024 }, Some("batch-size"), Range::COUNT, SAC;
+        /// Initial temperature α, in (0, 10⁶].
+        initial_temperature: f64 = |_| 1.0, Some("initial-temperature"), Range::open_closed(0.0, 1e6), SAC;
+        /// Target entropy H̄; `none`: −dim(A).
+        target_entropy: Option<f64> = |_| None, Some("target-entropy"), Range::closed(-1e6, 1e6), SAC;
+        /// Keep α at --initial-temperature (no temperature updates). A warm-started model
+        /// should stay nearly deterministic, which a learned α drives it away from: with
+        /// H̄ = −dim(A) the automatic tuning keeps the policy at the entropy of σ ≈ 0.09 per
+        /// output (log σ + ½ log 2πe = −1), i.e. ± 9 % of each Δ's range of noise at every step.
+        #[serde(default)]
+        fixed_temperature: bool = |_| false, Some("fixed-temperature"), Range::Any, SAC;
+        /// With --init-from: weight λ ≥ 0 of the anchor λ·mean‖tanh μ(s) − a₀(s)‖² that keeps
+        /// the policy near the model it started from (0: none). a₀ is the deterministic
+        /// action of the actor the run started from (TD3+BC's idea, with the starting model
+        /// in place of the dataset's actions: the data has no actions of the agent, only the
+        /// states it should reach).
+        #[serde(default)]
+        bc_weight: f64 = |_| 0.0, Some("bc-weight"), Range::closed(0.0, 1e6), SAC;
+    }
 }
 
 impl Default for SacConfig {
+    /// The paper's (d3rlpy's defaults, 6 × 512 critics, 64 quantiles, batch 1024).
     fn default() -> Self {
-        SacConfig {
-            critic_hidden: vec![512; 6],
-            n_quantiles: 64,
-            gamma: 0.99,
-            tau: 0.005,
-            actor_lr: 3e-4,
-            critic_lr: 3e-4,
-            temp_lr: 3e-4,
-            batch_size: 1024,
-            initial_temperature: 1.0,
-            target_entropy: None,
-            fixed_temperature: false,
-            bc_weight: 0.0,
-        }
+        SacConfig::defaults(Defaults {
+            preset: Preset::Paper,
+            algo: Algo::Sac,
+        })
     }
 }
 

@@ -34,34 +34,57 @@ use super::adam::{Adam, AdamConfig};
 use super::dense::{self, forward_trunk, input_grad, trunk_weight_grads, weight_grads, Held, Mat, Scratch, Tape};
 use super::nets::mean_path_dims;
 use super::rollout_loss::{rollout_loss_grads, RolloutBatch, RolloutWork};
+use super::settings::{Algo, Declared, Defaults, Preset, Range};
 use super::standardise::Standardiser;
 
-/// The supervised baseline's hyperparameters (defaults: the paper's).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SlConfig {
-    /// Training rounds (paper: 25 000).
-    pub rounds: usize,
-    /// Mini-batches per round (paper: 100).
-    pub batches_per_round: usize,
-    /// Pairs per mini-batch (paper: 2^10).
-    pub batch_size: usize,
-    /// Adam's learning rate (d3rlpy/paper: 3e-4).
-    pub lr: f64,
-    /// `rollout` learner: steps K of the bootstrapped rollouts the loss is measured on.
-    #[serde(default = "one")]
-    pub rollout_steps: usize,
-    /// Clip the gradient's global L2 norm to this before each step (PyTorch's
-    /// `clip_grad_norm_`; the rollout MLP of `scripts/reference/` clips at 10); none: no
-    /// clipping.
-    #[serde(default)]
-    pub grad_clip: Option<f64>,
-    /// How the learning rate changes over the run.
-    #[serde(default)]
-    pub lr_schedule: LrSchedule,
-    /// The coordinates the network trains in (`rollout` learner).
-    #[serde(default)]
-    pub net_scaling: NetScaling,
+const SUPERVISED: &[Algo] = &[Algo::Sl, Algo::Rollout];
+const ROLLOUT: &[Algo] = &[Algo::Rollout];
+
+crate::settings! {
+    /// The supervised learners' hyperparameters (`sl`: the paper's baseline, its defaults;
+    /// `rollout`: the rollout loss's).
+    pub struct SlConfig in "sl." {
+        /// Training rounds (paper: 25 000).
+        rounds: usize = |d| match (d.rollout(), d.quick()) {
+            (true, true) => QUICK_ROLLOUT_ROUNDS,
+            (true, false) => 300,
+            (false, true) => QUICK_SL_ROUNDS,
+            (false, false) => 25_000,
+        }, Some("rounds"), Range::COUNT, SUPERVISED;
+        /// Mini-batches per round (paper: 100).
+        batches_per_round: usize = |_| 100, Some("batches-per-round"), Range::COUNT, SUPERVISED;
+        /// Mini-batch size (paper: 2^10 pairs).
+        batch_size: usize = |d| if d.rollout() { 256 } else { 1024 }, Some("batch-size"), Range::COUNT, SUPERVISED;
+        /// Adam's learning rate, in (0, 1] (d3rlpy/paper: 3e-4).
+        lr: f64 = |d| if d.rollout() { 1e-3 } else { 3e-4 }, Some("lr"), Range::open_closed(0.0, 1.0), SUPERVISED;
+        /// Steps K of the bootstrapped rollouts in the loss (1: one-step).
+        #[serde(default = "one")]
+        rollout_steps: usize = |d| if d.rollout() { 10 } else { 1 }, Some("rollout-steps"), Range::Int(1, 10_000), ROLLOUT;
+        /// Clip the gradient's global L2 norm to this before each Adam step (PyTorch's
+        /// clip_grad_norm_; the rollout MLP of the PyTorch reference clips at 10); `none`: no
+        /// clipping.
+        #[serde(default)]
+        grad_clip: Option<f64> = |_| None, Some("grad-clip"), Range::open_closed(0.0, 1e9), SUPERVISED;
+        /// How the learning rate changes over the run: `constant`, or `cosine` decay from --lr
+        /// at the first update to 0 after the last.
+        #[serde(default)]
+        lr_schedule: LrSchedule = |_| LrSchedule::Constant, Some("lr-schedule"), Range::Any, SUPERVISED;
+        /// The coordinates the network trains in: `min-max` (the model's scalers and Δ range)
+        /// or `standard` (inputs and pre-tanh outputs standardised on the training
+        /// transitions, folded into the first and last layers of every model written; the
+        /// file format and the metric are the same).
+        #[serde(default)]
+        net_scaling: NetScaling = |d| if d.rollout() { NetScaling::Standard } else { NetScaling::MinMax },
+            Some("net-scaling"), Range::Any, ROLLOUT;
+    }
 }
+
+/// Rounds of the quick preset's supervised baseline: as many gradient steps as the
+/// quick SAC run makes (600 episodes × 10), at the paper's SL batch of 1024, i.e. 60 rounds
+/// of 100 mini-batches: ≈ 2 min on 2 shared cores for 3 × 128 on the bundled Hopper data.
+pub const QUICK_SL_ROUNDS: usize = 60;
+/// The quick preset's rounds of the `rollout` learner.
+pub const QUICK_ROLLOUT_ROUNDS: usize = 120;
 
 /// How Adam's learning rate changes over the run's updates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -101,22 +124,19 @@ pub enum NetScaling {
     Standard,
 }
 
+crate::setting_choice!(LrSchedule, NetScaling);
+
 fn one() -> usize {
     1
 }
 
 impl Default for SlConfig {
+    /// The paper's baseline (25 000 rounds of 100 mini-batches of 1024, lr 3e-4).
     fn default() -> Self {
-        SlConfig {
-            rounds: 25_000,
-            batches_per_round: 100,
-            batch_size: 1024,
-            lr: 3e-4,
-            rollout_steps: 1,
-            grad_clip: None,
-            lr_schedule: LrSchedule::Constant,
-            net_scaling: NetScaling::MinMax,
-        }
+        SlConfig::defaults(Defaults {
+            preset: Preset::Paper,
+            algo: Algo::Sl,
+        })
     }
 }
 

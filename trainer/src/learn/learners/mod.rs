@@ -60,6 +60,8 @@ pub struct Report {
     pub last_eval: Option<Eval>,
     pub eval_horizon: usize,
     pub dir: PathBuf,
+    /// The title of its training curves: learner, folder, data.
+    pub title: String,
 }
 
 /// What a run needs besides its learner.
@@ -75,7 +77,7 @@ pub struct Job<'a> {
 /// Runs (or continues) a run with its learner: the one place that maps an [`Algo`] to a
 /// [`Learner`].
 pub fn train(job: Job) -> anyhow::Result<Report> {
-    match job.start.config().algo {
+    match job.start.config().algo() {
         Algo::Sac => run::<SacLearner>(job),
         Algo::Sl | Algo::Rollout => run::<Supervised>(job),
     }
@@ -94,7 +96,13 @@ fn run<L: Learner>(job: Job) -> anyhow::Result<Report> {
         counters: run.counters.clone(),
         untrained: run.untrained,
         last_eval: run.last_eval,
-        eval_horizon: run.cfg.eval_horizon,
+        eval_horizon: run.cfg.run.eval_horizon,
         dir: run.dir.path().to_path_buf(),
+        title: format!(
+            "{} run {} ({})",
+            run.cfg.algo(),
+            run.dir.path().display(),
+            run.cfg.data.join(", ")
+        ),
     })
 }

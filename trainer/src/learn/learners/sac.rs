@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 
 use crate::learn::checkpoint::{load_parts, CheckpointKind, Checkpointed};
-use crate::learn::config::TrainConfig;
+use crate::learn::config::{SacRun, SacWarmStart, TrainConfig};
 use crate::learn::replay::ReplayBuffer;
 use crate::learn::run::{learner_state, save_parts, Ctx, Learner, StepOutcome};
 use crate::learn::run_dir::{RunDir, CRITICS_FILE};
@@ -24,6 +24,8 @@ use crate::learn::sac::{Anchor, Sac, TempState, UpdateStats};
 
 /// SAC and its replay buffer, and the generators of episodes and mini-batches.
 pub struct SacLearner {
+    /// The run's SAC settings (its configuration's, which a run never changes).
+    pub cfg: SacRun,
     pub sac: Sac,
     pub buffer: ReplayBuffer,
     /// The environment's episode/start generator between episodes.
@@ -96,6 +98,11 @@ impl SacLearner {
     }
 }
 
+/// A warm start's SAC settings, where the run has a warm start.
+fn warm_start(cfg: &TrainConfig) -> Option<&SacWarmStart> {
+    cfg.init.as_ref().and_then(|w| w.sac.as_ref())
+}
+
 /// A warm start's first actor: `start`'s trunk and μ head (so its deterministic rollout is
 /// the start's), the log σ head constant at `log_std` (weights 0, bias `log_std`).
 fn warm_actor(start: &Actor, log_std: f32) -> anyhow::Result<Actor> {
@@ -120,40 +127,44 @@ impl Learner for SacLearner {
     type Log = EpisodeLog;
 
     fn total(cfg: &TrainConfig) -> usize {
-        cfg.episodes
+        cfg.iterations()
     }
 
     fn new(ctx: &Ctx) -> anyhow::Result<Self> {
         let (cfg, meta) = (ctx.cfg, ctx.meta);
-        let fresh = ForwardModel::init(meta.clone(), cfg.seed)?.actor;
-        let actor = match (ctx.start, &cfg.init) {
+        let Some(run) = cfg.learner.sac() else {
+            bail!("the SAC learner runs `sac`, not `{}`", cfg.algo());
+        };
+        let seed = cfg.run.seed;
+        let fresh = ForwardModel::init(meta.clone(), seed)?.actor;
+        let actor = match (ctx.start, warm_start(cfg)) {
             (Some(start), Some(w)) => warm_actor(start, w.init_log_std)?,
             _ => fresh,
         };
-        let mut sac = Sac::new(actor, cfg.sac.clone(), cfg.seed.wrapping_add(1))?;
-        if cfg.init.is_some() && cfg.sac.bc_weight > 0.0 {
+        let mut sac = Sac::new(actor, run.sac.clone(), seed.wrapping_add(1))?;
+        if cfg.init.is_some() && run.sac.bc_weight > 0.0 {
             // the anchor is the start; on resume a placeholder the checkpoint overwrites
             sac.anchor = Some(Anchor::new(ctx.start.unwrap_or(&sac.actor))?);
         }
         Ok(SacLearner {
+            cfg: run.clone(),
             sac,
             buffer: ReplayBuffer::new(
-                cfg.buffer_capacity,
+                run.schedule.buffer_capacity,
                 cfg.model.window,
                 meta.layout.dim(),
                 meta.network.output_dim,
-                cfg.env.horizon,
+                run.env.horizon,
             ),
-            env_rng: Rng::new(cfg.seed.wrapping_add(2)),
-            sample_rng: Rng::new(cfg.seed.wrapping_add(3)),
+            env_rng: Rng::new(seed.wrapping_add(2)),
+            sample_rng: Rng::new(seed.wrapping_add(3)),
         })
     }
 
     /// Collects one episode and runs the updates.
     fn step(&mut self, ctx: &Ctx) -> anyhow::Result<StepOutcome<EpisodeLog>> {
-        let cfg = ctx.cfg;
         let t0 = Instant::now();
-        let mut env = ForwardEnv::new(ctx.meta, &ctx.data.train.episodes, cfg.env.clone(), 0)?;
+        let mut env = ForwardEnv::new(ctx.meta, &ctx.data.train.episodes, self.cfg.env.clone(), 0)?;
         env.rng = self.env_rng.clone();
         let mut obs = env.reset();
         self.buffer.begin_episode(&obs);
@@ -177,10 +188,10 @@ impl Learner for SacLearner {
         let collect_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let mut acc = UpdateStats::default();
-        let n = cfg.updates_per_episode;
-        let critics_only = cfg.init.as_ref().is_some_and(|w| ctx.iteration <= w.critic_warmup);
+        let n = self.cfg.schedule.updates_per_episode;
+        let critics_only = warm_start(ctx.cfg).is_some_and(|w| ctx.iteration <= w.critic_warmup);
         for _ in 0..n {
-            let batch = self.buffer.sample(cfg.sac.batch_size, &mut self.sample_rng);
+            let batch = self.buffer.sample(self.cfg.sac.batch_size, &mut self.sample_rng);
             let s = if critics_only {
                 self.sac.update_critics(&batch)?
             } else {
@@ -238,12 +249,12 @@ impl Learner for SacLearner {
 
     fn describe(&self, ctx: &Ctx) -> String {
         let train = &ctx.data.train;
-        let warm = match &ctx.cfg.init {
-            Some(w) => format!(
+        let warm = match (&ctx.cfg.init, warm_start(ctx.cfg)) {
+            (Some(w), Some(s)) => format!(
                 "; warm start from {} (critics alone for {} episodes, log σ {}, anchor λ {})",
-                w.model, w.critic_warmup, w.init_log_std, ctx.cfg.sac.bc_weight
+                w.model, s.critic_warmup, s.init_log_std, self.cfg.sac.bc_weight
             ),
-            None => String::new(),
+            _ => String::new(),
         };
         format!(
             "sac training on {} episodes ({} rows) from {}; actor {} parameters; replay {:.0} bytes/transition{warm}",
@@ -282,8 +293,8 @@ impl Learner for SacLearner {
         self.critics(&mut t)?;
         let meta = json!({
             "kind": FileKind::Critics,
-            "n_quantiles": ctx.cfg.sac.n_quantiles,
-            "hidden": ctx.cfg.sac.critic_hidden,
+            "n_quantiles": self.cfg.sac.n_quantiles,
+            "hidden": self.cfg.sac.critic_hidden,
             "input_dim": ctx.meta.network.input_dim + ctx.meta.network.output_dim,
             "activation": "mish",
             "layout": "PyTorch nn.Linear: weight (out, in), y = x Wᵀ + b; input = observation ‖ action",

@@ -89,34 +89,34 @@ impl Learner for Supervised {
     type Log = RoundLog;
 
     fn total(cfg: &TrainConfig) -> usize {
-        cfg.sl.rounds
+        cfg.iterations()
     }
 
     fn new(ctx: &Ctx) -> anyhow::Result<Self> {
         let (cfg, meta) = (ctx.cfg, ctx.meta);
-        if !matches!(cfg.algo, Algo::Sl | Algo::Rollout) {
-            bail!("the supervised learner runs `sl` and `rollout`, not `{}`", cfg.algo);
-        }
-        if cfg.algo == Algo::Sl && cfg.model.dynamics != Dynamics::PositionDelta {
+        let (algo, Some(slc)) = (cfg.algo(), cfg.learner.sl()) else {
+            bail!("the supervised learner runs `sl` and `rollout`, not `{}`", cfg.algo());
+        };
+        if algo == Algo::Sl && cfg.model.dynamics != Dynamics::PositionDelta {
             bail!(
                 "the `sl` learner is the paper's Δqpos baseline; state-delta models train with the `rollout` learner"
             );
         }
         let train = &ctx.data.train;
         meta.check_matches(train)?;
-        let samples = match cfg.algo {
-            Algo::Rollout => Samples::Starts(Starts::new(train, cfg.sl.rollout_steps)?),
+        let samples = match algo {
+            Algo::Rollout => Samples::Starts(Starts::new(train, slc.rollout_steps)?),
             _ => Samples::Pairs(Pairs::build(meta, train)?),
         };
         let actor = match ctx.start {
             // more of the same training from a trained model: what a warm-started SAC
             // run is compared with
             Some(start) => crate::learn::sac::deep_copy(start)?,
-            None => ForwardModel::init(meta.clone(), cfg.seed)?.actor,
+            None => ForwardModel::init(meta.clone(), cfg.run.seed)?.actor,
         };
-        let norm = match cfg.sl.net_scaling {
+        let norm = match slc.net_scaling {
             NetScaling::MinMax => None,
-            NetScaling::Standard if cfg.algo != Algo::Rollout => {
+            NetScaling::Standard if algo != Algo::Rollout => {
                 bail!("--net-scaling standard trains the `rollout` learner only")
             }
             NetScaling::Standard => Some(Standardiser::fit(meta, train)?),
@@ -126,20 +126,20 @@ impl Learner for Supervised {
             (Some(n), Some(_)) => n.unfold(&actor)?,
             _ => actor,
         };
-        let mut sl = Sl::new(actor, cfg.sl.clone());
+        let mut sl = Sl::new(actor, slc.clone());
         sl.norm = norm;
         let model_actor = sl.model_actor()?;
         Ok(Supervised {
             sl,
             samples,
-            sample_rng: Rng::new(cfg.seed.wrapping_add(3)),
+            sample_rng: Rng::new(cfg.run.seed.wrapping_add(3)),
             model_actor,
         })
     }
 
     fn step(&mut self, ctx: &Ctx) -> anyhow::Result<StepOutcome<RoundLog>> {
         let t0 = Instant::now();
-        let (nb, bs) = (ctx.cfg.sl.batches_per_round, ctx.cfg.sl.batch_size);
+        let (nb, bs) = (self.sl.cfg.batches_per_round, self.sl.cfg.batch_size);
         let (mut loss, mut grad_norm) = (0.0, 0.0);
         for _ in 0..nb {
             loss += match &self.samples {
@@ -180,10 +180,10 @@ impl Learner for Supervised {
     }
 
     fn describe(&self, ctx: &Ctx) -> String {
-        let s = &ctx.cfg.sl;
+        let s = &self.sl.cfg;
         format!(
             "{} training on {} episodes ({} samples) from {}; network {} parameters; {} rounds × {} batches of {}",
-            ctx.cfg.algo,
+            ctx.cfg.algo(),
             ctx.data.train.episodes.len(),
             self.samples.len(),
             ctx.cfg.data.join(", "),

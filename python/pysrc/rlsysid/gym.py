@@ -88,7 +88,7 @@ def start_states(data: DataLike, env: str, starts: str = "initial") -> Tuple[np.
     if starts not in ("initial", "any"):
         raise ValueError(f"starts must be 'initial' or 'any', not {starts!r}")
     task = Task(env)
-    nq = {"Hopper": 6, "Walker2d": 9, "HalfCheetah": 9}[task.env]
+    nq, nv = task.nq, task.nv
     if isinstance(data, tuple):
         q, v = (np.asarray(x, dtype=np.float32) for x in data)
         q, v = np.atleast_2d(q), np.atleast_2d(v)
@@ -111,8 +111,10 @@ def start_states(data: DataLike, env: str, starts: str = "initial") -> Tuple[np.
                 qs.append(eq[:1] if starts == "initial" else eq)
                 vs.append(ev[:1] if starts == "initial" else ev)
             q, v = np.concatenate(qs), np.concatenate(vs)
-    if q.ndim != 2 or q.shape[1] != nq or v.shape != q.shape or len(q) == 0:
-        raise FormatError(f"start states of shapes {q.shape} and {v.shape}; expected (K, {nq}) with K ≥ 1 for {task.env}")
+    if q.ndim != 2 or q.shape[1] != nq or v.shape != (len(q), nv) or len(q) == 0:
+        raise FormatError(
+            f"start states of shapes {q.shape} and {v.shape}; expected (K, {nq}) and (K, {nv}) with K ≥ 1 for {task.env}"
+        )
     # the bounds every state argument is held to, checked by the same code
     _rlsysid.check_values("start qpos", q)
     _rlsysid.check_values("start qvel", v)
@@ -153,9 +155,9 @@ def _known(name: str) -> bool:
         return False
 
 
-def _spaces(task: Task, na: int) -> Tuple[spaces.Box, spaces.Box]:
+def _spaces(task: Task) -> Tuple[spaces.Box, spaces.Box]:
     obs = spaces.Box(-np.inf, np.inf, shape=(task.obs_dim,), dtype=np.float64)
-    act = spaces.Box(-1.0, 1.0, shape=(na,), dtype=np.float32)
+    act = spaces.Box(-1.0, 1.0, shape=(task.na,), dtype=np.float32)
     return obs, act
 
 
@@ -186,7 +188,7 @@ class LearnedEnv(gym.Env):
         self.task = Task(self.model.env)
         self._q0, self._v0 = start_states(data, self.model.env, starts)
         self._stepper = ModelStepper(self.model, 1)
-        self.observation_space, self.action_space = _spaces(self.task, self.model.na)
+        self.observation_space, self.action_space = _spaces(self.task)
         self.max_episode_steps = _steps_limit(max_episode_steps)
         self._t = 0
         # the stepper's state is all zeros until the first reset: stepping it is an error
@@ -256,7 +258,7 @@ class LearnedVecEnv(VectorEnv):
         self._q0, self._v0 = start_states(data, self.model.env, starts)
         self.num_envs = _integer("num_envs", num_envs, 1)
         self._stepper = ModelStepper(self.model, self.num_envs)
-        self.single_observation_space, self.single_action_space = _spaces(self.task, self.model.na)
+        self.single_observation_space, self.single_action_space = _spaces(self.task)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.max_episode_steps = _steps_limit(max_episode_steps)

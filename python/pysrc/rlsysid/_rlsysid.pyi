@@ -1,4 +1,6 @@
-"""Typed stubs of the compiled module (python/src/lib.rs)."""
+"""Typed stubs of the compiled module (python/src/*.rs), written by hand and checked against
+it, both ways, by python/tests/test_stubs.py: every public class, function, method,
+property and constant, with its parameters. The aliases below are stub-only (private)."""
 
 from os import PathLike
 from typing import List, Optional, Sequence, Tuple, Union
@@ -6,10 +8,10 @@ from typing import List, Optional, Sequence, Tuple, Union
 import numpy as np
 import numpy.typing as npt
 
-ArrayLike = npt.ArrayLike
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
-Bools = npt.NDArray[np.bool_]
+_ArrayLike = npt.ArrayLike
+_F32 = npt.NDArray[np.float32]
+_F64 = npt.NDArray[np.float64]
+_Bools = npt.NDArray[np.bool_]
 
 __version__: str
 MAX_ABS_VALUE: float
@@ -28,10 +30,10 @@ class Rollout:
     """A finished rollout of one episode and its metrics (as `rlsysid eval` reports them)."""
 
     @property
-    def qpos(self) -> F32:
+    def qpos(self) -> _F32:
         """Predicted positions (T, nq); row 0 the truth."""
     @property
-    def qvel(self) -> F32:
+    def qvel(self) -> _F32:
         """Predicted velocities (T, nv)."""
     @property
     def horizon(self) -> int: ...
@@ -42,15 +44,16 @@ class Rollout:
     def rmse(self) -> float:
         """RMSE over the scaled targets, rows 1..T."""
     @property
-    def rmse_per_var(self) -> F64: ...
+    def rmse_per_var(self) -> _F64: ...
     @property
-    def rollout_rewards(self) -> F64:
+    def rollout_rewards(self) -> _F64:
         """Per segment, 1 - Z_E."""
     @property
     def mean_rollout_reward(self) -> float: ...
     @property
     def mean_sparse_similarity(self) -> float: ...
     def to_json(self) -> str: ...
+    def __repr__(self) -> str: ...
 
 class EnsembleResult:
     """An ensemble's rollout of one episode."""
@@ -59,7 +62,7 @@ class EnsembleResult:
     def mean(self) -> Rollout:
         """The members' mean, scored as one rollout."""
     @property
-    def spread(self) -> F32:
+    def spread(self) -> _F32:
         """Band half-width (T, nq): population std of the members x spread_scale."""
     @property
     def spread_scale(self) -> float: ...
@@ -72,7 +75,7 @@ class Episodes:
     @staticmethod
     def from_bytes(bytes: bytes) -> Episodes: ...
     @staticmethod
-    def from_arrays(env: str, episodes: Sequence[Tuple[ArrayLike, ArrayLike, ArrayLike]]) -> Episodes:
+    def from_arrays(env: str, episodes: Sequence[Tuple[_ArrayLike, _ArrayLike, _ArrayLike]]) -> Episodes:
         """Episodes of `env` from (qpos (T, nq), qvel (T, nv), actions (T, na)) arrays."""
     @property
     def env(self) -> str: ...
@@ -82,9 +85,10 @@ class Episodes:
     def lengths(self) -> List[int]: ...
     @property
     def names(self) -> List[str]: ...
-    def episode(self, index: int) -> Tuple[F32, F32, F32]:
+    def episode(self, index: int) -> Tuple[_F32, _F32, _F32]:
         """(qpos (T, nq), qvel (T, nv), actions (T, na))."""
     def __len__(self) -> int: ...
+    def __repr__(self) -> str: ...
 
 class Model:
     """A forward model (a model file)."""
@@ -117,14 +121,15 @@ class Model:
     def has_hedge(self) -> bool:
         """Whether rollouts report hedged positions (the state itself is never hedged)."""
     def metadata_json(self) -> str: ...
-    def rollout(self, qpos0: ArrayLike, qvel0: ArrayLike, actions: ArrayLike) -> Tuple[F32, F32]:
+    def rollout(self, qpos0: _ArrayLike, qvel0: _ArrayLike, actions: _ArrayLike) -> Tuple[_F32, _F32]:
         """Open-loop rollout(s): qpos0 (nq,) | (N, nq), qvel0 (nv,) | (N, nv), actions
         (H, na) | (N, H, na) -> (qpos, qvel) of H + 1 rows (row 0 the start; positions
         hedged where the model has a hedge, as the engine reports them)."""
-    def step(self, qpos: ArrayLike, qvel: ArrayLike, action: ArrayLike) -> Tuple[F32, F32]:
+    def step(self, qpos: _ArrayLike, qvel: _ArrayLike, action: _ArrayLike) -> Tuple[_F32, _F32]:
         """One step of a window-1 model from (nq,) | (N, nq) states: the next (qpos, qvel)."""
     def rollout_episode(self, episodes: Episodes, index: int, h: int) -> Rollout:
         """The core's rollout engine over one episode, reset to the truth every h rows."""
+    def __repr__(self) -> str: ...
 
 class EnsembleModel:
     """A PETS-style ensemble (an ensemble file); exported as `rlsysid.Ensemble`."""
@@ -141,6 +146,7 @@ class EnsembleModel:
     def dt(self) -> float: ...
     def __len__(self) -> int: ...
     def rollout_episode(self, episodes: Episodes, index: int, h: int) -> EnsembleResult: ...
+    def __repr__(self) -> str: ...
 
 class Task:
     """The Gymnasium v5 reward, termination and observation of a system."""
@@ -153,12 +159,21 @@ class Task:
     @property
     def dt(self) -> float: ...
     @property
+    def nq(self) -> int:
+        """Number of positions (qpos) of the system."""
+    @property
+    def nv(self) -> int:
+        """Number of velocities (qvel) of the system."""
+    @property
+    def na(self) -> int:
+        """Number of action dimensions of the system."""
+    @property
     def obs_dim(self) -> int: ...
     @property
     def terminate_when_unhealthy(self) -> bool: ...
     def score(
-        self, qpos_before: ArrayLike, qpos_after: ArrayLike, qvel_after: ArrayLike, actions: ArrayLike
-    ) -> Tuple[F64, Bools, F64]:
+        self, qpos_before: _ArrayLike, qpos_after: _ArrayLike, qvel_after: _ArrayLike, actions: _ArrayLike
+    ) -> Tuple[_F64, _Bools, _F64]:
         """(rewards (N,), terminated (N,), observations (N, obs_dim)) of N transitions."""
 
 class ModelStepper:
@@ -169,12 +184,12 @@ class ModelStepper:
         """n >= 1 states; MemoryError when they and a step of them need more than MAX_CALL_BYTES."""
     @property
     def n(self) -> int: ...
-    def set_state(self, qpos: ArrayLike, qvel: ArrayLike, i: Optional[int] = None) -> F64: ...
-    def state(self) -> Tuple[F32, F32]: ...
-    def step(self, actions: ArrayLike) -> Tuple[F64, F64, Bools]:
+    def set_state(self, qpos: _ArrayLike, qvel: _ArrayLike, i: Optional[int] = None) -> _F64: ...
+    def state(self) -> Tuple[_F32, _F32]: ...
+    def step(self, actions: _ArrayLike) -> Tuple[_F64, _F64, _Bools]:
         """(observations (N, obs_dim), rewards (N,), terminated (N,))."""
 
 def load(path: Union[str, PathLike]) -> Tuple[str, Union[Model, EnsembleModel, Episodes]]: ...
-def check_values(name: str, values: ArrayLike) -> None:
+def check_values(name: str, values: _ArrayLike) -> None:
     """Refuses (FormatError naming `name` and the index) a value that is NaN, infinite or
     beyond +-MAX_ABS_VALUE, as every state and action argument is checked."""

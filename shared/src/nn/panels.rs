@@ -133,7 +133,7 @@ use fused::{panel_one_row, panel_two_rows};
 ///
 /// Why: simd128 has no FMA, so a multiply and an add are two instructions on the ports
 /// that an FMA takes alone; with 4-lane vectors that is what keeps wasm 2.5–3× native at
-/// h = 50 (docs/benchmarks.md). Measured on one core of the project's machine in Node, the
+/// h = 50 (docs/results/benchmarks.md). Measured on one core of the project's machine in Node, the
 /// same loop at 20 rows × 512 × 512: 34 GFLOP/s with a multiply and an add, 41 with
 /// `relaxed_madd` (the ceiling of two 4-lane FMA ports); the paper-size rollout at h = 50
 /// is 1.15–1.27× faster than with the simd128 module. A fused sum rounds once where the

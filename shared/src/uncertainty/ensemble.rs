@@ -12,7 +12,7 @@
 //! Why a spread scale: members that differ only in their seeds share data, scalers and
 //! recipe, so they disagree less than they err. The shipped Hopper ensemble's raw spread is
 //! 0.41–0.53 of its error at every h (coverage 0.24 / 0.52 at nominal 50 % / 90 %,
-//! docs/uncertainty.md); one factor `spread_scale` fitted on held-out episodes
+//! docs/results/uncertainty.md); one factor `spread_scale` fitted on held-out episodes
 //! ([`Ensemble::fit_spread_scale`], variance scaling) widens the band while keeping its
 //! shape, which the error correlation (0.48–0.76) says is worth keeping.
 

@@ -275,7 +275,7 @@ impl TrainConfig {
     /// (w = 1; 3 × 128 quick, 4 × 200 like the PETS reference otherwise), 10-step rollout
     /// loss, a state box of 10 %, batch 256, Adam lr 1e-3, standardised coordinates, rounds
     /// of 100 mini-batches (120 quick, 300 paper), a fifth of the episodes held out to pick
-    /// the best round (evaluated every 2) and to fit the hedge on (docs/models.md, "Short
+    /// the best round (evaluated every 2) and to fit the hedge on (docs/results/models.md, "Short
     /// horizons", says why these).
     pub fn for_learner(preset: Preset, algo: Algo) -> Self {
         let d = Defaults { preset, algo };

@@ -472,7 +472,7 @@ pub fn backward_trunk(
         if let (Some(gr), true) = (grads.as_mut(), side_by_side) {
             // ∂W and ∂x are independent products of the same size: one whole gemm each, on
             // two threads at once, scales better than splitting each in turn (each half
-            // would pack the shared operand again; measured in docs/benchmarks.md)
+            // would pack the shared operand again; measured in docs/results/benchmarks.md)
             let (w, b) = gr.grads[2 * l..2 * l + 2].split_at_mut(1);
             let acc = gr.accumulate;
             next.resize(rows * d.inp, 0.0);

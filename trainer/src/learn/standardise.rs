@@ -6,7 +6,7 @@
 //! contacts make both extremes rare spikes, so most scaled velocities sit in a small part of
 //! [−1, 1] and most targets u = (Δ − c)/g of the tanh output are a few hundredths: the
 //! network has to learn tiny weights with steps of Adam's fixed size. PyTorch references
-//! (PETS, the rollout MLP of `scripts/reference/`) standardise inputs and targets instead.
+//! (PETS, the rollout MLP of `lab/pytorch/`) standardise inputs and targets instead.
 //!
 //! Training here sees x̃ = (x − m_x)/s_x and outputs z with μ = s_u ⊙ z + m_u before the
 //! tanh, where m_x, s_x are the mean and standard deviation of every true window of the

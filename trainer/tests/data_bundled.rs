@@ -88,7 +88,7 @@ fn bundled_counts_match_the_data_readme() {
             "{name}"
         );
         assert!(info.consistency.passed, "{name}: {:?}", info.consistency.problem);
-        assert_eq!(info.ranges.len(), 2 * env.nq() + env.act_dim());
+        assert_eq!(info.ranges.len(), env.nq() + env.nv() + env.act_dim());
     }
 }
 

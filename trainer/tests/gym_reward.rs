@@ -38,7 +38,7 @@ fn check(name: &str, env: EnvKind) -> (usize, usize) {
     let (touts, _) = matrix::<bool>(&f, "timeouts");
     assert_eq!(
         (nq, nv, na, no),
-        (env.nq(), env.nq(), env.act_dim(), env.obs_dim()),
+        (env.nq(), env.nv(), env.act_dim(), env.obs_dim()),
         "{name}"
     );
     let task = GymTask::v5(env);

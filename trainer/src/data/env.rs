@@ -15,19 +15,21 @@ use super::table::{HintSource, Table};
 
 /// The env and dt of `t`: `dt` is the file's `dt` attribute if present, else the env's.
 pub(crate) fn resolve(t: &Table, user: Option<EnvKind>) -> Result<(EnvKind, f64), DataError> {
-    let fits = |e: EnvKind| e.obs_dim() == t.obs_dim && e.act_dim() == t.na && e.nq() == t.nq && e.nq() == t.nv;
+    let fits = |e: EnvKind| e.obs_dim() == t.obs_dim && e.act_dim() == t.na && e.nq() == t.nq && e.nv() == t.nv;
     let candidates: Vec<EnvKind> = EnvKind::ALL.into_iter().filter(|e| fits(*e)).collect();
     let mismatch = |source_desc: String, e: EnvKind, fix: &str| DataError::EnvMismatch {
         path: t.path.clone(),
         detail: format!(
-            "{source_desc} says {} (obs {}, act {}, nq {}) but the file has obs {}, act {}, nq {}{fix}",
+            "{source_desc} says {} (obs {}, act {}, nq {}, nv {}) but the file has obs {}, act {}, nq {}, nv {}{fix}",
             e.name(),
             e.obs_dim(),
             e.act_dim(),
             e.nq(),
+            e.nv(),
             t.obs_dim,
             t.na,
-            t.nq
+            t.nq,
+            t.nv
         ),
     };
     if let Some(problem) = &t.hints.dt_problem {

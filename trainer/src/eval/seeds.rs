@@ -286,22 +286,22 @@ pub fn aggregate(runs: &[SeedRun]) -> anyhow::Result<SeedReport> {
     for (env, runs) in by_env {
         let first = runs[0];
         for r in &runs[1..] {
-            if r.report.data != first.report.data || r.report.episodes != first.report.episodes {
+            let (a, b) = (&first.report, &r.report);
+            let differs = if a.data != b.data || a.episodes != b.episodes {
+                Some(format!(
+                    "on different data ({} / {}): evaluate them on the same test files",
+                    a.data, b.data
+                ))
+            } else if a.horizons != b.horizons {
+                Some(format!("at different horizons ({:?} / {:?})", a.horizons, b.horizons))
+            } else {
+                None
+            };
+            if let Some(how) = differs {
                 bail!(
-                    "{} and {} are both {env} runs but were evaluated on different data ({} / {}): evaluate them on the same test files",
+                    "{} and {} are both {env} runs but were evaluated {how}",
                     first.dir.display(),
-                    r.dir.display(),
-                    first.report.data,
-                    r.report.data
-                );
-            }
-            if r.report.horizons != first.report.horizons {
-                bail!(
-                    "{} and {} are both {env} runs but were evaluated at different horizons ({:?} / {:?})",
-                    first.dir.display(),
-                    r.dir.display(),
-                    first.report.horizons,
-                    r.report.horizons
+                    r.dir.display()
                 );
             }
         }

@@ -142,26 +142,19 @@ impl Standardiser {
         let d_in = spec.input_dim;
         let d_h = spec.hidden.last().copied().unwrap_or(d_in);
         let head = v.len() - 4;
-        {
-            let (w, rest) = v.split_at_mut(head + 1);
-            let (w, b) = (&mut w[head], &mut rest[0]);
-            for (o, bo) in b.iter_mut().enumerate() {
-                let s = self.out_std[o];
-                w[o * d_h..(o + 1) * d_h].iter_mut().for_each(|x| *x /= s);
-                *bo = (*bo - self.out_mean[o]) / s;
-            }
-        }
-        let (w, rest) = v.split_at_mut(1);
-        let (w, b) = (&mut w[0], &mut rest[0]);
-        for (o, bo) in b.iter_mut().enumerate() {
-            let row = &mut w[o * d_in..(o + 1) * d_in];
+        for_each_unit(&mut v, head, d_h, |o, row, bo| {
+            let s = self.out_std[o];
+            row.iter_mut().for_each(|x| *x /= s);
+            *bo = (*bo - self.out_mean[o]) / s;
+        });
+        for_each_unit(&mut v, 0, d_in, |_, row, bo| {
             let mut shift = 0.0f64;
             for (j, x) in row.iter_mut().enumerate() {
                 shift += (*x as f64) * self.in_mean[j] as f64;
                 *x *= self.in_std[j];
             }
             *bo += shift as f32;
-        }
+        });
         Ok(Actor::from_tensors(spec, v, &model.mu.weight.device().clone())?)
     }
 
@@ -188,27 +181,33 @@ impl Standardiser {
         // the first layer (tensors 0 and 1): the trunk's first, or the μ head of a network
         // without hidden layers, which then takes both maps in turn
         let d_in = spec.input_dim;
-        let (w, rest) = v.split_at_mut(1);
-        let (w, b) = (&mut w[0], &mut rest[0]);
-        for (o, bo) in b.iter_mut().enumerate() {
-            let row = &mut w[o * d_in..(o + 1) * d_in];
+        for_each_unit(&mut v, 0, d_in, |_, row, bo| {
             let mut shift = 0.0f64;
             for (j, x) in row.iter_mut().enumerate() {
                 *x /= self.in_std[j];
                 shift += (*x as f64) * self.in_mean[j] as f64;
             }
             *bo -= shift as f32;
-        }
+        });
         // the μ head: the two tensors before the log σ head's
         let head = v.len() - 4;
         let d_h = spec.hidden.last().copied().unwrap_or(d_in);
-        let (w, rest) = v.split_at_mut(head + 1);
-        let (w, b) = (&mut w[head], &mut rest[0]);
-        for (o, bo) in b.iter_mut().enumerate() {
+        for_each_unit(&mut v, head, d_h, |o, row, bo| {
             let s = self.out_std[o];
-            w[o * d_h..(o + 1) * d_h].iter_mut().for_each(|x| *x *= s);
+            row.iter_mut().for_each(|x| *x *= s);
             *bo = *bo * s + self.out_mean[o];
-        }
+        });
         Ok(Actor::from_tensors(spec, v, &trained.mu.weight.device().clone())?)
+    }
+}
+
+/// Calls `f(o, weights of unit o, its bias)` for every output unit of the layer whose
+/// weights are tensor `layer` (rows of `d` inputs) and whose biases are the next tensor:
+/// how both maps are folded into (and out of) a layer.
+fn for_each_unit(v: &mut [Vec<f32>], layer: usize, d: usize, mut f: impl FnMut(usize, &mut [f32], &mut f32)) {
+    let (w, rest) = v.split_at_mut(layer + 1);
+    let (w, b) = (&mut w[layer], &mut rest[0]);
+    for (o, bo) in b.iter_mut().enumerate() {
+        f(o, &mut w[o * d..(o + 1) * d], bo);
     }
 }

@@ -15,6 +15,8 @@
 //!   the [metrics](engine::metrics), open-loop rollouts and the Gymnasium reward;
 //! - [`uncertainty`]: [ensembles](uncertainty::ensemble) of models and the
 //!   [calibration](uncertainty::calibration) of their bands;
+//! - [`control`]: a [policy](control::policy) in the format of `data/policies/` and the
+//!   model as a [simulator](control::simulate) it drives closed-loop;
 //! - [`load`]: the one reader that says what a file is ([`open_file`]);
 //! - a wasm-bindgen API (`wasm`, wasm32 only) that exposes loading and rollouts to JavaScript.
 //!
@@ -26,6 +28,7 @@
 // The layers, from the ground up: each imports only those above it in this list (the
 // crate root's error and systems are the ground every layer stands on), so that no module
 // and no folder imports one that imports it back.
+pub mod control;
 pub mod engine;
 pub mod envs;
 pub mod error;
@@ -37,6 +40,8 @@ pub mod uncertainty;
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
+pub use control::policy::{Policy, PolicyAlgo};
+pub use control::simulate::{simulate, Simulated};
 pub use engine::gym::GymTask;
 pub use engine::mdp::{EnvConfig, ForwardEnv, RewardKind, Step};
 pub use engine::metrics::SimilarityConfig;

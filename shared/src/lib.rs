@@ -18,6 +18,8 @@
 //! - [`control`]: a [policy](control::policy) in the format of `data/policies/` and the
 //!   model as a [simulator](control::simulate) it drives closed-loop;
 //! - [`load`]: the one reader that says what a file is ([`open_file`]);
+//! - [`body`]: the planar bodies of the three systems (links, joints and capsules of the
+//!   Gymnasium v5 MuJoCo models) and the forward kinematics from qpos to the points to draw;
 //! - a wasm-bindgen API (`wasm`, wasm32 only) that exposes loading and rollouts to JavaScript.
 //!
 //! The main types are re-exported here, so that users need not know the layers.
@@ -28,6 +30,7 @@
 // The layers, from the ground up: each imports only those above it in this list (the
 // crate root's error and systems are the ground every layer stands on), so that no module
 // and no folder imports one that imports it back.
+pub mod body;
 pub mod control;
 pub mod engine;
 pub mod envs;
@@ -40,6 +43,7 @@ pub mod uncertainty;
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
+pub use body::{BodyModel, Pose};
 pub use control::policy::{Policy, PolicyAlgo};
 pub use control::simulate::{simulate, Simulated};
 pub use engine::gym::GymTask;

@@ -47,6 +47,16 @@ enum Command {
     /// Example: rlsysid hedge data/models/hopper-mixed-rollout.safetensors --data
     /// data/hopper-mixed-train-v2.hdf5 --out hopper-smooth.safetensors
     Hedge(cmd::hedge::Args),
+    /// Drive a model with policies closed-loop from recorded start states: the model as a simulator.
+    ///
+    /// Each policy (data/policies/ format) steps the model, or every member of an ensemble,
+    /// from the first state of each of the first --episodes episodes of --data, until the
+    /// system's health rule calls a predicted state unhealthy or --max-steps; prints each
+    /// policy's model-predicted return and length.
+    ///
+    /// Example: rlsysid simulate --model data/models/hopper-mixed-ensemble.safetensors
+    /// --policy data/policies/hopper-expert.safetensors --data data/hopper-mixed-test-v2.hdf5
+    Simulate(cmd::simulate::Args),
     /// Draw a run's training curves (DIR/curves.png) from its metrics.jsonl.
     Curves(cmd::curves::Args),
     /// Results over seeds: a sweep's run folders as one table and plot per system.
@@ -90,6 +100,7 @@ fn main() {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Ensemble(a) => cmd::ensemble::run(a),
         Command::Hedge(a) => cmd::hedge::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
         Command::Curves(a) => cmd::curves::run(a),
         Command::Report(a) => cmd::report::run(a),
     };

@@ -9,4 +9,5 @@ pub mod flags;
 pub mod hedge;
 pub mod info;
 pub mod report;
+pub mod simulate;
 pub mod train;

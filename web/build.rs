@@ -1,5 +1,7 @@
 //! Chooses the bundled content: for each system (Hopper, Walker2d, HalfCheetah) its
-//! D4RL-like test episodes `data/models/<env>-mixed-test-episodes.safetensors` and the
+//! D4RL-like test episodes, the whole test file's episodes of at least 100 rows
+//! `data/models/<env>-mixed-test-min100-episodes.safetensors` (else the few of
+//! `<env>-mixed-test-episodes.safetensors`), and the
 //! models of that system that are there, best first: the `rollout` model
 //! `<env>-mixed-rollout`, the ensemble `<env>-mixed-ensemble` (drawn with its band) and the
 //! paper's SAC `<env>-mixed-sac`. A system whose episodes are missing is left out; the
@@ -39,7 +41,16 @@ fn main() {
     };
     let mut systems = Vec::new();
     for (i, (name, prefix)) in SYSTEMS.iter().enumerate() {
-        let episodes = models.join(format!("{prefix}-mixed-test-episodes.safetensors"));
+        // the whole test file (its episodes of >= 100 rows, the set `rlsysid eval` reports
+        // on), else the older few-episode excerpt of it
+        let episodes = [
+            format!("{prefix}-mixed-test-min100-episodes.safetensors"),
+            format!("{prefix}-mixed-test-episodes.safetensors"),
+        ]
+        .map(|f| models.join(f))
+        .into_iter()
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| models.join(format!("{prefix}-mixed-test-episodes.safetensors")));
         let present: Vec<(&str, PathBuf)> = MODELS
             .iter()
             .map(|(label, suffix)| (*label, models.join(format!("{prefix}-{suffix}.safetensors"))))

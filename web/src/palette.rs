@@ -87,3 +87,18 @@ pub fn over(fill: Color32, bg: Color32) -> Color32 {
     let [br, bgg, bb, _] = bg.to_array();
     Color32::from_rgb(mix(r, br), mix(g, bgg), mix(b, bb))
 }
+
+/// The true body in the body view: the truth's white, a shade darker so that the skeleton
+/// line drawn along it (in [`TRUE_COLOUR`]) shows.
+pub const TRUE_BODY_COLOUR: Color32 = Color32::from_rgb(200, 200, 200);
+/// The ground line and its metre ticks in the body view.
+pub const GROUND_COLOUR: Color32 = Color32::from_rgb(120, 120, 120);
+/// A ghost's opacity: a model's predicted body drawn over the true one in the model's colour.
+pub const GHOST_ALPHA: u8 = 120;
+
+/// The ghost of a model whose colour is `colour`: the same hue, translucent, so the true body
+/// shows through it (a prediction on the truth tints it; one that drifted stands apart).
+pub fn ghost(colour: Color32) -> Color32 {
+    let [r, g, b, _] = colour.to_array();
+    Color32::from_rgba_unmultiplied(r, g, b, GHOST_ALPHA)
+}

@@ -11,8 +11,9 @@ use eframe::egui;
 use web_time::Duration;
 
 use crate::host::Host;
-use crate::palette::{band_fill, model_colour, over, HOLD_COLOUR, TRUE_COLOUR};
+use crate::palette::{band_fill, ghost, model_colour, over, HOLD_COLOUR, TRUE_BODY_COLOUR, TRUE_COLOUR};
 use crate::state::{BandLevel, Playground};
+use crate::views::body::BodyDrawn;
 
 /// Where a frame drew what the browser test looks for: the views return these (they never
 /// see the signals), the app gathers them after drawing and hands them over once per frame
@@ -31,6 +32,14 @@ pub struct Drawn {
     pub bands_toggle: Option<egui::Rect>,
     /// Where each system's button is (in the order of [`crate::bundled::SYSTEMS`]).
     pub system_buttons: Vec<egui::Rect>,
+    /// Each panel's body view: where, which row, how many ghosts.
+    pub bodies: [BodyDrawn; 2],
+    /// The episode stepper's buttons.
+    pub previous_button: Option<egui::Rect>,
+    pub next_button: Option<egui::Rect>,
+    /// The play / pause button and the timeline.
+    pub play_button: Option<egui::Rect>,
+    pub timeline: Option<egui::Rect>,
 }
 
 /// The state behind the signals (none of it changes what the user sees).
@@ -52,6 +61,12 @@ impl TestSignals {
     pub fn after_frame(&mut self, drawn: &Drawn, state: &mut Playground, host: &dyn Host) {
         self.frames += 1;
         let (open_button, bands_toggle) = (self.drawn.open_button, self.drawn.bands_toggle);
+        let kept = (
+            self.drawn.previous_button,
+            self.drawn.next_button,
+            self.drawn.play_button,
+            self.drawn.timeline,
+        );
         let system_buttons = if drawn.system_buttons.is_empty() {
             std::mem::take(&mut self.drawn.system_buttons)
         } else {
@@ -61,6 +76,10 @@ impl TestSignals {
             open_button: drawn.open_button.or(open_button),
             bands_toggle: drawn.bands_toggle.or(bands_toggle),
             system_buttons,
+            previous_button: drawn.previous_button.or(kept.0),
+            next_button: drawn.next_button.or(kept.1),
+            play_button: drawn.play_button.or(kept.2),
+            timeline: drawn.timeline.or(kept.3),
             ..drawn.clone()
         };
         self.publish(state, host);
@@ -97,11 +116,40 @@ impl TestSignals {
     pub fn status_json(&self, s: &Playground) -> String {
         let ms = |d: Duration| (d.as_secs_f64() * 1e4).round() / 10.0;
         let bg = self.drawn.plot_background;
+        let rect = |r: Option<egui::Rect>| r.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]);
         let panels: Vec<serde_json::Value> = (0..2)
             .map(|pi| {
                 let p = &s.panels[pi];
+                let f = &s.file_scores[pi];
+                let b = &self.drawn.bodies[pi];
                 serde_json::json!({
                     "horizon": p.horizon,
+                    "body": {
+                        "rect": rect(b.rect),
+                        "row": b.row,
+                        "ghosts": b.ghosts,
+                        "root_screen_x": b.root_screen_x,
+                    },
+                    "file_scores": {
+                        "episodes": f.episodes(),
+                        "done": f.is_done(),
+                        "progress": f.progress(),
+                        "hold_rmse": f.hold_rmse(),
+                        "best": f.best().map(|m| m.label.clone()),
+                        "models": f.models.iter().map(|m| serde_json::json!({
+                            "label": m.label,
+                            "done": m.is_done(),
+                            "episodes_done": m.progress().0,
+                            "episodes_scored": m.count(),
+                            "failed": m.failed.len(),
+                            "rmse": m.mean_rmse(),
+                            "hold_rmse": m.mean_hold_rmse(),
+                            "skill": m.skill(),
+                            "similarity": m.mean_similarity(),
+                            "coverage": [m.coverage(BandLevel::Fifty), m.coverage(BandLevel::Ninety)],
+                            "work_ms": ms(m.work),
+                        })).collect::<Vec<_>>(),
+                    },
                     "rect": self.drawn.plot_areas[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
                     "hold_rmse": p.hold().map(|x| x.rmse),
                     "band_areas": self.drawn.band_areas[pi],
@@ -109,6 +157,7 @@ impl TestSignals {
                     "runs": p.runs.iter().map(|r| serde_json::json!({
                         "label": r.label,
                         "colour": model_colour(r.colour).to_array(),
+                        "ghost_colour": ghost(model_colour(r.colour)).to_array(),
                         "done": r.rollout().is_some(),
                         "rmse": r.rollout().map(|x| x.rmse),
                         "hold_rmse": r.hold.as_ref().map(|x| x.rmse),
@@ -139,7 +188,27 @@ impl TestSignals {
             "ready": !s.is_running() && s.panels.iter().all(|p| !p.runs.is_empty()),
             "first_plot_ms": s.first_plot.map(ms),
             "frames": self.frames,
-            "episode": s.episode().map(|e| serde_json::json!({"name": e.name, "len": e.len()})),
+            "episode": s.episode_info().map(|e| serde_json::json!({
+                "name": e.name,
+                "len": e.len,
+                "index": e.index,
+                "count": e.count,
+                "level": e.level.map(|l| l.level),
+                "headline": e.headline(),
+            })),
+            "playback": {
+                "row": s.frame(),
+                "playing": s.playback.playing,
+                "speed": s.playback.speed,
+                "dt": s.dt(),
+                "resets": [s.reset_rows(0).count(), s.reset_rows(1).count()],
+                "play_button": rect(self.drawn.play_button),
+                "timeline": rect(self.drawn.timeline),
+                "previous_button": rect(self.drawn.previous_button),
+                "next_button": rect(self.drawn.next_button),
+            },
+            "true_body_colour": TRUE_BODY_COLOUR.to_array(),
+            "scores_running": s.scores_running(),
             "true_colour": TRUE_COLOUR.to_array(),
             "hold_colour": HOLD_COLOUR.to_array(),
             "show_hold": s.settings.show_hold,

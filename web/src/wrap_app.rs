@@ -1,6 +1,7 @@
 //! The app, after the pattern of egui's demo app: one struct that owns the state, the
 //! views' own state and what the platform gives it, says what is persisted, and each frame
-//! steps the rollouts, draws the views and only then gathers the test signals.
+//! moves the time on (when playing), steps the rollouts, draws the views and only then
+//! gathers the test signals.
 //!
 //! Persisted: the user's [`Settings`] alone (episode, horizons, hidden variables, the hold
 //! and bands toggles), under eframe's [`eframe::APP_KEY`] as they always were, so settings
@@ -22,6 +23,10 @@ use crate::views::{self, files::FilesView};
 /// WebGL draws a frame of 12 plots in hundreds of ms) does not starve the rollouts.
 const MIN_WORK_PER_FRAME: Duration = Duration::from_millis(15);
 const MAX_WORK_PER_FRAME: Duration = Duration::from_millis(250);
+/// While the episode plays, rollout work per frame is at most this, so that the body moves
+/// at 30 frames a second or more while the scores over the file are still computed (a frame
+/// of 33 ms: this, and the drawing).
+const MAX_WORK_WHILE_PLAYING: Duration = Duration::from_millis(8);
 /// Rollout work before the first frame.
 const HEAD_START: Duration = Duration::from_millis(300);
 
@@ -48,6 +53,8 @@ pub struct PlaygroundApp {
     files: FilesView,
     /// Start of the previous frame and the rollout work done in it.
     last_frame: Option<(Instant, Duration)>,
+    /// When the clock last moved (the time played is the time between frames).
+    last_tick: Option<Instant>,
     signals: TestSignals,
 }
 
@@ -70,6 +77,7 @@ impl PlaygroundApp {
             inbox: Inbox::default(),
             files: FilesView::default(),
             last_frame: None,
+            last_tick: None,
             signals: TestSignals::default(),
         }
     }
@@ -88,20 +96,37 @@ impl PlaygroundApp {
         self.inbox.deliver_to(&mut self.state);
     }
 
-    /// While rollouts run, as much work as the previous frame spent drawing (within
-    /// bounds), and another frame after this one.
+    /// While rollouts run (the panels' or the scores over the file), as much work as the
+    /// previous frame spent drawing (within bounds; less while playing), and another frame
+    /// after this one.
     fn advance_rollouts(&mut self, ctx: &egui::Context) {
         let now = Instant::now();
         let mut work = Duration::ZERO;
-        if self.state.is_running() {
+        if self.state.is_busy() {
             let drawing = self
                 .last_frame
                 .map_or(Duration::ZERO, |(t, w)| now.duration_since(t).saturating_sub(w));
-            self.state.step(drawing.clamp(MIN_WORK_PER_FRAME, MAX_WORK_PER_FRAME));
+            let mut budget = drawing.clamp(MIN_WORK_PER_FRAME, MAX_WORK_PER_FRAME);
+            if self.state.playback.playing {
+                budget = budget.min(MAX_WORK_WHILE_PLAYING);
+            }
+            self.state.step(budget);
             work = now.elapsed();
             ctx.request_repaint();
         }
         self.last_frame = Some((now, work));
+    }
+
+    /// While playing, the time moves on by the time since the last frame, and another frame
+    /// follows this one.
+    fn advance_time(&mut self, ctx: &egui::Context) {
+        let now = Instant::now();
+        if self.state.playback.playing {
+            let elapsed = self.last_tick.map_or(0.0, |t| now.duration_since(t).as_secs_f64());
+            self.state.tick(elapsed);
+            ctx.request_repaint();
+        }
+        self.last_tick = Some(now);
     }
 }
 
@@ -113,6 +138,7 @@ impl eframe::App for PlaygroundApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
         self.receive_files(&ctx);
+        self.advance_time(&ctx);
         self.advance_rollouts(&ctx);
         let mut drawn = Drawn::default();
         egui::Panel::top("controls").show(ui, |ui| {
@@ -123,13 +149,26 @@ impl eframe::App for PlaygroundApp {
             drawn.system_buttons = c.system_buttons;
             ui.add_space(4.0);
         });
+        egui::Panel::top("time").show(ui, |ui| {
+            ui.add_space(2.0);
+            let s = ui
+                .horizontal_wrapped(|ui| views::episode::stepper(ui, &mut self.state))
+                .inner;
+            let p = views::playback::show(ui, &mut self.state);
+            drawn.previous_button = s.previous;
+            drawn.next_button = s.next;
+            drawn.play_button = p.play_button;
+            drawn.timeline = p.timeline;
+            ui.add_space(2.0);
+        });
         egui::CentralPanel::default().show(ui, |ui| {
             ui.columns(2, |cols| {
                 for (pi, col) in cols.iter_mut().enumerate() {
                     let p = views::panel::show(col, &mut self.state, pi);
-                    drawn.plot_areas[pi] = p.rect;
-                    drawn.band_areas[pi] = p.band_areas;
-                    drawn.plot_background = p.background;
+                    drawn.plot_areas[pi] = p.plots.rect;
+                    drawn.band_areas[pi] = p.plots.band_areas;
+                    drawn.plot_background = p.plots.background;
+                    drawn.bodies[pi] = p.body;
                 }
             });
         });

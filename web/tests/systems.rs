@@ -38,7 +38,7 @@ fn it_opens_on_hoppers_d4rl_like_episodes_with_the_rollout_model_and_a_band() {
     assert_eq!(p.system.as_deref(), Some("Hopper"));
     let eps = &p.episodes.as_ref().unwrap().set;
     assert_eq!(eps.env, EnvKind::Hopper);
-    assert!((3..=6).contains(&eps.episodes.len()), "{} episodes", eps.episodes.len());
+    assert_eq!(eps.episodes.len(), 31, "the test file's episodes of >= 100 rows");
     assert!(p.episode().unwrap().name.starts_with("hopper-mixed-test-v2.hdf5#"));
     let labels: Vec<&str> = p.models.iter().map(|m| m.label.as_str()).collect();
     assert_eq!(
@@ -76,7 +76,10 @@ fn the_selector_opens_each_systems_own_episodes_and_models() {
         assert_eq!(set.env, env);
         let prefix = format!("{}-mixed-test-v2.hdf5#", name.to_lowercase());
         assert!(set.episodes.iter().all(|e| e.name.starts_with(&prefix)), "{name}");
-        assert!(set.episodes.iter().all(|e| e.len() >= 300), "{name}: long episodes");
+        assert!(
+            set.episodes.iter().all(|e| e.len() >= 100),
+            "{name}: episodes of >= 100 rows"
+        );
         let longest = set.episodes.iter().map(|e| e.len()).max().unwrap();
         assert_eq!(p.episode().unwrap().len(), longest, "{name}: the longest shown");
         assert_eq!(
@@ -102,17 +105,25 @@ fn the_selector_opens_each_systems_own_episodes_and_models() {
     assert_eq!(p.system.as_deref(), Some("Hopper"));
 }
 
+/// The D4RL-like test files' episodes of >= 100 rows (data/README.md: "eps >= 100"), the
+/// set `rlsysid eval` reports on.
+const TEST_EPISODES: [(&str, usize); 3] = [("Hopper", 31), ("Walker2d", 15), ("HalfCheetah", 8)];
+
 #[test]
-fn the_bundled_episode_files_are_small_and_d4rl_like() {
+fn the_bundled_episode_files_are_the_whole_d4rl_like_test_files() {
     for sys in SYSTEMS.iter().filter(|s| s.episodes.real) {
+        // the whole test file, not a few episodes of it: the scores over the file are the
+        // ones `rlsysid eval` reports (≈ 0.5–0.8 MB each)
         assert!(
-            sys.episodes.bytes.len() <= 300_000,
+            sys.episodes.bytes.len() <= 800_000,
             "{}: {} bytes",
             sys.name,
             sys.episodes.bytes.len()
         );
         let set = EpisodeSet::from_bytes(sys.episodes.bytes).unwrap();
-        assert!((3..=6).contains(&set.episodes.len()), "{}", sys.name);
+        let want = TEST_EPISODES.iter().find(|(n, _)| *n == sys.name).unwrap().1;
+        assert_eq!(set.episodes.len(), want, "{}", sys.name);
+        assert!(set.episodes.iter().all(|e| e.len() >= 100), "{}", sys.name);
         assert!(
             set.episodes.iter().filter(|e| e.len() >= 500).count() >= 1,
             "{}",

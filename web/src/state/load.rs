@@ -245,6 +245,7 @@ impl Playground {
         let n = set.episodes.len();
         let keep = self.settings.episode.filter(|&i| i < n && self.episodes.is_none());
         self.settings.episode = Some(keep.unwrap_or_else(|| longest(&set)));
+        self.playback.rewind();
         self.episodes = Some(LoadedEpisodes {
             source: name.to_string(),
             set: Arc::new(set),

@@ -22,27 +22,41 @@
 //! panel's episode (the core's [`CalibrationAcc`](rlsysid_core::CalibrationAcc): coverage,
 //! predicted against actual error).
 //!
+//! Beside the two panels, each panel's models are scored over every episode of the file
+//! ([`FileScores`]: the numbers `rlsysid eval` reports, by the same engine, computed after
+//! the panels' rollouts a time budget at a time), and one clock ([`Playback`]) says which row
+//! the body view draws and the plots' cursor marks ([`Scene`]: the true row and each model's
+//! predicted row at that time).
+//!
 //! One module per thing held, each depending only on those above it: [`settings`] (what
 //! the user chose, persisted), [`loaded`] (the files loaded and the outcome of the last
 //! load), [`band`] (an ensemble's spread and its calibration), [`run`] (one model's
 //! rollout, advanced a chunk at a time), [`panel`] (a horizon and its runs),
-//! [`playground`] (the whole state: choices, recomputation, stepping), [`load`] (every way
+//! [`file_scores`] (the models over the whole file), [`playback`] (the time shown),
+//! [`playground`] (the whole state: choices, recomputation, stepping), [`scene`] (what the
+//! body view draws at the time shown, and the episode's name and level), [`load`] (every way
 //! a file comes in, and why one is refused), [`bench`] (timing the core's rollout). The
 //! names are re-exported here, so a caller says `state::Playground` whichever file holds it.
 
 pub mod band;
 pub mod bench;
+pub mod file_scores;
 pub mod load;
 pub mod loaded;
 pub mod panel;
+pub mod playback;
 pub mod playground;
 pub mod run;
+pub mod scene;
 pub mod settings;
 
 pub use band::{Band, BandCurves, BandLevel};
 pub use bench::BenchRow;
+pub use file_scores::{EpisodeScore, FileScores, ModelFileScore};
 pub use loaded::{colour_slot, Loaded, LoadedEpisodes, LoadedModel, Message, ModelKind, FIRST_SPARE_COLOUR};
 pub use panel::Panel;
+pub use playback::{since_reset, Playback, SPEEDS};
 pub use playground::{DoneEvent, Playground};
 pub use run::{ModelRun, PendingRun, RunCell, RunOwner, RunState};
+pub use scene::{EpisodeInfo, Ghost, Scene};
 pub use settings::{Settings, DEFAULT_HORIZONS, MAX_HORIZON};

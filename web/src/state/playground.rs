@@ -1,12 +1,15 @@
 //! The whole state of the playground: what is loaded, what the user chose, the two
-//! panels; the choices' setters (each recomputes only what it invalidates) and the
-//! stepping of the rollouts a time budget at a time.
+//! panels, each panel's scores over the whole episode file, and the time shown; the
+//! choices' setters (each recomputes only what it invalidates) and the stepping of the
+//! rollouts a time budget at a time (the panels' first, then the file's).
 
 use rlsysid_core::{Episode, SimilarityConfig};
 use web_time::{Duration, Instant};
 
+use super::file_scores::FileScores;
 use super::loaded::{LoadedEpisodes, LoadedModel, Message};
 use super::panel::Panel;
+use super::playback::Playback;
 use super::run::{advance, start_run, ModelRun};
 use super::settings::{Settings, MAX_HORIZON};
 
@@ -28,6 +31,11 @@ pub struct Playground {
     /// None before any is opened and once the user loaded episodes of their own.
     pub system: Option<String>,
     pub panels: [Panel; 2],
+    /// Each panel's models scored over every episode of the file at the panel's horizon,
+    /// computed after the panels' rollouts ([`FileScores`]).
+    pub file_scores: [FileScores; 2],
+    /// The row the body view draws and the plots' cursor marks; playing or not.
+    pub playback: Playback,
     pub message: Option<Message>,
     /// Increases with every recomputation of a panel.
     pub generation: u64,
@@ -49,6 +57,8 @@ impl Playground {
                 horizon,
                 runs: Vec::new(),
             }),
+            file_scores: settings.horizons.map(FileScores::empty),
+            playback: Playback::default(),
             settings,
             models: Vec::new(),
             episodes: None,
@@ -63,21 +73,52 @@ impl Playground {
         }
     }
 
-    /// Shows episode `i`; recomputes both panels.
+    /// Shows episode `i` from its first row; recomputes both panels (not the scores over the
+    /// file, which do not depend on the episode shown).
     pub fn set_episode(&mut self, i: usize) {
-        let n = self.episodes.as_ref().map_or(0, |e| e.set.episodes.len());
+        let n = self.episode_count();
         if i < n && self.settings.episode != Some(i) {
             self.settings.episode = Some(i);
-            self.recompute();
+            self.playback.rewind();
+            for pi in 0..2 {
+                self.recompute_panel(pi);
+            }
         }
     }
 
-    /// Sets panel `panel`'s horizon (clamped to 1..=MAX_HORIZON); recomputes that panel.
+    /// The number of episodes loaded.
+    pub fn episode_count(&self) -> usize {
+        self.episodes.as_ref().map_or(0, |e| e.set.episodes.len())
+    }
+
+    /// Shows the next episode (after the last, the first); false when there is none to go to.
+    pub fn next_episode(&mut self) -> bool {
+        self.step_episode(1)
+    }
+
+    /// Shows the previous episode (before the first, the last).
+    pub fn previous_episode(&mut self) -> bool {
+        self.step_episode(-1)
+    }
+
+    fn step_episode(&mut self, delta: isize) -> bool {
+        let n = self.episode_count();
+        if n < 2 {
+            return false;
+        }
+        let i = self.settings.episode.unwrap_or(0) as isize;
+        self.set_episode((i + delta).rem_euclid(n as isize) as usize);
+        true
+    }
+
+    /// Sets panel `panel`'s horizon (clamped to 1..=MAX_HORIZON); recomputes that panel and
+    /// its scores over the file.
     pub fn set_horizon(&mut self, panel: usize, h: usize) {
         let h = h.clamp(1, MAX_HORIZON);
         if panel < 2 && self.settings.horizons[panel] != h {
             self.settings.horizons[panel] = h;
             self.recompute_panel(panel);
+            self.recompute_file_scores(panel);
         }
     }
 
@@ -125,11 +166,26 @@ impl Playground {
         }
     }
 
-    /// Restarts every panel's rollouts.
+    /// Restarts every panel's rollouts and the scores over the file (what is loaded
+    /// changed).
     pub fn recompute(&mut self) {
+        let len = self.episode().map_or(0, Episode::len);
+        self.playback.seek(self.playback.frame, len);
         for i in 0..2 {
             self.recompute_panel(i);
+            self.recompute_file_scores(i);
         }
+    }
+
+    /// Restarts panel `i`'s scores over every episode of the file (none computed yet).
+    pub fn recompute_file_scores(&mut self, i: usize) {
+        let h = self.settings.horizons[i];
+        self.file_scores[i] = match &self.episodes {
+            Some(eps) if !self.models.is_empty() => {
+                FileScores::new(&self.models, &eps.set, &eps.source, h, self.similarity)
+            }
+            _ => FileScores::empty(h),
+        };
     }
 
     /// Restarts panel `i`'s rollouts (one per loaded model) for the current episode.
@@ -158,14 +214,43 @@ impl Playground {
         self.batch_reported = false;
     }
 
-    /// True while some rollout is unfinished.
+    /// True while some rollout of the panels is unfinished (the scores over the file aside:
+    /// [`scores_running`](Self::scores_running)).
     pub fn is_running(&self) -> bool {
         self.panels.iter().any(|p| !p.is_done())
     }
 
-    /// Advances the rollouts, panel by panel, for about `budget` of time (at least one
-    /// chunk of forward passes); true while work is left. The first panel finishes first, so its plots appear first.
+    /// True while some score over the file is unfinished.
+    pub fn scores_running(&self) -> bool {
+        self.file_scores.iter().any(|f| !f.is_done())
+    }
+
+    /// True while any work is left (the panels' or the file's).
+    pub fn is_busy(&self) -> bool {
+        self.is_running() || self.scores_running()
+    }
+
+    /// Advances the rollouts for about `budget` of time (at least one chunk of forward
+    /// passes): the panels' first, panel by panel (the first panel finishes first, so its
+    /// plots appear first), then with the time left the scores over the file; true while
+    /// work is left of either.
     pub fn step(&mut self, budget: Duration) -> bool {
+        let start = Instant::now();
+        let out_of_time = self.step_panels(budget);
+        if !out_of_time && !self.is_running() {
+            for f in &mut self.file_scores {
+                while f.advance_once() {
+                    if start.elapsed() >= budget {
+                        return true;
+                    }
+                }
+            }
+        }
+        self.is_busy()
+    }
+
+    /// The panels' share of [`step`](Self::step); true when the budget ran out.
+    fn step_panels(&mut self, budget: Duration) -> bool {
         let start = Instant::now();
         let mut out_of_time = false;
         for pi in 0..2 {
@@ -179,11 +264,19 @@ impl Playground {
                 self.first_plot = Some(self.created.elapsed());
             }
         }
-        self.is_running()
+        out_of_time
     }
 
-    /// Runs every rollout to the end (tests, benchmarks).
+    /// Runs every rollout of the panels to the end (tests, benchmarks); the scores over the
+    /// file are left as they stand ([`run_scores_to_end`](Self::run_scores_to_end)).
     pub fn run_to_end(&mut self) {
+        while self.is_running() {
+            self.step_panels(Duration::from_secs(3600));
+        }
+    }
+
+    /// Runs everything to the end, the scores over the file included.
+    pub fn run_scores_to_end(&mut self) {
         while self.step(Duration::from_secs(3600)) {}
     }
 

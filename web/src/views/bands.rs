@@ -5,7 +5,7 @@
 use eframe::egui::{self, RichText};
 
 use crate::palette::{model_colour, ENSEMBLE_COLOUR};
-use crate::state::{Band, BandLevel, ModelRun, Playground};
+use crate::state::{Band, BandLevel, ModelFileScore, ModelRun, Playground};
 
 /// The bands toggle; returns where it is (the browser test clicks it).
 pub fn toggle(ui: &mut egui::Ui, state: &mut Playground) -> egui::Rect {
@@ -25,9 +25,10 @@ pub fn toggle(ui: &mut egui::Ui, state: &mut Playground) -> egui::Rect {
     bands.rect
 }
 
-/// The band line of `run` (an ensemble), `b` its band: its numbers are shown whether or not
-/// the bands are drawn, since they say whether the band is worth drawing.
-pub fn stats(ui: &mut egui::Ui, run: &ModelRun, b: &Band) {
+/// The band line of `run` (an ensemble), `b` its band, `file` its scores over the whole
+/// file (the coverage pooled over every episode's points): its numbers are shown whether or
+/// not the bands are drawn, since they say whether the band is worth drawing.
+pub fn stats(ui: &mut egui::Ui, run: &ModelRun, b: &Band, file: Option<&ModelFileScore>) {
     ui.horizontal(|ui| {
         ui.label(RichText::new(format!("  {} band", run.label)).color(model_colour(run.colour)));
         let cov = |l: BandLevel| b.coverage(l).map_or("–".into(), |c| format!("{:.0} %", 100.0 * c));
@@ -61,5 +62,17 @@ pub fn stats(ui: &mut egui::Ui, run: &ModelRun, b: &Band) {
             if b.calibration.honest { "yes" } else { "no" },
             b.calibration.segments
         ));
+        if let Some(f) = file.filter(|f| f.is_done()) {
+            let pooled = |l: BandLevel| f.coverage(l).map_or("–".into(), |c| format!("{:.0} %", 100.0 * c));
+            ui.label(format!(
+                "whole file: 50 %: {}, 90 %: {}",
+                pooled(BandLevel::Fifty),
+                pooled(BandLevel::Ninety)
+            ))
+            .on_hover_text(format!(
+                "the bands' coverage pooled over every point of the file's {} episodes",
+                f.count()
+            ));
+        }
     });
 }

@@ -6,20 +6,25 @@
 //! plots' area) instead of recording it: the app gathers those into the test signals once,
 //! after the frame ([`crate::signals::Drawn`]), so no view knows the test exists.
 //!
-//! The window: [`controls`] at the top ([`system`], [`episode`], [`files`], [`variables`], [`legend`]
-//! with the [`bands`] toggle, and the last load's message), then two [`panel`]s side by side
-//! (the horizon, the [`scores`] with each ensemble's band numbers from [`bands`], and the
-//! [`plots`]), and the [`drop_overlay`] while files hover over the window.
+//! The window: [`controls`] at the top ([`system`], [`episode`]'s picker, [`files`],
+//! [`variables`], [`legend`] with the [`bands`] toggle, and the last load's message), under
+//! them the episode's name with previous / next ([`episode`]'s stepper) and the time
+//! ([`playback`]: play / pause, speed, the timeline with both panels' resets), then two
+//! [`panel`]s side by side (the horizon, the [`body`] view, the [`scores`] on the episode and
+//! over the file with each ensemble's band numbers from [`bands`], and the [`plots`] with the
+//! time's cursor), and the [`drop_overlay`] while files hover over the window.
 //!
 //! [`Playground`]: crate::state::Playground
 
 pub mod bands;
+pub mod body;
 pub mod controls;
 pub mod drop_overlay;
 pub mod episode;
 pub mod files;
 pub mod legend;
 pub mod panel;
+pub mod playback;
 pub mod plots;
 pub mod scores;
 pub mod system;

@@ -1,17 +1,31 @@
-//! One of the two panels: its horizon, the [`super::scores`] of its rollouts, and its
-//! [`super::plots`].
+//! One of the two panels: its horizon, the [`super::body`] view (the system at the time
+//! shown, true and predicted), the [`super::scores`] of its rollouts on the episode and
+//! over the whole file, and its [`super::plots`].
 
 use eframe::egui::{self, RichText};
 
+use super::body::{self, BodyDrawn};
 use super::plots::{self, PlotsDrawn};
 use super::scores;
 use crate::state::{Playground, MAX_HORIZON};
 
-/// Panel `pi` (0 or 1); returns what its plots drew.
-pub fn show(ui: &mut egui::Ui, state: &mut Playground, pi: usize) -> PlotsDrawn {
+/// What a panel drew.
+#[derive(Clone, Copy, Debug)]
+pub struct PanelDrawn {
+    pub plots: PlotsDrawn,
+    pub body: BodyDrawn,
+}
+
+/// Panel `pi` (0 or 1); returns what its body view and plots drew.
+pub fn show(ui: &mut egui::Ui, state: &mut Playground, pi: usize) -> PanelDrawn {
     horizon(ui, state, pi);
-    scores::show(ui, &state.panels[pi]);
-    plots::show(ui, state, pi)
+    let body = body::show(ui, state, pi);
+    scores::show(ui, &state.panels[pi], &state.file_scores[pi]);
+    let plots = plots::show(ui, state, pi);
+    if let Some(t) = plots.seek {
+        state.seek(t);
+    }
+    PanelDrawn { plots, body }
 }
 
 /// The horizon editor; a change recomputes this panel only.

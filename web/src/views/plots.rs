@@ -1,5 +1,6 @@
 //! The plot view: one plot per shown variable, the truth, hold (behind its toggle), each
-//! model's prediction and an ensemble's bands, the resets as dashed lines; the x axes of a
+//! model's prediction and an ensemble's bands, the resets as dashed lines, and the cursor at
+//! the time the body views show (a click in a plot moves the time there); the x axes of a
 //! panel's plots are linked, so zooming one zooms all.
 
 use eframe::egui::{self, RichText};
@@ -19,6 +20,8 @@ pub struct PlotsDrawn {
     pub band_areas: usize,
     /// The plots' background, under the translucent bands.
     pub background: egui::Color32,
+    /// The row a click in a plot asked for (the caller moves the time there).
+    pub seek: Option<usize>,
 }
 
 /// What every plot of a panel shares.
@@ -29,6 +32,8 @@ struct PanelPlots<'a> {
     resets: Vec<usize>,
     show_hold: bool,
     show_bands: bool,
+    /// The row shown (the cursor).
+    frame: usize,
 }
 
 /// The plots of panel `pi`, filling the height left in `ui`.
@@ -39,6 +44,7 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
             rect: None,
             band_areas: 0,
             background,
+            seek: None,
         };
     };
     let panel = &state.panels[pi];
@@ -51,6 +57,7 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
             .collect(),
         show_hold: state.settings.show_hold,
         show_bands: state.settings.show_bands,
+        frame: state.frame(),
     };
     let vars = state.shown_variables();
     let names = state.variables();
@@ -60,6 +67,7 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
     let link = ui.scope_id().with(("x-link", pi));
     let mut rect: Option<egui::Rect> = None;
     let mut band_areas = 0;
+    let mut seek = None;
     egui::ScrollArea::vertical()
         .id_salt(("panel-scroll", pi))
         .auto_shrink([false, false])
@@ -75,6 +83,12 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
                     .show_axes([n + 1 == vars.len(), true])
                     .allow_scroll(false)
                     .show(ui, |p| band_areas += plots.draw(p, j));
+                if resp.response.clicked() {
+                    if let Some(p) = resp.response.interact_pointer_pos() {
+                        let x = resp.transform.value_from_position(p).x;
+                        seek = Some(x.round().max(0.0) as usize);
+                    }
+                }
                 let r = resp.response.rect;
                 rect = Some(rect.map_or(r, |u| u.union(r)));
             }
@@ -83,6 +97,7 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
         rect,
         band_areas,
         background,
+        seek,
     }
 }
 
@@ -133,6 +148,12 @@ impl PanelPlots<'_> {
                     .allow_hover(false),
             );
         }
+        p.vline(
+            VLine::new("now", self.frame as f64)
+                .color(TRUE_COLOUR.gamma_multiply(0.7))
+                .width(1.5)
+                .allow_hover(false),
+        );
         let mut band_areas = 0;
         for (ri, run) in panel.runs.iter().enumerate() {
             for b in panel.bands(ri, j, self.show_bands) {

@@ -27,6 +27,15 @@ impl EnsembleModel {
             .collect::<PyResult<_>>()?;
         Ok(EnsembleModel { ens, members })
     }
+
+    /// Each member made ready for one-step predictions (what `simulate` steps).
+    pub(crate) fn members_open_loop(&self) -> PyResult<Vec<rlsysid_core::OpenLoop>> {
+        self.ens
+            .members
+            .iter()
+            .map(|m| rlsysid_core::OpenLoop::new(m).map_err(err))
+            .collect()
+    }
 }
 
 #[pymethods]

@@ -16,7 +16,8 @@
 //!
 //! One module per thing the Python module holds: [`model`], [`ensemble`], [`episodes`],
 //! [`rollout`] (what the engine's rollouts return), [`task`] (the v5 task and the
-//! system's facts), [`stepper`] and [`load`]; this file only registers them.
+//! system's facts), [`stepper`], [`policy`] (control policies and the model as a simulator)
+//! and [`load`]; this file only registers them.
 
 mod arrays;
 mod bounds;
@@ -26,6 +27,7 @@ mod error;
 mod gil;
 mod load;
 mod model;
+mod policy;
 mod rollout;
 mod stepper;
 mod task;
@@ -43,6 +45,8 @@ fn _rlsysid(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<rollout::EnsembleResult>()?;
     m.add_class::<task::Task>()?;
     m.add_class::<stepper::ModelStepper>()?;
+    m.add_class::<policy::Policy>()?;
+    m.add_function(wrap_pyfunction!(policy::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(load::load, m)?)?;
     m.add_function(wrap_pyfunction!(arrays::check_values, m)?)?;
     m.add("MAX_ABS_VALUE", MAX_ABS_VALUE)?;

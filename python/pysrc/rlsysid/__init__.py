@@ -29,9 +29,11 @@ from ._rlsysid import (
     FormatError,
     Model,
     ModelStepper,
+    Policy,
     Rollout,
     Task,
     __version__,
+    simulate,
 )
 from . import _rlsysid
 
@@ -44,6 +46,8 @@ __all__ = [
     "EnsembleResult",
     "Task",
     "ModelStepper",
+    "Policy",
+    "simulate",
     "FileError",
     "FormatError",
     "MAX_ABS_VALUE",

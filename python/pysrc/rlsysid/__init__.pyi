@@ -11,9 +11,11 @@ from ._rlsysid import (
     MAX_CALL_BYTES as MAX_CALL_BYTES,
     Model as Model,
     ModelStepper as ModelStepper,
+    Policy as Policy,
     Rollout as Rollout,
     Task as Task,
     __version__ as __version__,
+    simulate as simulate,
 )
 
 def load(path: Union[str, PathLike]) -> Union[Model, Ensemble, Episodes]:

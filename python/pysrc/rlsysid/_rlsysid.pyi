@@ -3,7 +3,7 @@ it, both ways, by python/tests/test_stubs.py: every public class, function, meth
 property and constant, with its parameters. The aliases below are stub-only (private)."""
 
 from os import PathLike
-from typing import List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -188,6 +188,40 @@ class ModelStepper:
     def state(self) -> Tuple[_F32, _F32]: ...
     def step(self, actions: _ArrayLike) -> Tuple[_F64, _F64, _Bools]:
         """(observations (N, obs_dim), rewards (N,), terminated (N,))."""
+
+class Policy:
+    """A deterministic control policy of data/policies/ (an SB3 SAC or PPO actor)."""
+
+    @staticmethod
+    def read(path: Union[str, PathLike]) -> Policy: ...
+    @staticmethod
+    def from_bytes(bytes: bytes) -> Policy: ...
+    @property
+    def env(self) -> str: ...
+    @property
+    def algo(self) -> str:
+        """"sac" or "ppo"."""
+    @property
+    def level(self) -> Optional[str]: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def act_dim(self) -> int: ...
+    def act(self, obs: npt.NDArray[np.float64]) -> _F64:
+        """The deterministic action (act_dim,) of one observation (obs_dim,), float64."""
+    def __repr__(self) -> str: ...
+
+def simulate(
+    model: Union[Model, EnsembleModel],
+    policy: Policy,
+    qpos0: _ArrayLike,
+    qvel0: _ArrayLike,
+    max_steps: int = 1000,
+) -> Dict[str, Any]:
+    """The policy driving a window-1 model (or every ensemble member) closed-loop from one
+    start state until the health rule calls a predicted state unhealthy or max_steps: a
+    dict of qpos (T + 1, nq), qvel (T + 1, nv), actions (T, na), rewards (T,),
+    disagreement (T,; empty for one model), terminated, return."""
 
 def load(path: Union[str, PathLike]) -> Tuple[str, Union[Model, EnsembleModel, Episodes]]: ...
 def check_values(name: str, values: _ArrayLike) -> None:

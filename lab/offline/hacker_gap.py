@@ -48,7 +48,9 @@ def starts(path, n):
     return [(q[a], v[a]) for a, _ in bounds[:n]]
 
 
-def real_run(env_key, policy, q0, v0):
+def real_run(env_key, policy, q0, v0, rows=None):
+    """(return, length, terminated) of the deterministic policy in MuJoCo from (q0, v0);
+    `rows`: a dict of lists the D4RL columns of every step are appended to."""
     import gymnasium as gym
 
     e = dl.ENVS[env_key]
@@ -59,10 +61,42 @@ def real_run(env_key, policy, q0, v0):
     ret, n = 0.0, 0
     while True:
         a, _ = policy.act(obs, deterministic=True)
-        obs, r, term, trunc, _ = env.step(a)
-        ret, n = ret + float(r), n + 1
+        q, v = env.unwrapped.data.qpos.copy(), env.unwrapped.data.qvel.copy()
+        nobs, r, term, trunc, _ = env.step(a)
+        if rows is not None:
+            for k, x in (("observations", obs), ("actions", a), ("rewards", r), ("terminals", term),
+                         ("timeouts", trunc and not term), ("next_observations", nobs), ("qpos", q), ("qvel", v),
+                         ("logp", 0.0)):
+                rows.setdefault(k, []).append(x)
+        obs, ret, n = nobs, ret + float(r), n + 1
         if term or trunc:
             return ret, n, bool(term)
+
+
+def record(env_key, start, out_dir):
+    """The three behaviour policies' real runs from `start` as one D4RL v2 file (level
+    codes in `infos/level`), for the playground's simulator view."""
+    import h5py
+
+    rows = {}
+    for code, lv in enumerate(LEVELS):
+        before = len(rows.get("rewards", []))
+        real_run(env_key, load_policy(os.path.join(ROOT, "data", "policies", f"{env_key}-{lv}.safetensors")),
+                 *start, rows)
+        rows.setdefault("level", []).extend([code] * (len(rows["rewards"]) - before))
+    arrays = dl.d4rl_arrays(rows, "infos/level", "level")
+    e = dl.ENVS[env_key]
+    path = os.path.join(out_dir, f"{env_key}-behaviour-real.hdf5")
+    os.makedirs(out_dir, exist_ok=True)
+    with h5py.File(path + ".tmp", "w") as f:
+        for k, v in arrays.items():
+            f.create_dataset(k, data=v)
+        f["infos/level"].attrs["codes"] = json.dumps({lv: i for i, lv in enumerate(LEVELS)})
+        f.attrs.update({"env_name": e.name, "env_id": e.gym_id, "dt": e.dt, "terminate_when_unhealthy": True,
+                        "note": f"the behaviour policies of data/policies/ (random, medium, expert; deterministic) in "
+                                f"MuJoCo from the first state of {env_key}-mixed-test-v2.hdf5, by lab/offline/hacker_gap.py --record"})
+    os.replace(path + ".tmp", path)
+    return path
 
 
 def main():
@@ -71,6 +105,8 @@ def main():
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--binary", default=os.path.join(ROOT, "target", "release", "rlsysid"))
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "results", "offline", "hacker-gap"))
+    ap.add_argument("--record", metavar="DIR", help="also write each system's three real runs from its first start "
+                    "as DIR/<env>-behaviour-real.hdf5 (the playground's simulator view)")
     args = ap.parse_args()
     t0 = time.process_time()
     results = {}
@@ -79,6 +115,8 @@ def main():
         s = starts(data, args.episodes)
         pols = {lv: os.path.join(ROOT, "data", "policies", f"{env_key}-{lv}.safetensors") for lv in LEVELS}
         res = {lv: {"real": [real_run(env_key, load_policy(p), q, v) for q, v in s]} for lv, p in pols.items()}
+        if args.record:
+            print("wrote", record(env_key, s[0], args.record))
         for kind, pattern in MODELS:
             model = os.path.join(ROOT, "data", "models", pattern.format(env=env_key))
             with tempfile.TemporaryDirectory() as tmp:

@@ -3,11 +3,15 @@
 # saying what it installs. Idempotent: a second run installs nothing.
 #
 #   bash scripts/setup.sh native    # HDF5 (Debian libhdf5-dev), pkg-config, Python safetensors+numpy
-#   bash scripts/setup.sh wasm      # + rustup wasm32 target, wasm-bindgen-cli (Cargo.lock's version), wasm-pack
-#   bash scripts/setup.sh browser   # + trunk, Debian chromium, the browser test's npm packages
+#   bash scripts/setup.sh wasm      # + rustup wasm32 target, wasm-bindgen-cli (Cargo.lock's version; its
+#                                   #   wasm-bindgen-test-runner runs the wasm tests), Node
+#   bash scripts/setup.sh browser   # + Debian chromium, the browser test's npm packages
 #   bash scripts/setup.sh python    # + the Python package's venv .venv-py: maturin, pytest, numpy, gymnasium, h5py
 #   bash scripts/setup.sh sweep     # + Ray in .venv-py (scripts/sweep/: sweeps of seeds x systems x learners)
-#   bash scripts/setup.sh all       # everything (what the test command uses)
+#   bash scripts/setup.sh all       # native + wasm + browser + python + sweep: what the test command uses
+#   bash scripts/setup.sh tools     # + trunk 0.21.14 (`cd web && trunk serve`) and wasm-pack 0.15.1: for
+#                                   #   users; no test or build script needs them (their cargo installs
+#                                   #   take 12 to 45 min on a fresh 2-core machine: docs/toolchain.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what="${1:-all}"
@@ -54,18 +58,24 @@ wasm() {
   # the CLI must be the same version as the wasm-bindgen crate in Cargo.lock; not --locked
   # (the locked build asks for a webpki-roots version the registry mirror lacks)
   cargo_tool wasm-bindgen wasm-bindgen-cli "$(lock_version wasm-bindgen)"
-  cargo_tool wasm-pack wasm-pack 0.15.1 --locked
   command -v node >/dev/null || apt_install nodejs npm
 }
 
 browser() {
-  # trunk 0.22 needs a newer rustc than this machine's
-  cargo_tool trunk trunk 0.21.14 --locked
   apt_install chromium chromium-driver
   if [ -f tests/browser/package.json ] && { [ ! -d tests/browser/node_modules/playwright-core ] || [ ! -d tests/browser/node_modules/pngjs ]; }; then
     say "installing the browser test's npm packages (playwright-core, pngjs; no browser download)"
     (cd tests/browser && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --no-audit --no-fund --loglevel=error)
   fi
+}
+
+tools() {
+  # for users, not for the test command: trunk serves the playground while editing
+  # (`cd web && trunk serve`; the tests build web/dist with scripts/build-web.sh), wasm-pack
+  # for those who build or test the core crate with it (scripts/build-pkg.sh and test.sh
+  # call cargo and wasm-bindgen directly). trunk 0.22 needs a newer rustc than this machine's.
+  cargo_tool trunk trunk 0.21.14 --locked
+  cargo_tool wasm-pack wasm-pack 0.15.1 --locked
 }
 
 python() {
@@ -101,6 +111,7 @@ case "$what" in
   python) native; python ;;
   sweep) native; python; sweep ;;
   all) native; wasm; browser; python; sweep ;;
-  *) echo "usage: $0 native|wasm|browser|python|sweep|all" >&2; exit 2 ;;
+  tools) native; wasm; tools ;;
+  *) echo "usage: $0 native|wasm|browser|python|sweep|all|tools" >&2; exit 2 ;;
 esac
 say "ready ($what)"

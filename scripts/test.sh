@@ -2,7 +2,9 @@
 # Every test of the project: native (all crates), the Python package (wheel + pytest), the core crate in wasm under Node, the
 # npm package (pkg/, both of its wasm modules) from Node, and the playground in a real
 # headless Chromium. Installs what is missing first (scripts/setup.sh), so it runs on a
-# fresh clone.
+# fresh clone. Needs no wasm-pack or trunk: the wasm tests run under wasm-bindgen-cli's
+# test runner, and build-pkg.sh and the browser test's build (build-web.sh) call cargo and
+# the wasm-bindgen CLI themselves (docs/toolchain.md).
 #   bash scripts/test.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,8 +37,12 @@ bash scripts/python-test.sh
 step "sweeps on Ray: 4 tiny runs on a local 2-CPU instance, one worker killed mid-run (scripts/sweep/test_sweep.py)"
 bash scripts/sweep-test.sh
 
-step "core crate in wasm32 under Node (wasm-pack test --node shared)"
-wasm-pack test --node shared
+# the core crate's wasm tests run by wasm-bindgen-cli's test runner (what `wasm-pack test
+# --node` ran: the same cargo test, this runner, Node only); no wasm-pack needed
+export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner WASM_BINDGEN_TEST_ONLY_NODE=1
+
+step "core crate in wasm32 under Node (cargo test --target wasm32-unknown-unknown, wasm-bindgen-test-runner)"
+cargo test --quiet -p rlsysid-core --target wasm32-unknown-unknown
 
 step "npm package: both wasm modules into pkg/ (scripts/build-pkg.sh), then Node tests of each"
 bash scripts/build-pkg.sh
@@ -53,7 +59,7 @@ step "core crate's unit tests in the relaxed-SIMD build (its own panel kernels),
 NODE_ARGS="${relaxed[*]}" \
   RUSTFLAGS='--cfg getrandom_backend="wasm_js" -C target-feature=+simd128,+relaxed-simd' \
   CARGO_TARGET_DIR="$(realpath -m "${CARGO_TARGET_DIR:-target}")/wasm-relaxed" \
-  wasm-pack test --release --node shared --lib
+  cargo test --quiet --release -p rlsysid-core --target wasm32-unknown-unknown --lib
 
 if [ -f tests/browser/run.mjs ]; then
   step "playground in headless Chromium"

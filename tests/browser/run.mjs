@@ -1,7 +1,7 @@
-// The playground in a real browser: builds web/ with `trunk build --release`, serves
-// web/dist on 127.0.0.1, opens it in headless Chromium (WebGL2 on SwiftShader), waits for
-// the app to say its rollouts are done, screenshots it to target/browser/playground.png and
-// checks that both panels' plots are drawn (pixels of the true and predicted series'
+// The playground in a real browser: builds web/dist as `trunk build --release` would, without
+// trunk (scripts/build-web.sh), serves web/dist on 127.0.0.1, opens it in headless Chromium
+// (WebGL2 on SwiftShader), waits for the app to say its rollouts are done, screenshots it
+// to target/browser/playground.png and checks that both panels' plots are drawn (pixels of the true and predicted series'
 // colours, and of the trivial predictor hold's dashed line, on by default, inside each
 // panel's plot area), that each panel reports hold's RMSE, each model's skill and a
 // similarity in [0, 1], and that the console shows no error. Then it gives
@@ -72,13 +72,14 @@ const fail = (m) => {
   console.error(`FAIL: ${m}`);
 };
 
-// 1. Build.
+// 1. Build: what `trunk build --release` of web/ makes, without trunk (scripts/build-web.sh:
+// cargo, the wasm-bindgen CLI, web/index.html with trunk's loader and preloads).
 if (!args.has('--no-build')) {
   const t = Date.now();
-  console.log('browser test: trunk build --release (web/)');
-  const r = spawnSync('trunk', ['build', '--release'], { cwd: web, stdio: 'inherit' });
+  console.log('browser test: scripts/build-web.sh (web/dist, as trunk build --release makes it)');
+  const r = spawnSync('bash', [path.join(root, 'scripts', 'build-web.sh')], { cwd: root, stdio: 'inherit' });
   if (r.status !== 0) {
-    console.error(`trunk build failed (${r.error ?? `exit ${r.status}`})`);
+    console.error(`scripts/build-web.sh failed (${r.error ?? `exit ${r.status}`})`);
     process.exit(1);
   }
   console.log(`browser test: built in ${((Date.now() - t) / 1000).toFixed(1)} s`);

@@ -537,7 +537,7 @@ mod tests {
         let mut check = |what: String, err: f64, n: &mut usize| {
             *n += 1;
             worst = worst.max(err);
-            if !(err <= TOL) {
+            if err.is_nan() || err > TOL {
                 failures.push(format!("{what}: off by {err:.3e}"));
             }
         };

@@ -55,6 +55,8 @@ fn main() {
         let ctx = egui::Context::default();
         let mut frame = eframe::Frame::_new_kittest();
         let mut ms = Vec::new();
+        let mut ui_part = Vec::new();
+        let mut verts = 0;
         for k in 0..frames + 5 {
             let input = RawInput {
                 screen_rect: Some(Rect::from_min_size(Pos2::ZERO, egui::vec2(1600.0, 1000.0))),
@@ -63,7 +65,7 @@ fn main() {
             let t = Instant::now();
             let mut out = if body_only {
                 ctx.run_ui(input, |ui| {
-                    egui::CentralPanel::default().show_inside(ui, |ui| {
+                    egui::CentralPanel::default().show(ui, |ui| {
                         ui.columns(2, |cols| {
                             for (pi, col) in cols.iter_mut().enumerate() {
                                 rlsysid_web::views::body::show(col, &app.state, pi);
@@ -76,20 +78,32 @@ fn main() {
                 ctx.run_ui(input, |ui| app.ui(ui, &mut frame))
             };
             out.textures_delta.clear();
+            let ui_ms = t.elapsed().as_secs_f64() * 1e3;
             let prims = ctx.tessellate(out.shapes, out.pixels_per_point);
+            let vertices: usize = prims
+                .iter()
+                .map(|p| match &p.primitive {
+                    egui::epaint::Primitive::Mesh(m) => m.vertices.len(),
+                    _ => 0,
+                })
+                .sum();
             std::hint::black_box(prims);
             if k >= 5 {
                 ms.push(t.elapsed().as_secs_f64() * 1e3);
+                ui_part.push(ui_ms);
+                verts = vertices;
             }
             // a frame every ~16 ms of the clock, as a 60 Hz display asks for them
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
         ms.sort_by(f64::total_cmp);
+        ui_part.sort_by(f64::total_cmp);
         let pct = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
         println!(
-            "{label:<52} {len} steps, {}: median {:6.2} ms, p95 {:6.2} ms, worst {:6.2} ms ({:.0} fps at the median)",
+            "{label:<52} {len} steps, {}: median {:6.2} ms (egui {:5.2}, tessellation the rest), p95 {:6.2} ms, worst {:6.2} ms ({:.0} fps at the median; {verts} vertices)",
             models.join(", "),
             pct(0.5),
+            ui_part[ui_part.len() / 2],
             pct(0.95),
             ms[ms.len() - 1],
             1e3 / pct(0.5)

@@ -1,6 +1,7 @@
 //! The whole app headless (egui without a window, eframe's test frame): it draws the body
 //! views with a ghost per model, the stepper and the time controls, and a click on them does
 //! what it says; what it publishes for the browser test (`window.rlsysidStatus`) says so.
+#![cfg(feature = "app")]
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -161,4 +162,46 @@ fn play_next_and_the_timeline_do_what_they_say() {
     let s = h.click(&s["playback"]["next_button"]);
     assert_eq!(s["episode"]["index"].as_u64().unwrap(), (index + 1) % count);
     assert_eq!(s["playback"]["row"], 0);
+}
+
+#[test]
+fn the_plots_draw_every_band_and_follow_the_bands_toggle() {
+    use rlsysid_core::{Ensemble, ForwardModel};
+    let a = ForwardModel::from_bytes(MODEL).unwrap();
+    let b = ForwardModel::init(a.meta.clone(), 7).unwrap();
+    let ens = Ensemble::new(vec![a, b]).unwrap().to_bytes().unwrap();
+    let mut p = loaded();
+    p.load_bytes("ens", &ens).unwrap();
+    p.run_scores_to_end();
+    let mut h = Headless::new(p);
+    h.run(Vec::new());
+    let s = h.run(Vec::new());
+    for pi in 0..2 {
+        let p = &s["panels"][pi];
+        let plots = p["plots"].as_u64().unwrap();
+        assert!(plots > 0);
+        assert_eq!(
+            p["band_areas"].as_u64().unwrap(),
+            2 * plots,
+            "panel {pi}: two levels per plot"
+        );
+        assert_eq!(p["body"]["ghosts"], 2, "the model and the ensemble");
+        assert_eq!(p["file_scores"]["models"].as_array().unwrap().len(), 2);
+        let ens = p["file_scores"]["models"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"].as_str().unwrap().contains('×'))
+            .unwrap();
+        assert!(
+            ens["coverage"][1].as_f64().is_some(),
+            "the band's coverage over the file"
+        );
+    }
+    // the toggle: the kept drawing of the plots is redrawn without the bands
+    let s = h.click(&s["bands_toggle"]);
+    assert_eq!(s["show_bands"], false);
+    let s = h.run(Vec::new());
+    assert_eq!(s["panels"][0]["band_areas"], 0);
+    assert_eq!(s["panels"][1]["band_areas"], 0);
 }

@@ -43,7 +43,7 @@ impl Playback {
     /// for an episode of `len` rows whose control step is `dt` seconds; wraps after the last
     /// row. True when the row shown changed.
     pub fn tick(&mut self, elapsed: f64, dt: f64, len: usize) -> bool {
-        if !self.playing || len == 0 || !(dt > 0.0) {
+        if !self.playing || len == 0 || dt.is_nan() || dt <= 0.0 {
             return false;
         }
         let before = self.frame;

@@ -123,7 +123,7 @@ fn ground(painter: &egui::Painter, cam: &Camera) {
         painter.text(
             p + egui::vec2(2.0, 5.0),
             Align2::LEFT_TOP,
-            format!("{m:.0} m"),
+            format!("{:.0} m", m + 0.0),
             FontId::proportional(9.0),
             GROUND_COLOUR,
         );

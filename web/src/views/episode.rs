@@ -1,6 +1,6 @@
 //! The episode: the picker among the loaded episodes (each with its behaviour level where
 //! the data file records one), and the stepper that names the episode shown ("episode 11 of
-//! 31, expert, 532 steps") between previous and next.
+//! 31, expert, 532 steps") between « previous and next ».
 
 use eframe::egui::{self, RichText};
 
@@ -52,7 +52,7 @@ pub fn picker(ui: &mut egui::Ui, state: &mut Playground) {
     }
 }
 
-/// "◀ episode 11 of 31, expert, 532 steps ▶" with the episode's name in the file.
+/// "« previous  episode 11 of 31, expert, 532 steps  next »" with the episode's name in the file.
 pub fn stepper(ui: &mut egui::Ui, state: &mut Playground) -> StepperDrawn {
     let Some(info) = state.episode_info() else {
         ui.label(RichText::new("no episode loaded").weak());
@@ -61,7 +61,7 @@ pub fn stepper(ui: &mut egui::Ui, state: &mut Playground) -> StepperDrawn {
     let (headline, name, many) = (info.headline(), info.name.to_string(), info.count > 1);
     let ret = info.level.map(|l| l.recorded_return);
     let prev = ui
-        .add_enabled(many, egui::Button::new("◀ previous"))
+        .add_enabled(many, egui::Button::new("« previous"))
         .on_hover_text("the previous episode of the file (after the first, the last)");
     ui.label(RichText::new(headline).strong().size(16.0).color(TRUE_COLOUR))
         .on_hover_text(match ret {
@@ -69,7 +69,7 @@ pub fn stepper(ui: &mut egui::Ui, state: &mut Playground) -> StepperDrawn {
             None => name.clone(),
         });
     let next = ui
-        .add_enabled(many, egui::Button::new("next ▶"))
+        .add_enabled(many, egui::Button::new("next »"))
         .on_hover_text("the next episode of the file");
     ui.label(RichText::new(format!("({name})")).weak());
     if prev.clicked() {

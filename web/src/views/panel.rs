@@ -20,7 +20,7 @@ pub struct PanelDrawn {
 pub fn show(ui: &mut egui::Ui, state: &mut Playground, pi: usize) -> PanelDrawn {
     horizon(ui, state, pi);
     let body = body::show(ui, state, pi);
-    scores::show(ui, &state.panels[pi], &state.file_scores[pi]);
+    scores::show(ui, pi, &state.panels[pi], &state.file_scores[pi]);
     let plots = plots::show(ui, state, pi);
     if let Some(t) = plots.seek {
         state.seek(t);

@@ -32,18 +32,18 @@ pub fn show(ui: &mut egui::Ui, state: &mut Playground) -> PlaybackDrawn {
         .horizontal(|ui| {
             let playing = state.playback.playing;
             let b = ui
-                .add(egui::Button::new(if playing { "⏸ Pause" } else { "▶ Play" }).min_size(egui::vec2(72.0, 0.0)))
+                .add(egui::Button::new(if playing { "Pause" } else { "Play" }).min_size(egui::vec2(72.0, 0.0)))
                 .on_hover_text("play the episode at the system's own pace (space)");
             if b.clicked() {
                 state.toggle_play();
             }
-            if ui.small_button("⏮").on_hover_text("back to row 0").clicked() {
+            if ui.small_button("|<").on_hover_text("back to row 0").clicked() {
                 state.seek(0);
             }
-            if ui.small_button("◀").on_hover_text("one row back (←)").clicked() {
+            if ui.small_button("<").on_hover_text("one row back (←)").clicked() {
                 state.playback.step_by(-1, len);
             }
-            if ui.small_button("▶").on_hover_text("one row on (→)").clicked() {
+            if ui.small_button(">").on_hover_text("one row on (→)").clicked() {
                 state.playback.step_by(1, len);
             }
             let mut speed = state.playback.speed;

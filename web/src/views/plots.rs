@@ -2,13 +2,28 @@
 //! model's prediction and an ensemble's bands, the resets as dashed lines, and the cursor at
 //! the time the body views show (a click in a plot moves the time there); the x axes of a
 //! panel's plots are linked, so zooming one zooms all.
+//!
+//! Why the lines are not egui_plot items: while the episode plays, every frame is drawn
+//! again, and 18 plots of six 1 000-point lines and two bands each cost ≈ 10 ms natively to
+//! lay out and tessellate per frame (more in wasm) for lines that did not change. So each
+//! plot's lines and bands are tessellated once, by egui's own tessellator (the shapes
+//! egui_plot would make: `Shape::line`, its dashes, its band mesh), into a mesh kept in egui's
+//! memory, and drawn as that mesh while neither the rollouts nor the plot's view (zoom, pan,
+//! size) change; its y range and caption likewise. A frame then costs a copy of the mesh and
+//! the cursor, whatever the episode's length. egui_plot still draws the axes, the grid and
+//! the reset lines, and does the zooming and panning.
 
-use eframe::egui::{self, RichText};
-use egui_plot::{FilledArea, Line, LineStyle, Plot, PlotPoints, PlotUi, VLine};
+use std::sync::Arc;
+
+use eframe::egui::{self, epaint, Mesh, Pos2, Rect, RichText, Shape, Stroke};
+use egui_plot::{LineStyle, Plot, PlotPoint, PlotTransform, VLine};
 use rlsysid_core::Episode;
 
 use crate::palette::{band_fill, model_colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
 use crate::state::{Panel, Playground};
+
+/// The dashes of hold's line (egui_plot's `LineStyle::dashed_loose`).
+const HOLD_DASH: f32 = 10.0;
 
 /// What the plot view drew, for the test signals: the browser test counts the curves' and
 /// bands' pixels inside `rect`, and checks `band_areas` against what should be drawn.
@@ -28,12 +43,39 @@ pub struct PlotsDrawn {
 struct PanelPlots<'a> {
     panel: &'a Panel,
     ep: &'a Episode,
-    /// Rows where a rollout is reset to the truth (row 0 is not marked).
-    resets: Vec<usize>,
     show_hold: bool,
     show_bands: bool,
-    /// The row shown (the cursor).
-    frame: usize,
+}
+
+/// What a plot's lines depend on: when any of it changes, they are drawn again.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct DataKey {
+    generation: u64,
+    /// Runs finished (a run that finishes adds its line).
+    done: usize,
+    show_hold: bool,
+    show_bands: bool,
+    len: usize,
+}
+
+/// The plot's view: where it is on screen, which part of it is visible (the panel scrolls),
+/// and which values it shows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ViewKey {
+    frame: Rect,
+    visible: Rect,
+    bounds: [f64; 4],
+    pixels_per_point: f32,
+}
+
+/// One plot's kept drawing.
+#[derive(Clone, Debug)]
+struct Kept {
+    data: DataKey,
+    y: (f32, f32),
+    caption: String,
+    /// The lines and bands tessellated for a view, and how many band areas they hold.
+    drawn: Option<(ViewKey, Arc<Mesh>, usize)>,
 }
 
 /// The plots of panel `pi`, filling the height left in `ui`.
@@ -51,20 +93,24 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
     let plots = PanelPlots {
         panel,
         ep,
-        resets: (0..ep.len().saturating_sub(1))
-            .step_by(panel.horizon.max(1))
-            .skip(1)
-            .collect(),
         show_hold: state.settings.show_hold,
         show_bands: state.settings.show_bands,
-        frame: state.frame(),
     };
+    let data = DataKey {
+        generation: state.generation,
+        done: panel.runs.iter().filter(|r| r.rollout().is_some()).count(),
+        show_hold: plots.show_hold,
+        show_bands: plots.show_bands,
+        len: ep.len(),
+    };
+    let (h, frame) = (panel.horizon.max(1), state.frame());
     let vars = state.shown_variables();
     let names = state.variables();
     let label_h = ui.text_style_height(&egui::TextStyle::Small) + ui.spacing().item_spacing.y;
     let avail = ui.available_height();
     let per = ((avail / vars.len().max(1) as f32) - label_h - ui.spacing().item_spacing.y).max(70.0);
     let link = ui.scope_id().with(("x-link", pi));
+    let ppp = ui.ctx().pixels_per_point();
     let mut rect: Option<egui::Rect> = None;
     let mut band_areas = 0;
     let mut seek = None;
@@ -73,19 +119,75 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
         .auto_shrink([false, false])
         .show(ui, |ui| {
             for (n, &j) in vars.iter().enumerate() {
-                let (y0, y1, caption) = plots.y_range_and_caption(j, &names[j]);
+                let id = ui.make_persistent_id(("plot-kept", pi, j));
+                let mut kept = ui
+                    .ctx()
+                    .data(|d| d.get_temp::<Kept>(id))
+                    .filter(|k| k.data == data)
+                    .unwrap_or_else(|| {
+                        let (y0, y1, caption) = plots.y_range_and_caption(j, &names[j]);
+                        Kept {
+                            data,
+                            y: (y0, y1),
+                            caption,
+                            drawn: None,
+                        }
+                    });
+                let (y0, y1) = kept.y;
                 let pad = 0.08 * (y1 - y0).max(1e-3);
-                ui.label(RichText::new(caption).small());
+                ui.label(RichText::new(&kept.caption).small());
                 let resp = Plot::new(("plot", pi, j, state.settings.episode))
                     .height(per)
                     .default_y_bounds((y0 - pad) as f64, (y1 + pad) as f64)
+                    .include_x(0.0)
+                    .include_x(ep.len().saturating_sub(1) as f64)
                     .link_axis(link, [true, false])
                     .show_axes([n + 1 == vars.len(), true])
                     .allow_scroll(false)
-                    .show(ui, |p| band_areas += plots.draw(p, j));
+                    .show(ui, |p| {
+                        // the resets, under the lines
+                        for r in (0..ep.len().saturating_sub(1)).step_by(h).skip(1) {
+                            p.vline(
+                                VLine::new("reset", r as f64)
+                                    .color(RESET_COLOUR)
+                                    .width(1.0)
+                                    .style(LineStyle::dashed_dense())
+                                    .allow_hover(false),
+                            );
+                        }
+                    });
+                let t = resp.transform;
+                let b = t.bounds();
+                let view = ViewKey {
+                    frame: *t.frame(),
+                    visible: t.frame().intersect(ui.clip_rect()),
+                    bounds: [b.min()[0], b.min()[1], b.max()[0], b.max()[1]],
+                    pixels_per_point: ppp,
+                };
+                let (mesh, bands) = match &kept.drawn {
+                    Some((v, mesh, bands)) if *v == view => (mesh.clone(), *bands),
+                    _ => {
+                        let (mesh, bands) = plots.tessellate(ui.ctx(), &t, view.visible, j);
+                        let mesh = Arc::new(mesh);
+                        kept.drawn = Some((view, mesh.clone(), bands));
+                        (mesh, bands)
+                    }
+                };
+                band_areas += bands;
+                let painter = ui.painter_at(*t.frame());
+                if !mesh.is_empty() {
+                    painter.add(Shape::Mesh(mesh));
+                }
+                // the cursor: the time the body views show
+                let x = t.position_from_point(&PlotPoint::new(frame as f64, 0.0)).x;
+                painter.line_segment(
+                    [Pos2::new(x, t.frame().top()), Pos2::new(x, t.frame().bottom())],
+                    Stroke::new(1.5, TRUE_COLOUR.gamma_multiply(0.7)),
+                );
+                ui.ctx().data_mut(|d| d.insert_temp(id, kept));
                 if resp.response.clicked() {
                     if let Some(p) = resp.response.interact_pointer_pos() {
-                        let x = resp.transform.value_from_position(p).x;
+                        let x = t.value_from_position(p).x;
                         seek = Some(x.round().max(0.0) as usize);
                     }
                 }
@@ -134,62 +236,111 @@ impl PanelPlots<'_> {
         (y0, y1, caption)
     }
 
-    /// Variable `j`'s lines into plot `p`: the resets, the bands (before the trajectories,
-    /// so that every line shows over them), the truth, hold, each model; returns how many
-    /// band areas it drew.
-    fn draw(&self, p: &mut PlotUi<'_>, j: usize) -> usize {
+    /// Variable `j`'s bands and lines under the transform `t`, tessellated: the bands first
+    /// (so that every line shows over them), the truth, hold, each model; with how many band
+    /// areas it holds (drawn or not). The shapes are the ones egui_plot makes for its
+    /// `FilledArea` and `Line` items, tessellated with the context's options, and like
+    /// egui_plot's lines only the parts within `visible` (nothing of a plot scrolled out of
+    /// view, nothing of a line off-scale).
+    fn tessellate(&self, ctx: &egui::Context, t: &PlotTransform, visible: Rect, j: usize) -> (Mesh, usize) {
         let (panel, ep) = (self.panel, self.ep);
-        for &r in &self.resets {
-            p.vline(
-                VLine::new("reset", r as f64)
-                    .color(RESET_COLOUR)
-                    .width(1.0)
-                    .style(LineStyle::dashed_dense())
-                    .allow_hover(false),
-            );
-        }
-        p.vline(
-            VLine::new("now", self.frame as f64)
-                .color(TRUE_COLOUR.gamma_multiply(0.7))
-                .width(1.5)
-                .allow_hover(false),
-        );
+        let to_screen = |x: f64, y: f64| t.position_from_point(&PlotPoint::new(x, y));
+        let seen = visible.is_positive();
+        let mut shapes = Vec::new();
         let mut band_areas = 0;
         for (ri, run) in panel.runs.iter().enumerate() {
             for b in panel.bands(ri, j, self.show_bands) {
-                let xs: Vec<f64> = (0..b.lower.len()).map(|t| t as f64).collect();
-                p.add(
-                    FilledArea::new(format!("{} {}", run.label, b.level.name()), &xs, &b.lower, &b.upper)
-                        .fill_color(band_fill(model_colour(run.colour), b.level))
-                        .allow_hover(false),
-                );
+                let fill = band_fill(model_colour(run.colour), b.level);
+                let n = b.lower.len();
                 band_areas += 1;
+                if n < 2 || !seen {
+                    continue;
+                }
+                let mut mesh = Mesh::default();
+                mesh.reserve_vertices(2 * n);
+                mesh.reserve_triangles(2 * (n - 1));
+                for (k, y) in b.upper.iter().enumerate() {
+                    mesh.colored_vertex(to_screen(k as f64, *y), fill);
+                }
+                for (k, y) in b.lower.iter().enumerate() {
+                    mesh.colored_vertex(to_screen(k as f64, *y), fill);
+                }
+                let v = &mesh.vertices;
+                for i in 0..n - 1 {
+                    // the columns in view only
+                    let column = Rect::from_two_pos(v[i].pos, v[n + i + 1].pos)
+                        .union(Rect::from_two_pos(v[n + i].pos, v[i + 1].pos));
+                    if !visible.intersects(column) {
+                        continue;
+                    }
+                    let (i, n) = (i as u32, n as u32);
+                    mesh.indices
+                        .extend_from_slice(&[i, n + i, i + 1, n + i, n + i + 1, i + 1]);
+                }
+                if !mesh.indices.is_empty() {
+                    shapes.push(Shape::mesh(mesh));
+                }
             }
         }
-        let truth: PlotPoints = (0..ep.len())
-            .map(|t| [t as f64, ep.qpos[t * ep.nq + j] as f64])
-            .collect();
-        p.line(Line::new("true", truth).color(TRUE_COLOUR).width(1.5));
+        if !seen {
+            return (Mesh::default(), band_areas);
+        }
+        // a line's runs within view, as egui_plot cuts them
+        let runs = |qpos: &[f32], nq: usize, len: usize| -> Vec<Vec<Pos2>> {
+            let mut runs = Vec::new();
+            let mut run: Vec<Pos2> = Vec::new();
+            let mut prev = None;
+            for k in 0..len {
+                let p = to_screen(k as f64, qpos[k * nq + j] as f64);
+                if let Some(a) = prev {
+                    if visible.intersects(Rect::from_two_pos(a, p)) {
+                        if run.last() != Some(&a) {
+                            run.push(a);
+                        }
+                        run.push(p);
+                    } else if !run.is_empty() {
+                        runs.push(std::mem::take(&mut run));
+                    }
+                }
+                prev = Some(p);
+            }
+            if !run.is_empty() {
+                runs.push(run);
+            }
+            runs
+        };
+        let solid = |shapes: &mut Vec<Shape>, runs: Vec<Vec<Pos2>>, colour| {
+            shapes.extend(runs.into_iter().map(|r| Shape::line(r, Stroke::new(1.5, colour))));
+        };
+        solid(&mut shapes, runs(&ep.qpos, ep.nq, ep.len()), TRUE_COLOUR);
         if let Some(h) = panel.hold().filter(|_| self.show_hold) {
-            let pts: PlotPoints = (0..h.len).map(|t| [t as f64, h.qpos[t * h.nq + j] as f64]).collect();
-            p.line(
-                Line::new("hold", pts)
-                    .color(HOLD_COLOUR)
-                    .width(1.5)
-                    .style(LineStyle::dashed_loose()),
-            );
+            for pts in runs(&h.qpos, h.nq, h.len) {
+                shapes.extend(Shape::dashed_line(
+                    &pts,
+                    Stroke::new(1.5, HOLD_COLOUR),
+                    HOLD_DASH,
+                    HOLD_DASH * (std::f32::consts::GOLDEN_RATIO - 1.0),
+                ));
+            }
         }
         for run in &panel.runs {
             if let Some(r) = run.rollout() {
-                let pred: PlotPoints = (0..r.len).map(|t| [t as f64, r.qpos[t * r.nq + j] as f64]).collect();
-                p.line(
-                    Line::new(run.label.clone(), pred)
-                        .color(model_colour(run.colour))
-                        .width(1.5),
-                );
+                solid(&mut shapes, runs(&r.qpos, r.nq, r.len), model_colour(run.colour));
             }
         }
-        band_areas
+        let fonts = ctx.fonts(|f| f.font_image_size());
+        let mut tess = epaint::Tessellator::new(
+            ctx.pixels_per_point(),
+            ctx.tessellation_options(|o| *o),
+            fonts,
+            Vec::new(),
+        );
+        tess.set_clip_rect(*t.frame());
+        let mut mesh = Mesh::default();
+        for s in shapes {
+            tess.tessellate_shape(s, &mut mesh);
+        }
+        (mesh, band_areas)
     }
 }
 

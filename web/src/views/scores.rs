@@ -15,15 +15,15 @@ const SKILL_HELP: &str = "skill = 1 − RMSE / RMSE of hold in this model's scal
      hold, which keeps q at the last reset); RMSE over the min–max-scaled positions; sparse similarity ∈ [0, 1], \
      1 exact (mean over rollouts of the time, spectrum and power similarities)";
 
-/// The scores of `panel` and of its models over the file.
-pub fn show(ui: &mut egui::Ui, panel: &Panel, file: &FileScores) {
+/// The scores of panel `pi` and of its models over the file.
+pub fn show(ui: &mut egui::Ui, pi: usize, panel: &Panel, file: &FileScores) {
     if panel.runs.is_empty() {
         ui.label(RichText::new("load a model and episodes to see rollouts").weak());
         return;
     }
     summary(ui, file);
     let n = file.episodes();
-    egui::Grid::new("scores")
+    egui::Grid::new(("scores", pi))
         .num_columns(7)
         .spacing([10.0, 2.0])
         .show(ui, |ui| {

@@ -27,15 +27,7 @@ pub fn csv(r: &EvalReport) -> String {
     s.push('\n');
     for e in r.entries.iter().chain(&r.trivial) {
         let (a, b, c) = (&e.rmse, &e.rollout_reward, &e.sparse_similarity);
-        let _ = write!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            quote(&e.model),
-            quote(&e.algorithm),
-            e.horizon,
-            e.episodes,
-            e.partial_episodes,
-            e.rows,
+        let numbers = [
             a.mean,
             a.std,
             a.min,
@@ -52,9 +44,18 @@ pub fn csv(r: &EvalReport) -> String {
             c.std,
             c.min,
             c.max,
-            opt(e.hold_rmse),
-            opt(e.skill)
-        );
+        ];
+        let mut cells = vec![
+            quote(&e.model),
+            quote(&e.algorithm),
+            e.horizon.to_string(),
+            e.episodes.to_string(),
+            e.partial_episodes.to_string(),
+            e.rows.to_string(),
+        ];
+        cells.extend(numbers.iter().map(f64::to_string));
+        cells.extend([opt(e.hold_rmse), opt(e.skill)]);
+        s.push_str(&cells.join(","));
         for v in &e.rmse_per_var {
             let _ = write!(s, ",{}", v.mean);
         }

@@ -1,7 +1,8 @@
 //! Native timing of the playground's rollouts, to set beside the browser's
 //! (`node tests/browser/run.mjs` runs the same [`Playground::bench`] in wasm): the bundled
 //! models on the bundled episode the playground opens on (the longest), h = 50 and h = 500,
-//! the core's whole-episode `rollout`; then the playground's chunked path.
+//! the core's whole-episode `rollout`; then the playground's chunked path, and the scores
+//! over every episode of the file.
 //!
 //!   RAYON_NUM_THREADS=1 cargo run --release -p rlsysid-web --no-default-features --example bench_rollout [-- REPEATS]
 //!
@@ -42,4 +43,21 @@ fn main() {
         }
     }
     println!("playground: all rollouts of both panels in {total:.1} ms");
+    let t = Instant::now();
+    p.run_scores_to_end();
+    let total = t.elapsed().as_secs_f64() * 1e3;
+    for f in &p.file_scores {
+        for m in &f.models {
+            println!(
+                "over the file     {:<10} h = {:>3}: {} episodes in {:8.2} ms of work (RMSE {:.4}, skill {:.3})",
+                m.label,
+                f.horizon,
+                m.count(),
+                m.work.as_secs_f64() * 1e3,
+                m.mean_rmse().unwrap_or(f64::NAN),
+                m.skill().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    println!("playground: the scores over the file of both panels in {total:.1} ms");
 }

@@ -64,8 +64,9 @@ impl PlaygroundApp {
         cc.egui_ctx.set_theme(egui::Theme::Dark);
         let mut state = Playground::with_bundled(load_settings(cc.storage));
         // Before the first frame (which is slow to draw in a software renderer), a head
-        // start: the first panel's rollouts usually finish here.
-        state.step(HEAD_START);
+        // start: the first panel's rollouts usually finish here (the panels' only: the
+        // scores over the file wait for the frames after it).
+        state.step_panels(HEAD_START);
         PlaygroundApp::from_state(state, host)
     }
 

@@ -249,8 +249,10 @@ impl Playground {
         self.is_busy()
     }
 
-    /// The panels' share of [`step`](Self::step); true when the budget ran out.
-    fn step_panels(&mut self, budget: Duration) -> bool {
+    /// The panels' share of [`step`](Self::step), alone (the app's head start before its
+    /// first frame: the scores over the file must not delay it); true when the budget ran
+    /// out.
+    pub fn step_panels(&mut self, budget: Duration) -> bool {
         let start = Instant::now();
         let mut out_of_time = false;
         for pi in 0..2 {

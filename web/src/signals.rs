@@ -129,6 +129,7 @@ impl TestSignals {
                         "row": b.row,
                         "ghosts": b.ghosts,
                         "root_screen_x": b.root_screen_x,
+                        "background": b.background.to_array(),
                     },
                     "file_scores": {
                         "episodes": f.episodes(),
@@ -158,6 +159,12 @@ impl TestSignals {
                         "label": r.label,
                         "colour": model_colour(r.colour).to_array(),
                         "ghost_colour": ghost(model_colour(r.colour)).to_array(),
+                        // what a ghost shows on screen: over the view's background, and
+                        // over the true body (egui blends premultiplied, in gamma space)
+                        "ghost_on_screen": [
+                            over(ghost(model_colour(r.colour)), b.background).to_array(),
+                            over(ghost(model_colour(r.colour)), TRUE_BODY_COLOUR).to_array(),
+                        ],
                         "done": r.rollout().is_some(),
                         "rmse": r.rollout().map(|x| x.rmse),
                         "hold_rmse": r.hold.as_ref().map(|x| x.rmse),

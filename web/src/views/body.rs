@@ -32,6 +32,8 @@ pub struct BodyDrawn {
     pub ghosts: usize,
     /// The true root's x on screen (the camera keeps it at the view's centre).
     pub root_screen_x: Option<f32>,
+    /// The view's background, under the translucent ghosts.
+    pub background: Color32,
 }
 
 /// Metres to the view's points: the true root at the centre, the ground near the bottom.
@@ -64,7 +66,8 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> BodyDrawn {
     };
     let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width(), HEIGHT), Sense::hover());
     let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 4.0, ui.visuals().extreme_bg_color);
+    let background = ui.visuals().extreme_bg_color;
+    painter.rect_filled(rect, 4.0, background);
     let body = BodyModel::of(scene.env);
     let mut pose = Pose::default();
     body.pose_into(scene.truth, &mut pose);
@@ -104,6 +107,7 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> BodyDrawn {
         row: scene.t,
         ghosts,
         root_screen_x: Some(rect.center().x),
+        background,
     }
 }
 

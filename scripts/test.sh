@@ -38,11 +38,12 @@ step "sweeps on Ray: 4 tiny runs on a local 2-CPU instance, one worker killed mi
 bash scripts/sweep-test.sh
 
 # the core crate's wasm tests run by wasm-bindgen-cli's test runner (what `wasm-pack test
-# --node` ran: the same cargo test, this runner, Node only); no wasm-pack needed
+# --node` ran: the same cargo test, this runner, Node only); no wasm-pack needed. Not
+# `cargo test --quiet`: cargo passes --quiet on to the runner, which refuses it.
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner WASM_BINDGEN_TEST_ONLY_NODE=1
 
 step "core crate in wasm32 under Node (cargo test --target wasm32-unknown-unknown, wasm-bindgen-test-runner)"
-cargo test --quiet -p rlsysid-core --target wasm32-unknown-unknown
+cargo test -p rlsysid-core --target wasm32-unknown-unknown
 
 step "npm package: both wasm modules into pkg/ (scripts/build-pkg.sh), then Node tests of each"
 bash scripts/build-pkg.sh
@@ -59,7 +60,7 @@ step "core crate's unit tests in the relaxed-SIMD build (its own panel kernels),
 NODE_ARGS="${relaxed[*]}" \
   RUSTFLAGS='--cfg getrandom_backend="wasm_js" -C target-feature=+simd128,+relaxed-simd' \
   CARGO_TARGET_DIR="$(realpath -m "${CARGO_TARGET_DIR:-target}")/wasm-relaxed" \
-  cargo test --quiet --release -p rlsysid-core --target wasm32-unknown-unknown --lib
+  cargo test --release -p rlsysid-core --target wasm32-unknown-unknown --lib
 
 if [ -f tests/browser/run.mjs ]; then
   step "playground in headless Chromium"

@@ -17,19 +17,6 @@ fn main() {
     use eframe::App as _;
     use rlsysid_web::{Playground, PlaygroundApp, Settings};
 
-    struct Quiet;
-    impl rlsysid_web::host::Host for Quiet {
-        fn log(&self, _line: &str) {}
-        fn read_dropped(
-            &self,
-            _f: egui::DroppedFileHandle,
-            _n: String,
-            _i: &rlsysid_web::inbox::Inbox,
-            _c: &egui::Context,
-        ) {
-        }
-    }
-
     let frames: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(300);
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let setup = |scores: bool| {
@@ -51,7 +38,7 @@ fn main() {
     let time = |label: &str, state: Playground, body_only: bool| {
         let len = state.episode().unwrap().len();
         let models: Vec<String> = state.models.iter().map(|m| m.label.clone()).collect();
-        let mut app = PlaygroundApp::from_state(state, Box::new(Quiet));
+        let mut app = PlaygroundApp::from_state(state, Box::new(rlsysid_web::host::Headless));
         let ctx = egui::Context::default();
         let mut frame = eframe::Frame::_new_kittest();
         let mut ms = Vec::new();

@@ -17,19 +17,6 @@ fn main() {
     use eframe::App as _;
     use rlsysid_web::{Playground, PlaygroundApp, Settings};
 
-    struct Quiet;
-    impl rlsysid_web::host::Host for Quiet {
-        fn log(&self, _line: &str) {}
-        fn read_dropped(
-            &self,
-            _f: egui::DroppedFileHandle,
-            _n: String,
-            _i: &rlsysid_web::inbox::Inbox,
-            _c: &egui::Context,
-        ) {
-        }
-    }
-
     let args: Vec<String> = std::env::args().skip(1).collect();
     let out = args
         .first()
@@ -46,7 +33,7 @@ fn main() {
     let len = p.episode().unwrap().len();
     let row = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(len / 2);
     p.seek(row);
-    let mut app = PlaygroundApp::from_state(p, Box::new(Quiet));
+    let mut app = PlaygroundApp::from_state(p, Box::new(rlsysid_web::host::Headless));
     let ctx = egui::Context::default();
     let mut frame = eframe::Frame::_new_kittest();
     let mut textures: HashMap<TextureId, ([usize; 2], Vec<Color32>)> = HashMap::new();

@@ -47,3 +47,14 @@ impl Host for NativeHost {
         inbox.push(name, file.bytes());
     }
 }
+
+/// A run without a window (benchmarks, snapshots): nothing logged, dropped files ignored
+/// (none can be dropped).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Headless;
+
+impl Host for Headless {
+    fn log(&self, _line: &str) {}
+
+    fn read_dropped(&self, _file: egui::DroppedFileHandle, _name: String, _inbox: &Inbox, _ctx: &egui::Context) {}
+}

@@ -56,7 +56,7 @@ fn default_shown(algo: Algo, group: Group, s: &Setting) -> String {
         let mut c = TrainConfig::for_learner(preset, algo);
         c.bound_checkpoint_interval();
         if group == Group::SacWarmStart {
-            return shown(&serde_json::to_value(default_warm_start()).unwrap_or_default()[s.name]);
+            c.start_from(String::new());
         }
         shown(&c.get(group, s.name))
     });
@@ -65,14 +65,6 @@ fn default_shown(algo: Algo, group: Group, s: &Setting) -> String {
     } else {
         format!("[quick: {q}, paper: {p}]")
     }
-}
-
-fn default_warm_start() -> rlsysid::learn::config::SacWarmStart {
-    use rlsysid::learn::settings::{Declared, Defaults};
-    rlsysid::learn::config::SacWarmStart::defaults(Defaults {
-        preset: Preset::Quick,
-        algo: Algo::Sac,
-    })
 }
 
 /// The clap arguments of `algo`'s settings, each with its help and defaults.

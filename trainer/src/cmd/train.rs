@@ -16,12 +16,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clap::ArgMatches;
 use rlsysid::data::{load_datasets, LoadOptions};
-use rlsysid::learn::config::SacWarmStart;
 use rlsysid::learn::learners::{self, Job, Report, Start};
 use rlsysid::learn::limits::{check_threads, check_trainable, parse_bytes};
 use rlsysid::learn::run::Checkpoint;
-use rlsysid::learn::settings::{Declared, Defaults};
-use rlsysid::learn::{Algo, ConfigError, Group, Limits, NewRun, Preset, RunDir, RunOptions, TrainConfig, WarmStart};
+use rlsysid::learn::{Algo, ConfigError, Group, Limits, NewRun, Preset, RunDir, RunOptions, TrainConfig};
 use rlsysid_core::io::st;
 use rlsysid_core::{Ensemble, EpisodeSet, ForwardModel};
 
@@ -175,16 +173,7 @@ fn warm_start(path: &Path, init: &ForwardModel, given: &Overrides, c: &mut Train
         );
     }
     let model = std::path::absolute(path).with_context(|| format!("--init-from {}", path.display()))?;
-    let sac = (c.algo() == Algo::Sac).then(|| {
-        SacWarmStart::defaults(Defaults {
-            preset: c.preset,
-            algo: Algo::Sac,
-        })
-    });
-    c.init = Some(WarmStart {
-        model: model.display().to_string(),
-        sac,
-    });
+    c.start_from(model.display().to_string());
     if let Some(n) = init.meta.training["config"]["min_len"].as_u64() {
         c.run.min_len = n as usize;
     }

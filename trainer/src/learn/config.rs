@@ -292,6 +292,18 @@ impl TrainConfig {
         }
     }
 
+    /// Starts the run from the model file `model` (an absolute path): its warm start with
+    /// the learner's warm-start settings at their defaults (SAC's; none for the others).
+    pub fn start_from(&mut self, model: String) {
+        let sac = (self.algo() == Algo::Sac).then(|| {
+            SacWarmStart::defaults(Defaults {
+                preset: self.preset,
+                algo: Algo::Sac,
+            })
+        });
+        self.init = Some(WarmStart { model, sac });
+    }
+
     /// The learner.
     pub fn algo(&self) -> Algo {
         self.learner.algo()

@@ -3,9 +3,11 @@
 //!
 //! The layers, each using only those above it: [`atomic`] (atomic writes and output
 //! checks) and [`data`] (the datasets); [`provenance`] (a run's data files by content);
-//! [`learn`] (the learners and their loop); [`eval`] (rollout evaluation, reports, plots).
+//! [`learn`] (the learners and their loop); [`control`] (policies learned offline inside a
+//! model); [`eval`] (rollout evaluation, reports, plots).
 
 pub mod atomic;
+pub mod control;
 pub mod data;
 pub mod eval;
 pub mod learn;

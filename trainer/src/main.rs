@@ -57,6 +57,18 @@ enum Command {
     /// Example: rlsysid simulate --model data/models/hopper-mixed-ensemble.safetensors
     /// --policy data/policies/hopper-expert.safetensors --data data/hopper-mixed-test-v2.hdf5
     Simulate(cmd::simulate::Args),
+    /// Learn a control policy offline inside a learned model, from recorded data alone.
+    ///
+    /// TD3+BC on batches of the data's transitions and of short rollouts branched in the
+    /// model from recorded states, their reward penalised by the ensemble's disagreement
+    /// (MOPO), ended by the system's health rule on predicted states. Writes
+    /// DIR/policy.safetensors (the actor the model scores best, penalised) in the format of
+    /// data/policies/, which `rlsysid simulate`, the Python package and
+    /// lab/offline/evaluate.py play; `--resume DIR` continues a stopped run.
+    ///
+    /// Example: rlsysid offline --model data/models/hopper-mixed-ensemble.safetensors
+    /// --data data/hopper-mixed-train-v2.hdf5 --out runs/offline/hopper
+    Offline(Box<cmd::offline::Args>),
     /// Draw a run's training curves (DIR/curves.png) from its metrics.jsonl.
     Curves(cmd::curves::Args),
     /// Results over seeds: a sweep's run folders as one table and plot per system.
@@ -77,7 +89,9 @@ fn usage_error(msg: &str) -> ! {
 fn main() {
     let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
     // each learner's settings as flags of its subcommand, from their declarations
-    let command = Cli::command().mut_subcommand("train", |t| t.mut_subcommands(cmd::flags::with_settings));
+    let command = Cli::command()
+        .mut_subcommand("train", |t| t.mut_subcommands(cmd::flags::with_settings))
+        .mut_subcommand("offline", cmd::offline::with_settings);
     let matches =
         command
             .try_get_matches_from(&argv)
@@ -101,6 +115,7 @@ fn main() {
         Command::Ensemble(a) => cmd::ensemble::run(a),
         Command::Hedge(a) => cmd::hedge::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Offline(a) => cmd::offline::run(a, matches.subcommand_matches("offline")),
         Command::Curves(a) => cmd::curves::run(a),
         Command::Report(a) => cmd::report::run(a),
     };

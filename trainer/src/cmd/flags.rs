@@ -11,7 +11,7 @@ use std::ffi::OsString;
 use clap::parser::ValueSource;
 use clap::{Arg, ArgAction, ArgMatches, Command};
 use rlsysid::learn::limits::field;
-use rlsysid::learn::settings::{shown, Setting};
+use rlsysid::learn::settings::{shown, Declared, Setting};
 use rlsysid::learn::{Algo, Group, Preset, TrainConfig};
 
 /// The settings a learner's command line gave, as their flags' texts.
@@ -209,6 +209,43 @@ fn resume_refusal(argv: &[OsString]) -> Option<String> {
         "--resume {dir} continues the run's saved configuration and data; {} would not apply (only --stop-after, --threads, --force-threads and --no-progress may be given with --resume)",
         refused.join(", ")
     ))
+}
+
+/// The flags of a declared struct outside `train` (the offline learner's): one argument
+/// per setting with a flag, its help the declaration's doc and `defaults`' value.
+pub fn declared_args<T: Declared>(defaults: &T, heading: &'static str) -> Vec<Arg> {
+    T::SETTINGS
+        .iter()
+        .filter_map(|s| {
+            let long = s.flag?;
+            Some(arg(
+                s,
+                long,
+                heading,
+                &format!("[default: {}]", shown(&defaults.get(s.name))),
+            ))
+        })
+        .collect()
+}
+
+/// Sets in `c` every setting of `T` given on the command line `m`; returns their flags
+/// (a resumed run refuses them).
+pub fn apply_declared<T: Declared>(c: &mut T, m: &ArgMatches) -> anyhow::Result<Vec<String>> {
+    let mut given = Vec::new();
+    for s in T::SETTINGS {
+        if m.try_get_raw(id(s)).is_err() || m.value_source(id(s)) != Some(ValueSource::CommandLine) {
+            continue;
+        }
+        let text = if s.switch {
+            "true".to_string()
+        } else {
+            m.get_one::<String>(id(s)).cloned().unwrap_or_default()
+        };
+        c.set(s.name, &text)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", s.shown()))?;
+        given.push(s.shown());
+    }
+    Ok(given)
 }
 
 /// `cmd` (a learner's subcommand, named for it) with its settings' flags.

@@ -8,6 +8,7 @@ pub mod export;
 pub mod flags;
 pub mod hedge;
 pub mod info;
+pub mod offline;
 pub mod report;
 pub mod simulate;
 pub mod train;

@@ -1,0 +1,184 @@
+//! The learned model's side of the offline learner: short rollouts branched from recorded
+//! states (MBPO, MOPO), each step scored by the system's Gymnasium v5 reward on the
+//! predicted state, penalised by the ensemble's disagreement and ended by the health rule
+//! (and optionally by MOReL's halt), and the actor's score in the model.
+//!
+//! A rollout step from N states: every member predicts its next state
+//! ([`OpenLoop::step`], no hedge — see `rlsysid_core::control::simulate`); each row goes on
+//! from the prediction of one member drawn at random (MBPO's and MOPO's choice: the spread
+//! of futures a policy meets is the members', where their mean would hide it), and its
+//! disagreement u is that of [`simulate`](rlsysid_core::simulate): the root of the summed
+//! per-variable variance of the members' next states. Reward r − λu; done where the
+//! predicted state is unhealthy; with a halt threshold, u above it ends the rollout in an
+//! absorbing state paid −κ (MOReL). A prediction that is not finite ends its row as a halt
+//! too, so one diverging member cannot stop the run.
+
+use rlsysid_core::{GymTask, OpenLoop, Policy, Rng};
+
+use super::td3bc::Td3Bc;
+use super::transitions::{Recorded, Transitions};
+
+/// The model's rollout settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Branching {
+    pub horizon: usize,
+    pub starts: usize,
+    pub explore_noise: f64,
+    pub penalty: f64,
+    pub halt: Option<f64>,
+    pub halt_penalty: f64,
+}
+
+/// What a round of rollouts saw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BranchStats {
+    pub transitions: usize,
+    /// Mean disagreement u of the steps.
+    pub u_mean: f64,
+    /// Mean reward before the penalty.
+    pub reward_mean: f64,
+    /// Fractions of the rollouts ended by the health rule, by a halt (or a non-finite
+    /// prediction).
+    pub terminated: f64,
+    pub halted: f64,
+}
+
+/// The members (one model, or an ensemble's) with the system's task.
+pub struct ModelEnv {
+    pub members: Vec<OpenLoop>,
+    pub task: GymTask,
+    pub dt: f64,
+}
+
+impl ModelEnv {
+    /// One step of every member from `n` states: per member (qpos, qvel) rows.
+    fn predict(&self, q: &[f32], v: &[f32], a: &[f32], n: usize) -> anyhow::Result<Vec<(Vec<f32>, Vec<f32>)>> {
+        Ok(self
+            .members
+            .iter()
+            .map(|m| m.step(q, v, a, n))
+            .collect::<rlsysid_core::Result<_>>()?)
+    }
+
+    /// One round of rollouts of `agent` (its actions with exploration noise) branched from
+    /// `b.starts` recorded states drawn at random.
+    pub fn branch(
+        &self,
+        agent: &Td3Bc,
+        rec: &Recorded,
+        b: &Branching,
+        rng: &mut Rng,
+    ) -> anyhow::Result<(Transitions, BranchStats)> {
+        let (nq, nv) = (self.task.env.nq(), self.task.env.nv());
+        let (od, ad) = (rec.trans.obs_dim, rec.trans.act_dim);
+        let mut q = Vec::with_capacity(b.starts * nq);
+        let mut v = Vec::with_capacity(b.starts * nv);
+        for _ in 0..b.starts {
+            let i = rng.below(rec.trans.len());
+            q.extend_from_slice(&rec.qpos[i * nq..(i + 1) * nq]);
+            v.extend_from_slice(&rec.qvel[i * nv..(i + 1) * nv]);
+        }
+        let mut out = Transitions::new(od, ad);
+        let mut st = BranchStats::default();
+        let (mut raw, mut obs) = (vec![0f64; od], vec![0f32; b.starts * od]);
+        let mut next_obs = vec![0f32; od];
+        let k = self.members.len() as f64;
+        let mut n = b.starts;
+        for _ in 0..b.horizon {
+            if n == 0 {
+                break;
+            }
+            obs.resize(n * od, 0.0);
+            for i in 0..n {
+                self.task
+                    .observation(&q[i * nq..(i + 1) * nq], &v[i * nv..(i + 1) * nv], &mut raw);
+                rec.norm.apply(&raw, &mut obs[i * od..(i + 1) * od]);
+            }
+            let mut a = agent.act(&obs, n)?;
+            for x in a.iter_mut() {
+                *x = (*x as f64 + b.explore_noise * rng.normal()).clamp(-1.0, 1.0) as f32;
+            }
+            let next = self.predict(&q, &v, &a, n)?;
+            let (mut q2, mut v2) = (Vec::with_capacity(n * nq), Vec::with_capacity(n * nv));
+            for i in 0..n {
+                let (qs, vs) = (i * nq..(i + 1) * nq, i * nv..(i + 1) * nv);
+                let mut var = 0.0;
+                for j in 0..nq + nv {
+                    let x = |m: &(Vec<f32>, Vec<f32>)| {
+                        if j < nq {
+                            m.0[i * nq + j] as f64
+                        } else {
+                            m.1[i * nv + j - nq] as f64
+                        }
+                    };
+                    let mean = next.iter().map(x).sum::<f64>() / k;
+                    var += next.iter().map(|m| (x(m) - mean).powi(2)).sum::<f64>() / k;
+                }
+                let u = var.sqrt();
+                let m = &next[rng.below(next.len())];
+                let (nq_, nv_) = (&m.0[qs.clone()], &m.1[vs]);
+                let finite = u.is_finite() && nq_.iter().chain(nv_).all(|x| x.is_finite());
+                let act = &a[i * ad..(i + 1) * ad];
+                let o = &obs[i * od..(i + 1) * od];
+                if !finite || b.halt.is_some_and(|h| u > h) {
+                    out.push(o, act, -b.halt_penalty as f32, o, true, 0.0);
+                    st.halted += 1.0;
+                    continue;
+                }
+                let (r, done) = self.task.reward(self.dt, &q[qs], nq_, nv_, act);
+                self.task.observation(nq_, nv_, &mut raw);
+                rec.norm.apply(&raw, &mut next_obs);
+                out.push(o, act, (r - b.penalty * u) as f32, &next_obs, done, 0.0);
+                st.u_mean += u;
+                st.reward_mean += r;
+                if done {
+                    st.terminated += 1.0;
+                } else {
+                    q2.extend_from_slice(nq_);
+                    v2.extend_from_slice(nv_);
+                }
+            }
+            n = q2.len() / nq;
+            (q, v) = (q2, v2);
+        }
+        let steps = (out.len() as f64 - st.halted).max(1.0);
+        st.transitions = out.len();
+        st.u_mean /= steps;
+        st.reward_mean /= steps;
+        st.terminated /= b.starts as f64;
+        st.halted /= b.starts as f64;
+        Ok((out, st))
+    }
+
+    /// The model's score of `policy` from each start (qpos, qvel): its return and
+    /// penalised return (Σ r − λ Σ u) in the ensemble's mean, deterministic actions, by
+    /// the core's one simulator ([`rlsysid_core::simulate`], the same as `rlsysid
+    /// simulate` and the hacker gap's).
+    pub fn score(
+        &self,
+        policy: &Policy,
+        starts: &[(Vec<f32>, Vec<f32>)],
+        steps: usize,
+        penalty: f64,
+    ) -> anyhow::Result<ModelScore> {
+        let mut s = ModelScore::default();
+        for (q, v) in starts {
+            let sim = rlsysid_core::simulate(&self.members, policy, &self.task, q, v, steps)?;
+            let u: f64 = sim.disagreement.iter().sum();
+            s.ret += sim.ret() / starts.len() as f64;
+            s.penalised += (sim.ret() - penalty * u) / starts.len() as f64;
+            s.len += sim.len() as f64 / starts.len() as f64;
+            s.u_mean += u / sim.len().max(1) as f64 / starts.len() as f64;
+        }
+        Ok(s)
+    }
+}
+
+/// The model's estimate of a policy (means over the start states).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ModelScore {
+    pub ret: f64,
+    pub penalised: f64,
+    pub len: f64,
+    pub u_mean: f64,
+}

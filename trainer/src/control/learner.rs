@@ -146,8 +146,13 @@ impl OfflineRun {
     /// Reads a run folder's `config.json` (for `--resume`: which model and data to load).
     pub fn read_file(dir: &Path) -> anyhow::Result<RunFile> {
         let path = dir.join(CONFIG_FILE);
-        let bytes = st::read_file(&path, "run configuration", 1 << 20)
-            .with_context(|| format!("--resume {}: not an offline run folder", dir.display()))?;
+        let bytes = (|| -> anyhow::Result<Vec<u8>> {
+            let (mut f, _) = rlsysid_core::io::files::open_regular(&path, "run configuration", 1 << 20)?;
+            let mut b = Vec::new();
+            std::io::Read::read_to_end(&mut f, &mut b)?;
+            Ok(b)
+        })()
+        .with_context(|| format!("--resume {}: not an offline run folder", dir.display()))?;
         let file: RunFile = serde_json::from_slice(&bytes)
             .with_context(|| format!("{}: not an offline run's configuration", path.display()))?;
         if file.kind != KIND {

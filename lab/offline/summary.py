@@ -24,10 +24,11 @@ import d4rl_like as dl  # noqa: E402  (the env table, D4RL's normalised score; s
 from d4rl_like import normalised as norm  # noqa: E402
 
 RES = os.path.join(ROOT, "docs", "results", "offline", "references")
-ORDER = ["behaviour-random", "behaviour-medium", "behaviour-expert", "bc", "td3bc", "iql"]
+ORDER = ["behaviour-random", "behaviour-medium", "behaviour-expert", "bc", "td3bc", "iql", "rlsysid-offline"]
 NAMES = {"behaviour-random": "behaviour: random", "behaviour-medium": "behaviour: medium",
          "behaviour-expert": "behaviour: expert", "bc": "BC (d3rlpy)",
-         "td3bc": "TD3+BC (d3rlpy)", "iql": "IQL (d3rlpy)"}
+         "td3bc": "TD3+BC (d3rlpy)", "iql": "IQL (d3rlpy)",
+         "rlsysid-offline": "**rlsysid offline** (in the model)"}
 
 
 def pstd(x):
@@ -102,6 +103,24 @@ def main():
               f"{norm(env, mean):.1f} | {spread} | {statistics.fmean(lens):.0f} "
               f"({min(lens)}–{max(lens)}) | {tcpu_s} | {ecpu:.1f} |")
         w("")
+        ours = [d for m in by for d in by[m] if d.get("model_estimate")]
+        if ours:
+            w("The offline policies beside the model's own estimate of them, from the same start "
+              "states (the real episodes' first states, `rlsysid simulate` in the run's model): the "
+              "**hacker gap** (model − real) / real of the mean return; **ρ(u, error)**: Spearman rank "
+              "correlation, over the real episodes' steps, of the ensemble's disagreement u (the "
+              "learner's penalty) with the real one-step error of the ensemble's mean prediction.")
+            w("")
+            w("| method | seed | real return | model's estimate | hacker gap | ρ(u, error) | "
+              "kept at update | train CPU s |")
+            w("|---|---|---|---|---|---|---|---|")
+            for d in sorted(ours, key=lambda d: (d["method"], d["seed"])):
+                e, est, u = d["eval"], d["model_estimate"], d["uncertainty"]
+                w(f"| {NAMES.get(d['method'], d['method'])} | {d['seed']} | {e['return_mean']:.1f} ± "
+                  f"{e['return_std']:.1f} | {est['return_mean']:.1f} | {100 * est['hacker_gap']:+.0f} % | "
+                  f"{u['spearman_u_vs_error']:.2f} | {d['policy']['selected_at_update']:,} | "
+                  f"{d['train_cpu_s']:.0f} |")
+            w("")
     w("## The commands, as each JSON file records them")
     w("")
     w("Run from the repository root with `.venv-torch` (torch CPU, d3rlpy 2.8.1: "

@@ -24,10 +24,11 @@ import d4rl_like as dl  # noqa: E402  (the env table, D4RL's normalised score; s
 from d4rl_like import normalised as norm  # noqa: E402
 
 RES = os.path.join(ROOT, "docs", "results", "offline", "references")
-ORDER = ["behaviour-random", "behaviour-medium", "behaviour-expert", "bc", "td3bc", "iql", "rlsysid-offline"]
+ORDER = ["behaviour-random", "behaviour-medium", "behaviour-expert", "bc", "td3bc", "iql", "sac-online", "rlsysid-offline"]
 NAMES = {"behaviour-random": "behaviour: random", "behaviour-medium": "behaviour: medium",
          "behaviour-expert": "behaviour: expert", "bc": "BC (d3rlpy)",
          "td3bc": "TD3+BC (d3rlpy)", "iql": "IQL (d3rlpy)",
+         "sac-online": "SAC in the real env (SB3, upper reference)",
          "rlsysid-offline": "**rlsysid offline** (in the model)"}
 
 

@@ -149,7 +149,7 @@ pub fn run(a: &Args, m: Option<&ArgMatches>) -> anyhow::Result<()> {
     let dir = run.dir().display().to_string();
     match (done, run.best()) {
         (true, Some((u, score))) => println!(
-            "{dir}/{POLICY_FILE}: the actor of update {u} (penalised model return {score:.1}); the last update's: {dir}/{LAST_FILE}"
+            "{dir}/{POLICY_FILE}: the actor of update {u} (its --select score in the model {score:.1}); the last update's: {dir}/{LAST_FILE}"
         ),
         _ => println!(
             "stopped at update {} of {}; continue with rlsysid offline --resume {dir}",

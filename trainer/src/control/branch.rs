@@ -151,9 +151,9 @@ impl ModelEnv {
     }
 
     /// The model's score of `policy` from each start (qpos, qvel): its return and
-    /// penalised return (Σ r − λ Σ u) in the ensemble's mean, deterministic actions, by
-    /// the core's one simulator ([`rlsysid_core::simulate`], the same as `rlsysid
-    /// simulate` and the hacker gap's).
+    /// penalised return (Σ r − λ Σ u) in the ensemble's mean, and each member's return on
+    /// its own, deterministic actions, by the core's one simulator
+    /// ([`rlsysid_core::simulate`], the same as `rlsysid simulate` and the hacker gap's).
     pub fn score(
         &self,
         policy: &Policy,
@@ -162,23 +162,66 @@ impl ModelEnv {
         penalty: f64,
     ) -> anyhow::Result<ModelScore> {
         let mut s = ModelScore::default();
+        let n = starts.len() as f64;
         for (q, v) in starts {
             let sim = rlsysid_core::simulate(&self.members, policy, &self.task, q, v, steps)?;
             let u: f64 = sim.disagreement.iter().sum();
-            s.ret += sim.ret() / starts.len() as f64;
-            s.penalised += (sim.ret() - penalty * u) / starts.len() as f64;
-            s.len += sim.len() as f64 / starts.len() as f64;
-            s.u_mean += u / sim.len().max(1) as f64 / starts.len() as f64;
+            s.ret += sim.ret() / n;
+            s.penalised += (sim.ret() - penalty * u) / n;
+            s.len += sim.len() as f64 / n;
+            s.u_mean += u / sim.len().max(1) as f64 / n;
         }
+        if self.members.len() > 1 {
+            for m in &self.members {
+                let mut r = 0.0;
+                for (q, v) in starts {
+                    let one = std::slice::from_ref(m);
+                    r += rlsysid_core::simulate(one, policy, &self.task, q, v, steps)?.ret() / n;
+                }
+                s.members.push(r);
+            }
+        }
+        s.worst_member = s.members.iter().copied().fold(s.ret, f64::min);
         Ok(s)
     }
 }
 
 /// The model's estimate of a policy (means over the start states).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ModelScore {
+    /// The return in the ensemble's mean.
     pub ret: f64,
+    /// The same less λ Σ u.
     pub penalised: f64,
     pub len: f64,
     pub u_mean: f64,
+    /// Each member's return on its own (empty for one model).
+    #[serde(default)]
+    pub members: Vec<f64>,
+    /// The lowest of those and the mean's: MOReL's pessimism, a policy is as good as the
+    /// member that thinks least of it (a fall one member predicts is not averaged away).
+    #[serde(default)]
+    pub worst_member: f64,
 }
+
+/// By which score a run keeps its policy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Select {
+    /// The ensemble mean's return less λ Σ u.
+    Penalised,
+    /// The lowest of the members' own returns (and the mean's).
+    WorstMember,
+}
+
+impl Select {
+    /// The score `s` is ranked by.
+    pub fn of(self, s: &ModelScore) -> f64 {
+        match self {
+            Select::Penalised => s.penalised,
+            Select::WorstMember => s.worst_member,
+        }
+    }
+}
+
+crate::setting_choice!(Select);

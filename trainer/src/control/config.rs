@@ -8,6 +8,7 @@
 //! ensemble's disagreement) with COMBO's half-and-half mixture of recorded and model rows;
 //! the references' budget of updates (20 000, as d3rlpy's TD3+BC and IQL were given).
 
+use super::branch::Select;
 use super::td3bc::AgentConfig;
 use crate::learn::settings::{Algo, Declared, Defaults, Preset, Range};
 
@@ -73,20 +74,34 @@ crate::settings! {
         halt: Option<f64> = |_| None, Some("halt"), Range::closed(0.0, 1e6), NONE;
         /// The reward of a halted step (MOReL's −κ).
         halt_penalty: f64 = |_| 100.0, Some("halt-penalty"), Range::closed(0.0, 1e6), NONE;
-        /// Every this many updates the actor is scored in the model (the ensemble's mean,
-        /// deterministic actions, from --eval-starts recorded first states) and the best
-        /// by penalised model return is kept as the run's policy.
+        /// Every this many updates the actor is scored in the model (deterministic actions,
+        /// from --eval-starts recorded first states) and the best by --select is kept as the
+        /// run's policy.
         eval_every: usize = |_| 2000, Some("eval-every"), Range::COUNT, NONE;
         /// Start states of the model's scoring: the first states of this many training
         /// episodes (chosen by the seed).
         eval_starts: usize = |_| 10, Some("eval-starts"), Range::Int(1, 10_000), NONE;
         /// Steps of each scoring episode at most (Gymnasium's time limit).
         eval_steps: usize = |_| 1000, Some("eval-steps"), Range::Int(1, 100_000), NONE;
+        /// The score the kept policy is the best of: `penalised` (the ensemble mean's return
+        /// less λ Σ u) or `worst-member` (the lowest of the members' own returns: a fall one
+        /// member predicts counts).
+        #[serde(default = "penalised")]
+        select: Select = |_| Select::Penalised, Some("select"), Range::Any, NONE;
+        /// Also write every scored actor as DIR/scored/update-N.safetensors (to compare rules
+        /// of choosing one afterwards).
+        #[serde(default)]
+        keep_scored: bool = |_| false, Some("keep-scored"), Range::Any, NONE;
         /// A checkpoint every this many updates.
         save_every: usize = |_| 2000, Some("save-every"), Range::COUNT, NONE;
         /// Seed of the networks, the batches and the rollouts.
         seed: u64 = |_| 0, Some("seed"), Range::Any, NONE;
     }
+}
+
+/// The choice of runs made before `--select` existed.
+fn penalised() -> Select {
+    Select::Penalised
 }
 
 impl Default for OfflineConfig {

@@ -72,7 +72,7 @@ struct Progress {
     rng: Rng,
     agent_rng: Rng,
     ring_pos: usize,
-    /// (update, penalised model return) of the kept policy.
+    /// (update, the --select score) of the kept policy.
     best: Option<(u64, f64)>,
     branch: BranchStats,
     cpu_s: f64,
@@ -242,6 +242,7 @@ impl OfflineRun {
             ("model_return".into(), format!("{:.2}", score.ret)),
             ("model_penalised_return".into(), format!("{:.2}", score.penalised)),
             ("model_episode_length".into(), format!("{:.1}", score.len)),
+            ("model_worst_member_return".into(), format!("{:.2}", score.worst_member)),
             ("env_id".into(), GymTask::v5(f.env).gym_id().into()),
             ("env_kwargs".into(), r#"{"terminate_when_unhealthy": true}"#.into()),
         ])
@@ -254,8 +255,17 @@ impl OfflineRun {
         let (_, p) = self.policy_of(&self.agent.actor, &[])?;
         let score = self.model.score(&p, &self.starts, s.eval_steps, s.penalty)?;
         let update = self.agent.updates;
-        if self.best.is_none_or(|(_, b)| score.penalised > b) {
-            self.best = Some((update, score.penalised));
+        if s.keep_scored {
+            let meta = self.metadata(&score, update)?;
+            let (bytes, _) = self.policy_of(&self.agent.actor, &meta)?;
+            let dir = self.dir.file("scored");
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            crate::atomic::write_atomic(&dir.join(format!("update-{update}.safetensors")), &bytes)
+                .with_context(|| format!("writing {}", dir.display()))?;
+        }
+        let value = s.select.of(&score);
+        if self.best.is_none_or(|(_, b)| value > b) {
+            self.best = Some((update, value));
             self.best_actor = self.agent.actor.deep_copy()?;
             let meta = self.metadata(&score, update)?;
             let (bytes, _) = self.policy_of(&self.best_actor, &meta)?;
@@ -263,7 +273,7 @@ impl OfflineRun {
         }
         Ok(EvalRecord {
             update,
-            model: score,
+            model: score.clone(),
             last_update: last,
             branch: self.branch,
             cpu_s: self.cpu(),
@@ -355,7 +365,7 @@ impl OfflineRun {
         Ok(done)
     }
 
-    /// The kept policy's update and penalised model return.
+    /// The kept policy's update and --select score.
     pub fn best(&self) -> Option<(u64, f64)> {
         self.best
     }

@@ -73,3 +73,14 @@ def test_bad_simulations_raise():
         rlsysid.Policy.read(data("policies", "missing.safetensors"))
     with pytest.raises(MemoryError):
         rlsysid.simulate(model, hopper, np.zeros(6), np.zeros(6), max_steps=2**62)
+
+
+def test_the_shipped_offline_policies_are_sac_actors_of_their_systems():
+    """data/policies/<env>-offline.safetensors (`rlsysid offline`'s, seed 0) read as the SB3
+    SAC actor layout of their system, with the metadata of how they were made."""
+    for env, name, dims in (("hopper", "Hopper", (11, 3)), ("walker2d", "Walker2d", (17, 6)),
+                            ("halfcheetah", "HalfCheetah", (17, 6))):
+        p = rlsysid.Policy.read(data("policies", f"{env}-offline.safetensors"))
+        assert (p.env, p.algo, p.level, (p.obs_dim, p.act_dim)) == (name, "sac", "offline", dims)
+        a = p.act(np.zeros(dims[0]))
+        assert a.shape == (dims[1],) and np.all(np.abs(a) <= 1.0)

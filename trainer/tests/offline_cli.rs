@@ -171,30 +171,29 @@ fn refused(o: &std::process::Output, out: &Path, says: &str) {
 fn what_the_learner_cannot_take_is_one_line() {
     let dir = fresh("offline-bad");
     let out = dir.join("run");
-    let other = bin()
-        .arg("offline")
-        .arg("--model")
-        .arg(data("models/walker2d-mixed-ensemble.safetensors"))
-        .arg("--data")
-        .arg(data("hopper-test-v2.hdf5"))
-        .arg("--out")
-        .arg(&out)
-        .args(TINY)
-        .output()
-        .unwrap();
-    refused(&other, &out, "is a model of Walker2d, and --data holds Hopper episodes");
-    let windowed = bin()
-        .arg("offline")
-        .arg("--model")
-        .arg(data("models/hopper-sac.safetensors"))
-        .arg("--data")
-        .arg(data("hopper-test-v2.hdf5"))
-        .arg("--out")
-        .arg(&out)
-        .args(TINY)
-        .output()
-        .unwrap();
-    refused(&windowed, &out, "steps a Markov model (window 1)");
+    let with_model = |model: &str| {
+        bin()
+            .arg("offline")
+            .arg("--model")
+            .arg(data(model))
+            .arg("--data")
+            .arg(data("hopper-test-v2.hdf5"))
+            .arg("--out")
+            .arg(&out)
+            .args(TINY)
+            .output()
+            .unwrap()
+    };
+    refused(
+        &with_model("models/walker2d-mixed-ensemble.safetensors"),
+        &out,
+        "is a model of Walker2d, and --data holds Hopper episodes",
+    );
+    refused(
+        &with_model("models/hopper-sac.safetensors"),
+        &out,
+        "steps a Markov model (window 1)",
+    );
     refused(
         &offline(&out, &["--real-ratio", "1.5"]),
         &out,

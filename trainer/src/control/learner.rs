@@ -22,6 +22,7 @@ use super::relu_mlp::ReluMlp;
 use super::td3bc::{Td3Bc, UpdateStats};
 use super::transitions::{recorded, Recorded, Ring, Transitions};
 use crate::learn::checkpoint::{load_vars, save_vars, Checkpointed};
+use crate::learn::run::progress_bar;
 use crate::learn::run_dir::{RunDir, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE};
 use crate::provenance::DataFile;
 
@@ -287,14 +288,7 @@ impl OfflineRun {
         let total = s.updates as u64;
         let stop_at = stop_after.map_or(total, |k| (self.agent.updates + k).min(total));
         let pb = if progress {
-            let pb = indicatif::ProgressBar::new(total);
-            pb.set_style(
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} updates  {msg}")
-                    .map_err(|e| anyhow::anyhow!("{e}"))?
-                    .progress_chars("=> "),
-            );
-            pb.set_position(self.agent.updates);
-            Some(pb)
+            Some(progress_bar(total, self.agent.updates, "update")?)
         } else {
             None
         };

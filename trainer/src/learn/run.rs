@@ -508,15 +508,7 @@ impl<L: Learner> Run<L> {
             }
         }
         let pb = if opts.progress {
-            let pb = indicatif::ProgressBar::new(total as u64);
-            let template = format!("{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {}s  {{msg}}", L::UNIT);
-            pb.set_style(
-                indicatif::ProgressStyle::with_template(&template)
-                    .map_err(|e| anyhow::anyhow!("{e}"))?
-                    .progress_chars("=> "),
-            );
-            pb.set_position(self.counters.done as u64);
-            Some(pb)
+            Some(progress_bar(total as u64, self.counters.done as u64, L::UNIT)?)
         } else {
             None
         };
@@ -711,6 +703,20 @@ pub fn model_config(meta: &ModelMeta) -> ModelConfig {
 /// Loads the saved `state` JSON of a learner.
 pub fn learner_state<T: DeserializeOwned>(state: Value) -> anyhow::Result<T> {
     serde_json::from_value(state).context("the learner's saved state")
+}
+
+/// A training run's progress bar: elapsed time, the bar, `pos`/`total` `unit`s and the
+/// run's message (its latest evaluation), one style for every learner's loop.
+pub fn progress_bar(total: u64, pos: u64, unit: &str) -> anyhow::Result<indicatif::ProgressBar> {
+    let pb = indicatif::ProgressBar::new(total);
+    let template = format!("{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {unit}s  {{msg}}");
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(&template)
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .progress_chars("=> "),
+    );
+    pb.set_position(pos);
+    Ok(pb)
 }
 
 /// Saves `parts` under their prefixes.

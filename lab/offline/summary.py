@@ -67,6 +67,14 @@ def main():
       "evaluation returns; nothing was tuned.")
     w("* **CPU s**: process CPU seconds of training (summed over resumed segments) / of the "
       "10 evaluation episodes, per run (mean over seeds).")
+    w("* **rlsysid offline**: `rlsysid offline`'s policy, learned only inside the system's shipped "
+      "5-member ensemble from the same training file (TD3+BC on recorded and MOPO-penalised model "
+      "transitions, [docs/method.md §7](../../../method.md#7-control-policies-learned-offline-inside-a-model)), "
+      "the actor the model scored best, at the references' 20 000 updates; its one per-system setting "
+      "(α) was chosen on other reset seeds ([../development/](../development/README.md)). "
+      "Made by `lab/offline/run_rlsysid.sh`; seed 0's are `data/policies/<env>-offline.safetensors`. "
+      "**SAC in the real env**: SB3's SAC trained in MuJoCo itself for the same 20 000 updates "
+      "(`lab/offline/online_sac.py`), the upper reference.")
     w("* The behaviour policies are played deterministically (mean action) here; "
       "data/README.md's policy table uses sampled actions (as the data was recorded), so "
       "its numbers differ.")

@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
 # The playground's page web/dist/ without trunk: what `trunk build --release` of web/ makes
 # (web/index.html's one directive, `<link data-trunk rel="rust" data-bin="rlsysid-web"
-# data-wasm-opt="0">`, with web/Trunk.toml's defaults), from cargo and the wasm-bindgen CLI:
-#   cargo build --release --target wasm32-unknown-unknown -p rlsysid-web --bin rlsysid-web
-#   wasm-bindgen --target web --no-typescript (no wasm-opt)
+# data-cargo-profile-release="web" data-wasm-opt="0">`, with web/Trunk.toml's defaults and hook),
+# from cargo and the wasm-bindgen CLI:
+#   cargo build --profile web --target wasm32-unknown-unknown -p rlsysid-web --bin rlsysid-web
+#     (by scripts/web-assets.sh, which also copies the bundled episodes and models the page
+#     downloads per system into web/dist/assets/)
+#   wasm-bindgen --target web --no-typescript --remove-name-section
+# (no wasm-opt: binaryen's -Oz takes the module 6 % smaller and its gzip no smaller, in a
+# minute more; docs/toolchain.md)
 # then web/index.html with the directive replaced by trunk's loader script and trunk's
 # preload links (subresource integrity, sha384) at the end of <head>, and the module and
 # its glue under content-hashed names (rlsysid-web-<hash>_bg.wasm, rlsysid-web-<hash>.js),
@@ -26,18 +31,20 @@ fi
 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-# the same cargo invocation as trunk's (so either reuses the other's build)
-cargo build --release --target wasm32-unknown-unknown -p rlsysid-web --bin rlsysid-web
-wasm-bindgen --target web --no-typescript --out-dir "$tmp/bindgen" --out-name rlsysid-web \
-  "$target/wasm32-unknown-unknown/release/rlsysid-web.wasm"
+# the same cargo invocation as trunk's (so either reuses the other's build), and the assets
+WEB_ASSETS_FIRST="$tmp/first.txt" bash scripts/web-assets.sh "$tmp/assets"
+# --remove-name-section: the function names (1.1 MB, 0.3 MB gzip) only name the frames of a
+# panic's stack trace; trunk keeps them
+wasm-bindgen --target web --no-typescript --remove-name-section --out-dir "$tmp/bindgen" --out-name rlsysid-web \
+  "$target/wasm32-unknown-unknown/web/rlsysid-web.wasm"
 
-python3 - web/index.html "$tmp/bindgen" "$tmp/dist" <<'PY'
+python3 - web/index.html "$tmp/bindgen" "$tmp/dist" "$tmp/first.txt" <<'PY'
 import base64, hashlib, os, re, shutil, sys
 
-index, bindgen, dist = sys.argv[1:]
+index, bindgen, dist, first = sys.argv[1:]
 html = open(index, encoding="utf-8").read()
 directives = re.findall(r"<[^>]*\bdata-trunk\b[^>]*>", html)
-link = r'<link data-trunk rel="rust" data-bin="rlsysid-web" data-wasm-opt="0" />'
+link = r'<link data-trunk rel="rust" data-bin="rlsysid-web" data-cargo-profile-release="web" data-wasm-opt="0" />'
 if directives != [link]:
     sys.exit(
         "build-web: web/index.html's trunk directives are not the one this script reproduces\n"
@@ -46,6 +53,7 @@ if directives != [link]:
     )
 
 os.makedirs(dist)
+shutil.copytree(os.path.join(os.path.dirname(bindgen), "assets"), os.path.join(dist, "assets"))
 wasm_src = os.path.join(bindgen, "rlsysid-web_bg.wasm")
 js_src = os.path.join(bindgen, "rlsysid-web.js")
 digest = hashlib.sha256(open(wasm_src, "rb").read()).hexdigest()[:16]
@@ -70,6 +78,11 @@ if os.path.isdir(snippets):
 preload.append(
     f'<link rel="preload" href="/{wasm}" crossorigin="anonymous" integrity="{sri(os.path.join(dist, wasm))}" as="fetch" type="application/wasm">'
 )
+# the files of the system the page opens on, which the app fetches from assets/ once it
+# runs: preloaded, they download beside the module instead of after it (the same mode and
+# credentials as the app's fetch, so the browser hands it the preloaded response)
+for name in open(first, encoding="utf-8").read().split():
+    preload.append(f'<link rel="preload" href="/assets/{name}" crossorigin="anonymous" as="fetch">')
 # trunk's default loader (wasm-bindgen ≥ 0.2.93: init takes an object; the bindings on window)
 script = f"""
 <script type="module">

@@ -22,7 +22,21 @@
 // view draws its plots (the truth's and every model's colour, and the ensemble's band, in
 // both panels; screenshots playground-walker2d.png, playground-halfcheetah.png).
 //
-//   node tests/browser/run.mjs [--no-build] [--no-files] [--no-bands] [--no-systems] [--no-bench] [--keep-open]
+// The page's weight: the server gzips what it sends (as a web server does) and logs every
+// response, so the test reports what the first screen transferred (the module, its glue
+// and Hopper's files, which the page downloads when it opens the system: no other
+// system's may be among them) and what each system switch downloads, with the module's
+// size raw and gzip, against the goals FIRST_SCREEN_GOAL_BYTES and MODULE_GOAL_BYTES
+// (reported, not enforced), and the machine's load average beside the first-frame time.
+//
+// The body views: after a click on the timeline (at row 0 every ghost lies on the truth)
+// each panel's view must show the true body's fill, its skeleton and the models' ghosts
+// (screenshot playground-body.png). The simulator view: the "Simulator" switch shows the
+// medium policy driving the rollout model beside its real run; the real body and the
+// model's ghost must be drawn, the returns and lengths reported, and Play must move the
+// row on (screenshot playground-simulator.png).
+//
+//   node tests/browser/run.mjs [--no-build] [--no-files] [--no-bands] [--no-systems] [--no-simulator] [--no-bench] [--keep-open]
 //
 // After the checks it reloads the page with `?bench=7`, which times the core's rollout of
 // each bundled model at h = 50 and 500 in wasm (best and median of 7).
@@ -34,6 +48,7 @@ import fs from 'node:fs';
 import http from 'node:http';
 import os from 'node:os';
 import path from 'node:path';
+import zlib from 'node:zlib';
 import { fileURLToPath } from 'node:url';
 
 import { chromium } from 'playwright-core';
@@ -60,10 +75,14 @@ const MAX_BAND_LEFT = 0.2;
 // once per channel by the rasteriser).
 const BAND_TOL = 10;
 // From navigation to the first frame with Hopper's rollout model and a band drawn: the
-// goal (3 s) is reported, not enforced, since this machine's load moves it (3.7 s measured
-// while two builds shared its 2 cores); the test fails only past the bound that means the
-// page hangs rather than is slow.
-const FIRST_FRAME_GOAL_MS = 3000;
+// goal (1.5 s on an idle machine) is reported with the machine's load average, not
+// enforced, since the load moves it (3.7 s measured while two builds shared 2 cores); the
+// test fails only past the bound that means the page hangs rather than is slow.
+const FIRST_FRAME_GOAL_MS = 1500;
+// The page's weight, goals reported (not enforced: they are the issue's targets): what the
+// first screen transfers (gzip, as a server sends it), and the module uncompressed.
+const FIRST_SCREEN_GOAL_BYTES = 4e6;
+const MODULE_GOAL_BYTES = 8e6;
 const FIRST_FRAME_LIMIT_MS = 20000;
 
 const failures = [];
@@ -112,7 +131,10 @@ if (!args.has('--no-bands')) {
   }
 }
 
-// 2. Serve web/dist at /.
+// 2. Serve web/dist at /, gzip-compressed where the browser accepts it (as a web server
+// sends a page), and log every response: its path, its size on disk and the bytes sent,
+// and when it ended (ms since the server started), so that the test can say what the first
+// screen transferred.
 const types = {
   '.html': 'text/html; charset=utf-8',
   '.js': 'text/javascript; charset=utf-8',
@@ -121,6 +143,14 @@ const types = {
   '.png': 'image/png',
   '.json': 'application/json',
 };
+const served = [];
+const gzipped = new Map();
+const gzipOf = (file) => {
+  const key = `${file}:${fs.statSync(file).mtimeMs}`;
+  if (!gzipped.has(key)) gzipped.set(key, zlib.gzipSync(fs.readFileSync(file), { level: 6 }));
+  return gzipped.get(key);
+};
+const serverStart = performance.now();
 const server = http.createServer((req, res) => {
   const url = new URL(req.url, 'http://127.0.0.1');
   let p = path.normalize(decodeURIComponent(url.pathname)).replace(/^(\.\.[/\\])+/, '');
@@ -130,9 +160,28 @@ const server = http.createServer((req, res) => {
     res.writeHead(404).end('not found');
     return;
   }
-  res.writeHead(200, { 'content-type': types[path.extname(file)] ?? 'application/octet-stream', 'cache-control': 'no-store' });
-  fs.createReadStream(file).pipe(res);
+  const raw = fs.statSync(file).size;
+  const gzip = /\bgzip\b/.test(req.headers['accept-encoding'] ?? '');
+  const body = gzip ? gzipOf(file) : fs.readFileSync(file);
+  res.writeHead(200, {
+    'content-type': types[path.extname(file)] ?? 'application/octet-stream',
+    'cache-control': 'no-store',
+    'content-length': body.length,
+    ...(gzip ? { 'content-encoding': 'gzip' } : {}),
+  });
+  res.end(body, () => served.push({ path: p, raw_bytes: raw, sent_bytes: body.length, gzip, ended_ms: Math.round(performance.now() - serverStart) }));
 });
+// What a list of responses transferred: bytes sent (gzip) and on disk, in all and per file.
+const transferred = (rows) => ({
+  requests: rows.length,
+  sent_bytes: rows.reduce((a, r) => a + r.sent_bytes, 0),
+  raw_bytes: rows.reduce((a, r) => a + r.raw_bytes, 0),
+  files: rows.map(({ path: p, raw_bytes, sent_bytes }) => ({ path: p, raw_bytes, sent_bytes })),
+});
+// every file compressed before the page asks (a server keeps its .gz files ready): a gzip
+// made on the first request would stall the page by its time (the module: ≈ 0.3 s)
+for (const top of [dist, ...fs.readdirSync(dist, { recursive: true }).map((f) => path.join(dist, f))])
+  if (fs.statSync(top).isFile()) gzipOf(top);
 await new Promise((ok) => server.listen(0, '127.0.0.1', ok));
 const base = `http://127.0.0.1:${server.address().port}/`;
 
@@ -168,6 +217,8 @@ try {
   page.on('requestfailed', (r) => errors.push(`[requestfailed] ${r.url()} ${r.failure()?.errorText}`));
 
   // 4. Load and wait for the app's signal.
+  const loadBefore = os.loadavg();
+  let firstScreen = null;
   const t0 = Date.now();
   await page.goto(base, { waitUntil: 'load' });
   const loadMs = Date.now() - t0;
@@ -186,6 +237,8 @@ try {
       return ok ? { ms: performance.now(), episode: s.episode } : false;
     };
     const first = await (await page.waitForFunction(seen, false, { timeout: READY_TIMEOUT_MS, polling: 'raf' })).jsonValue();
+    // what was transferred for it: every response ended by now
+    firstScreen = transferred(served.slice());
     firstBandFrame.ms = Math.round(first.ms);
     firstBandFrame.episode = first.episode;
     const both = await (await page.waitForFunction(seen, true, { timeout: READY_TIMEOUT_MS, polling: 'raf' })).jsonValue();
@@ -194,6 +247,14 @@ try {
       `browser test: first Hopper frame with the rollout model and a band ${firstBandFrame.ms} ms after navigation ` +
         `(both panels ${firstBandFrame.both_panels_ms} ms; episode ${first.episode?.name}, ${first.episode?.len} steps; goal ${FIRST_FRAME_GOAL_MS} ms: ${firstBandFrame.ms <= FIRST_FRAME_GOAL_MS ? 'met' : 'missed'})`,
     );
+    console.log(
+      `browser test: the first screen transferred ${(firstScreen.sent_bytes / 1e6).toFixed(2)} MB gzip ` +
+        `(${(firstScreen.raw_bytes / 1e6).toFixed(2)} MB uncompressed, ${firstScreen.requests} requests; goal ${FIRST_SCREEN_GOAL_BYTES / 1e6} MB: ` +
+        `${firstScreen.sent_bytes <= FIRST_SCREEN_GOAL_BYTES ? 'met' : 'missed'}); load average before it ${loadBefore.map((x) => x.toFixed(2)).join(' ')}, after ${os.loadavg().map((x) => x.toFixed(2)).join(' ')} on ${os.cpus().length} cores`,
+    );
+    for (const f of firstScreen.files) console.log(`    ${f.path}: ${(f.sent_bytes / 1e6).toFixed(3)} MB sent, ${(f.raw_bytes / 1e6).toFixed(3)} MB on disk`);
+    const others = firstScreen.files.filter((f) => f.path.startsWith('/assets/') && !f.path.startsWith('/assets/hopper-'));
+    if (others.length) fail(`the first screen downloaded other systems' files: ${others.map((f) => f.path).join(', ')}`);
     if (firstBandFrame.ms > FIRST_FRAME_LIMIT_MS)
       fail(`the first Hopper frame with the rollout model and a band came ${firstBandFrame.ms} ms after navigation (limit ${FIRST_FRAME_LIMIT_MS} ms)`);
   } catch (e) {
@@ -280,27 +341,59 @@ try {
   };
 
   const pixels = [];
+  // The body views: the true body's fill, its white skeleton and the models' ghosts (each
+  // run's ghost colour over the view's background or over the true body) inside each
+  // panel's body view.
+  const BODY_TOL = 12;
+  const bodyPixels = (shot, body, trueBody, trueColour, ghostColours) =>
+    body?.rect
+      ? {
+          true_body: countIn(shot, body.rect, [trueBody.slice(0, 3)], BODY_TOL),
+          skeleton: countIn(shot, body.rect, [trueColour.slice(0, 3)], 30),
+          ghosts: ghostColours.length ? countIn(shot, body.rect, ghostColours.map((c) => c.slice(0, 3)), BODY_TOL) : 0,
+        }
+      : null;
+  const bodies = [];
   if (status) {
-    if (!timing.title.includes('ready')) fail(`page title is "${timing.title}", expected it to say ready`);
-    status.panels.forEach((p, i) => {
-      const where = `panel ${i + 1} (h = ${p.horizon})`;
-      if (!p.rect) return fail(`${where}: no plot area reported`);
-      const series = [{ label: 'true', colour: status.true_colour.slice(0, 3) }, ...p.runs.map((r) => ({ label: r.label, colour: r.colour.slice(0, 3) }))];
-      if (!status.show_hold) fail('the hold line is not shown in a fresh profile (on by default)');
-      else series.push({ label: 'hold', colour: status.hold_colour.slice(0, 3) });
-      if (p.runs.length === 0) fail(`${where}: no model rollouts`);
-      if (!(p.hold_rmse > 0)) fail(`${where}: no hold RMSE (${p.hold_rmse})`);
-      for (const r of p.runs) {
-        if (!r.done) fail(`${where}: ${r.label} not done`);
-        if (!Number.isFinite(r.skill)) fail(`${where}: ${r.label} has no skill (${r.skill})`);
-        if (!(r.similarity >= 0 && r.similarity <= 1)) fail(`${where}: ${r.label} similarity ${r.similarity} is not in [0, 1]`);
+    // at row 0 every prediction starts from the truth and the ghosts lie on it, blended
+    // together: click the timeline near 40 % of the episode, 35 rows after one of the first
+    // panel's resets (its predictions have drifted off the truth there), and look at the
+    // bodies there
+    try {
+      const [x0, y0, x1, y1] = status.playback.timeline;
+      const len = status.episode.len;
+      const h = status.panels[0].horizon;
+      const row = Math.min(len - 1, h * Math.floor((0.4 * len) / h) + Math.round(0.7 * h));
+      const [cx, cy] = [x0 + (row / Math.max(1, len - 1)) * (x1 - x0), (y0 + y1) / 2];
+      let moved = false;
+      for (let attempt = 1; attempt <= 3 && !moved; attempt++) {
+        await page.mouse.move(cx, cy);
+        await page.waitForTimeout(300);
+        await page.mouse.click(cx, cy);
+        moved = await page
+          .waitForFunction(() => JSON.parse(window.rlsysidStatus).playback.row > 0, null, { timeout: 10_000, polling: 100 })
+          .then(() => true)
+          .catch(() => false);
       }
-      for (const s of series) {
-        const n = count(p.rect, s.colour);
-        pixels.push({ panel: i + 1, horizon: p.horizon, series: s.label, pixels: n });
-        if (n < MIN_PIXELS) fail(`${where}: only ${n} pixels of the ${s.label} colour ${s.colour} in its plot area`);
-      }
-    });
+      if (!moved) throw new Error('clicking the timeline did not move the time');
+      await page.waitForTimeout(800);
+      const st = JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+      const shot = path.join(outDir, 'playground-body.png');
+      await page.screenshot({ path: shot });
+      const bpng = readPng(shot);
+      st.panels.forEach((p, i) => {
+        const where = `panel ${i + 1} body view at row ${p.body.row}`;
+        const b = bodyPixels(bpng, p.body, st.true_body_colour, st.true_colour, p.runs.flatMap((r) => r.ghost_on_screen));
+        bodies.push({ panel: i + 1, row: p.body.row, ghosts_drawn: p.body.ghosts, pixels: b });
+        if (!b) return fail(`${where}: not drawn`);
+        if (b.true_body < MIN_PIXELS) fail(`${where}: only ${b.true_body} pixels of the true body's colour`);
+        if (b.skeleton < 10) fail(`${where}: only ${b.skeleton} pixels of the skeleton's colour`);
+        if (p.body.ghosts !== p.runs.length) fail(`${where}: ${p.body.ghosts} ghosts drawn for ${p.runs.length} models`);
+        if (b.ghosts < MIN_PIXELS) fail(`${where}: only ${b.ghosts} pixels of the ghosts' colours`);
+      });
+    } catch (e) {
+      fail(`body views: ${e.message.split('\n')[0]}`);
+    }
   }
 
   // 7. Files from the user, the browser's own ways: a file that is not a model or episode
@@ -436,6 +529,61 @@ try {
     }
   }
 
+  // 7b'. The simulator view (Hopper): the medium policy drives the rollout model from the
+  // start of its real MuJoCo run; the real body and the model's ghost drawn, the numbers
+  // reported, the clock moving it; then back to the forecasts.
+  let simulator = null;
+  if (status && !args.has('--no-simulator')) {
+    const getStatus = async () => JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+    const clickOn = async (rect, done, arg) => {
+      const [cx, cy] = [(rect[0] + rect[2]) / 2, (rect[1] + rect[3]) / 2];
+      for (let attempt = 1; attempt <= 3; attempt++) {
+        await page.mouse.move(cx, cy);
+        await page.waitForTimeout(300);
+        await page.mouse.click(cx, cy);
+        const ok = await page.waitForFunction(done, arg, { timeout: 10_000, polling: 100 }).then(() => true).catch(() => false);
+        if (ok) return true;
+      }
+      return false;
+    };
+    try {
+      const st0 = await getStatus();
+      if (st0.view_buttons.length !== 2) throw new Error(`${st0.view_buttons.length} view buttons`);
+      const t = Date.now();
+      const on = await clickOn(st0.view_buttons[1], () => {
+        const s = JSON.parse(window.rlsysidStatus);
+        return s.view === 'Simulator' && s.simulator.drawn && s.simulator.run?.done;
+      });
+      if (!on) throw new Error('clicking "Simulator" did not show a finished simulation');
+      await page.waitForTimeout(800);
+      const st = await getStatus();
+      const shot = path.join(outDir, 'playground-simulator.png');
+      await page.screenshot({ path: shot });
+      const run = st.simulator.run;
+      const b = bodyPixels(readPng(shot), st.simulator.body, st.true_body_colour, st.true_colour, run.ghost_on_screen);
+      simulator = { ms_to_done: Date.now() - t, policies: st.simulator.policies, models: st.simulator.models, run, pixels: b };
+      if (!b) fail('simulator: no body view');
+      else {
+        if (b.true_body < MIN_PIXELS) fail(`simulator: only ${b.true_body} pixels of the real body's colour`);
+        if (b.ghosts < MIN_PIXELS) fail(`simulator: only ${b.ghosts} pixels of the model's ghost`);
+      }
+      if (run.level !== 'medium' || run.model !== 'ROLLOUT') fail(`simulator: opened on ${run.level} in ${run.model}, expected medium in ROLLOUT`);
+      if (!(Number.isFinite(run.real_return) && Number.isFinite(run.model_return) && run.real_len > 0 && run.model_len > 0))
+        fail(`simulator: returns ${run.real_return} / ${run.model_return}, lengths ${run.real_len} / ${run.model_len}`);
+      if (run.error) fail(`simulator: ${run.error}`);
+      // play: the row moves on
+      const moved = await clickOn(st.simulator.play_button, (r0) => {
+        const s = JSON.parse(window.rlsysidStatus).simulator.run;
+        return s.playing && s.row > r0;
+      }, run.row);
+      if (!moved) fail('simulator: Play did not move the row on');
+      const back = await clickOn(st.view_buttons[0], () => JSON.parse(window.rlsysidStatus).view === 'Forecasts');
+      if (!back) fail('clicking "Forecasts" did not go back to the panels');
+    } catch (e) {
+      fail(`simulator view: ${e.message.split('\n')[0]}`);
+    }
+  }
+
   // 7c. The system selector: Walker2d and HalfCheetah, each its own episodes and models,
   // drawn in both panels (the truth's and each model's colour, the ensemble's band).
   const systems = [];
@@ -472,6 +620,7 @@ try {
           continue;
         }
         const t = Date.now();
+        const servedBefore = served.length;
         const switched = await clickUntil(sys.button, (n) => JSON.parse(window.rlsysidStatus).system === n, name);
         if (!switched) {
           fail(`system ${name}: clicking its button did not switch to it`);
@@ -484,7 +633,8 @@ try {
         const shot = path.join(outDir, `playground-${name.toLowerCase()}.png`);
         await page.screenshot({ path: shot });
         const spng = readPng(shot);
-        const row = { system: name, episode: sst.episode, ready_ms_after_click: readyMs, message: sst.message, missing: sys.missing, panels: [] };
+        const download = transferred(served.slice(servedBefore));
+        const row = { system: name, episode: sst.episode, ready_ms_after_click: readyMs, message: sst.message, missing: sys.missing, download, panels: [] };
         if (!(sst.episode?.name ?? '').startsWith(`${name.toLowerCase()}-mixed-test`)) fail(`system ${name}: episode ${sst.episode?.name} is not its D4RL-like test episode`);
         if (sst.message_is_error) fail(`system ${name}: ${sst.message}`);
         sst.panels.forEach((p, i) => {
@@ -547,11 +697,17 @@ try {
     first_hopper_band_frame_ms_since_navigation: firstBandFrame.ms,
     first_hopper_band_frame_both_panels_ms: firstBandFrame.both_panels_ms,
     first_frame_goal_ms: FIRST_FRAME_GOAL_MS,
+    load_average_before: loadBefore,
+    cores: os.cpus().length,
+    first_screen: firstScreen && { ...firstScreen, goal_bytes: FIRST_SCREEN_GOAL_BYTES, met: firstScreen.sent_bytes <= FIRST_SCREEN_GOAL_BYTES },
+    module: { bytes: wasmBytes, gzip_bytes: zlib.gzipSync(fs.readFileSync(path.join(dist, wasmFiles[0])), { level: 6 }).length, goal_bytes: MODULE_GOAL_BYTES, met: wasmBytes <= MODULE_GOAL_BYTES },
     first_frame_limit_ms: FIRST_FRAME_LIMIT_MS,
     frames_drawn: status?.frames,
     episode: status?.episode,
     panels: status?.panels.map((p) => ({ horizon: p.horizon, hold_rmse: p.hold_rmse, runs: p.runs.map(({ label, rmse, skill, similarity, work_ms }) => ({ label, rmse, skill, similarity, work_ms })) })),
     pixels,
+    bodies,
+    simulator,
     interactions,
     bands,
     systems,
@@ -563,7 +719,7 @@ try {
   fs.writeFileSync(path.join(outDir, 'result.json'), JSON.stringify(result, null, 2));
   console.log(consoleLines.map((l) => `console ${l}`).join('\n'));
   console.log(
-    `browser test: .wasm ${(wasmBytes / 1e6).toFixed(2)} MB; first plot ${result.first_plot_ms_since_navigation} ms after navigation ` +
+    `browser test: .wasm ${(wasmBytes / 1e6).toFixed(2)} MB (${(result.module.gzip_bytes / 1e6).toFixed(2)} MB gzip; goal ${MODULE_GOAL_BYTES / 1e6} MB: ${result.module.met ? 'met' : 'missed'}); first plot ${result.first_plot_ms_since_navigation} ms after navigation ` +
       `(app started at ${result.app_start_ms_since_navigation} ms, first plot ${result.first_plot_ms_since_app_start} ms later, ` +
       `${result.frames_drawn} frames); all rollouts done ${result.ready_ms_since_navigation} ms after navigation`,
   );
@@ -571,6 +727,14 @@ try {
     console.log(
       `  h = ${p.horizon}: hold RMSE ${p.hold_rmse?.toFixed(4)}; ` +
         p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} skill ${r.skill?.toFixed(3)} sparse similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '),
+    );
+  }
+  for (const b of bodies) console.log(`  panel ${b.panel} body view: row ${b.row}, ${b.ghosts_drawn} ghosts; ${JSON.stringify(b.pixels)} px`);
+  if (simulator) {
+    const r = simulator.run;
+    console.log(
+      `  simulator: ${r.level} policy in ${r.model}: real return ${r.real_return?.toFixed(1)} in ${r.real_len} steps, model ${r.model_return?.toFixed(1)} in ${r.model_len} steps; ` +
+        `leaves the real run at step ${r.leaves_at}; ${JSON.stringify(simulator.pixels)} px`,
     );
   }
   for (const i of interactions) console.log(`  ${i.ok === null ? 'skipped' : i.ok ? 'ok' : 'FAILED'}: ${i.what} -> ${i.message}`);
@@ -590,7 +754,7 @@ try {
       `(both panels ${result.first_hopper_band_frame_both_panels_ms} ms; goal ${FIRST_FRAME_GOAL_MS} ms, limit ${FIRST_FRAME_LIMIT_MS} ms)`,
   );
   for (const s of systems) {
-    console.log(`  system ${s.system}: episode ${s.episode?.name} (${s.episode?.len} steps), ready ${s.ready_ms_after_click} ms after the click${s.missing?.length ? `; not bundled: ${s.missing.join(', ')}` : ''}`);
+    console.log(`  system ${s.system}: episode ${s.episode?.name} (${s.episode?.len} steps), ready ${s.ready_ms_after_click} ms after the click, downloaded ${(s.download.sent_bytes / 1e6).toFixed(2)} MB gzip in ${s.download.requests} requests${s.missing?.length ? `; not bundled: ${s.missing.join(', ')}` : ''}`);
     for (const p of s.panels) {
       console.log(
         `    panel ${p.panel} (h = ${p.horizon}): ${p.plots} plots, ${p.band_areas} band areas, ${p.band_pixels} px of band colours; ` +

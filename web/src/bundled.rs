@@ -7,6 +7,12 @@
 //! paper's SAC, where each exists. A system without its episodes file is left out; the
 //! default one (Hopper) falls back to the test fixtures (one untrained model, two short
 //! episodes) when its episodes or rollout model are missing.
+//!
+//! Where the bytes are: natively in the binary (`include_bytes!`: the native window and
+//! the tests open a system at once, wherever they run from); in the browser not in the
+//! module but fetched per system when it is opened, from `assets/<file>` beside the page
+//! (`scripts/build-web.sh` copies the files there), so the first screen downloads
+//! Hopper's files only and the module stays small ([`BundledFile::bytes`] is None there).
 
 /// One bundled file.
 #[derive(Clone, Copy, Debug)]
@@ -17,7 +23,64 @@ pub struct BundledFile {
     pub file: &'static str,
     /// True for the trained content of `data/models/`, false for a test fixture.
     pub real: bool,
-    pub bytes: &'static [u8],
+    /// Its size in bytes (what a fetch of it downloads, uncompressed).
+    pub size: u64,
+    /// Its bytes, natively; None in the browser, which fetches [`url`](Self::url).
+    pub bytes: Option<&'static [u8]>,
+}
+
+impl BundledFile {
+    /// Where the page finds it, relative to the page: `assets/<file>`.
+    pub fn url(&self) -> String {
+        format!("assets/{}", self.file)
+    }
+}
+
+/// The two downloads of a system in the browser: what the forecasts need when the system
+/// is opened, and what the simulator view needs when it is first shown (so the first
+/// screen downloads no policy).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    /// The episodes and the models.
+    Forecasts,
+    /// The policies and their real runs.
+    Simulator,
+}
+
+/// Which policy drives a model in the simulator view.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum PolicyLevel {
+    /// The data's behaviour policies (SB3, `data/policies/<env>-<level>.safetensors`).
+    Random,
+    #[default]
+    Medium,
+    Expert,
+    /// A policy trained offline inside the learned models (`<env>-offline.safetensors`),
+    /// where one exists: no real run of it is recorded.
+    Offline,
+}
+
+impl PolicyLevel {
+    /// Its name, as in the file names ("random", "medium", "expert", "offline").
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyLevel::Random => "random",
+            PolicyLevel::Medium => "medium",
+            PolicyLevel::Expert => "expert",
+            PolicyLevel::Offline => "offline",
+        }
+    }
+
+    /// Its episode in the real runs file (0 random, 1 medium, 2 expert, as
+    /// `lab/offline/hacker_gap.py --record` writes them); None for an offline policy.
+    pub fn real_run(self) -> Option<usize> {
+        match self {
+            PolicyLevel::Random => Some(0),
+            PolicyLevel::Medium => Some(1),
+            PolicyLevel::Expert => Some(2),
+            PolicyLevel::Offline => None,
+        }
+    }
 }
 
 /// One system's bundled episodes and models.
@@ -28,9 +91,52 @@ pub struct BundledSystem {
     pub episodes: BundledFile,
     /// Its models, the `rollout` model first.
     pub models: &'static [BundledFile],
+    /// The policies the simulator view drives the models with (the data's behaviour
+    /// policies, and an offline-trained one where it exists), in [`PolicyLevel`]'s order.
+    pub policies: &'static [(PolicyLevel, BundledFile)],
+    /// The behaviour policies' real MuJoCo runs from one start (episode 0 random, 1 medium,
+    /// 2 expert), which the simulator starts from and compares with.
+    pub real_runs: Option<BundledFile>,
     /// What this system has no bundled file for (e.g. HalfCheetah's SAC), for the user to
     /// read; or, for the fixtures' fallback, why they are shown.
     pub missing: &'static [&'static str],
+}
+
+impl BundledSystem {
+    /// The files of `part`: the forecasts' the episodes first, then the models in the order
+    /// loaded; the simulator's the policies, then the real runs.
+    pub fn files(&self, part: Part) -> Box<dyn Iterator<Item = &BundledFile> + '_> {
+        match part {
+            Part::Forecasts => Box::new(std::iter::once(&self.episodes).chain(self.models)),
+            Part::Simulator => Box::new(self.policies.iter().map(|(_, f)| f).chain(&self.real_runs)),
+        }
+    }
+
+    /// Every file of both parts.
+    pub fn all_files(&self) -> impl Iterator<Item = &BundledFile> + '_ {
+        self.files(Part::Forecasts).chain(self.files(Part::Simulator))
+    }
+
+    /// What downloading `part` takes in the browser (bytes, uncompressed).
+    pub fn size(&self, part: Part) -> u64 {
+        self.files(part).map(|f| f.size).sum()
+    }
+}
+
+/// A bundled file's bytes in the binary, natively.
+#[cfg(not(target_arch = "wasm32"))]
+macro_rules! bundled_bytes {
+    ($path:literal) => {
+        Some(include_bytes!($path))
+    };
+}
+
+/// In the browser the bytes are fetched (`assets/<file>`), not carried in the module.
+#[cfg(target_arch = "wasm32")]
+macro_rules! bundled_bytes {
+    ($path:literal) => {
+        None
+    };
 }
 
 include!(concat!(env!("OUT_DIR"), "/bundled.rs"));

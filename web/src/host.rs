@@ -6,6 +6,7 @@
 
 use eframe::egui;
 
+use crate::bundled::{BundledSystem, Part};
 use crate::inbox::Inbox;
 
 pub trait Host {
@@ -34,6 +35,23 @@ pub trait Host {
     /// Reads a file dropped on the window into `inbox` under `name`, now or later (the
     /// browser reads asynchronously and repaints `ctx` when the bytes are there).
     fn read_dropped(&self, file: egui::DroppedFileHandle, name: String, inbox: &Inbox, ctx: &egui::Context);
+
+    /// Fetches every file of `part` of the bundled system `sys` and hands them, all at
+    /// once, to `inbox` ([`Inbox::push_system`]), now or later. The browser downloads them
+    /// from beside the page; here (natively the files are in the binary and the playground
+    /// never asks) each file is its bytes in the binary, or the reason it has none.
+    fn fetch_bundled(&self, sys: &'static BundledSystem, part: Part, inbox: &Inbox, ctx: &egui::Context) {
+        let files = sys
+            .files(part)
+            .map(|f| {
+                f.bytes
+                    .map(<[u8]>::to_vec)
+                    .ok_or_else(|| "not in this build".to_string())
+            })
+            .collect();
+        inbox.push_system(sys.name.to_string(), part, files);
+        ctx.request_repaint();
+    }
 }
 
 /// The native window: dropped files are read at once, signals go to stderr or nowhere.

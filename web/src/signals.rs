@@ -14,6 +14,7 @@ use crate::host::Host;
 use crate::palette::{band_fill, ghost, model_colour, over, HOLD_COLOUR, TRUE_BODY_COLOUR, TRUE_COLOUR};
 use crate::state::{BandLevel, Playground};
 use crate::views::body::BodyDrawn;
+use crate::views::simulator::SimulatorDrawn;
 
 /// Where a frame drew what the browser test looks for: the views return these (they never
 /// see the signals), the app gathers them after drawing and hands them over once per frame
@@ -40,6 +41,10 @@ pub struct Drawn {
     /// The play / pause button and the timeline.
     pub play_button: Option<egui::Rect>,
     pub timeline: Option<egui::Rect>,
+    /// The view switch's buttons (forecasts, simulator).
+    pub view_buttons: Vec<egui::Rect>,
+    /// The simulator view, in a frame that drew it.
+    pub simulator: Option<SimulatorDrawn>,
 }
 
 /// The state behind the signals (none of it changes what the user sees).
@@ -72,10 +77,16 @@ impl TestSignals {
         } else {
             drawn.system_buttons.clone()
         };
+        let view_buttons = if drawn.view_buttons.is_empty() {
+            std::mem::take(&mut self.drawn.view_buttons)
+        } else {
+            drawn.view_buttons.clone()
+        };
         self.drawn = Drawn {
             open_button: drawn.open_button.or(open_button),
             bands_toggle: drawn.bands_toggle.or(bands_toggle),
             system_buttons,
+            view_buttons,
             previous_button: drawn.previous_button.or(kept.0),
             next_button: drawn.next_button.or(kept.1),
             play_button: drawn.play_button.or(kept.2),
@@ -108,6 +119,49 @@ impl TestSignals {
             host.publish_status(&status, state.first_plot.is_some(), !state.is_running());
             self.last_status = status;
         }
+    }
+
+    /// The simulator view's state and what it drew (the body view's rect and ghosts, the
+    /// model's colour on screen), for the browser test.
+    fn simulator_json(&self, s: &Playground) -> serde_json::Value {
+        let rect = |r: Option<egui::Rect>| r.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]);
+        let d = self.drawn.simulator.clone().unwrap_or_default();
+        serde_json::json!({
+            "policies": s.policies.iter().map(|p| p.level.name()).collect::<Vec<_>>(),
+            "policy_buttons": d.policy_buttons.iter().map(|r| rect(Some(*r))).collect::<Vec<_>>(),
+            "level": s.sim_choice.level.name(),
+            "models": s.markov_models().into_iter().map(|(l, _)| l).collect::<Vec<_>>(),
+            "error": s.sim_error,
+            "drawn": self.drawn.simulator.is_some(),
+            "body": {
+                "rect": rect(d.body.rect),
+                "row": d.body.row,
+                "ghosts": d.body.ghosts,
+                "background": d.body.background.to_array(),
+            },
+            "play_button": rect(d.play_button),
+            "run": s.simulation.as_ref().map(|sim| serde_json::json!({
+                "level": sim.level.name(),
+                "model": sim.model,
+                "colour": model_colour(sim.colour).to_array(),
+                "ghost_on_screen": [
+                    over(ghost(model_colour(sim.colour)), d.body.background).to_array(),
+                    over(ghost(model_colour(sim.colour)), TRUE_BODY_COLOUR).to_array(),
+                ],
+                "done": sim.done,
+                "error": sim.error,
+                "recorded": sim.recorded,
+                "real_return": sim.real_return(),
+                "real_len": sim.real_len(),
+                "model_return": sim.model_return(),
+                "model_len": sim.model_len(),
+                "terminated": sim.sim.terminated,
+                "leaves_at": sim.leaves_at(),
+                "rows": sim.rows(),
+                "row": s.sim_playback.row(sim.rows()),
+                "playing": s.sim_playback.playing,
+            })),
+        })
     }
 
     /// What the browser test reads: readiness, timings, the panels' plot areas and colours,
@@ -227,6 +281,9 @@ impl TestSignals {
             "open_button": self.drawn.open_button.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
             "generation": s.generation,
             "system": s.system,
+            "view": format!("{:?}", s.view),
+            "view_buttons": self.drawn.view_buttons.iter().map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]).collect::<Vec<_>>(),
+            "simulator": self.simulator_json(s),
             "systems": crate::bundled::SYSTEMS.iter().enumerate().map(|(i, sys)| serde_json::json!({
                 "name": sys.name,
                 "real": sys.episodes.real,

@@ -9,6 +9,7 @@
 use eframe::egui;
 use eframe::wasm_bindgen::{closure::Closure, JsCast, JsValue};
 
+use crate::bundled::{BundledSystem, Part};
 use crate::host::Host;
 use crate::inbox::Inbox;
 use crate::wrap_app::PlaygroundApp;
@@ -64,6 +65,53 @@ impl Host for Browser {
 
     fn read_dropped(&self, file: egui::DroppedFileHandle, name: String, inbox: &Inbox, ctx: &egui::Context) {
         read_dropped(file, name, inbox.clone(), ctx.clone());
+    }
+
+    fn fetch_bundled(&self, sys: &'static BundledSystem, part: Part, inbox: &Inbox, ctx: &egui::Context) {
+        fetch_bundled(sys, part, inbox.clone(), ctx.clone());
+    }
+}
+
+/// Downloads every file of `part` of `sys` from `assets/` beside the page, all at once (the
+/// browser runs the requests side by side), and hands them to `inbox` together when the
+/// last one is in.
+fn fetch_bundled(sys: &'static BundledSystem, part: Part, inbox: Inbox, ctx: egui::Context) {
+    console_log(&format!(
+        "rlsysid: downloading {} ({} files, {} bytes)",
+        sys.name,
+        sys.files(part).count(),
+        sys.size(part)
+    ));
+    let requests: Vec<_> = sys.files(part).map(|f| fetch_bytes(f.url())).collect();
+    wasm_bindgen_futures::spawn_local(async move {
+        let mut files = Vec::with_capacity(requests.len());
+        for r in requests {
+            files.push(r.await);
+        }
+        inbox.push_system(sys.name.to_string(), part, files);
+        ctx.request_repaint();
+    });
+}
+
+/// One file's bytes from `url` (relative to the page), or why not. The request starts at
+/// the call (the promise is made now), so several run side by side.
+fn fetch_bytes(url: String) -> impl std::future::Future<Output = Result<Vec<u8>, String>> {
+    let promise = web_sys::window()
+        .ok_or_else(|| "no window".to_string())
+        .map(|w| w.fetch_with_str(&url));
+    async move {
+        let response: web_sys::Response = wasm_bindgen_futures::JsFuture::from(promise?)
+            .await
+            .map_err(|e| format!("{e:?}"))?
+            .dyn_into()
+            .map_err(|_| "not a response".to_string())?;
+        if !response.ok() {
+            return Err(format!("HTTP {} {}", response.status(), response.status_text()));
+        }
+        let buf = wasm_bindgen_futures::JsFuture::from(response.array_buffer().map_err(|e| format!("{e:?}"))?)
+            .await
+            .map_err(|e| format!("{e:?}"))?;
+        Ok(js_sys::Uint8Array::new(&buf).to_vec())
     }
 }
 

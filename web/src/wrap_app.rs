@@ -15,7 +15,7 @@ use web_time::{Duration, Instant};
 use crate::host::Host;
 use crate::inbox::Inbox;
 use crate::signals::{Drawn, TestSignals};
-use crate::state::{Playground, Settings};
+use crate::state::{Playground, Settings, View};
 use crate::views::{self, files::FilesView};
 
 /// Rollout work per frame while rollouts run is about as long as the rest of the frame
@@ -65,9 +65,12 @@ impl PlaygroundApp {
         let mut state = Playground::with_bundled(load_settings(cc.storage));
         // Before the first frame (which is slow to draw in a software renderer), a head
         // start: the first panel's rollouts usually finish here (the panels' only: the
-        // scores over the file wait for the frames after it).
+        // scores over the file wait for the frames after it). In the browser the files are
+        // still downloading (the download starts here) and the head start comes with them.
         state.step_panels(HEAD_START);
-        PlaygroundApp::from_state(state, host)
+        let mut app = PlaygroundApp::from_state(state, host);
+        app.request_downloads(&cc.egui_ctx);
+        app
     }
 
     /// The app over a given state (nothing loaded from storage or bundled).
@@ -83,9 +86,19 @@ impl PlaygroundApp {
         }
     }
 
+    /// A bundled system the playground asked for goes to the host to download (the
+    /// browser's; natively its files are in the binary and none is asked for).
+    fn request_downloads(&mut self, ctx: &egui::Context) {
+        for (sys, part) in self.state.take_fetch_requests() {
+            self.host.fetch_bundled(sys, part, &self.inbox, ctx);
+        }
+    }
+
     /// Dropped files go to the host to read (at once natively, later in the browser);
-    /// whatever was read by now is loaded.
+    /// whatever was read by now is loaded, and a bundled system that came gets the head
+    /// start the app gives its first system before the first frame.
     fn receive_files(&mut self, ctx: &egui::Context) {
+        self.request_downloads(ctx);
         let dropped = ctx.input(|i| i.raw.dropped_files.clone());
         for f in dropped {
             let name = f
@@ -94,7 +107,10 @@ impl PlaygroundApp {
                 .map_or_else(|| f.path().display().to_string(), |n| n.to_string_lossy().into_owned());
             self.host.read_dropped(f, name, &self.inbox, ctx);
         }
-        self.inbox.deliver_to(&mut self.state);
+        if self.inbox.deliver_to(&mut self.state) {
+            self.state.step_panels(HEAD_START);
+            ctx.request_repaint();
+        }
     }
 
     /// While rollouts run (the panels' or the scores over the file), as much work as the
@@ -122,8 +138,17 @@ impl PlaygroundApp {
     /// follows this one.
     fn advance_time(&mut self, ctx: &egui::Context) {
         let now = Instant::now();
-        if self.state.playback.playing {
-            let elapsed = self.last_tick.map_or(0.0, |t| now.duration_since(t).as_secs_f64());
+        let elapsed = self.last_tick.map_or(0.0, |t| now.duration_since(t).as_secs_f64());
+        if self.state.view == View::Simulator {
+            // the simulator's own clock, over its episodes' rows
+            if let Some(rows) = self.state.simulation.as_ref().map(|s| s.rows()) {
+                if self.state.sim_playback.playing {
+                    let dt = self.state.simulation.as_ref().map_or(0.008, |s| s.meta().dt);
+                    self.state.sim_playback.tick(elapsed, dt, rows);
+                    ctx.request_repaint();
+                }
+            }
+        } else if self.state.playback.playing {
             self.state.tick(elapsed);
             ctx.request_repaint();
         }
@@ -148,21 +173,30 @@ impl eframe::App for PlaygroundApp {
             drawn.open_button = c.open_button;
             drawn.bands_toggle = Some(c.bands_toggle);
             drawn.system_buttons = c.system_buttons;
+            drawn.view_buttons = c.view_buttons;
             ui.add_space(4.0);
         });
-        egui::Panel::top("time").show(ui, |ui| {
-            ui.add_space(2.0);
-            let s = ui
-                .horizontal_wrapped(|ui| views::episode::stepper(ui, &mut self.state))
-                .inner;
-            let p = views::playback::show(ui, &mut self.state);
-            drawn.previous_button = s.previous;
-            drawn.next_button = s.next;
-            drawn.play_button = p.play_button;
-            drawn.timeline = p.timeline;
-            ui.add_space(2.0);
-        });
+        let view = self.state.view;
+        // the forecasts' episode and time (the simulator view has its own clock)
+        if view == View::Forecasts {
+            egui::Panel::top("time").show(ui, |ui| {
+                ui.add_space(2.0);
+                let s = ui
+                    .horizontal_wrapped(|ui| views::episode::stepper(ui, &mut self.state))
+                    .inner;
+                let p = views::playback::show(ui, &mut self.state);
+                drawn.previous_button = s.previous;
+                drawn.next_button = s.next;
+                drawn.play_button = p.play_button;
+                drawn.timeline = p.timeline;
+                ui.add_space(2.0);
+            });
+        }
         egui::CentralPanel::default().show(ui, |ui| {
+            if view == View::Simulator {
+                drawn.simulator = Some(views::simulator::show(ui, &mut self.state));
+                return;
+            }
             ui.columns(2, |cols| {
                 for (pi, col) in cols.iter_mut().enumerate() {
                     let p = views::panel::show(col, &mut self.state, pi);
@@ -173,6 +207,8 @@ impl eframe::App for PlaygroundApp {
                 }
             });
         });
+        // a system chosen in this frame's selector starts downloading now
+        self.request_downloads(&ctx);
         self.signals.after_frame(&drawn, &mut self.state, self.host.as_ref());
         views::drop_overlay::show(&ctx);
     }

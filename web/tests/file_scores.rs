@@ -186,7 +186,7 @@ fn hoppers_whole_test_file_is_bundled_scored_like_rlsysid_eval_and_named_with_le
 fn every_bundled_episode_has_its_level_from_the_data_file() {
     for sys in SYSTEMS.iter().filter(|s| s.episodes.real) {
         let mut p = Playground::new(Settings::default());
-        p.load_bytes(sys.episodes.file, sys.episodes.bytes).unwrap();
+        p.load_bytes(sys.episodes.file, sys.episodes.bytes.unwrap()).unwrap();
         let n = p.episode_count();
         let levels: Vec<&str> = (0..n).map(|i| p.episode_level(i).map_or("none", |l| l.level)).collect();
         assert!(

@@ -115,12 +115,12 @@ fn the_bundled_episode_files_are_the_whole_d4rl_like_test_files() {
         // the whole test file, not a few episodes of it: the scores over the file are the
         // ones `rlsysid eval` reports (≈ 0.5–0.8 MB each)
         assert!(
-            sys.episodes.bytes.len() <= 800_000,
+            sys.episodes.bytes.unwrap().len() <= 800_000,
             "{}: {} bytes",
             sys.name,
-            sys.episodes.bytes.len()
+            sys.episodes.bytes.unwrap().len()
         );
-        let set = EpisodeSet::from_bytes(sys.episodes.bytes).unwrap();
+        let set = EpisodeSet::from_bytes(sys.episodes.bytes.unwrap()).unwrap();
         let want = TEST_EPISODES.iter().find(|(n, _)| *n == sys.name).unwrap().1;
         assert_eq!(set.episodes.len(), want, "{}", sys.name);
         assert!(set.episodes.iter().all(|e| e.len() >= 100), "{}", sys.name);

@@ -3,12 +3,13 @@
 
 use std::sync::Arc;
 
-use rlsysid_core::{CoreError, Ensemble, EpisodeSet, ForwardModel};
+use rlsysid_core::{CoreError, Ensemble, EpisodeSet, ForwardModel, Policy};
 
 use super::loaded::{colour_slot, Loaded, LoadedEpisodes, LoadedModel, Message, ModelKind};
 use super::playground::Playground;
 use super::settings::Settings;
-use crate::bundled::{self, BundledSystem};
+use super::simulator::{LoadedPolicy, SimChoice, View};
+use crate::bundled::{self, BundledSystem, Part};
 
 impl Playground {
     /// A playground opened on the default bundled system (Hopper's D4RL-like episodes and
@@ -27,7 +28,7 @@ impl Playground {
             .as_deref()
             .and_then(bundled::system)
             .unwrap_or_else(bundled::default_system);
-        self.open_system(sys);
+        self.open_bundled(sys);
     }
 
     /// Shows the bundled system `name` (its episodes and models, replacing what is
@@ -35,26 +36,138 @@ impl Playground {
     pub fn select_system(&mut self, name: &str) -> bool {
         match bundled::system(name) {
             Some(sys) => {
+                if self.fetching.is_some_and(|f| f.name == name) {
+                    // already on its way
+                    return true;
+                }
                 if self.system.as_deref() != Some(name) {
                     // another system's episodes: its own default episode, not an index
                     // into the last one's
                     self.settings.episode = None;
                 }
-                self.open_system(sys);
+                self.open_bundled(sys);
                 true
             }
             None => false,
         }
     }
 
-    /// Replaces what is loaded by `sys`'s bundled episodes and models.
-    fn open_system(&mut self, sys: &BundledSystem) {
+    /// Opens `sys`: at once where its bytes are in the binary (natively), else (in the
+    /// browser) asks for its forecasts' files, episodes and models
+    /// ([`take_fetch_requests`](Self::take_fetch_requests)) and keeps what is shown until
+    /// they come ([`receive_system`](Self::receive_system)); the simulator's files follow
+    /// when the simulator view is first shown ([`Part`]).
+    pub fn open_bundled(&mut self, sys: &'static BundledSystem) {
+        match bytes_of(sys, Part::Forecasts) {
+            Some(reads) => {
+                self.fetching = None;
+                self.open_system_with(sys, reads);
+                if let Some(reads) = bytes_of(sys, Part::Simulator) {
+                    self.load_simulator_with(sys, reads);
+                }
+            }
+            None => {
+                self.fetching = Some(sys);
+                self.fetch_requests.push((sys, Part::Forecasts));
+                self.message = Some(Message {
+                    error: false,
+                    text: format!(
+                        "downloading {}'s episodes and models ({:.1} MB)…",
+                        sys.name,
+                        sys.size(Part::Forecasts) as f64 / 1e6
+                    ),
+                });
+            }
+        }
+    }
+
+    /// Where the simulator's files of the system shown are not loaded yet (in the browser,
+    /// before the simulator view was first shown), asks for them; true when it did.
+    pub fn fetch_simulator_files(&mut self) -> bool {
+        let Some(sys) = self.bundle else {
+            return false;
+        };
+        let empty = sys.policies.is_empty() && sys.real_runs.is_none();
+        if empty || self.sim_loaded || self.sim_fetching.is_some_and(|f| f.name == sys.name) {
+            return false;
+        }
+        if let Some(reads) = bytes_of(sys, Part::Simulator) {
+            self.load_simulator_with(sys, reads);
+            return false;
+        }
+        self.sim_fetching = Some(sys);
+        self.fetch_requests.push((sys, Part::Simulator));
+        self.sim_error = Some(format!(
+            "downloading {}'s policies and real runs ({:.1} MB)…",
+            sys.name,
+            sys.size(Part::Simulator) as f64 / 1e6
+        ));
+        true
+    }
+
+    /// The downloads the host should start now (each asked for once): the browser's glue
+    /// fetches each file of the part of the system and hands them all back through the
+    /// inbox.
+    pub fn take_fetch_requests(&mut self) -> Vec<(&'static BundledSystem, Part)> {
+        std::mem::take(&mut self.fetch_requests)
+    }
+
+    /// The fetched files of `part` of the bundled system `name`, in the order of its
+    /// [`files`](BundledSystem::files) (each the bytes or why the fetch failed): loaded when
+    /// it is what is being fetched; a late answer for a system the user has since left is
+    /// dropped.
+    pub fn receive_system(&mut self, name: &str, part: Part, files: Vec<Result<Vec<u8>, String>>) {
+        let pending = match part {
+            Part::Forecasts => &mut self.fetching,
+            Part::Simulator => &mut self.sim_fetching,
+        };
+        let Some(sys) = pending.filter(|s| s.name == name) else {
+            return;
+        };
+        *pending = None;
+        let want = sys.files(part).count();
+        if files.len() != want {
+            self.message = Some(Message {
+                error: true,
+                text: format!(
+                    "{name}'s download brought {} files, expected {want}; nothing changed",
+                    files.len()
+                ),
+            });
+            return;
+        }
+        let reads = sys
+            .files(part)
+            .zip(&files)
+            .map(|(f, r)| {
+                r.as_deref()
+                    .map_err(|e| format!("could not download `{}`: {e}", f.url()))
+            })
+            .collect();
+        match part {
+            Part::Forecasts => self.open_system_with(sys, reads),
+            Part::Simulator if self.bundle.is_some_and(|b| std::ptr::eq(b, sys)) => {
+                self.load_simulator_with(sys, reads)
+            }
+            Part::Simulator => {}
+        }
+    }
+
+    /// Replaces what is loaded by `sys`'s bundled episodes and models, given their bytes
+    /// (or why they could not be had) in the order of its forecasts' files; the simulator's
+    /// files of the system shown before go with it.
+    fn open_system_with(&mut self, sys: &'static BundledSystem, reads: Vec<Result<&[u8], String>>) {
+        self.bundle = Some(sys);
         self.models.clear();
         self.episodes = None;
+        self.policies.clear();
+        self.real_runs = None;
+        self.sim_loaded = false;
+        self.sim_fetching = None;
         let mut errors = Vec::new();
         let mut names = Vec::new();
-        for f in std::iter::once(&sys.episodes).chain(sys.models) {
-            match self.load_file(&format!("bundled {}", f.file), f.bytes) {
+        for (f, read) in sys.files(Part::Forecasts).zip(reads) {
+            match read.and_then(|bytes| self.load_file(&format!("bundled {}", f.file), bytes)) {
                 Ok(_) => names.push(if f.real {
                     f.file.to_string()
                 } else {
@@ -77,6 +190,52 @@ impl Playground {
             }
         });
         self.recompute();
+        if self.view == View::Simulator {
+            self.fetch_simulator_files();
+        }
+    }
+
+    /// Loads `sys`'s policies and real runs for the simulator, given their bytes in the
+    /// order of its simulator's files. One that does not load leaves the simulator without
+    /// it and says why (in the simulator view); the forecasts are untouched.
+    fn load_simulator_with(&mut self, sys: &BundledSystem, reads: Vec<Result<&[u8], String>>) {
+        self.policies.clear();
+        self.real_runs = None;
+        self.sim_loaded = true;
+        let mut errors = Vec::new();
+        let mut reads = reads.into_iter();
+        for ((level, f), read) in sys.policies.iter().zip(reads.by_ref()) {
+            match read.and_then(|b| Policy::from_bytes(b).map_err(|e| format!("the policy `{}`: {e}", f.file))) {
+                Ok(p) if p.env.name() == sys.name => self.policies.push(LoadedPolicy {
+                    level: *level,
+                    file: f.file.to_string(),
+                    policy: Arc::new(p),
+                }),
+                Ok(p) => errors.push(format!(
+                    "the policy `{}` controls {}, not {}",
+                    f.file,
+                    p.env.name(),
+                    sys.name
+                )),
+                Err(e) => errors.push(e),
+            }
+        }
+        if let (Some(f), Some(read)) = (&sys.real_runs, reads.next()) {
+            match read.and_then(|b| EpisodeSet::from_bytes(b).map_err(|e| format!("the real runs `{}`: {e}", f.file))) {
+                Ok(set) if set.episodes.len() >= 3 => self.real_runs = Some(Arc::new(set)),
+                Ok(set) => errors.push(format!(
+                    "the real runs `{}` hold {} episodes, expected 3 (random, medium, expert)",
+                    f.file,
+                    set.episodes.len()
+                )),
+                Err(e) => errors.push(e),
+            }
+        }
+        self.sim_choice = SimChoice::default_for(&self.policies);
+        self.restart_simulation();
+        if !errors.is_empty() {
+            self.sim_error = Some(errors.join("; "));
+        }
     }
 
     /// Loads a model or episode file given as bytes (from a dialog, a drop, or bundled).
@@ -104,6 +263,7 @@ impl Playground {
         if let Ok(Loaded::Episodes(_)) = &r {
             // the user's episodes: no longer a bundled system's
             self.system = None;
+            self.bundle = None;
         }
         if r.is_ok() {
             self.recompute();
@@ -269,4 +429,9 @@ fn longest(set: &EpisodeSet) -> usize {
     (0..set.episodes.len())
         .max_by_key(|&i| (set.episodes[i].len(), usize::MAX - i))
         .unwrap_or(0)
+}
+
+/// The bytes of `part` of `sys` where they are all in the binary (natively).
+fn bytes_of(sys: &BundledSystem, part: Part) -> Option<Vec<Result<&'static [u8], String>>> {
+    sys.files(part).map(|f| f.bytes.map(Ok)).collect()
 }

@@ -35,7 +35,10 @@
 //! [`file_scores`] (the models over the whole file), [`playback`] (the time shown),
 //! [`playground`] (the whole state: choices, recomputation, stepping), [`scene`] (what the
 //! body view draws at the time shown, and the episode's name and level), [`load`] (every way
-//! a file comes in, and why one is refused), [`bench`] (timing the core's rollout). The
+//! a file comes in, and why one is refused), [`bench`] (timing the core's rollout),
+//! [`simulator`] (the model as a simulator: a policy drives it closed-loop beside the
+//! policy's real run; before [`playground`], which holds one) and [`simulating`] (its
+//! choices and stepping on the playground). The
 //! names are re-exported here, so a caller says `state::Playground` whichever file holds it.
 
 pub mod band;
@@ -49,7 +52,10 @@ pub mod playground;
 pub mod run;
 pub mod scene;
 pub mod settings;
+pub mod simulating;
+pub mod simulator;
 
+pub use crate::bundled::PolicyLevel;
 pub use band::{Band, BandCurves, BandLevel};
 pub use bench::BenchRow;
 pub use file_scores::{EpisodeScore, FileScores, ModelFileScore};
@@ -60,3 +66,4 @@ pub use playground::{DoneEvent, Playground};
 pub use run::{ModelRun, PendingRun, RunCell, RunOwner, RunState};
 pub use scene::{EpisodeInfo, Ghost, Scene};
 pub use settings::{Settings, DEFAULT_HORIZONS, MAX_HORIZON};
+pub use simulator::{LoadedPolicy, SimChoice, Simulation, View};

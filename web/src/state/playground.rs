@@ -6,12 +6,18 @@
 use rlsysid_core::{Episode, SimilarityConfig};
 use web_time::{Duration, Instant};
 
+use std::sync::Arc;
+
+use rlsysid_core::EpisodeSet;
+
 use super::file_scores::FileScores;
 use super::loaded::{LoadedEpisodes, LoadedModel, Message};
 use super::panel::Panel;
 use super::playback::Playback;
 use super::run::{advance, start_run, ModelRun};
 use super::settings::{Settings, MAX_HORIZON};
+use super::simulator::{LoadedPolicy, SimChoice, Simulation, View};
+use crate::bundled::{BundledSystem, Part};
 
 /// Reported once when all rollouts of a recomputation are finished.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,12 +36,37 @@ pub struct Playground {
     /// The bundled system whose episodes are shown (its name, [`crate::bundled::SYSTEMS`]);
     /// None before any is opened and once the user loaded episodes of their own.
     pub system: Option<String>,
+    /// The bundled system being downloaded (the browser fetches a system's files when it is
+    /// opened; natively they are in the binary and this stays None).
+    pub fetching: Option<&'static BundledSystem>,
+    /// The bundled system shown (None as [`system`](Self::system)).
+    pub(super) bundle: Option<&'static BundledSystem>,
+    /// The bundled system whose simulator files (policies, real runs) are being downloaded.
+    pub sim_fetching: Option<&'static BundledSystem>,
+    /// True once the simulator files of the system shown are loaded (or failed to).
+    pub sim_loaded: bool,
+    /// Downloads asked for and not yet handed to the host.
+    pub(super) fetch_requests: Vec<(&'static BundledSystem, Part)>,
     pub panels: [Panel; 2],
     /// Each panel's models scored over every episode of the file at the panel's horizon,
     /// computed after the panels' rollouts ([`FileScores`]).
     pub file_scores: [FileScores; 2],
     /// The row the body view draws and the plots' cursor marks; playing or not.
     pub playback: Playback,
+    /// Which view the window shows: the forecasts (the two panels) or the simulator.
+    pub view: View,
+    /// The simulator's policies (the system's bundled ones; none for the user's episodes).
+    pub policies: Vec<LoadedPolicy>,
+    /// The policies' real MuJoCo runs (episode 0 random, 1 medium, 2 expert).
+    pub real_runs: Option<Arc<EpisodeSet>>,
+    /// Which policy drives which model in the simulator view.
+    pub sim_choice: SimChoice,
+    /// The simulation of that choice (None where it cannot be made: [`sim_error`](Self::sim_error)).
+    pub simulation: Option<Simulation>,
+    /// Why there is no simulation, when something is loaded that should have made one.
+    pub sim_error: Option<String>,
+    /// The simulator view's own clock (its episodes are not the panels' episode).
+    pub sim_playback: Playback,
     pub message: Option<Message>,
     /// Increases with every recomputation of a panel.
     pub generation: u64,
@@ -59,10 +90,22 @@ impl Playground {
             }),
             file_scores: settings.horizons.map(FileScores::empty),
             playback: Playback::default(),
+            view: View::Forecasts,
+            policies: Vec::new(),
+            real_runs: None,
+            sim_choice: SimChoice::default(),
+            simulation: None,
+            sim_error: None,
+            sim_playback: Playback::default(),
             settings,
             models: Vec::new(),
             episodes: None,
             system: None,
+            fetching: None,
+            bundle: None,
+            sim_fetching: None,
+            sim_loaded: false,
+            fetch_requests: Vec::new(),
             message: None,
             generation: 0,
             first_plot: None,
@@ -84,6 +127,12 @@ impl Playground {
                 self.recompute_panel(pi);
             }
         }
+    }
+
+    /// The system the selector shows as chosen: the one being downloaded, else the one
+    /// shown.
+    pub fn system_selected(&self) -> Option<&str> {
+        self.fetching.map(|s| s.name).or(self.system.as_deref())
     }
 
     /// The number of episodes loaded.
@@ -175,6 +224,7 @@ impl Playground {
             self.recompute_panel(i);
             self.recompute_file_scores(i);
         }
+        self.restart_simulation();
     }
 
     /// Restarts panel `i`'s scores over every episode of the file (none computed yet).
@@ -225,9 +275,9 @@ impl Playground {
         self.file_scores.iter().any(|f| !f.is_done())
     }
 
-    /// True while any work is left (the panels' or the file's).
+    /// True while any work is left (the panels', the file's or the simulator's).
     pub fn is_busy(&self) -> bool {
-        self.is_running() || self.scores_running()
+        self.is_running() || self.scores_running() || self.simulation_running()
     }
 
     /// Advances the rollouts for about `budget` of time (at least one chunk of forward
@@ -236,7 +286,11 @@ impl Playground {
     /// work is left of either.
     pub fn step(&mut self, budget: Duration) -> bool {
         let start = Instant::now();
-        let out_of_time = self.step_panels(budget);
+        // the view shown first: in the simulator view its episode, else the panels
+        if self.view == View::Simulator && self.step_simulation(budget) {
+            return true;
+        }
+        let out_of_time = self.step_panels(budget.saturating_sub(start.elapsed()));
         if !out_of_time && !self.is_running() {
             for f in &mut self.file_scores {
                 while f.advance_once() {
@@ -244,6 +298,9 @@ impl Playground {
                         return true;
                     }
                 }
+            }
+            if self.step_simulation(budget.saturating_sub(start.elapsed())) {
+                return true;
             }
         }
         self.is_busy()

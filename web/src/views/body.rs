@@ -11,6 +11,7 @@
 
 use eframe::egui::{self, Align2, Color32, FontId, Pos2, Rect, Sense, Stroke};
 use rlsysid_core::body::{BodyModel, Pose};
+use rlsysid_core::EnvKind;
 
 use crate::palette::{ghost, model_colour, GROUND_COLOUR, RESET_COLOUR, TRUE_BODY_COLOUR, TRUE_COLOUR};
 use crate::state::{Playground, Scene};
@@ -59,48 +60,33 @@ impl Camera {
     }
 }
 
+/// One body drawn over the true one: a model's positions in its colour.
+#[derive(Clone, Copy, Debug)]
+pub struct Figure<'a> {
+    pub label: &'a str,
+    /// The model's colour slot.
+    pub colour: usize,
+    pub qpos: &'a [f32],
+}
+
 /// Panel `pi`'s body view, the width of `ui`.
 pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> BodyDrawn {
     let Some(scene) = state.scene(pi) else {
         return BodyDrawn::default();
     };
+    let figures: Vec<Figure<'_>> = scene
+        .ghosts
+        .iter()
+        .map(|g| Figure {
+            label: g.label,
+            colour: g.colour,
+            qpos: g.qpos,
+        })
+        .collect();
     let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width(), HEIGHT), Sense::hover());
     let painter = ui.painter_at(rect);
     let background = ui.visuals().extreme_bg_color;
-    painter.rect_filled(rect, 4.0, background);
-    let body = BodyModel::of(scene.env);
-    let mut pose = Pose::default();
-    body.pose_into(scene.truth, &mut pose);
-    let caption_h = 34.0;
-    let scale = ((rect.height() - caption_h - 14.0) / (body.height as f32 + 0.25)).max(1.0);
-    let cam = Camera {
-        rect,
-        center_x: pose.root_x(),
-        ground_y: rect.bottom() - 14.0,
-        scale,
-    };
-    ground(&painter, &cam);
-    draw_body(&painter, &cam, &pose, TRUE_BODY_COLOUR);
-    for s in &pose.segments {
-        painter.line_segment([cam.to_screen(s.a), cam.to_screen(s.b)], Stroke::new(1.5, TRUE_COLOUR));
-    }
-    for c in pose.contacts(CONTACT) {
-        let p = cam.to_screen(c);
-        painter.circle_filled(p + egui::vec2(0.0, 3.0), 3.0, TRUE_COLOUR);
-    }
-    let (lo, hi) = cam.x_range();
-    let mut ghosts = 0;
-    for g in &scene.ghosts {
-        body.pose_into(g.qpos, &mut pose);
-        let colour = model_colour(g.colour);
-        let x = pose.root_x();
-        if x < lo || x > hi {
-            off_view(&painter, &cam, x, colour, g.label, ghosts);
-        } else {
-            draw_body(&painter, &cam, &pose, ghost(colour));
-        }
-        ghosts += 1;
-    }
+    let ghosts = figures_at(&painter, rect, background, scene.env, scene.truth, true, &figures);
     caption(&painter, rect, &scene);
     BodyDrawn {
         rect: Some(rect),
@@ -109,6 +95,88 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> BodyDrawn {
         root_screen_x: Some(rect.center().x),
         background,
     }
+}
+
+/// A body view the width of `ui` of any positions: `truth` (drawn as the true body where
+/// `truth_shown`, else only followed by the camera) and each of `ghosts` over it, with a
+/// one-line caption (the simulator view's: the real run and the model's episode).
+pub fn draw(
+    ui: &mut egui::Ui,
+    env: EnvKind,
+    truth: &[f32],
+    truth_shown: bool,
+    ghosts: &[Figure<'_>],
+    row: usize,
+    caption: &str,
+) -> BodyDrawn {
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width(), HEIGHT), Sense::hover());
+    let painter = ui.painter_at(rect);
+    let background = ui.visuals().extreme_bg_color;
+    let n = figures_at(&painter, rect, background, env, truth, truth_shown, ghosts);
+    painter.text(
+        rect.left_top() + egui::vec2(6.0, 4.0),
+        Align2::LEFT_TOP,
+        caption,
+        FontId::proportional(12.0),
+        TRUE_COLOUR,
+    );
+    BodyDrawn {
+        rect: Some(rect),
+        row,
+        ghosts: n,
+        root_screen_x: Some(rect.center().x),
+        background,
+    }
+}
+
+/// The ground, the true body (where `truth_shown`; the camera follows its root either way)
+/// and each ghost over it in `rect`; the number of ghosts drawn.
+fn figures_at(
+    painter: &egui::Painter,
+    rect: Rect,
+    background: Color32,
+    env: EnvKind,
+    truth: &[f32],
+    truth_shown: bool,
+    figures: &[Figure<'_>],
+) -> usize {
+    painter.rect_filled(rect, 4.0, background);
+    let body = BodyModel::of(env);
+    let mut pose = Pose::default();
+    body.pose_into(truth, &mut pose);
+    let caption_h = 34.0;
+    let scale = ((rect.height() - caption_h - 14.0) / (body.height as f32 + 0.25)).max(1.0);
+    let cam = Camera {
+        rect,
+        center_x: pose.root_x(),
+        ground_y: rect.bottom() - 14.0,
+        scale,
+    };
+    ground(painter, &cam);
+    if truth_shown {
+        draw_body(painter, &cam, &pose, TRUE_BODY_COLOUR);
+        for s in &pose.segments {
+            painter.line_segment([cam.to_screen(s.a), cam.to_screen(s.b)], Stroke::new(1.5, TRUE_COLOUR));
+        }
+        for c in pose.contacts(CONTACT) {
+            let p = cam.to_screen(c);
+            painter.circle_filled(p + egui::vec2(0.0, 3.0), 3.0, TRUE_COLOUR);
+        }
+    }
+    let (lo, hi) = cam.x_range();
+    let mut ghosts = 0;
+    for g in figures {
+        body.pose_into(g.qpos, &mut pose);
+        let colour = model_colour(g.colour);
+        let x = pose.root_x();
+        if x < lo || x > hi {
+            off_view(painter, &cam, x, colour, g.label, ghosts);
+        } else {
+            draw_body(painter, &cam, &pose, ghost(colour));
+        }
+        ghosts += 1;
+    }
+    ghosts
 }
 
 /// The ground line and a tick with its distance every metre in view.

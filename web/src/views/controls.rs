@@ -20,6 +20,8 @@ pub struct ControlsDrawn {
     pub bands_toggle: egui::Rect,
     /// The system buttons, in the order of [`crate::bundled::SYSTEMS`].
     pub system_buttons: Vec<egui::Rect>,
+    /// The view switch's buttons (forecasts, simulator).
+    pub view_buttons: Vec<egui::Rect>,
 }
 
 /// Draws the controls.
@@ -30,11 +32,13 @@ pub fn show(
     host: &dyn Host,
     inbox: &Inbox,
 ) -> ControlsDrawn {
-    let system_buttons = ui
+    let (system_buttons, view_buttons) = ui
         .horizontal_wrapped(|ui| {
             ui.heading("rlsysid playground");
             ui.separator();
-            system::picker(ui, state)
+            let systems = system::picker(ui, state);
+            ui.separator();
+            (systems, system::view_switch(ui, state))
         })
         .inner;
     let open_button = ui
@@ -59,5 +63,6 @@ pub fn show(
         open_button,
         bands_toggle,
         system_buttons,
+        view_buttons,
     }
 }

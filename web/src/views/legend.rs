@@ -4,7 +4,7 @@
 
 use eframe::egui::{self, RichText};
 
-use super::bands;
+use super::bands::{self, swatch, Swatch};
 use crate::palette::{model_colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
 use crate::state::Playground;
 
@@ -19,10 +19,11 @@ pub fn show(ui: &mut egui::Ui, state: &mut Playground) -> egui::Rect {
         );
     }
     let mut show_hold = state.settings.show_hold;
+    swatch(ui, Swatch::Dashed, HOLD_COLOUR);
     if ui
         .checkbox(
             &mut show_hold,
-            RichText::new("╌ hold (q stays at the last reset)").color(HOLD_COLOUR),
+            RichText::new("hold (q stays at the last reset)").color(HOLD_COLOUR),
         )
         .on_hover_text("draw the trivial predictor hold, dashed; skill = 1 − RMSE / RMSE of hold")
         .changed()
@@ -30,6 +31,7 @@ pub fn show(ui: &mut egui::Ui, state: &mut Playground) -> egui::Rect {
         state.set_show_hold(show_hold);
     }
     let bands_toggle = bands::toggle(ui, state);
-    ui.label(RichText::new("┆ reset to the truth").color(RESET_COLOUR));
+    swatch(ui, Swatch::Reset, RESET_COLOUR);
+    ui.label(RichText::new("reset to the truth").color(RESET_COLOUR));
     bands_toggle
 }

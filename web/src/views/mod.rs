@@ -12,7 +12,9 @@
 //! ([`playback`]: play / pause, speed, the timeline with both panels' resets), then two
 //! [`panel`]s side by side (the horizon, the [`body`] view, the [`scores`] on the episode and
 //! over the file with each ensemble's band numbers from [`bands`], and the [`plots`] with the
-//! time's cursor), and the [`drop_overlay`] while files hover over the window.
+//! time's cursor), and the [`drop_overlay`] while files hover over the window. The
+//! [`system`] row's view switch shows instead of the panels the [`simulator`]: a policy
+//! driving a model closed-loop beside its real run.
 //!
 //! [`Playground`]: crate::state::Playground
 
@@ -27,5 +29,6 @@ pub mod panel;
 pub mod playback;
 pub mod plots;
 pub mod scores;
+pub mod simulator;
 pub mod system;
 pub mod variables;

@@ -5,7 +5,34 @@
 use eframe::egui::{self, RichText};
 
 use crate::bundled;
-use crate::state::Playground;
+use crate::state::{Playground, View};
+
+/// The view switch: the forecasts (the two panels) or the simulator; where each button is.
+pub fn view_switch(ui: &mut egui::Ui, state: &mut Playground) -> Vec<egui::Rect> {
+    ui.label("View:");
+    [
+        (
+            View::Forecasts,
+            "Forecasts",
+            "true vs predicted, reset to the truth every h steps (the two panels)",
+        ),
+        (
+            View::Simulator,
+            "Simulator",
+            "the model as a simulator: a behaviour policy drives it closed-loop from the start of the policy's real \
+             MuJoCo run, drawn beside that run",
+        ),
+    ]
+    .into_iter()
+    .map(|(view, name, tip)| {
+        let b = ui.selectable_label(state.view == view, name).on_hover_text(tip);
+        if b.clicked() {
+            state.set_view(view);
+        }
+        b.rect
+    })
+    .collect()
+}
 
 /// Draws the selector; returns where each system's button is, in the order of
 /// [`bundled::SYSTEMS`] (the browser test clicks them).
@@ -15,7 +42,7 @@ pub fn picker(ui: &mut egui::Ui, state: &mut Playground) -> Vec<egui::Rect> {
     let rects = bundled::SYSTEMS
         .iter()
         .map(|sys| {
-            let shown = state.system.as_deref() == Some(sys.name);
+            let shown = state.system_selected() == Some(sys.name);
             let b = ui.selectable_label(shown, sys.name).on_hover_text(format!(
                 "{}'s bundled D4RL-like test episodes and its models: {}",
                 sys.name,

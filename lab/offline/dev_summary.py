@@ -28,7 +28,8 @@ def main():
     for f in sorted(glob.glob(os.path.join(DEV, "*", "*.json"))):
         d = json.load(open(f))
         s = d["settings"]
-        rows.append((d["env"], s["alpha"], s["horizon"], d["policy"]["file"].rsplit("/", 1)[-1], d))
+        model = d["inputs"]["model"]["path"].rsplit("/", 1)[-1].replace(".safetensors", "")
+        rows.append((d["env"], s["alpha"], s["horizon"], d["policy"]["file"].rsplit("/", 1)[-1], d, model))
     lines = [
         "# Development runs of the offline learner (reset seeds 20000 … 20009)",
         "",
@@ -40,20 +41,24 @@ def main():
         "model scored best (penalised), `policy-last.safetensors` the last; the rule (keep the "
         "model's best) was fixed before any of these runs.",
         "",
-        "| system | α | model rollouts h | policy | real return | model's estimate | hacker gap | ρ(u, error) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| system | model | α | model rollouts h | policy | real return | model's estimate | hacker gap | ρ(u, error) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for env, alpha, h, pol, d in sorted(rows, key=lambda r: (r[0], -r[1], -r[2], r[3])):
+    for env, alpha, h, pol, d, model in sorted(rows, key=lambda r: (r[0], r[5], -r[1], -r[2], r[3])):
         e, est, u = d["eval"], d["model_estimate"], d["uncertainty"]
-        lines.append(f"| {env} | {alpha:g} | {h} | `{pol}` | {e['return_mean']:.1f} ± {e['return_std']:.1f} | "
-                     f"{est['return_mean']:.1f} | {100 * est['hacker_gap']:+.0f} % | "
-                     f"{u['spearman_u_vs_error']:.2f} |")
+        rho = u["spearman_u_vs_error"]
+        lines.append(f"| {env} | `{model}` | {alpha:g} | {h} | `{pol}` | {e['return_mean']:.1f} ± "
+                     f"{e['return_std']:.1f} | {est['return_mean']:.1f} | {100 * est['hacker_gap']:+.0f} % | "
+                     f"{'—' if rho is None else f'{rho:.2f}'} |")
     lines += [
         "",
         "α (TD3+BC's weight of the Q term against cloning the best quarter of the episodes) is chosen "
         "per system as the best `policy.safetensors` of {0, 1, 2.5}; h = 0 (no model rollouts: TD3+BC "
         "with the same cloning target on the recorded transitions alone) measures what the model's "
-        "rollouts add.",
+        "rollouts add; `walker2d-mixed-rollout` (one model, no disagreement to penalise or to keep "
+        "the policy by) against its ensemble measures what the ensemble adds. The paper's SAC-trained "
+        "model reads a window of 10 past rows and so cannot be stepped from a state: it is no "
+        "simulator for this learner.",
         "",
     ]
     with open(os.path.join(DEV, "README.md"), "w") as f:

@@ -119,6 +119,9 @@ def uncertainty_vs_error(model_path, rows):
 
     ens = rlsysid.load(model_path)
     members = ens.members if hasattr(ens, "members") else [ens]
+    if len(members) < 2:
+        return {"steps": len(rows["actions"]), "spearman_u_vs_error": None, "u_mean": 0.0,
+                "error_mean": None, "note": "one model: no disagreement"}
     q, v, a = (np.asarray(rows[k], dtype=np.float32) for k in ("qpos", "qvel", "actions"))
     nq_true = np.asarray(rows["next_qpos"], dtype=np.float64)
     nv_true = np.asarray(rows["next_qvel"], dtype=np.float64)

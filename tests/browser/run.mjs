@@ -561,7 +561,7 @@ try {
       await page.screenshot({ path: shot });
       const run = st.simulator.run;
       const b = bodyPixels(readPng(shot), st.simulator.body, st.true_body_colour, st.true_colour, run.ghost_on_screen);
-      simulator = { ms_to_done: Date.now() - t, policies: st.simulator.policies, models: st.simulator.models, run, pixels: b };
+      simulator = { ms_to_done: Date.now() - t, policies: st.simulator.policies, models: st.simulator.models, run, body: st.simulator.body, pixels: b };
       if (!b) fail('simulator: no body view');
       else {
         if (b.true_body < MIN_PIXELS) fail(`simulator: only ${b.true_body} pixels of the real body's colour`);

@@ -14,10 +14,19 @@ use crate::host::Host;
 use crate::inbox::Inbox;
 use crate::wrap_app::PlaygroundApp;
 
-/// Starts the app on the page's `the_canvas_id` canvas, with the browser as its host.
+/// Starts the app on the page's `the_canvas_id` canvas, with the browser as its host,
+/// once the first system's forecast files are in (the page's head preloads them, so they
+/// come with the module, and the app's first frame draws them).
 pub fn start() {
     eframe::WebLogger::init(log::LevelFilter::Warn).ok();
     wasm_bindgen_futures::spawn_local(async {
+        let sys = crate::bundled::default_system();
+        let inbox = Inbox::default();
+        inbox.push_system(
+            sys.name.to_string(),
+            Part::Forecasts,
+            fetch_all(sys, Part::Forecasts).await,
+        );
         let canvas = web_sys::window()
             .and_then(|w| w.document())
             .and_then(|d| d.get_element_by_id("the_canvas_id"))
@@ -27,9 +36,9 @@ pub fn start() {
             .start(
                 canvas,
                 eframe::WebOptions::default(),
-                Box::new(|cc| {
+                Box::new(move |cc| {
                     mark("rlsysidAppStartAt");
-                    Ok(Box::new(PlaygroundApp::new(cc, Box::new(Browser))))
+                    Ok(Box::new(PlaygroundApp::with_inbox(cc, Box::new(Browser), inbox)))
                 }),
             )
             .await;
@@ -82,15 +91,21 @@ fn fetch_bundled(sys: &'static BundledSystem, part: Part, inbox: Inbox, ctx: egu
         sys.files(part).count(),
         sys.size(part)
     ));
-    let requests: Vec<_> = sys.files(part).map(|f| fetch_bytes(f.url())).collect();
     wasm_bindgen_futures::spawn_local(async move {
-        let mut files = Vec::with_capacity(requests.len());
-        for r in requests {
-            files.push(r.await);
-        }
+        let files = fetch_all(sys, part).await;
         inbox.push_system(sys.name.to_string(), part, files);
         ctx.request_repaint();
     });
+}
+
+/// Every file of `part` of `sys`, fetched side by side (each request starts at once).
+async fn fetch_all(sys: &'static BundledSystem, part: Part) -> Vec<Result<Vec<u8>, String>> {
+    let requests: Vec<_> = sys.files(part).map(|f| fetch_bytes(f.url())).collect();
+    let mut files = Vec::with_capacity(requests.len());
+    for r in requests {
+        files.push(r.await);
+    }
+    files
 }
 
 /// One file's bytes from `url` (relative to the page), or why not. The request starts at

@@ -61,14 +61,23 @@ pub struct PlaygroundApp {
 impl PlaygroundApp {
     /// The app as it opens: stored settings, the bundled content, rollouts under way.
     pub fn new(cc: &eframe::CreationContext<'_>, host: Box<dyn Host>) -> Self {
+        PlaygroundApp::with_inbox(cc, host, Inbox::default())
+    }
+
+    /// [`new`](Self::new) with files read before the app was made: the browser downloads
+    /// the first system's files before it starts the app (the page preloads them beside the
+    /// module), so that they are loaded here and the first frame draws them, instead of a
+    /// first frame without them (in a software renderer the first frame takes seconds).
+    pub fn with_inbox(cc: &eframe::CreationContext<'_>, host: Box<dyn Host>, inbox: Inbox) -> Self {
         cc.egui_ctx.set_theme(egui::Theme::Dark);
         let mut state = Playground::with_bundled(load_settings(cc.storage));
+        inbox.deliver_to(&mut state);
         // Before the first frame (which is slow to draw in a software renderer), a head
         // start: the first panel's rollouts usually finish here (the panels' only: the
-        // scores over the file wait for the frames after it). In the browser the files are
-        // still downloading (the download starts here) and the head start comes with them.
+        // scores over the file wait for the frames after it).
         state.step_panels(HEAD_START);
         let mut app = PlaygroundApp::from_state(state, host);
+        app.inbox = inbox;
         app.request_downloads(&cc.egui_ctx);
         app
     }

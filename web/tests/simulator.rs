@@ -351,3 +351,15 @@ fn the_simulators_files_are_downloaded_when_its_view_is_first_shown() {
     assert_eq!((sim.level, sim.model_len()), (PolicyLevel::Medium, SIMULATE[1].3));
     assert!((sim.model_return() - SIMULATE[1].2).abs() < 1e-9);
 }
+
+#[test]
+fn files_that_came_before_the_host_was_asked_are_not_asked_for() {
+    // the browser downloads the first system's files before it starts the app
+    let mut p = Playground::new(Settings::default());
+    p.open_bundled(&FETCHED);
+    let eps = include_bytes!("../../tests/fixtures/fixture-episodes.safetensors").to_vec();
+    let model = include_bytes!("../../tests/fixtures/fixture-model.safetensors").to_vec();
+    p.receive_system("Fixture", Part::Forecasts, vec![Ok(eps), Ok(model)]);
+    assert_eq!((p.episode_count(), p.models.len()), (2, 1));
+    assert!(p.take_fetch_requests().is_empty());
+}

@@ -125,6 +125,9 @@ impl Playground {
             return;
         };
         *pending = None;
+        // read before the host was asked (the browser's first system): not again
+        self.fetch_requests
+            .retain(|(s, p)| !(std::ptr::eq(*s, sys) && *p == part));
         let want = sys.files(part).count();
         if files.len() != want {
             self.message = Some(Message {

@@ -577,6 +577,15 @@ try {
         return s.playing && s.row > r0;
       }, run.row);
       if (!moved) fail('simulator: Play did not move the row on');
+      else {
+        // a moment later, once the model has left the real run (Hopper medium: step 126),
+        // the two bodies apart: the picture the README shows
+        await page.waitForTimeout(3000);
+        const playing = path.join(outDir, 'playground-simulator-playing.png');
+        await page.screenshot({ path: playing });
+        simulator.playing_row = JSON.parse(await page.evaluate(() => window.rlsysidStatus)).simulator.run.row;
+        simulator.playing_screenshot = path.relative(root, playing);
+      }
       const back = await clickOn(st.view_buttons[0], () => JSON.parse(window.rlsysidStatus).view === 'Forecasts');
       if (!back) fail('clicking "Forecasts" did not go back to the panels');
     } catch (e) {

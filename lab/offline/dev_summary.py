@@ -41,13 +41,13 @@ def main():
         "model scored best (penalised), `policy-last.safetensors` the last; the rule (keep the "
         "model's best) was fixed before any of these runs.",
         "",
-        "| system | model | α | model rollouts h | policy | real return | model's estimate | hacker gap | ρ(u, error) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| system | model | α | model rollouts h | training seed | policy | real return | model's estimate | hacker gap | ρ(u, error) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for env, alpha, h, pol, d, model in sorted(rows, key=lambda r: (r[0], r[5], -r[1], -r[2], r[3])):
+    for env, alpha, h, pol, d, model in sorted(rows, key=lambda r: (r[0], r[5], -r[1], -r[2], r[4]["seed"], r[3])):
         e, est, u = d["eval"], d["model_estimate"], d["uncertainty"]
         rho = u["spearman_u_vs_error"]
-        lines.append(f"| {env} | `{model}` | {alpha:g} | {h} | `{pol}` | {e['return_mean']:.1f} ± "
+        lines.append(f"| {env} | `{model}` | {alpha:g} | {h} | {d['seed']} | `{pol}` | {e['return_mean']:.1f} ± "
                      f"{e['return_std']:.1f} | {est['return_mean']:.1f} | {100 * est['hacker_gap']:+.0f} % | "
                      f"{'—' if rho is None else f'{rho:.2f}'} |")
     lines += [
@@ -58,7 +58,9 @@ def main():
         "rollouts add; `walker2d-mixed-rollout` (one model, no disagreement to penalise or to keep "
         "the policy by) against its ensemble measures what the ensemble adds. The paper's SAC-trained "
         "model reads a window of 10 past rows and so cannot be stepped from a state: it is no "
-        "simulator for this learner.",
+        "simulator for this learner. Training seeds 1 and 2 of Walker2d are the evaluation's runs "
+        "(`runs/offline/rlsysid/walker2d-s{1,2}`), played here after their evaluation showed them "
+        "falling: they fall on these seeds too, so it is the training seed, not the reset seeds.",
         "",
     ]
     with open(os.path.join(DEV, "README.md"), "w") as f:

@@ -49,7 +49,7 @@ import rlsysid
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import d4rl_like as dl  # noqa: E402  (the episodes of a file, their levels)
 
-HORIZONS = (10, 25, 50)
+HORIZONS = (5, 10, 25, 50)  # 5: the offline learner's branched rollouts
 TOLERANCE = 3
 SYSTEMS = ("hopper", "walker2d", "halfcheetah")
 LEVELS = ("random", "medium-replay", "medium", "expert")
@@ -142,18 +142,30 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="folder for fall-calls.json and README.md")
     ap.add_argument("--systems", default=",".join(SYSTEMS))
+    ap.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
+                    help="measure this model file (one system's: give --systems ENV) instead of the shipped "
+                         "rollout model and ensemble; an ensemble gives its mean-state and any-member rows")
     args = ap.parse_args()
+    if args.model and "," in args.systems:
+        ap.error("--model needs one system: --systems ENV")
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     rows, by_level, t0 = [], [], time.process_time()
     for env in args.systems.split(","):
         data = os.path.join(root, "data", f"{env}-mixed-test-v2.hdf5")
         eps = episodes(data)
-        rollout = rlsysid.load(os.path.join(root, "data", "models", f"{env}-mixed-rollout.safetensors"))
-        ens = rlsysid.load(os.path.join(root, "data", "models", f"{env}-mixed-ensemble.safetensors"))
-        task = rlsysid.Task(rollout.env)
-        kinds = [("rollout", Simulator([rollout], task), False),
-                 ("ensemble (mean state)", Simulator(ens.members, task), False),
-                 ("ensemble (any member: MOReL halt)", Simulator(ens.members, task), True)]
+        files = [kv.split("=", 1) for kv in args.model] or [
+            ("rollout", os.path.join(root, "data", "models", f"{env}-mixed-rollout.safetensors")),
+            ("ensemble", os.path.join(root, "data", "models", f"{env}-mixed-ensemble.safetensors"))]
+        kinds, task = [], None
+        for name, path in files:
+            m = rlsysid.load(path)
+            task = task or rlsysid.Task(m.env)
+            members = getattr(m, "members", None)
+            if members is None:
+                kinds.append((name, Simulator([m], task), False))
+            else:
+                kinds += [(f"{name} (mean state)", Simulator(members, task), False),
+                          (f"{name} (any member: MOReL halt)", Simulator(members, task), True)]
         n_fall = sum(1 for e in eps if e[3])
         for name, sim, pess in kinds:
             for k in HORIZONS:

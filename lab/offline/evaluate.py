@@ -8,7 +8,8 @@ references' evaluation seeds 10 000 … 10 009 by default; ``--seed-base 20000``
 development set every choice of the learner's defaults was checked on, so that the
 evaluation seeds judge them without having chosen them. From the same start states (the
 real episodes, written as a D4RL file) ``rlsysid simulate`` gives the model-predicted
-return: the hacker gap. Along the real trajectories, each step's ensemble disagreement u
+return: the hacker gap, in the ensemble mean and as the mean of the members' own
+returns (``model_estimate_members``, the estimate quoted in docs). Along the real trajectories, each step's ensemble disagreement u
 (the learner's penalty, as `rlsysid_core::control::simulate` defines it) is ranked against
 the ensemble mean's real one-step error ‖ŝ′ − s′‖ (Spearman): whether the penalty points
 where the model is wrong.
@@ -106,6 +107,28 @@ def model_estimate(binary, model, policy, data, episodes):
             "lengths": [r["length"] for r in eps], "return_mean": round(float(np.mean(rets)), 2)}
 
 
+def members_estimate(model_path, policy_path, rows, lengths):
+    """The members' own estimates from the same start states: each member of the ensemble
+    drives the policy alone (``rlsysid.simulate`` on one member), and the estimate is the
+    mean over members and episodes — the policy's expected return over the ensemble, each
+    member one plausible dynamics. The ensemble mean (``model_estimate``) is a smoother
+    system than any member: averaging their next states averages their falls away. Chosen
+    as the estimate to quote on the development records (docs/results/offline/scored-dev/),
+    where it was nearer the real return on Hopper and HalfCheetah."""
+    import rlsysid
+
+    ens = rlsysid.load(model_path)
+    members = ens.members if hasattr(ens, "members") else [ens]
+    policy = rlsysid.Policy.read(policy_path)
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(int)
+    q = np.asarray(rows["qpos"], dtype=np.float32)
+    v = np.asarray(rows["qvel"], dtype=np.float32)
+    by_member = [[round(float(rlsysid.simulate(m, policy, q[s], v[s])["return"]), 3) for s in starts]
+                 for m in members]
+    return {"model": rel(model_path), "returns_by_member": by_member,
+            "return_mean": round(float(np.mean(by_member)), 2)}
+
+
 def spearman(a, b):
     ra = np.argsort(np.argsort(a)).astype(float)
     rb = np.argsort(np.argsort(b)).astype(float)
@@ -175,6 +198,9 @@ def main():
     real_mean = rec["eval"]["return_mean"]
     est["hacker_gap"] = round((est["return_mean"] - real_mean) / max(abs(real_mean), 1e-9), 3)
     rec["model_estimate"] = est
+    mem = members_estimate(model, policy, rows, rec["eval"]["lengths"])
+    mem["hacker_gap"] = round((mem["return_mean"] - real_mean) / max(abs(real_mean), 1e-9), 3)
+    rec["model_estimate_members"] = mem
     rec["uncertainty"] = uncertainty_vs_error(model, rows)
     rec["versions"] = versions()
     suffix = "" if args.seed_base == 10_000 else f"-dev{args.seed_base}"
@@ -183,7 +209,8 @@ def main():
     e = rec["eval"]
     print(f"{args.env} {args.method} s{seed}{suffix}: real {e['return_mean']:.1f} ± {e['return_std']:.1f} "
           f"(normalised {e['normalised_mean']:.1f}, len {e['length_mean']:.0f}); model {est['return_mean']:.1f} "
-          f"(gap {100 * est['hacker_gap']:+.0f} %); spearman(u, error) {rec['uncertainty']['spearman_u_vs_error']} "
+          f"(gap {100 * est['hacker_gap']:+.0f} %), members' mean {mem['return_mean']:.1f} "
+          f"(gap {100 * mem['hacker_gap']:+.0f} %); spearman(u, error) {rec['uncertainty']['spearman_u_vs_error']} "
           f"-> {rel(out)}", flush=True)
 
 

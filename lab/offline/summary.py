@@ -32,6 +32,12 @@ NAMES = {"behaviour-random": "behaviour: random", "behaviour-medium": "behaviour
          "rlsysid-offline": "**rlsysid offline** (in the model)"}
 
 
+
+def members(d):
+    """The members' estimate and its gap, two table cells."""
+    m = d.get("model_estimate_members")
+    return "— | —" if not m else f"{m['return_mean']:.1f} | {100 * m['hacker_gap']:+.0f} %"
+
 def pstd(x):
     return statistics.pstdev(x) if len(x) > 1 else 0.0
 
@@ -116,17 +122,21 @@ def main():
         if ours:
             w("The offline policies beside the model's own estimate of them, from the same start "
               "states (the real episodes' first states, `rlsysid simulate` in the run's model): the "
-              "**hacker gap** (model − real) / real of the mean return; **ρ(u, error)**: Spearman rank "
+              "**hacker gap** (model − real) / real of the mean return, for the ensemble mean's return and "
+              "for the mean of the members' own returns (each member driving the policy alone: the "
+              "estimate quoted, chosen on the development records; — where a record predates it); "
+              "**ρ(u, error)**: Spearman rank "
               "correlation, over the real episodes' steps, of the ensemble's disagreement u (the "
               "learner's penalty) with the real one-step error of the ensemble's mean prediction.")
             w("")
-            w("| method | seed | real return | model's estimate | hacker gap | ρ(u, error) | "
-              "kept at update | train CPU s |")
-            w("|---|---|---|---|---|---|---|---|")
+            w("| method | seed | real return | ensemble mean's estimate | gap | members' estimate | gap | "
+              "ρ(u, error) | kept at update | train CPU s |")
+            w("|---|---|---|---|---|---|---|---|---|---|")
             for d in sorted(ours, key=lambda d: (d["method"], d["seed"])):
                 e, est, u = d["eval"], d["model_estimate"], d["uncertainty"]
                 w(f"| {NAMES.get(d['method'], d['method'])} | {d['seed']} | {e['return_mean']:.1f} ± "
                   f"{e['return_std']:.1f} | {est['return_mean']:.1f} | {100 * est['hacker_gap']:+.0f} % | "
+                  f"{members(d)} | "
                   f"{u['spearman_u_vs_error']:.2f} | {d['policy']['selected_at_update']:,} | "
                   f"{d['train_cpu_s']:.0f} |")
             w("")

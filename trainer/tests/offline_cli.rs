@@ -219,37 +219,49 @@ fn what_the_learner_cannot_take_is_one_line() {
 }
 
 /// `--select worst-member` ranks by the lowest member's own return, which is at most the
-/// ensemble mean's; `--keep-scored` keeps every scored actor, and the kept policy is the
-/// scored actor of the highest such score.
+/// ensemble mean's, `--select members-mean` by the mean of the members' own returns;
+/// `--keep-scored` keeps every scored actor, and the kept policy is the scored actor of the
+/// highest such score.
 #[test]
-fn the_worst_member_rule_and_the_kept_actors() {
+fn the_member_rules_and_the_kept_actors() {
     let dir = fresh("offline-select");
-    let run = dir.join("run");
-    ok(&offline(&run, &["--select", "worst-member", "--keep-scored"]));
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(run.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    let mut best = (0u64, f64::NEG_INFINITY);
-    for l in &lines {
-        let m = &l["model"];
-        let members: Vec<f64> = serde_json::from_value(m["members"].clone()).unwrap();
-        assert_eq!(members.len(), 5);
-        let worst = m["worst_member"].as_f64().unwrap();
-        let lowest = members.iter().copied().fold(m["ret"].as_f64().unwrap(), f64::min);
-        assert!((worst - lowest).abs() < 1e-9, "{m}");
-        if worst > best.1 {
-            best = (l["update"].as_u64().unwrap(), worst);
+    for rule in ["worst-member", "members-mean"] {
+        let run = dir.join(rule);
+        ok(&offline(&run, &["--select", rule, "--keep-scored"]));
+        let lines: Vec<serde_json::Value> = std::fs::read_to_string(run.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let mut best = (0u64, f64::NEG_INFINITY);
+        for l in &lines {
+            let m = &l["model"];
+            let members: Vec<f64> = serde_json::from_value(m["members"].clone()).unwrap();
+            assert_eq!(members.len(), 5);
+            let worst = m["worst_member"].as_f64().unwrap();
+            let lowest = members.iter().copied().fold(m["ret"].as_f64().unwrap(), f64::min);
+            assert!((worst - lowest).abs() < 1e-9, "{m}");
+            let score = if rule == "worst-member" {
+                worst
+            } else {
+                members.iter().sum::<f64>() / 5.0
+            };
+            if score > best.1 {
+                best = (l["update"].as_u64().unwrap(), score);
+            }
+            assert!(run.join(format!("scored/update-{}.safetensors", l["update"])).exists());
         }
-        assert!(run.join(format!("scored/update-{}.safetensors", l["update"])).exists());
+        let kept = Policy::read(&run.join("policy.safetensors")).unwrap();
+        let scored = Policy::read(&run.join(format!("scored/update-{}.safetensors", best.0))).unwrap();
+        assert!(
+            kept == scored,
+            "{rule}: the kept policy is not the scored actor of update {}",
+            best.0
+        );
+        let config: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+        assert_eq!(config["settings"]["select"], rule);
+        assert_eq!(config["settings"]["terminate"], "sampled");
     }
-    let kept = Policy::read(&run.join("policy.safetensors")).unwrap();
-    let scored = Policy::read(&run.join(format!("scored/update-{}.safetensors", best.0))).unwrap();
-    assert!(
-        kept == scored,
-        "the kept policy is not the scored actor of update {}",
-        best.0
-    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -9,7 +9,8 @@
 //! of futures a policy meets is the members', where their mean would hide it), and its
 //! disagreement u is that of [`simulate`](rlsysid_core::simulate): the root of the summed
 //! per-variable variance of the members' next states. Reward r − λu; done where the
-//! predicted state is unhealthy; with a halt threshold, u above it ends the rollout in an
+//! predicted state is unhealthy (the drawn member's, or with [`Terminate::AnyMember`] any
+//! member's: a fall one member predicts ends the row); with a halt threshold, u above it ends the rollout in an
 //! absorbing state paid −κ (MOReL). A prediction that is not finite ends its row as a halt
 //! too, so one diverging member cannot stop the run.
 
@@ -27,7 +28,24 @@ pub struct Branching {
     pub penalty: f64,
     pub halt: Option<f64>,
     pub halt_penalty: f64,
+    pub terminate: Terminate,
 }
+
+/// Whose predicted state the health rule reads to end a model row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Terminate {
+    /// The member the row goes on with (MOPO's: the known termination function on the
+    /// predicted next state).
+    Sampled,
+    /// Any member's: the row ends where one member predicts a fall. Pessimism about falls
+    /// only — a member that disagrees about the gait but not about health costs nothing
+    /// beyond λu — so the critic learns that states some member sees falling from are
+    /// terminal, where an ensemble mean or one drawn member would average the fall away.
+    AnyMember,
+}
+
+crate::setting_choice!(Terminate);
 
 /// What a round of rollouts saw.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -125,7 +143,13 @@ impl ModelEnv {
                     st.halted += 1.0;
                     continue;
                 }
-                let (r, done) = self.task.reward(self.dt, &q[qs], nq_, nv_, act);
+                let (r, mut done) = self.task.reward(self.dt, &q[qs.clone()], nq_, nv_, act);
+                if b.terminate == Terminate::AnyMember && !done {
+                    done = next.iter().any(|m| {
+                        let (mq, mv) = (&m.0[qs.clone()], &m.1[i * nv..(i + 1) * nv]);
+                        self.task.reward(self.dt, &q[qs.clone()], mq, mv, act).1
+                    });
+                }
                 self.task.observation(nq_, nv_, &mut raw);
                 rec.norm.apply(&raw, &mut next_obs);
                 out.push(o, act, (r - b.penalty * u) as f32, &next_obs, done, 0.0);
@@ -204,6 +228,17 @@ pub struct ModelScore {
     pub worst_member: f64,
 }
 
+impl ModelScore {
+    /// The mean of the members' own returns (the mean's return for one model).
+    pub fn members_mean(&self) -> f64 {
+        if self.members.is_empty() {
+            self.ret
+        } else {
+            self.members.iter().sum::<f64>() / self.members.len() as f64
+        }
+    }
+}
+
 /// By which score a run keeps its policy.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -212,6 +247,12 @@ pub enum Select {
     Penalised,
     /// The lowest of the members' own returns (and the mean's).
     WorstMember,
+    /// The mean of the members' own returns: the policy's expected return over the
+    /// ensemble, each member one plausible dynamics (the mean's return for one model). The
+    /// ensemble mean is a smoother system than any member — averaging their next states
+    /// averages their falls away — so its return flatters a policy that one member in
+    /// five sees falling; this counts that member's fall at a fifth of its weight.
+    MembersMean,
 }
 
 impl Select {
@@ -220,8 +261,110 @@ impl Select {
         match self {
             Select::Penalised => s.penalised,
             Select::WorstMember => s.worst_member,
+            Select::MembersMean => s.members_mean(),
         }
     }
 }
 
 crate::setting_choice!(Select);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::td3bc::AgentConfig;
+    use crate::control::transitions::recorded;
+    use rlsysid_core::{open_file, EnvKind, Episode, EpisodeSet, Loaded};
+
+    /// The shipped Hopper ensemble, and recorded Hopper states sinking through the health
+    /// rule's height 0.7 (rootz 0.69 … 0.75 falling at 1.5 m/s), where its members disagree
+    /// about which of them are still healthy after one step.
+    fn hopper() -> (ModelEnv, Recorded) {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../data/models/hopper-mixed-ensemble.safetensors"
+        );
+        let Loaded::Ensemble(e) = open_file(&std::fs::read(path).unwrap()).unwrap() else {
+            panic!("{path} is not an ensemble")
+        };
+        let members: Vec<OpenLoop> = e.members.iter().map(|m| OpenLoop::new(m).unwrap()).collect();
+        let env = ModelEnv {
+            task: GymTask::v5(EnvKind::Hopper),
+            dt: members[0].meta().dt,
+            members,
+        };
+        let mut set = EpisodeSet::for_env(EnvKind::Hopper);
+        for (k, z) in (0..25).map(|k| (k, 0.69 + 0.0025 * k as f32)) {
+            let qpos = [0.5, z, 0.1, -0.4, -0.3, 0.2].repeat(2);
+            let qvel = [0.5, -1.5, 0.8, -1.0, 0.5, 0.0].repeat(2);
+            let act = vec![0.2; 6];
+            set.episodes
+                .push(Episode::new(format!("e{k}"), qpos, qvel, act, (6, 6, 3)).unwrap());
+        }
+        let rec = recorded(&set, &env.task, 1.0);
+        (env, rec)
+    }
+
+    /// With `--terminate any-member` a row ends exactly where some member's next state is
+    /// unhealthy (counted here from the members' own predictions), which includes every row
+    /// the drawn member ends; and the case is not trivial: some rows end under one rule only.
+    #[test]
+    fn any_member_termination_ends_the_rows_some_member_sees_falling() {
+        let (env, rec) = hopper();
+        let cfg = AgentConfig {
+            hidden: vec![8],
+            actor_lr: 3e-4,
+            critic_lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            policy_noise: 0.2,
+            noise_clip: 0.5,
+            policy_every: 2,
+            alpha: 2.5,
+        };
+        let agent = Td3Bc::new(cfg, rec.trans.obs_dim, rec.trans.act_dim, 0).unwrap();
+        let mut b = Branching {
+            horizon: 1,
+            starts: 400,
+            explore_noise: 0.0,
+            penalty: 0.0,
+            halt: None,
+            halt_penalty: 0.0,
+            terminate: Terminate::Sampled,
+        };
+        let (sampled, s_stats) = env.branch(&agent, &rec, &b, &mut Rng::new(7)).unwrap();
+        b.terminate = Terminate::AnyMember;
+        let (any, a_stats) = env.branch(&agent, &rec, &b, &mut Rng::new(7)).unwrap();
+        // the same starts and actions (noise 0, one step): rows pair up
+        assert_eq!(sampled.len(), any.len());
+        let (od, ad) = (rec.trans.obs_dim, rec.trans.act_dim);
+        let mut expected = 0;
+        for i in 0..any.len() {
+            assert_eq!(sampled.obs[i * od..(i + 1) * od], any.obs[i * od..(i + 1) * od]);
+            // which recorded state this row started from: its observation names it
+            let j = (0..rec.trans.len())
+                .find(|&j| rec.trans.obs[j * od..(j + 1) * od] == any.obs[i * od..(i + 1) * od])
+                .unwrap();
+            let (q, v) = (&rec.qpos[j * 6..(j + 1) * 6], &rec.qvel[j * 6..(j + 1) * 6]);
+            let a = &any.act[i * ad..(i + 1) * ad];
+            let falls = env.members.iter().any(|m| {
+                let (q2, v2) = m.step(q, v, a, 1).unwrap();
+                env.task.reward(env.dt, q, &q2, &v2, a).1
+            });
+            expected += usize::from(falls);
+            assert_eq!(any.done[i] > 0.5, falls, "row {i} from state {j}");
+            assert!(
+                sampled.done[i] <= any.done[i],
+                "row {i}: the drawn member's fall is a fall of some member"
+            );
+        }
+        let ends = |t: &Transitions| t.done.iter().filter(|&&d| d > 0.5).count();
+        assert_eq!(ends(&any), expected);
+        assert!(
+            ends(&any) > ends(&sampled) && ends(&sampled) > 0,
+            "{} vs {}",
+            ends(&any),
+            ends(&sampled)
+        );
+        assert!(a_stats.terminated > s_stats.terminated);
+    }
+}

@@ -8,7 +8,7 @@
 //! ensemble's disagreement) with COMBO's half-and-half mixture of recorded and model rows;
 //! the references' budget of updates (20 000, as d3rlpy's TD3+BC and IQL were given).
 
-use super::branch::Select;
+use super::branch::{Select, Terminate};
 use super::td3bc::AgentConfig;
 use crate::learn::settings::{Algo, Declared, Defaults, Preset, Range};
 
@@ -74,6 +74,11 @@ crate::settings! {
         halt: Option<f64> = |_| None, Some("halt"), Range::closed(0.0, 1e6), NONE;
         /// The reward of a halted step (MOReL's −κ).
         halt_penalty: f64 = |_| 100.0, Some("halt-penalty"), Range::closed(0.0, 1e6), NONE;
+        /// Whose predicted state the health rule reads to end a model row: `sampled` (the
+        /// member the row goes on with, MOPO's) or `any-member` (a fall any member predicts
+        /// ends it: pessimism about falls).
+        #[serde(default = "sampled")]
+        terminate: Terminate = |_| Terminate::Sampled, Some("terminate"), Range::Any, NONE;
         /// Every this many updates the actor is scored in the model (deterministic actions,
         /// from --eval-starts recorded first states) and the best by --select is kept as the
         /// run's policy.
@@ -84,8 +89,9 @@ crate::settings! {
         /// Steps of each scoring episode at most (Gymnasium's time limit).
         eval_steps: usize = |_| 1000, Some("eval-steps"), Range::Int(1, 100_000), NONE;
         /// The score the kept policy is the best of: `penalised` (the ensemble mean's return
-        /// less λ Σ u) or `worst-member` (the lowest of the members' own returns: a fall one
-        /// member predicts counts).
+        /// less λ Σ u), `worst-member` (the lowest of the members' own returns: a fall one
+        /// member predicts counts) or `members-mean` (the mean of the members' own returns:
+        /// the expected return over the ensemble).
         #[serde(default = "penalised")]
         select: Select = |_| Select::Penalised, Some("select"), Range::Any, NONE;
         /// Also write every scored actor as DIR/scored/update-N.safetensors (to compare rules
@@ -97,6 +103,11 @@ crate::settings! {
         /// Seed of the networks, the batches and the rollouts.
         seed: u64 = |_| 0, Some("seed"), Range::Any, NONE;
     }
+}
+
+/// The rule of runs made before `--terminate` existed.
+fn sampled() -> Terminate {
+    Terminate::Sampled
 }
 
 /// The choice of runs made before `--select` existed.

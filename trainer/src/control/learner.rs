@@ -244,13 +244,17 @@ impl OfflineRun {
             ("model_penalised_return".into(), format!("{:.2}", score.penalised)),
             ("model_episode_length".into(), format!("{:.1}", score.len)),
             ("model_worst_member_return".into(), format!("{:.2}", score.worst_member)),
+            (
+                "model_members_mean_return".into(),
+                format!("{:.2}", score.members_mean()),
+            ),
             ("env_id".into(), GymTask::v5(f.env).gym_id().into()),
             ("env_kwargs".into(), r#"{"terminate_when_unhealthy": true}"#.into()),
         ])
     }
 
     /// Scores the actor in the model; keeps it (and writes `policy.safetensors`) where its
-    /// penalised return is the best so far.
+    /// `--select` score is the best so far.
     fn score(&mut self, last: UpdateStats) -> anyhow::Result<EvalRecord> {
         let s = &self.file.settings;
         let (_, p) = self.policy_of(&self.agent.actor, &[])?;
@@ -303,6 +307,7 @@ impl OfflineRun {
             penalty: s.penalty,
             halt: s.halt,
             halt_penalty: s.halt_penalty,
+            terminate: s.terminate,
         };
         while self.agent.updates < stop_at {
             let u = self.agent.updates;

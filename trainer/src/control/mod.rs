@@ -22,6 +22,6 @@ pub mod relu_mlp;
 pub mod td3bc;
 pub mod transitions;
 
-pub use branch::{BranchStats, Branching, ModelEnv, ModelScore, Select};
+pub use branch::{BranchStats, Branching, ModelEnv, ModelScore, Select, Terminate};
 pub use config::OfflineConfig;
 pub use learner::{EvalRecord, Inputs, OfflineRun, RunFile, LAST_FILE, POLICY_FILE};

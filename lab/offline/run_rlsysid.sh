@@ -10,8 +10,8 @@
 #
 #   cargo build --release -p rlsysid && nohup bash lab/offline/run_rlsysid.sh > runs/offline/rlsysid.log 2>&1 &
 #
-# The one setting that differs by system is TD3+BC's α (the weight of the Q term against
-# behaviour cloning), chosen per system from {0, 1, 2.5} on real episodes of the
+# The settings that differ by system are --select (below) and TD3+BC's α (the weight of
+# the Q term against behaviour cloning), chosen per system from {0, 1, 2.5} on real episodes of the
 # development reset seeds 20000 … 20009 (docs/results/offline/development/), never on the
 # evaluation seeds: on HalfCheetah the Q term exploits the model (its real return fell to
 # 294 at α = 2.5 while the model promised 5 997), on Walker2d it is what beats cloning
@@ -28,6 +28,10 @@ PY="$ROOT/.venv-torch/bin/python"
 RES=docs/results/offline/references
 export OMP_NUM_THREADS=1 PYTHONWARNINGS=ignore
 declare -A ALPHA=([hopper]=0 [walker2d]=2.5 [halfcheetah]=0)
+# The rule of keeping a scored actor, chosen the same way (docs/results/offline/scored-dev/):
+# on Walker2d the penalised rule kept a falling actor for 2 of 9 development training seeds
+# and members-mean for none; on HalfCheetah members-mean keeps an early, worse actor.
+declare -A SELECT=([hopper]=penalised [walker2d]=members-mean [halfcheetah]=penalised)
 mkdir -p runs/offline/rlsysid
 
 commit() {  # message paths...
@@ -54,7 +58,7 @@ for seed in $SEEDS; do
     elif [ ! -f "$run/policy-last.safetensors" ]; then
       rm -rf "$run"
       nice -n 5 "$BIN" offline --model "data/models/$env-mixed-ensemble.safetensors" \
-        --data "data/$env-mixed-train-v2.hdf5" --out "$run" --seed "$seed" --alpha "${ALPHA[$env]}" \
+        --data "data/$env-mixed-train-v2.hdf5" --out "$run" --seed "$seed" --alpha "${ALPHA[$env]}" --select "${SELECT[$env]}" \
         --no-progress || { echo "FAILED $env s$seed"; continue; }
     fi
     nice -n 5 "$PY" lab/offline/evaluate.py --env "$env" --run "$run" | tail -1

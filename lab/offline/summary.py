@@ -29,7 +29,9 @@ NAMES = {"behaviour-random": "behaviour: random", "behaviour-medium": "behaviour
          "behaviour-expert": "behaviour: expert", "bc": "BC (d3rlpy)",
          "td3bc": "TD3+BC (d3rlpy)", "iql": "IQL (d3rlpy)",
          "sac-online": "SAC in the real env (SB3, upper reference)",
-         "rlsysid-offline": "**rlsysid offline** (in the model)"}
+         "rlsysid-offline": "**rlsysid offline** (in the model)",
+         "rlsysid-offline-penalised": "rlsysid offline, kept by the penalised rule (before members-mean)",
+         "rlsysid-offline-sim": "rlsysid offline in the ensemble trained on the falls (min-len 11 + fallen states)"}
 
 
 

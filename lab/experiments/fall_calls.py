@@ -196,6 +196,8 @@ def main():
         f"least {TOLERANCE + 1} steps before the episode's end. Goal (offline-control work): "
         f"recall ≥ 90 %, false falls ≤ 10 %. CPU {cpu:.0f} s for all rows.",
         "",
+        *([f"Models: " + "; ".join(f"**{n}** `{os.path.relpath(os.path.abspath(p), root)}`" for n, p in
+                                   (kv.split("=", 1) for kv in args.model)) + ".", ""] if args.model else []),
         "| system | model | k | fall windows | recall | early false falls | healthy windows | false-fall rate | precision |",
         "|---|---|---|---|---|---|---|---|---|",
     ]

@@ -69,7 +69,7 @@ def table(folder):
     runs = []
     for f in sorted(glob.glob(os.path.join(folder, "*.json"))):
         runs += json.load(open(f))["runs"]
-    runs.sort(key=lambda r: (r["env"], r["terminate"], r["seed"]))
+    runs.sort(key=lambda r: (r["env"], r["model"], r["terminate"], r["seed"]))
     lines = [
         "# Every scored actor on the development seeds, and the rules of keeping one",
         "",
@@ -82,24 +82,25 @@ def table(folder):
         "policy that falls. `terminate`: `--terminate` of the run. Made by `lab/offline/scored_dev.py "
         "--table`.",
         "",
-        "| system | terminate | seed | " + " | ".join(RULES) + " | every scored actor (updates 2 000, 4 000, …) |",
-        "|---|---|---|" + "---|" * len(RULES) + "---|",
+        "| system | model | terminate | seed | " + " | ".join(RULES) + " | every scored actor (updates 2 000, 4 000, …) |",
+        "|---|---|---|---|" + "---|" * len(RULES) + "---|",
     ]
     for r in runs:
         cells = [f"{r['picks'][k]['real_mean']:.0f} ({r['picks'][k]['update'] // 1000}k)" for k in RULES]
-        lines.append(f"| {r['env']} | {r['terminate']} | {r['seed']} | " + " | ".join(cells) + " | "
+        lines.append(f"| {r['env']} | {os.path.basename(r['model'])} | {r['terminate']} | {r['seed']} | "
+                     + " | ".join(cells) + " | "
                      + " ".join(f"{a['real_mean']:.0f}" for a in r["actors"]) + " |")
-    lines += ["", "| system | terminate | runs | " + " | ".join(f"{k}: mean (lowest)" for k in RULES) + " |",
-              "|---|---|---|" + "---|" * len(RULES)]
+    lines += ["", "| system | model | terminate | runs | " + " | ".join(f"{k}: mean (lowest)" for k in RULES) + " |",
+              "|---|---|---|---|" + "---|" * len(RULES)]
     groups = {}
     for r in runs:
-        groups.setdefault((r["env"], r["terminate"]), []).append(r)
-    for (env, term), rs in groups.items():
+        groups.setdefault((r["env"], os.path.basename(r["model"]), r["terminate"]), []).append(r)
+    for (env, model, term), rs in groups.items():
         cells = []
         for k in RULES:
             x = [r["picks"][k]["real_mean"] for r in rs]
             cells.append(f"{np.mean(x):.0f} ({min(x):.0f})")
-        lines.append(f"| {env} | {term} | {len(rs)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {env} | {model} | {term} | {len(rs)} | " + " | ".join(cells) + " |")
     with open(os.path.join(folder, "README.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))
@@ -136,6 +137,7 @@ def main():
                     best = a
             picks[rule] = {"update": best["update"], "real_mean": best["real_mean"], "score": score(best, rule)}
         row = {"run": os.path.relpath(run, ROOT), "env": cfg["env"], "seed": cfg["settings"]["seed"],
+               "model": cfg["inputs"]["model"]["path"],
                "terminate": cfg["settings"].get("terminate", "sampled"), "alpha": cfg["settings"]["alpha"],
                "actors": actors, "picks": picks}
         out["runs"].append(row)

@@ -172,9 +172,16 @@ impl eframe::App for PlaygroundApp {
 
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
-        self.receive_files(&ctx);
-        self.advance_time(&ctx);
-        self.advance_rollouts(&ctx);
+        // Once per frame, not once per pass: egui runs `ui` a second time in a frame whose
+        // first pass asked for a discard (a new `Grid`, e.g. the score tables in the first
+        // frame), with the same input. A second pass that received the dropped files again,
+        // moved the clock again and did rollout work again (its budget the first pass's
+        // whole time, up to 250 ms) delayed the first frame's painting by that much.
+        if ctx.current_pass_index() == 0 {
+            self.receive_files(&ctx);
+            self.advance_time(&ctx);
+            self.advance_rollouts(&ctx);
+        }
         let mut drawn = Drawn::default();
         egui::Panel::top("controls").show(ui, |ui| {
             ui.add_space(4.0);
@@ -218,7 +225,10 @@ impl eframe::App for PlaygroundApp {
         });
         // a system chosen in this frame's selector starts downloading now
         self.request_downloads(&ctx);
-        self.signals.after_frame(&drawn, &mut self.state, self.host.as_ref());
+        // the signals say what the painted pass drew, not a pass egui throws away
+        if !ctx.will_discard() {
+            self.signals.after_frame(&drawn, &mut self.state, self.host.as_ref());
+        }
         views::drop_overlay::show(&ctx);
     }
 }

@@ -62,9 +62,10 @@ def episodes(path):
     with h5py.File(path, "r") as f:
         q, v, a = f["infos/qpos"][:], f["infos/qvel"][:], f["actions"][:]
         term, tout = f["terminals"][:], f["timeouts"][:]
-        levels = dl.episode_levels(f)
+        bounds = dl.episode_bounds(term, tout)
+        levels = dl.episode_levels(f) or ["policy"] * len(bounds)  # one policy's episodes
     return [(q[s:e], v[s:e], a[s:e], bool(term[e - 1]), lv)
-            for (s, e), lv in zip(dl.episode_bounds(term, tout), levels)]
+            for (s, e), lv in zip(bounds, levels)]
 
 
 class Simulator:
@@ -142,16 +143,18 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="folder for fall-calls.json and README.md")
     ap.add_argument("--systems", default=",".join(SYSTEMS))
+    ap.add_argument("--data", help="real episodes to measure along (a D4RL v2 file of one system, e.g. "
+                    "lab/offline/evaluate.py --record's), instead of data/<env>-mixed-test-v2.hdf5")
     ap.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                     help="measure this model file (one system's: give --systems ENV) instead of the shipped "
                          "rollout model and ensemble; an ensemble gives its mean-state and any-member rows")
     args = ap.parse_args()
-    if args.model and "," in args.systems:
-        ap.error("--model needs one system: --systems ENV")
+    if (args.model or args.data) and "," in args.systems:
+        ap.error("--model and --data need one system: --systems ENV")
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     rows, by_level, t0 = [], [], time.process_time()
     for env in args.systems.split(","):
-        data = os.path.join(root, "data", f"{env}-mixed-test-v2.hdf5")
+        data = args.data or os.path.join(root, "data", f"{env}-mixed-test-v2.hdf5")
         eps = episodes(data)
         files = [kv.split("=", 1) for kv in args.model] or [
             ("rollout", os.path.join(root, "data", "models", f"{env}-mixed-rollout.safetensors")),
@@ -196,6 +199,8 @@ def main():
         f"least {TOLERANCE + 1} steps before the episode's end. Goal (offline-control work): "
         f"recall ≥ 90 %, false falls ≤ 10 %. CPU {cpu:.0f} s for all rows.",
         "",
+        *([f"Real trajectories measured here instead: `{os.path.relpath(os.path.abspath(args.data), root)}`.", ""]
+          if args.data else []),
         *([f"Models: " + "; ".join(f"**{n}** `{os.path.relpath(os.path.abspath(p), root)}`" for n, p in
                                    (kv.split("=", 1) for kv in args.model)) + ".", ""] if args.model else []),
         "| system | model | k | fall windows | recall | early false falls | healthy windows | false-fall rate | precision |",
@@ -205,10 +210,12 @@ def main():
         lines.append(
             f"| {r['env']} | {r['model']} | {r['k']} | {r['fall_windows']} | {fmt(r['recall'])} | "
             f"{r['early_false']} | {r['healthy_windows']} | {fmt(r['false_fall_rate'])} | {fmt(r['precision'])} |")
-    lines += ["", "By behaviour level (recall / false-fall rate; windows in brackets):", "",
-              "| system | model | k | " + " | ".join(LEVELS) + " |", "|---|---|---|" + "---|" * len(LEVELS)]
+    has_levels = any(b["level"] in LEVELS for b in by_level)
+    if has_levels:
+        lines += ["", "By behaviour level (recall / false-fall rate; windows in brackets):", "",
+                  "| system | model | k | " + " | ".join(LEVELS) + " |", "|---|---|---|" + "---|" * len(LEVELS)]
     for r in rows:
-        if r["fall_windows"] == 0:
+        if r["fall_windows"] == 0 or not has_levels:
             continue
         cells = []
         for lv in LEVELS:
@@ -220,7 +227,8 @@ def main():
               "its rows count false falls only, of which there can be none.",
               "", "The paper's SAC-trained models (window 10) are not measured: the one-step simulator "
               "interface (`ModelStepper`, `LearnedEnv`) steps window-1 models only.", "",
-              "Command: `.venv-py/bin/python lab/experiments/fall_calls.py --out docs/results/offline/fall-calls`"]
+              "Command: `.venv-py/bin/python lab/experiments/fall_calls.py " + " ".join(
+                  a if " " not in a else f'"{a}"' for a in sys.argv[1:]) + "`"]
     with open(os.path.join(args.out, "README.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -170,6 +171,8 @@ def main():
     ap.add_argument("--binary", default=os.path.join(ROOT, "target", "release", "rlsysid"))
     ap.add_argument("--out-root", default=os.path.join(ROOT, "docs", "results", "offline", "references"))
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--record", metavar="FILE", help="also keep the real episodes here, as a D4RL v2 file "
+                    "(what lab/experiments/fall_calls.py --data reads)")
     args = ap.parse_args()
     cfg = json.load(open(os.path.join(args.run, "config.json")))
     if cfg.get("kind") != "offline-policy-run":
@@ -195,6 +198,10 @@ def main():
         data = os.path.join(tmp, "real.hdf5")
         write_d4rl(args.env, rows, data)
         est = model_estimate(args.binary, model, policy, data, args.episodes)
+        if args.record:
+            os.makedirs(os.path.dirname(os.path.abspath(args.record)), exist_ok=True)
+            shutil.copyfile(data, args.record + ".tmp")
+            os.replace(args.record + ".tmp", args.record)
     real_mean = rec["eval"]["return_mean"]
     est["hacker_gap"] = round((est["return_mean"] - real_mean) / max(abs(real_mean), 1e-9), 3)
     rec["model_estimate"] = est

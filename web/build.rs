@@ -14,8 +14,8 @@
 //! (natively) bytes, and `assets.txt` beside it, the chosen files' paths one a line: the
 //! page does not carry them in its module but fetches them per system from `assets/`, where
 //! `scripts/build-web.sh` (and trunk's hook) copy exactly these files; and
-//! `assets-first.txt`, the names of the forecasts' files (episodes, models) of the system
-//! the page opens on, which
+//! `assets-first.txt`, the names of the page's packed copies (`<file>.planes`) of the
+//! forecasts' files (episodes, models) of the system the page opens on, which
 //! `build-web.sh` preloads from the page's head (downloaded beside the module, not after it).
 
 use std::path::{Path, PathBuf};
@@ -134,7 +134,9 @@ fn main() {
     list.sort();
     list.dedup();
     std::fs::write(out.join("assets.txt"), list.join("\n") + "\n").unwrap();
-    let first: Vec<String> = first_screen.iter().map(|p| file_name(p)).collect();
+    // the names the page fetches: the packed copies web-assets.sh writes (the suffix is
+    // `bundled::PACKED_SUFFIX`)
+    let first: Vec<String> = first_screen.iter().map(|p| file_name(p) + ".planes").collect();
     std::fs::write(out.join("assets-first.txt"), first.join("\n") + "\n").unwrap();
 }
 

@@ -23,17 +23,141 @@ pub struct BundledFile {
     pub file: &'static str,
     /// True for the trained content of `data/models/`, false for a test fixture.
     pub real: bool,
-    /// Its size in bytes (what a fetch of it downloads, uncompressed).
+    /// Its size in bytes (about what a fetch of it downloads, uncompressed: the page's
+    /// packed copy, [`unpack`], is the same size but for the summary it leaves out).
     pub size: u64,
     /// Its bytes, natively; None in the browser, which fetches [`url`](Self::url).
     pub bytes: Option<&'static [u8]>,
 }
 
 impl BundledFile {
-    /// Where the page finds it, relative to the page: `assets/<file>`.
+    /// Where the page finds its packed copy, relative to the page:
+    /// `assets/<file>`[`PACKED_SUFFIX`] ([`unpack`] gives back a safetensors file).
     pub fn url(&self) -> String {
-        format!("assets/{}", self.file)
+        format!("assets/{}{PACKED_SUFFIX}", self.file)
     }
+}
+
+/// The suffix of the page's packed copies of the bundled files (`scripts/web-assets.sh`
+/// writes them, `build.rs` names them in the preload list).
+pub const PACKED_SUFFIX: &str = ".planes";
+
+/// A safetensors file from the page's packed copy of it: the same 8-byte header length and
+/// JSON header, then the data section stored as four byte planes (every word's first byte,
+/// then every second byte, …; a tail of fewer than 4 bytes as it is), and in an episodes
+/// file each tensor (time × variables) column by column, every value as the wrapping
+/// difference of its bits (u32) from the row before's, which gzip compresses 8-14 %
+/// smaller than the float32 data itself, as the server sends it.
+/// `scripts/web-assets.sh` packs; it also leaves out a model's (or an ensemble member's)
+/// free-form `training` summary (the core's loader takes its absence as null) and ships
+/// its log σ heads as zeros: the playground reads neither (its rollouts are deterministic,
+/// tanh of the μ head). Lossless for everything the page reads: those tensors' bytes come
+/// back bit for bit.
+pub fn unpack(packed: &[u8]) -> Result<Vec<u8>, String> {
+    let data = data_start(packed)?;
+    let (head, planes) = packed.split_at(data);
+    let words = planes.len() / 4;
+    let mut out = Vec::with_capacity(packed.len());
+    out.extend_from_slice(head);
+    out.resize(data + 4 * words, 0);
+    for k in 0..4 {
+        for (w, &b) in planes[k * words..(k + 1) * words].iter().enumerate() {
+            out[data + 4 * w + k] = b;
+        }
+    }
+    out.extend_from_slice(&planes[4 * words..]);
+    // an episodes file's tensors: back from columns of bit differences to rows of values
+    for (start, end, rows, cols) in episode_matrices(&out[8..data])? {
+        let d: Vec<u32> = out[data + start..data + end]
+            .chunks_exact(4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        let x = &mut out[data + start..data + end];
+        for c in 0..cols {
+            let mut acc = 0u32;
+            for r in 0..rows {
+                acc = acc.wrapping_add(d[c * rows + r]);
+                x[4 * (r * cols + c)..4 * (r * cols + c + 1)].copy_from_slice(&acc.to_le_bytes());
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The packing [`unpack`] undoes (the byte planes and an episodes file's columns of bit
+/// differences, the header as it is): what `scripts/web-assets.sh` does, for the tests.
+pub fn pack(file: &[u8]) -> Result<Vec<u8>, String> {
+    let data = data_start(file)?;
+    let mut bytes = file[data..].to_vec();
+    for (start, end, rows, cols) in episode_matrices(&file[8..data])? {
+        let x: Vec<u32> = file[data + start..data + end]
+            .chunks_exact(4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        for c in 0..cols {
+            for r in 0..rows {
+                let before = if r == 0 { 0 } else { x[(r - 1) * cols + c] };
+                let i = start + 4 * (c * rows + r);
+                bytes[i..i + 4].copy_from_slice(&x[r * cols + c].wrapping_sub(before).to_le_bytes());
+            }
+        }
+    }
+    let words = bytes.len() / 4;
+    let mut out = Vec::with_capacity(file.len());
+    out.extend_from_slice(&file[..data]);
+    for k in 0..4 {
+        out.extend((0..words).map(|w| bytes[4 * w + k]));
+    }
+    out.extend_from_slice(&bytes[4 * words..]);
+    Ok(out)
+}
+
+/// (start, end, rows, columns) in the data section of each 2-D float32 tensor of an
+/// episodes file (the core's `kind: "episodes"`), from its JSON header; none for any
+/// other file.
+fn episode_matrices(header: &[u8]) -> Result<Vec<(usize, usize, usize, usize)>, String> {
+    let h: serde_json::Value = serde_json::from_slice(header).map_err(|e| format!("its header is not JSON: {e}"))?;
+    let kind = h
+        .pointer("/__metadata__/rlsysid")
+        .and_then(|m| m.as_str())
+        .and_then(|m| serde_json::from_str::<serde_json::Value>(m).ok())
+        .and_then(|m| m.get("kind").and_then(|k| k.as_str()).map(str::to_string));
+    if kind.as_deref() != Some("episodes") {
+        return Ok(Vec::new());
+    }
+    let mut out = Vec::new();
+    for (name, t) in h.as_object().into_iter().flatten() {
+        let (Some(dtype), Some(shape), Some(offsets)) = (
+            t.get("dtype").and_then(|d| d.as_str()),
+            t.get("shape").and_then(|s| s.as_array()),
+            t.get("data_offsets").and_then(|o| o.as_array()),
+        ) else {
+            continue;
+        };
+        let dims: Vec<usize> = shape.iter().filter_map(|v| v.as_u64()).map(|v| v as usize).collect();
+        let offs: Vec<usize> = offsets.iter().filter_map(|v| v.as_u64()).map(|v| v as usize).collect();
+        if name == "__metadata__" || dtype != "F32" || dims.len() != 2 || offs.len() != 2 {
+            continue;
+        }
+        if offs[1] < offs[0] || offs[1] - offs[0] != 4 * dims[0] * dims[1] {
+            return Err(format!("tensor {name}: its offsets do not fit its shape"));
+        }
+        out.push((offs[0], offs[1], dims[0], dims[1]));
+    }
+    Ok(out)
+}
+
+/// Where a safetensors file's data section starts (after the header's length and text).
+fn data_start(file: &[u8]) -> Result<usize, String> {
+    let len: [u8; 8] = file
+        .get(..8)
+        .and_then(|b| b.try_into().ok())
+        .ok_or("shorter than a safetensors header")?;
+    usize::try_from(u64::from_le_bytes(len))
+        .ok()
+        .and_then(|n| n.checked_add(8))
+        .filter(|&end| end <= file.len())
+        .ok_or_else(|| "its header is longer than the file".to_string())
 }
 
 /// The two downloads of a system in the browser: what the forecasts need when the system

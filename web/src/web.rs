@@ -98,12 +98,13 @@ fn fetch_bundled(sys: &'static BundledSystem, part: Part, inbox: Inbox, ctx: egu
     });
 }
 
-/// Every file of `part` of `sys`, fetched side by side (each request starts at once).
+/// Every file of `part` of `sys`, fetched side by side (each request starts at once), as
+/// safetensors files (the page's copies are packed: [`crate::bundled::unpack`]).
 async fn fetch_all(sys: &'static BundledSystem, part: Part) -> Vec<Result<Vec<u8>, String>> {
     let requests: Vec<_> = sys.files(part).map(|f| fetch_bytes(f.url())).collect();
     let mut files = Vec::with_capacity(requests.len());
     for r in requests {
-        files.push(r.await);
+        files.push(r.await.and_then(|b| crate::bundled::unpack(&b)));
     }
     files
 }

@@ -258,7 +258,7 @@ fn a_system_not_in_the_binary_is_downloaded_then_opened() {
     assert!(m.error, "{m:?}");
     assert_eq!(
         m.text,
-        "could not download `assets/fixture-model.safetensors`: HTTP 404 Not Found"
+        "could not download `assets/fixture-model.safetensors.planes`: HTTP 404 Not Found"
     );
     assert_eq!((p.episode_count(), p.models.len()), (2, 0));
 }
@@ -269,7 +269,8 @@ fn natively_every_bundled_file_is_in_the_binary_and_named_for_the_page() {
         for f in sys.all_files() {
             let b = f.bytes.expect("natively in the binary");
             assert_eq!(b.len() as u64, f.size, "{}", f.file);
-            assert_eq!(f.url(), format!("assets/{}", f.file));
+            // the page's packed copy (scripts/web-assets.sh writes it; bundled::unpack)
+            assert_eq!(f.url(), format!("assets/{}{}", f.file, bundled::PACKED_SUFFIX));
         }
         if sys.episodes.real {
             assert!(

@@ -5,8 +5,8 @@
 # then lab/offline/evaluate.py in real MuJoCo on the references' evaluation seeds
 # 10000 … 10009. Finished results are skipped and a killed run resumes from its last
 # checkpoint, so the same command continues. After every result: summary.py and (COMMIT=1,
-# the default) a commit of the result only. Seed 0's policies are the shipped ones,
-# data/policies/<env>-offline.safetensors (COPY=1, the default).
+# the default) a commit of the result only. Seed 0's policies of Walker2d and HalfCheetah
+# are the shipped ones, data/policies/<env>-offline.safetensors (COPY=1, the default).
 #
 #   cargo build --release -p rlsysid && nohup bash lab/offline/run_rlsysid.sh > runs/offline/rlsysid.log 2>&1 &
 #
@@ -64,7 +64,9 @@ for seed in $SEEDS; do
     nice -n 5 "$PY" lab/offline/evaluate.py --env "$env" --run "$run" | tail -1
     python3 lab/offline/summary.py > /dev/null
     paths=("$res" "$RES/README.md")
-    if [ "$seed" = 0 ] && [ "$COPY" = 1 ]; then
+    # Hopper's shipped policy is the one trained in the ensemble trained on the falls
+    # (lab/offline/README.md, "The shipped Hopper policy"), not this run's
+    if [ "$seed" = 0 ] && [ "$COPY" = 1 ] && [ "$env" != hopper ]; then
       cp "$run/policy.safetensors" "data/policies/$env-offline.safetensors"
       paths+=("data/policies/$env-offline.safetensors")
     fi

@@ -31,7 +31,7 @@ NAMES = {"behaviour-random": "behaviour: random", "behaviour-medium": "behaviour
          "sac-online": "SAC in the real env (SB3, upper reference)",
          "rlsysid-offline": "**rlsysid offline** (in the model)",
          "rlsysid-offline-penalised": "rlsysid offline, kept by the penalised rule (before members-mean)",
-         "rlsysid-offline-sim": "**rlsysid offline** in the ensemble trained on the falls (Hopper's shipped policy)"}
+         "rlsysid-offline-sim": "rlsysid offline in the ensemble trained on the falls (data/experiments/; Hopper's is the shipped policy)"}
 
 
 

@@ -24,33 +24,25 @@ import os
 import sys
 import time
 
-import gymnasium as gym
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, os.path.join(ROOT, "lab", "datagen"))
 from policy_np import load_policy  # noqa: E402
+sys.path.insert(0, HERE)
+from evaluate import real_episodes  # noqa: E402  (the same real episodes as the evaluation)
 
-IDS = {"Hopper": "Hopper-v5", "Walker2d": "Walker2d-v5", "HalfCheetah": "HalfCheetah-v5"}
+KEYS = {"Hopper": "hopper", "Walker2d": "walker2d", "HalfCheetah": "halfcheetah"}
 RULES = ("penalised", "worst-member", "members-mean", "last")
 SEEDS = range(20000, 20010)
 
 
-def real_return(env, policy_path):
-    pol = load_policy(policy_path)
-    rets, lens = [], []
-    for s in SEEDS:
-        o, _ = env.reset(seed=s)
-        ret, t = 0.0, 0
-        while True:
-            o, r, term, trunc, _ = env.step(pol.act(o, deterministic=True)[0])
-            ret, t = ret + r, t + 1
-            if term or trunc:
-                break
-        rets.append(ret)
-        lens.append(t)
-    return float(np.mean(rets)), float(np.std(rets)), float(np.mean(lens))
+def real_return(env_key, policy_path):
+    """(mean, std, mean length) of the deterministic real episodes on SEEDS, as
+    evaluate.py plays them."""
+    ev, _ = real_episodes(env_key, load_policy(policy_path), len(SEEDS), SEEDS.start)
+    return ev["return_mean"], ev["return_std"], ev["length_mean"]
 
 
 def score(m, rule):
@@ -121,7 +113,7 @@ def main():
     for run in args.runs:
         cfg = json.load(open(os.path.join(run, "config.json")))
         metrics = [json.loads(line) for line in open(os.path.join(run, "metrics.jsonl")) if line.strip()]
-        env = gym.make(IDS[cfg["env"]])
+        env = KEYS[cfg["env"]]
         actors = []
         for m in metrics:
             p = os.path.join(run, "scored", f"update-{m['update']}.safetensors")

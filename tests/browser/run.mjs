@@ -84,12 +84,35 @@ const FIRST_FRAME_GOAL_MS = 1500;
 const FIRST_SCREEN_GOAL_BYTES = 4e6;
 const MODULE_GOAL_BYTES = 8e6;
 const FIRST_FRAME_LIMIT_MS = 20000;
+// While the episode plays: frames per second, the goal reported (not enforced: the test's
+// Chromium renders in software, SwiftShader, whose frame time is most of the frame), over
+// this long. The Forecasts view on Walker2d's 1 000-step episode with SAC, SL, ROLLOUT and
+// the 5-member ensemble; the simulator view on Hopper.
+const ANIMATION_GOAL_FPS = 30;
+const ANIMATION_MS = 3000;
 
 const failures = [];
 const fail = (m) => {
   failures.push(m);
   console.error(`FAIL: ${m}`);
 };
+
+// Frames the app painted per second over `ms` while it plays (its own frame counter, which
+// counts painted passes), and the rows its clock showed at the start and the end (`view`:
+// 'forecasts' the panels' clock, 'simulator' the simulator's).
+const animation = async (page, ms, view) =>
+  page.evaluate(
+    async ([ms, view]) => {
+      const row = (s) => (view === 'simulator' ? s.simulator.run?.row : s.playback.row);
+      const s0 = JSON.parse(window.rlsysidStatus);
+      const t0 = performance.now();
+      await new Promise((ok) => setTimeout(ok, ms));
+      const s1 = JSON.parse(window.rlsysidStatus);
+      const seconds = (performance.now() - t0) / 1000;
+      return { fps: Math.round((10 * (s1.frames - s0.frames)) / seconds) / 10, frames: s1.frames - s0.frames, seconds: Math.round(100 * seconds) / 100, rows: [row(s0), row(s1)] };
+    },
+    [ms, view],
+  );
 
 // 1. Build: what `trunk build --release` of web/ makes, without trunk (scripts/build-web.sh:
 // cargo, the wasm-bindgen CLI, web/index.html with trunk's loader and preloads).
@@ -185,7 +208,7 @@ for (const top of [dist, ...fs.readdirSync(dist, { recursive: true }).map((f) =>
 await new Promise((ok) => server.listen(0, '127.0.0.1', ok));
 const base = `http://127.0.0.1:${server.address().port}/`;
 
-// 3. Chromium (no WebGPU flags: wgpu then takes WebGL2, which renders here).
+// 3. Chromium (the page renders with WebGL2: eframe's glow renderer; SwiftShader here).
 const userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'rlsysid-chromium-'));
 const context = await chromium.launchPersistentContext(userDataDir, {
   executablePath: chromiumPath,
@@ -585,6 +608,10 @@ try {
         await page.screenshot({ path: playing });
         simulator.playing_row = JSON.parse(await page.evaluate(() => window.rlsysidStatus)).simulator.run.row;
         simulator.playing_screenshot = path.relative(root, playing);
+        simulator.animation = await animation(page, ANIMATION_MS, 'simulator');
+        const a = simulator.animation;
+        console.log(`browser test: the simulator view playing (Hopper, ${run.level} in ${run.model}): ${a.fps} frames a second (${a.frames} in ${a.seconds} s, rows ${a.rows.join(' to ')}; goal ${ANIMATION_GOAL_FPS}: ${a.fps >= ANIMATION_GOAL_FPS ? 'met' : 'missed'})`);
+        if (a.frames === 0) fail('simulator: no frame painted while playing');
       }
       const back = await clickOn(st.view_buttons[0], () => JSON.parse(window.rlsysidStatus).view === 'Forecasts');
       if (!back) fail('clicking "Forecasts" did not go back to the panels');
@@ -613,6 +640,32 @@ try {
         if (ok) return true;
       }
       return false;
+    };
+    // The animation goal's case: Walker2d's 1 000-step episode with three single models
+    // (the bundled SAC and ROLLOUT, and SL dropped on the page) and the 5-member ensemble,
+    // playing; its frames per second, then paused again.
+    const playForecasts = async () => {
+      const sl = 'walker2d-sl.safetensors';
+      const dt = await page.evaluateHandle(({ name, data }) => {
+        const dt = new DataTransfer();
+        dt.items.add(new File([Uint8Array.from(atob(data), (c) => c.charCodeAt(0))], name));
+        return dt;
+      }, { name: sl, data: fs.readFileSync(path.join(root, 'data/models', sl)).toString('base64') });
+      await page.dispatchEvent('#the_canvas_id', 'drop', { dataTransfer: dt });
+      await page.waitForFunction((n) => (JSON.parse(window.rlsysidStatus).message ?? '').includes(n), sl, { timeout: 30_000, polling: 100 });
+      await page.waitForFunction(() => JSON.parse(window.rlsysidStatus).ready, null, { timeout: READY_TIMEOUT_MS, polling: 100 });
+      const st = await getStatus();
+      const models = st.panels[0].runs.map((r) => r.label);
+      if (!(await clickUntil(st.playback.play_button, () => JSON.parse(window.rlsysidStatus).playback.playing === true)))
+        return fail('Walker2d: clicking Play did not start the clock');
+      const a = { ...(await animation(page, ANIMATION_MS, 'forecasts')), episode_len: st.episode?.len, models, scores_running: (await getStatus()).scores_running };
+      console.log(
+        `browser test: the forecasts playing (Walker2d, ${a.episode_len} steps, ${models.join(', ')}): ${a.fps} frames a second ` +
+          `(${a.frames} in ${a.seconds} s, rows ${a.rows.join(' to ')}; goal ${ANIMATION_GOAL_FPS}: ${a.fps >= ANIMATION_GOAL_FPS ? 'met' : 'missed'})`,
+      );
+      if (a.frames === 0) fail('Walker2d: no frame painted while playing');
+      if (!(await clickUntil(st.playback.play_button, () => JSON.parse(window.rlsysidStatus).playback.playing === false))) fail('Walker2d: clicking Pause did not stop the clock');
+      return a;
     };
     try {
       let st = await getStatus();
@@ -670,6 +723,7 @@ try {
         });
         const colours = sst.panels[0].runs.map((r) => r.colour.slice(0, 3).join(','));
         if (new Set(colours).size !== colours.length) fail(`system ${name}: two models share a colour (${colours.join(' | ')})`);
+        if (name === 'Walker2d') row.animation = await playForecasts();
         systems.push(row);
       }
     } catch (e) {
@@ -712,6 +766,11 @@ try {
     module: { bytes: wasmBytes, gzip_bytes: zlib.gzipSync(fs.readFileSync(path.join(dist, wasmFiles[0])), { level: 6 }).length, goal_bytes: MODULE_GOAL_BYTES, met: wasmBytes <= MODULE_GOAL_BYTES },
     first_frame_limit_ms: FIRST_FRAME_LIMIT_MS,
     frames_drawn: status?.frames,
+    animation: {
+      goal_fps: ANIMATION_GOAL_FPS,
+      forecasts: systems.find((x) => x.system === 'Walker2d')?.animation ?? null,
+      simulator: simulator?.animation ?? null,
+    },
     episode: status?.episode,
     panels: status?.panels.map((p) => ({ horizon: p.horizon, hold_rmse: p.hold_rmse, runs: p.runs.map(({ label, rmse, skill, similarity, work_ms }) => ({ label, rmse, skill, similarity, work_ms })) })),
     pixels,
@@ -770,6 +829,10 @@ try {
           Object.entries(p.pixels).map(([k, n]) => `${k} ${n} px`).join(', '),
       );
     }
+  }
+  for (const [what, a] of Object.entries(result.animation)) {
+    if (a && typeof a === 'object')
+      console.log(`  animation, ${what}: ${a.fps} frames a second (${a.frames} in ${a.seconds} s, rows ${a.rows.join(' to ')}; goal ${ANIMATION_GOAL_FPS}, reported)`);
   }
   for (const b of wasmBench ?? []) {
     console.log(`  wasm rollout ${b.model} h = ${b.horizon} (${b.episode_len} steps): best ${b.best_ms.toFixed(1)} ms, median ${b.median_ms.toFixed(1)} ms`);

@@ -7,7 +7,8 @@
 //! - [`state`]: everything but the drawing (loading, refusing, settings, rollouts); no
 //!   user interface, tested natively. [`bundled`] is the content it opens on, [`inbox`]
 //!   the files read outside a frame (the browser reads asynchronously).
-//! - `palette`, `host`, `signals` (with the `app` feature): the colours; what the app
+//! - `palette`, `raster`, `host`, `signals` (with the `app` feature): the colours; a CPU
+//!   rasterizer for egui's meshes (the plots' lines become one image each); what the app
 //!   asks of its platform ([`host::Host`]); the test signals, what only the browser test
 //!   reads ([`signals::TestSignals`]), gathered from what the views drew after the frame.
 //! - `views`: the drawing, one file per part of the window; no view touches the signals.
@@ -22,6 +23,8 @@ pub mod host;
 pub mod inbox;
 #[cfg(feature = "app")]
 pub mod palette;
+#[cfg(feature = "app")]
+pub mod raster;
 #[cfg(feature = "app")]
 pub mod signals;
 pub mod state;

@@ -165,7 +165,21 @@ impl PlaygroundApp {
     }
 }
 
+/// A panel's frame without its fill: the window is cleared to the panels' colour instead
+/// ([`eframe::App::clear_color`]). Clearing costs a renderer next to nothing, while a fill is
+/// a textured triangle over every pixel of the panel: in a browser without a GPU
+/// (SwiftShader, ≈ 20 ms per screen of egui's fragments) the panels' fills were a third of
+/// each frame's time.
+fn unfilled(frame: egui::Frame) -> egui::Frame {
+    frame.fill(egui::Color32::TRANSPARENT)
+}
+
 impl eframe::App for PlaygroundApp {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        // the panels' colour: the panels draw no fill of their own (`unfilled`)
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn save(&mut self, storage: &mut dyn eframe::Storage) {
         eframe::set_value(storage, SETTINGS_KEY, &self.state.settings);
     }
@@ -183,46 +197,53 @@ impl eframe::App for PlaygroundApp {
             self.advance_rollouts(&ctx);
         }
         let mut drawn = Drawn::default();
-        egui::Panel::top("controls").show(ui, |ui| {
-            ui.add_space(4.0);
-            let c = views::controls::show(ui, &mut self.state, &mut self.files, self.host.as_ref(), &self.inbox);
-            drawn.open_button = c.open_button;
-            drawn.bands_toggle = Some(c.bands_toggle);
-            drawn.system_buttons = c.system_buttons;
-            drawn.view_buttons = c.view_buttons;
-            ui.add_space(4.0);
-        });
+        let style = ui.style().clone();
+        egui::Panel::top("controls")
+            .frame(unfilled(egui::Frame::side_top_panel(&style)))
+            .show(ui, |ui| {
+                ui.add_space(4.0);
+                let c = views::controls::show(ui, &mut self.state, &mut self.files, self.host.as_ref(), &self.inbox);
+                drawn.open_button = c.open_button;
+                drawn.bands_toggle = Some(c.bands_toggle);
+                drawn.system_buttons = c.system_buttons;
+                drawn.view_buttons = c.view_buttons;
+                ui.add_space(4.0);
+            });
         let view = self.state.view;
         // the forecasts' episode and time (the simulator view has its own clock)
         if view == View::Forecasts {
-            egui::Panel::top("time").show(ui, |ui| {
-                ui.add_space(2.0);
-                let s = ui
-                    .horizontal_wrapped(|ui| views::episode::stepper(ui, &mut self.state))
-                    .inner;
-                let p = views::playback::show(ui, &mut self.state);
-                drawn.previous_button = s.previous;
-                drawn.next_button = s.next;
-                drawn.play_button = p.play_button;
-                drawn.timeline = p.timeline;
-                ui.add_space(2.0);
-            });
+            egui::Panel::top("time")
+                .frame(unfilled(egui::Frame::side_top_panel(&style)))
+                .show(ui, |ui| {
+                    ui.add_space(2.0);
+                    let s = ui
+                        .horizontal_wrapped(|ui| views::episode::stepper(ui, &mut self.state))
+                        .inner;
+                    let p = views::playback::show(ui, &mut self.state);
+                    drawn.previous_button = s.previous;
+                    drawn.next_button = s.next;
+                    drawn.play_button = p.play_button;
+                    drawn.timeline = p.timeline;
+                    ui.add_space(2.0);
+                });
         }
-        egui::CentralPanel::default().show(ui, |ui| {
-            if view == View::Simulator {
-                drawn.simulator = Some(views::simulator::show(ui, &mut self.state));
-                return;
-            }
-            ui.columns(2, |cols| {
-                for (pi, col) in cols.iter_mut().enumerate() {
-                    let p = views::panel::show(col, &mut self.state, pi);
-                    drawn.plot_areas[pi] = p.plots.rect;
-                    drawn.band_areas[pi] = p.plots.band_areas;
-                    drawn.plot_background = p.plots.background;
-                    drawn.bodies[pi] = p.body;
+        egui::CentralPanel::default()
+            .frame(unfilled(egui::Frame::central_panel(&style)))
+            .show(ui, |ui| {
+                if view == View::Simulator {
+                    drawn.simulator = Some(views::simulator::show(ui, &mut self.state));
+                    return;
                 }
+                ui.columns(2, |cols| {
+                    for (pi, col) in cols.iter_mut().enumerate() {
+                        let p = views::panel::show(col, &mut self.state, pi);
+                        drawn.plot_areas[pi] = p.plots.rect;
+                        drawn.band_areas[pi] = p.plots.band_areas;
+                        drawn.plot_background = p.plots.background;
+                        drawn.bodies[pi] = p.body;
+                    }
+                });
             });
-        });
         // a system chosen in this frame's selector starts downloading now
         self.request_downloads(&ctx);
         // the signals say what the painted pass drew, not a pass egui throws away

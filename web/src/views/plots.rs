@@ -5,21 +5,24 @@
 //!
 //! Why the lines are not egui_plot items: while the episode plays, every frame is drawn
 //! again, and 18 plots of six 1 000-point lines and two bands each cost ≈ 10 ms natively to
-//! lay out and tessellate per frame (more in wasm) for lines that did not change. So each
-//! plot's lines and bands are tessellated once, by egui's own tessellator (the shapes
-//! egui_plot would make: `Shape::line`, its dashes, its band mesh), into a mesh kept in egui's
-//! memory, and drawn as that mesh while neither the rollouts nor the plot's view (zoom, pan,
-//! size) change; its y range and caption likewise. A frame then costs a copy of the mesh and
-//! the cursor, whatever the episode's length. egui_plot still draws the axes, the grid and
-//! the reset lines, and does the zooming and panning.
+//! lay out and tessellate per frame (more in wasm) for lines that did not change, and their
+//! 300 000 triangles cost a browser without a GPU (SwiftShader, ≈ 0.6 µs a triangle) a
+//! quarter of a second to draw. So each plot's lines and bands are tessellated once, by
+//! egui's own tessellator (the shapes egui_plot would make: `Shape::line`, its dashes, its
+//! band mesh), filled into an image of the plot's pixels by [`crate::raster`], and that
+//! image (a texture, two triangles) is drawn while neither the rollouts nor the plot's view
+//! (zoom, pan, size, scroll) change; its y range and caption likewise. A frame then costs
+//! the image and the cursor, whatever the episode's length. egui_plot still draws the axes,
+//! the grid and the reset lines, and does the zooming and panning.
 
-use std::sync::Arc;
-
-use eframe::egui::{self, epaint, Mesh, Pos2, Rect, RichText, Shape, Stroke};
+use eframe::egui::{
+    self, epaint, Color32, ColorImage, Mesh, Pos2, Rect, RichText, Shape, Stroke, TextureHandle, TextureOptions,
+};
 use egui_plot::{LineStyle, Plot, PlotPoint, PlotTransform, VLine};
 use rlsysid_core::Episode;
 
 use crate::palette::{band_fill, model_colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
+use crate::raster::Canvas;
 use crate::state::{Panel, Playground};
 
 /// The dashes of hold's line (egui_plot's `LineStyle::dashed_loose`).
@@ -74,8 +77,62 @@ struct Kept {
     data: DataKey,
     y: (f32, f32),
     caption: String,
-    /// The lines and bands tessellated for a view, and how many band areas they hold.
-    drawn: Option<(ViewKey, Arc<Mesh>, usize)>,
+    /// The lines and bands drawn for a view (None: nothing of them in view), and how many
+    /// band areas they hold.
+    drawn: Option<(ViewKey, Option<LinesImage>, usize)>,
+}
+
+/// A plot's lines and bands as a picture: a texture of the pixels the plot shows, and where
+/// on the screen it goes (pixel-aligned, so each texel is one pixel).
+#[derive(Clone)]
+struct LinesImage {
+    texture: TextureHandle,
+    rect: Rect,
+}
+
+impl std::fmt::Debug for LinesImage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LinesImage")
+            .field("texture", &self.texture.id())
+            .field("rect", &self.rect)
+            .finish()
+    }
+}
+
+/// `mesh` filled into an image of the pixels of `visible` (rounded to whole pixels as the
+/// GPU's scissor rounds a clip rectangle), in `reuse`'s texture where there is one.
+fn lines_image(
+    ctx: &egui::Context,
+    mesh: &Mesh,
+    visible: Rect,
+    ppp: f32,
+    reuse: Option<TextureHandle>,
+) -> Option<LinesImage> {
+    let px = |v: f32| (v * ppp).round().max(0.0);
+    let (x0, y0, x1, y1) = (
+        px(visible.min.x),
+        px(visible.min.y),
+        px(visible.max.x),
+        px(visible.max.y),
+    );
+    if mesh.is_empty() || x1 <= x0 || y1 <= y0 {
+        return None;
+    }
+    let size = [(x1 - x0) as usize, (y1 - y0) as usize];
+    let mut canvas = Canvas::new(size, Color32::TRANSPARENT);
+    canvas.fill_mesh(mesh, ppp, Pos2::new(x0, y0), [0, 0, size[0], size[1]], None);
+    let image = ColorImage::new(size, canvas.to_color32());
+    let texture = match reuse {
+        Some(mut t) => {
+            t.set(image, TextureOptions::NEAREST);
+            t
+        }
+        None => ctx.load_texture("plot lines", image, TextureOptions::NEAREST),
+    };
+    Some(LinesImage {
+        texture,
+        rect: Rect::from_min_max(Pos2::new(x0 / ppp, y0 / ppp), Pos2::new(x1 / ppp, y1 / ppp)),
+    })
 }
 
 /// The plots of panel `pi`, filling the height left in `ui`.
@@ -164,19 +221,21 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
                     bounds: [b.min()[0], b.min()[1], b.max()[0], b.max()[1]],
                     pixels_per_point: ppp,
                 };
-                let (mesh, bands) = match &kept.drawn {
-                    Some((v, mesh, bands)) if *v == view => (mesh.clone(), *bands),
+                let (image, bands) = match &kept.drawn {
+                    Some((v, image, bands)) if *v == view => (image.clone(), *bands),
                     _ => {
                         let (mesh, bands) = plots.tessellate(ui.ctx(), &t, view.visible, j);
-                        let mesh = Arc::new(mesh);
-                        kept.drawn = Some((view, mesh.clone(), bands));
-                        (mesh, bands)
+                        let reuse = kept.drawn.take().and_then(|(_, i, _)| i).map(|i| i.texture);
+                        let image = lines_image(ui.ctx(), &mesh, view.visible, ppp, reuse);
+                        kept.drawn = Some((view, image.clone(), bands));
+                        (image, bands)
                     }
                 };
                 band_areas += bands;
                 let painter = ui.painter_at(*t.frame());
-                if !mesh.is_empty() {
-                    painter.add(Shape::Mesh(mesh));
+                if let Some(image) = image {
+                    let uv = Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
+                    painter.image(image.texture.id(), image.rect, uv, Color32::WHITE);
                 }
                 // the cursor: the time the body views show
                 let x = t.position_from_point(&PlotPoint::new(frame as f64, 0.0)).x;

@@ -304,6 +304,19 @@ try {
   await page.waitForTimeout(800);
   if (status) status = JSON.parse(await page.evaluate(() => window.rlsysidStatus));
 
+  // The trivial predictors beside the models: hold and constant velocity, on the episode
+  // and over the file (Hopper has one velocity per position, so constvel runs).
+  const scored = status
+    ? await page
+        .waitForFunction(() => JSON.parse(window.rlsysidStatus).panels.every((p) => p.file_scores?.done), null, { timeout: READY_TIMEOUT_MS, polling: 200 })
+        .then(async () => JSON.parse(await page.evaluate(() => window.rlsysidStatus)))
+        .catch((e) => fail(`the scores over the file did not finish (${e.message.split('\n')[0]})`))
+    : null;
+  for (const [i, p] of (scored?.panels ?? []).entries()) {
+    if (!(p.constvel?.rmse > 0)) fail(`panel ${i + 1}: no constvel row (${JSON.stringify(p.constvel)})`);
+    if (!(p.file_scores?.constvel?.rmse > 0)) fail(`panel ${i + 1}: no constvel over the file (${JSON.stringify(p.file_scores?.constvel)})`);
+  }
+
   // 5. Screenshot.
   fs.mkdirSync(outDir, { recursive: true });
   const shotPath = path.join(outDir, 'playground.png');
@@ -772,7 +785,7 @@ try {
       simulator: simulator?.animation ?? null,
     },
     episode: status?.episode,
-    panels: status?.panels.map((p) => ({ horizon: p.horizon, hold_rmse: p.hold_rmse, runs: p.runs.map(({ label, rmse, skill, similarity, work_ms }) => ({ label, rmse, skill, similarity, work_ms })) })),
+    panels: status?.panels.map((p) => ({ horizon: p.horizon, hold_rmse: p.hold_rmse, constvel: p.constvel, file_constvel: p.file_scores?.constvel, runs: p.runs.map(({ label, rmse, skill, similarity, work_ms }) => ({ label, rmse, skill, similarity, work_ms })) })),
     pixels,
     bodies,
     simulator,
@@ -793,7 +806,7 @@ try {
   );
   for (const p of result.panels ?? []) {
     console.log(
-      `  h = ${p.horizon}: hold RMSE ${p.hold_rmse?.toFixed(4)}; ` +
+      `  h = ${p.horizon}: hold RMSE ${p.hold_rmse?.toFixed(4)}; constvel RMSE ${p.constvel?.rmse?.toFixed(4)} skill ${p.constvel?.skill?.toFixed(3)} (whole file ${p.file_constvel?.rmse?.toFixed(4)}, skill ${p.file_constvel?.skill?.toFixed(3)}); ` +
         p.runs.map((r) => `${r.label} RMSE ${r.rmse?.toFixed(4)} skill ${r.skill?.toFixed(3)} sparse similarity ${r.similarity?.toFixed(3)} (${r.work_ms} ms of rollout)`).join('; '),
     );
   }

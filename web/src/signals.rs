@@ -190,6 +190,7 @@ impl TestSignals {
                         "done": f.is_done(),
                         "progress": f.progress(),
                         "hold_rmse": f.hold_rmse(),
+                        "constvel": f.constvel().map(|(rmse, skill)| serde_json::json!({ "rmse": rmse, "skill": skill })),
                         "best": f.best().map(|m| m.label.clone()),
                         "models": f.models.iter().map(|m| serde_json::json!({
                             "label": m.label,
@@ -207,6 +208,10 @@ impl TestSignals {
                     },
                     "rect": self.drawn.plot_areas[pi].map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
                     "hold_rmse": p.hold().map(|x| x.rmse),
+                    "constvel": p.constvel_run().map(|r| serde_json::json!({
+                        "rmse": r.constvel.as_ref().map(|c| c.rmse),
+                        "skill": r.constvel_skill(),
+                    })),
                     "band_areas": self.drawn.band_areas[pi],
                     "plots": if s.episode().is_some() { s.shown_variables().len() } else { 0 },
                     "runs": p.runs.iter().map(|r| serde_json::json!({

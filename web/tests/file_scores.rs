@@ -73,6 +73,26 @@ fn the_scores_over_the_fixture_file_are_the_engines_means() {
         assert_eq!(f.best().unwrap().label, m.label);
         assert_eq!(f.hold_rmse(), m.mean_hold_rmse());
         assert_eq!(m.coverage(BandLevel::Fifty), None, "a single model has no band");
+        // constant velocity over the file: the mean of the core's trivial rollouts
+        let set = &p.episodes.as_ref().unwrap().set;
+        let sim = SimilarityConfig::default();
+        let cv: f64 = set
+            .episodes
+            .iter()
+            .map(|ep| {
+                trivial_rollout(TrivialPredictor::ConstVel, p.models[0].meta(), ep, f.horizon, &sim)
+                    .unwrap()
+                    .rmse
+            })
+            .sum::<f64>()
+            / n as f64;
+        assert!(
+            close(m.mean_constvel_rmse().unwrap(), cv, 1e-12),
+            "{:?} vs {cv}",
+            m.mean_constvel_rmse()
+        );
+        assert!(close(m.constvel_skill().unwrap(), 1.0 - cv / hold, 1e-12));
+        assert_eq!(f.constvel().map(|c| c.0), m.mean_constvel_rmse());
     }
 }
 
@@ -167,6 +187,21 @@ fn hoppers_whole_test_file_is_bundled_scored_like_rlsysid_eval_and_named_with_le
             "h = {h}: hold {:?} vs eval's {recorded}",
             m.mean_hold_rmse()
         );
+        // constant velocity likewise: the table's second trivial row is eval's number
+        let recorded_cv = eval["trivial"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["model"] == "constvel" && e["horizon"] == h && e["scaled_as"].as_str() == Some("rollout"))
+            .map(|e| e["rmse"]["mean"].as_f64().unwrap())
+            .unwrap();
+        assert!(
+            close(m.mean_constvel_rmse().unwrap(), recorded_cv, 1e-6),
+            "h = {h}: constvel {:?} vs eval's {recorded_cv}",
+            m.mean_constvel_rmse()
+        );
+        let panel_cv = p.panels[pi].constvel_run().unwrap();
+        assert!(panel_cv.constvel.as_ref().unwrap().rmse > 0.0 && panel_cv.constvel_skill().is_some());
         // and every model's numbers are the engine's, episode by episode
         for (k, m) in f.models.iter().enumerate() {
             assert_eq!(m.count(), 31, "{}", m.label);

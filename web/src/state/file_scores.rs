@@ -27,6 +27,9 @@ pub struct EpisodeScore {
     pub rmse: f64,
     /// Hold on the same episode and horizon in the model's scaling (None if it failed).
     pub hold_rmse: Option<f64>,
+    /// Constant velocity on the same episode and horizon in the model's scaling (None where
+    /// it cannot run: not one velocity per position).
+    pub constvel_rmse: Option<f64>,
     /// Mean sparse similarity over the episode's rollouts.
     pub similarity: f64,
     /// An ensemble's band: its coverage at 50 % and 90 % on this episode, and over how many
@@ -87,6 +90,18 @@ impl ModelFileScore {
         mean(holds?.into_iter())
     }
 
+    /// Constant velocity's mean RMSE over the same episodes, in this model's scaling.
+    pub fn mean_constvel_rmse(&self) -> Option<f64> {
+        let cv: Option<Vec<f64>> = self.scored().map(|s| s.constvel_rmse).collect();
+        mean(cv?.into_iter())
+    }
+
+    /// Constant velocity's skill against hold over the file, 1 − its mean RMSE / hold's.
+    pub fn constvel_skill(&self) -> Option<f64> {
+        let (c, h) = (self.mean_constvel_rmse()?, self.mean_hold_rmse()?);
+        (h > 0.0 && h.is_finite()).then(|| 1.0 - c / h)
+    }
+
     /// Skill against hold, 1 − mean RMSE / mean hold RMSE: a ratio of the means, as
     /// `rlsysid eval` gives it (an episode where hold happens to be nearly exact cannot blow
     /// it up).
@@ -124,6 +139,7 @@ impl ModelFileScore {
                 colour: self.colour,
                 state: start_run(&self.model.model, set, self.next, h, sim),
                 hold: None,
+                constvel: None,
                 band: None,
                 work: Duration::ZERO,
             });
@@ -142,6 +158,7 @@ impl ModelFileScore {
                 self.episodes[e] = Some(EpisodeScore {
                     rmse: r.rmse,
                     hold_rmse: run.hold.as_ref().map(|h| h.rmse),
+                    constvel_rmse: run.constvel.as_ref().map(|c| c.rmse),
                     similarity: r.mean_sparse_similarity,
                     coverage: run.band.as_ref().map(|b| {
                         let c = &b.calibration.coverage;
@@ -257,6 +274,13 @@ impl FileScores {
             .iter()
             .find(|m| m.is_done())
             .and_then(ModelFileScore::mean_hold_rmse)
+    }
+
+    /// Constant velocity's mean RMSE and skill against hold over the file, in the first
+    /// scored model's scaling (as [`hold_rmse`](Self::hold_rmse)).
+    pub fn constvel(&self) -> Option<(f64, Option<f64>)> {
+        let m = self.models.iter().find(|m| m.is_done())?;
+        Some((m.mean_constvel_rmse()?, m.constvel_skill()))
     }
 }
 

@@ -27,6 +27,12 @@ impl Panel {
         self.runs.iter().find_map(|r| r.hold.as_deref())
     }
 
+    /// The first finished run that has constant velocity's rollout (its RMSE is in that
+    /// run's scaling, as hold's beside it).
+    pub fn constvel_run(&self) -> Option<&super::ModelRun> {
+        self.runs.iter().find(|r| r.hold.is_some() && r.constvel.is_some())
+    }
+
     /// The bands to draw for run `run` and variable `j`: both levels of an ensemble's band,
     /// the wider first; none for a single model, an unfinished run, or with the bands
     /// toggled off (`shown` = [`Settings::show_bands`]).

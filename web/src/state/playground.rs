@@ -251,6 +251,7 @@ impl Playground {
                     colour: m.colour,
                     state,
                     hold: None,
+                    constvel: None,
                     band: None,
                     work: Duration::ZERO,
                 });

@@ -114,6 +114,10 @@ pub struct ModelRun {
     /// when the model's rollout finishes (a model's RMSE is over its own min–max-scaled
     /// positions, so only hold measured with the same scalers compares like for like).
     pub hold: Option<Box<Rollout>>,
+    /// Constant velocity (q moves on at the reset row's velocity), the other trivial
+    /// predictor `rlsysid eval` reports, likewise in this model's scaling; None where the
+    /// episode has not one velocity per position.
+    pub constvel: Option<Box<Rollout>>,
     /// An ensemble's band and its calibration on this episode; computed when the rollout
     /// finishes, None for a single model.
     pub band: Option<Box<Band>>,
@@ -136,6 +140,13 @@ impl ModelRun {
     pub fn skill(&self) -> Option<f64> {
         let (r, h) = (self.rollout()?, self.hold.as_deref()?);
         (h.rmse > 0.0 && h.rmse.is_finite()).then(|| 1.0 - r.rmse / h.rmse)
+    }
+
+    /// Constant velocity's skill against hold in this model's scaling, 1 − RMSE_constvel /
+    /// RMSE_hold: how much a model must beat to be better than extrapolating the reset.
+    pub fn constvel_skill(&self) -> Option<f64> {
+        let (c, h) = (self.constvel.as_deref()?, self.hold.as_deref()?);
+        (h.rmse > 0.0 && h.rmse.is_finite()).then(|| 1.0 - c.rmse / h.rmse)
     }
 
     /// The bounded similarity the panel shows: the mean sparse similarity score over the
@@ -273,6 +284,8 @@ pub(super) fn advance(run: &mut ModelRun) {
             // cheap (no network): copies of the reset rows and the same metrics
             let hold = trivial_rollout(TrivialPredictor::Hold, meta, ep, h, &sim);
             run.hold = hold.ok().map(Box::new);
+            let constvel = trivial_rollout(TrivialPredictor::ConstVel, meta, ep, h, &sim);
+            run.constvel = constvel.ok().map(Box::new);
             run.band = band.map(Box::new);
             run.state = RunState::Done(Box::new(rollout));
         }

@@ -2,7 +2,8 @@
 //! file and how good it is; then a table with per model its numbers on the episode shown
 //! (progress while it runs, RMSE, skill against hold and sparse similarity, or why it
 //! failed) beside the same numbers over every episode of the file (the means `rlsysid eval`
-//! reports, "12 of 31 episodes" while they are computed); hold's numbers first; an
+//! reports, "12 of 31 episodes" while they are computed); the trivial predictors' numbers
+//! first (hold, and constant velocity with its skill against hold); an
 //! ensemble's band numbers under the table, from [`super::bands`].
 
 use eframe::egui::{self, RichText};
@@ -55,6 +56,19 @@ pub fn show(ui: &mut egui::Ui, pi: usize, panel: &Panel, file: &FileScores) {
                 ui.label(format!("{:.3}", hold.mean_sparse_similarity));
                 ui.label(file.hold_rmse().map_or("…".into(), |h| format!("{h:.4}")));
                 ui.label("–");
+                ui.label("");
+                ui.end_row();
+            }
+            if let Some(run) = panel.constvel_run() {
+                let c = run.constvel.as_deref().expect("constvel_run has one");
+                ui.label(RichText::new("constvel").color(HOLD_COLOUR))
+                    .on_hover_text("the other trivial predictor: q moves on at the velocity of the last reset");
+                ui.label(format!("{:.4}", c.rmse));
+                ui.label(run.constvel_skill().map_or("–".into(), |k| format!("{k:.3}")));
+                ui.label(format!("{:.3}", c.mean_sparse_similarity));
+                let (rmse, skill) = file.constvel().map_or((None, None), |(r, k)| (Some(r), k));
+                ui.label(rmse.map_or("…".into(), |r| format!("{r:.4}")));
+                ui.label(skill.map_or("–".into(), |k| format!("{k:.3}")));
                 ui.label("");
                 ui.end_row();
             }

@@ -35,6 +35,8 @@ import d4rl_like as dl  # noqa: E402
 from policy_np import load_policy  # noqa: E402
 
 LEVELS = ("random", "medium", "expert")
+# the real runs the playground's simulator view shows beside the model's, in this order
+RECORDED = (*LEVELS, "offline")
 MODELS = (("rollout", "{env}-mixed-rollout.safetensors"), ("ensemble", "{env}-mixed-ensemble.safetensors"))
 
 
@@ -75,11 +77,15 @@ def real_run(env_key, policy, q0, v0, rows=None):
 
 def record(env_key, start, out_dir):
     """The three behaviour policies' real runs from `start` as one D4RL v2 file (level
-    codes in `infos/level`), for the playground's simulator view."""
+    codes in `infos/level`), for the playground's simulator view: episode 0 random, 1
+    medium, 2 expert, and 3 the offline-trained policy data/policies/<env>-offline.safetensors
+    where one exists."""
     import h5py
 
     rows = {}
-    for code, lv in enumerate(LEVELS):
+    levels = [lv for lv in RECORDED if lv in LEVELS
+              or os.path.exists(os.path.join(ROOT, "data", "policies", f"{env_key}-{lv}.safetensors"))]
+    for code, lv in enumerate(levels):
         before = len(rows.get("rewards", []))
         real_run(env_key, load_policy(os.path.join(ROOT, "data", "policies", f"{env_key}-{lv}.safetensors")),
                  *start, rows)
@@ -91,9 +97,9 @@ def record(env_key, start, out_dir):
     with h5py.File(path + ".tmp", "w") as f:
         for k, v in arrays.items():
             f.create_dataset(k, data=v)
-        f["infos/level"].attrs["codes"] = json.dumps({lv: i for i, lv in enumerate(LEVELS)})
+        f["infos/level"].attrs["codes"] = json.dumps({lv: i for i, lv in enumerate(levels)})
         f.attrs.update({"env_name": e.name, "env_id": e.gym_id, "dt": e.dt, "terminate_when_unhealthy": True,
-                        "note": f"the behaviour policies of data/policies/ (random, medium, expert; deterministic) in "
+                        "note": f"the policies {', '.join(levels)} of data/policies/ (deterministic) in "
                                 f"MuJoCo from the first state of {env_key}-mixed-test-v2.hdf5, by lab/offline/hacker_gap.py --record"})
     os.replace(path + ".tmp", path)
     return path
@@ -105,14 +111,21 @@ def main():
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--binary", default=os.path.join(ROOT, "target", "release", "rlsysid"))
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "results", "offline", "hacker-gap"))
-    ap.add_argument("--record", metavar="DIR", help="also write each system's three real runs from its first start "
-                    "as DIR/<env>-behaviour-real.hdf5 (the playground's simulator view)")
+    ap.add_argument("--record", metavar="DIR", help="also write each system's real runs from its first start (the "
+                    "behaviour policies, then the offline-trained one where it exists) as DIR/<env>-behaviour-real.hdf5 "
+                    "(the playground's simulator view)")
+    ap.add_argument("--record-only", action="store_true", help="with --record: write those files and nothing else")
     args = ap.parse_args()
     t0 = time.process_time()
     results = {}
     for env_key in args.envs.split(","):
         data = os.path.join(ROOT, "data", f"{env_key}-mixed-test-v2.hdf5")
         s = starts(data, args.episodes)
+        if args.record_only:
+            if not args.record:
+                ap.error("--record-only needs --record DIR")
+            print("wrote", record(env_key, s[0], args.record))
+            continue
         pols = {lv: os.path.join(ROOT, "data", "policies", f"{env_key}-{lv}.safetensors") for lv in LEVELS}
         res = {lv: {"real": [real_run(env_key, load_policy(p), q, v) for q, v in s]} for lv, p in pols.items()}
         if args.record:
@@ -129,6 +142,8 @@ def main():
                 res[lv][kind] = [(r["return"], r["length"], r["terminated"]) for r in p["episodes"]]
         results[env_key] = res
         print(env_key, {lv: {k: round(float(np.mean([x[0] for x in v])), 1) for k, v in r.items()} for lv, r in res.items()})
+    if args.record_only:
+        return
     cpu = time.process_time() - t0
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "hacker-gap.json"), "w") as f:

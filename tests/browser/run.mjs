@@ -389,6 +389,23 @@ try {
           ghosts: ghostColours.length ? countIn(shot, body.rect, ghostColours.map((c) => c.slice(0, 3)), BODY_TOL) : 0,
         }
       : null;
+  // The simulator view as it is on screen: a screenshot, the real body's and the model
+  // ghost's pixels in its body view (failing where they are missing), and the run's numbers.
+  const simulatorShot = async (file, where) => {
+    const st = JSON.parse(await page.evaluate(() => window.rlsysidStatus));
+    const shot = path.join(outDir, file);
+    await page.screenshot({ path: shot });
+    const run = st.simulator.run;
+    const b = run ? bodyPixels(readPng(shot), st.simulator.body, st.true_body_colour, st.true_colour, run.ghost_on_screen) : null;
+    if (!b) fail(`${where}: no body view`);
+    else {
+      if (b.true_body < MIN_PIXELS) fail(`${where}: only ${b.true_body} pixels of the real body's colour`);
+      if (b.ghosts < MIN_PIXELS) fail(`${where}: only ${b.ghosts} pixels of the model's ghost`);
+    }
+    if (run?.error) fail(`${where}: ${run.error}`);
+    const keep = ['level', 'model', 'recorded', 'real_return', 'real_len', 'model_return', 'model_len', 'leaves_at', 'terminated'];
+    return { screenshot: path.relative(root, shot), run: run && Object.fromEntries(keep.map((k) => [k, run[k]])), pixels: b };
+  };
   const bodies = [];
   if (status) {
     // at row 0 every prediction starts from the truth and the ghosts lie on it, blended
@@ -626,6 +643,23 @@ try {
         console.log(`browser test: the simulator view playing (Hopper, ${run.level} in ${run.model}): ${a.fps} frames a second (${a.frames} in ${a.seconds} s, rows ${a.rows.join(' to ')}; goal ${ANIMATION_GOAL_FPS}: ${a.fps >= ANIMATION_GOAL_FPS ? 'met' : 'missed'})`);
         if (a.frames === 0) fail('simulator: no frame painted while playing');
       }
+      // the policy trained offline inside the models, beside its own real MuJoCo run
+      const stp = await getStatus();
+      const k = stp.simulator.policies.indexOf('offline');
+      if (k < 0) fail(`simulator: no offline policy listed (${stp.simulator.policies.join(', ')})`);
+      else {
+        const on = await clickOn(stp.simulator.policy_buttons[k], () => {
+          const r = JSON.parse(window.rlsysidStatus).simulator.run;
+          return r?.level === 'offline' && r.done;
+        });
+        if (!on) fail('simulator: clicking "offline" did not simulate the offline-trained policy');
+        else {
+          await page.waitForTimeout(800);
+          simulator.offline = await simulatorShot('playground-simulator-offline.png', 'simulator, offline policy');
+          const r = simulator.offline.run;
+          if (!r.recorded || !(r.real_len > 0)) fail(`simulator: the offline policy has no real run beside the model's (${JSON.stringify(r)})`);
+        }
+      }
       const back = await clickOn(st.view_buttons[0], () => JSON.parse(window.rlsysidStatus).view === 'Forecasts');
       if (!back) fail('clicking "Forecasts" did not go back to the panels');
     } catch (e) {
@@ -737,6 +771,16 @@ try {
         const colours = sst.panels[0].runs.map((r) => r.colour.slice(0, 3).join(','));
         if (new Set(colours).size !== colours.length) fail(`system ${name}: two models share a colour (${colours.join(' | ')})`);
         if (name === 'Walker2d') row.animation = await playForecasts();
+        // its simulator view: the medium policy in its rollout model beside the real run
+        const vs = (await getStatus()).view_buttons;
+        if (!(await clickUntil(vs[1], () => { const s = JSON.parse(window.rlsysidStatus); return s.view === 'Simulator' && s.simulator.run?.done; })))
+          fail(`system ${name}: clicking "Simulator" did not show a finished simulation`);
+        else {
+          await page.waitForTimeout(800);
+          row.simulator = await simulatorShot(`playground-${name.toLowerCase()}-simulator.png`, `system ${name}, simulator`);
+          if (!row.simulator.run?.recorded) fail(`system ${name}: the simulator's run has no real run beside it`);
+          if (!(await clickUntil(vs[0], () => JSON.parse(window.rlsysidStatus).view === 'Forecasts'))) fail(`system ${name}: clicking "Forecasts" did not go back`);
+        }
         systems.push(row);
       }
     } catch (e) {
@@ -817,6 +861,8 @@ try {
       `  simulator: ${r.level} policy in ${r.model}: real return ${r.real_return?.toFixed(1)} in ${r.real_len} steps, model ${r.model_return?.toFixed(1)} in ${r.model_len} steps; ` +
         `leaves the real run at step ${r.leaves_at}; ${JSON.stringify(simulator.pixels)} px`,
     );
+    const o = simulator.offline?.run;
+    if (o) console.log(`  simulator: offline policy in ${o.model}: real return ${o.real_return?.toFixed(1)} in ${o.real_len} steps, model ${o.model_return?.toFixed(1)} in ${o.model_len}; leaves at ${o.leaves_at}`);
   }
   for (const i of interactions) console.log(`  ${i.ok === null ? 'skipped' : i.ok ? 'ok' : 'FAILED'}: ${i.what} -> ${i.message}`);
   for (const [when, rows] of Object.entries(bands)) {
@@ -836,6 +882,10 @@ try {
   );
   for (const s of systems) {
     console.log(`  system ${s.system}: episode ${s.episode?.name} (${s.episode?.len} steps), ready ${s.ready_ms_after_click} ms after the click, downloaded ${(s.download.sent_bytes / 1e6).toFixed(2)} MB gzip in ${s.download.requests} requests${s.missing?.length ? `; not bundled: ${s.missing.join(', ')}` : ''}`);
+    if (s.simulator?.run) {
+      const r = s.simulator.run;
+      console.log(`    simulator: ${r.level} in ${r.model}: real ${r.real_return?.toFixed(1)} in ${r.real_len} steps, model ${r.model_return?.toFixed(1)} in ${r.model_len}; leaves at ${r.leaves_at}; ${JSON.stringify(s.simulator.pixels)} px`);
+    }
     for (const p of s.panels) {
       console.log(
         `    panel ${p.panel} (h = ${p.horizon}): ${p.plots} plots, ${p.band_areas} band areas, ${p.band_pixels} px of band colours; ` +

@@ -180,7 +180,8 @@ pub enum PolicyLevel {
     Medium,
     Expert,
     /// A policy trained offline inside the learned models (`<env>-offline.safetensors`),
-    /// where one exists: no real run of it is recorded.
+    /// where one exists; its real run is the real runs file's episode 3 where the file
+    /// has one.
     Offline,
 }
 
@@ -195,14 +196,16 @@ impl PolicyLevel {
         }
     }
 
-    /// Its episode in the real runs file (0 random, 1 medium, 2 expert, as
-    /// `lab/offline/hacker_gap.py --record` writes them); None for an offline policy.
-    pub fn real_run(self) -> Option<usize> {
+    /// Its episode in the real runs file (0 random, 1 medium, 2 expert, 3 the offline
+    /// policy, as `lab/offline/hacker_gap.py --record` writes them; a file recorded before
+    /// the offline policy existed has no episode 3, and the simulator then shows the
+    /// model's episode alone).
+    pub fn real_run(self) -> usize {
         match self {
-            PolicyLevel::Random => Some(0),
-            PolicyLevel::Medium => Some(1),
-            PolicyLevel::Expert => Some(2),
-            PolicyLevel::Offline => None,
+            PolicyLevel::Random => 0,
+            PolicyLevel::Medium => 1,
+            PolicyLevel::Expert => 2,
+            PolicyLevel::Offline => 3,
         }
     }
 }

@@ -2,11 +2,12 @@
 //! closed-loop from the start of the policy's real MuJoCo run. Known answers: the model's
 //! return and length are what `rlsysid simulate` prints for the same model, policy and
 //! start (`rlsysid simulate --model data/models/hopper-mixed-{rollout,ensemble}.safetensors
-//! --policy data/policies/hopper-{random,medium,expert}.safetensors --data
+//! --policy data/policies/hopper-{random,medium,expert,offline}.safetensors --data
 //! data/hopper-mixed-test-v2.hdf5 --episodes 1 --json OUT`, the first start of the test file,
 //! which the real runs start from too); the real run's return is MuJoCo's as
 //! `lab/offline/hacker_gap.py` recorded it (docs/results/offline/hacker-gap/hacker-gap.json,
-//! first start), less the one step the episode file does not hold.
+//! first start; the offline policy's from `hacker_gap.py --record`'s file), less the one step
+//! the episode file does not hold.
 
 use rlsysid_core::{simulate, GymTask, OpenLoop};
 use rlsysid_web::bundled::{self, BundledFile, BundledSystem, Part, PolicyLevel};
@@ -18,20 +19,25 @@ fn real() -> bool {
 }
 
 /// (level, model label, return, length, terminated) as `rlsysid simulate` printed them.
-const SIMULATE: [(PolicyLevel, &str, f64, usize, bool); 6] = [
+const SIMULATE: [(PolicyLevel, &str, f64, usize, bool); 8] = [
     (PolicyLevel::Random, "ROLLOUT", 182.6514812691989, 231, true),
     (PolicyLevel::Medium, "ROLLOUT", 3247.7199554936615, 994, true),
     (PolicyLevel::Expert, "ROLLOUT", 1109.7095120344645, 354, true),
     (PolicyLevel::Random, "ROLLOUT ×5", 185.03568337477807, 182, true),
     (PolicyLevel::Medium, "ROLLOUT ×5", 1280.4698602047674, 413, true),
     (PolicyLevel::Expert, "ROLLOUT ×5", 3191.5083370531293, 1000, false),
+    // the policy trained offline inside the models (data/policies/hopper-offline.safetensors)
+    (PolicyLevel::Offline, "ROLLOUT", 913.8477279162468, 305, true),
+    (PolicyLevel::Offline, "ROLLOUT ×5", 3114.096968222471, 1000, false),
 ];
 
 /// (level, MuJoCo's return, length) of the real runs, first start.
-const REAL: [(PolicyLevel, f64, usize); 3] = [
+const REAL: [(PolicyLevel, f64, usize); 4] = [
     (PolicyLevel::Random, 100.41721831323997, 105),
     (PolicyLevel::Medium, 1051.6700887775899, 342),
     (PolicyLevel::Expert, 1295.8954550033, 401),
+    // the sum of the recorded file's float32 rewards
+    (PolicyLevel::Offline, 1855.789918065071, 578),
 ];
 
 #[test]
@@ -47,8 +53,18 @@ fn the_models_return_is_what_rlsysid_simulate_prints() {
         levels[..3],
         [PolicyLevel::Random, PolicyLevel::Medium, PolicyLevel::Expert]
     );
-    assert!(levels.len() == 3 || levels[3] == PolicyLevel::Offline, "{levels:?}");
-    assert_eq!(p.real_runs.as_ref().unwrap().episodes.len(), 3);
+    assert_eq!(
+        levels,
+        [
+            PolicyLevel::Random,
+            PolicyLevel::Medium,
+            PolicyLevel::Expert,
+            PolicyLevel::Offline
+        ],
+        "data/policies/hopper-offline.safetensors is bundled"
+    );
+    // one real run per policy, the offline one's included
+    assert_eq!(p.real_runs.as_ref().unwrap().episodes.len(), 4);
     // opens on the medium policy in the rollout model
     let sim = p.simulation.as_ref().expect("a simulation");
     assert_eq!((sim.level, sim.model.as_str()), (PolicyLevel::Medium, "ROLLOUT"));
@@ -88,6 +104,7 @@ fn the_real_runs_are_mujocos_and_the_model_leaves_them() {
         p.set_sim_level(level);
         p.run_simulation_to_end();
         let sim = p.simulation.as_ref().unwrap();
+        assert!(sim.recorded, "{level:?} has its real run");
         assert_eq!(sim.real_len(), Some(len), "{level:?}");
         // the file holds len − 1 transitions: MuJoCo's return but its last step's reward
         // (a few at most: 1 for being healthy, the forward speed, the control cost; the

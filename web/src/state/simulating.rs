@@ -111,10 +111,10 @@ impl Playground {
             return;
         };
         let members: Result<Vec<OpenLoop>, _> = m.model.members.iter().map(OpenLoop::new).collect();
-        let (start, recorded) = match policy.level.real_run() {
-            Some(i) => (i, true),
-            None => (0, false),
-        };
+        // without its own recorded run (an offline policy newer than the file), the model's
+        // episode alone, from the same first state
+        let i = policy.level.real_run();
+        let (start, recorded) = if i < runs.episodes.len() { (i, true) } else { (0, false) };
         let Some(real) = runs.episodes.get(start) else {
             self.sim_error = Some(format!("the real runs hold no episode {start}"));
             return;

@@ -57,7 +57,8 @@ pub struct Simulation {
     /// The policy's real run (its row 0 is the simulation's start).
     pub real: Arc<Episode>,
     /// False where `real` is another policy's run, of which only the start is used (an
-    /// offline-trained policy has no recorded real run): no real numbers then.
+    /// offline-trained policy newer than the real runs file has no recorded run): no real
+    /// numbers then.
     pub recorded: bool,
     /// The model's episode so far (row 0 the real start).
     pub sim: Simulated,

@@ -7,7 +7,9 @@
 //!
 //! It prints the milliseconds per frame (median, 95th percentile, worst) for: the whole frame
 //! while playing with every rollout done; the same with the scores over the file still being
-//! computed (the app's work budget while playing included); and the body views alone.
+//! computed (the app's work budget while playing included); and the body views alone; with
+//! the vertices and the screens of fragments (1 600 × 1 000 pixels each) a frame draws,
+//! which a browser without a GPU pays for (`web/README.md`, "Frames per second").
 
 #[cfg(feature = "app")]
 fn main() {
@@ -44,6 +46,7 @@ fn main() {
         let mut ms = Vec::new();
         let mut ui_part = Vec::new();
         let mut verts = 0;
+        let mut screens = 0.0;
         for k in 0..frames + 5 {
             let input = RawInput {
                 screen_rect: Some(Rect::from_min_size(Pos2::ZERO, egui::vec2(1600.0, 1000.0))),
@@ -52,7 +55,8 @@ fn main() {
             let t = Instant::now();
             let mut out = if body_only {
                 ctx.run_ui(input, |ui| {
-                    egui::CentralPanel::default().show(ui, |ui| {
+                    // unfilled, as the app draws its panels
+                    egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| {
                         ui.columns(2, |cols| {
                             for (pi, col) in cols.iter_mut().enumerate() {
                                 rlsysid_web::views::body::show(col, &app.state, pi);
@@ -74,11 +78,28 @@ fn main() {
                     _ => 0,
                 })
                 .sum();
+            // the pixels the renderer fills (each triangle's area, overlaps counted again),
+            // in screens: what a browser without a GPU pays for by the pixel
+            let area: f64 = prims
+                .iter()
+                .map(|p| match &p.primitive {
+                    egui::epaint::Primitive::Mesh(m) => m
+                        .indices
+                        .chunks_exact(3)
+                        .map(|t| {
+                            let [a, b, c] = [0, 1, 2].map(|i| m.vertices[t[i] as usize].pos);
+                            (((b - a).x * (c - a).y - (b - a).y * (c - a).x) / 2.0).abs() as f64
+                        })
+                        .sum::<f64>(),
+                    _ => 0.0,
+                })
+                .sum();
             std::hint::black_box(prims);
             if k >= 5 {
                 ms.push(t.elapsed().as_secs_f64() * 1e3);
                 ui_part.push(ui_ms);
                 verts = vertices;
+                screens = area / (1600.0 * 1000.0);
             }
             // a frame every ~16 ms of the clock, as a 60 Hz display asks for them
             std::thread::sleep(std::time::Duration::from_millis(2));
@@ -87,7 +108,7 @@ fn main() {
         ui_part.sort_by(f64::total_cmp);
         let pct = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
         println!(
-            "{label:<52} {len} steps, {}: median {:6.2} ms (egui {:5.2}, tessellation the rest), p95 {:6.2} ms, worst {:6.2} ms ({:.0} fps at the median; {verts} vertices)",
+            "{label:<52} {len} steps, {}: median {:6.2} ms (egui {:5.2}, tessellation the rest), p95 {:6.2} ms, worst {:6.2} ms ({:.0} fps at the median; {verts} vertices, {screens:.2} screens of fragments)",
             models.join(", "),
             pct(0.5),
             ui_part[ui_part.len() / 2],

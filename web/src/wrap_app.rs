@@ -168,7 +168,7 @@ impl PlaygroundApp {
 /// A panel's frame without its fill: the window is cleared to the panels' colour instead
 /// ([`eframe::App::clear_color`]). Clearing costs a renderer next to nothing, while a fill is
 /// a textured triangle over every pixel of the panel: in a browser without a GPU
-/// (SwiftShader, ≈ 20 ms per screen of egui's fragments) the panels' fills were a third of
+/// (SwiftShader, ≈ 50 ms per screen of egui's fragments) the panels' fills were a third of
 /// each frame's time.
 fn unfilled(frame: egui::Frame) -> egui::Frame {
     frame.fill(egui::Color32::TRANSPARENT)

@@ -5,11 +5,16 @@
 //! ahead or behind it is. The caption says which row is shown and where it stands between
 //! the panel's resets to the truth.
 //!
+//! The view has no fill of its own, only a frame: it shows the panel's colour, which the
+//! window is cleared to. A dark fill under it was a fifth of a screen of fragments a frame,
+//! which a browser without a GPU (SwiftShader) pays ≈ 50 ms per screen for; the simulator
+//! view ran at 26 frames a second with it and 35 without (`web/README.md`).
+//!
 //! Per frame it looks at the current row only ([`Scene`]: slices of the episode and of the
 //! rollouts) and fills one reused [`Pose`] per body drawn; nothing of the episode's length
 //! is allocated or walked.
 
-use eframe::egui::{self, Align2, Color32, FontId, Pos2, Rect, Sense, Stroke};
+use eframe::egui::{self, Align2, Color32, FontId, Pos2, Rect, Sense, Stroke, StrokeKind};
 use rlsysid_core::body::{BodyModel, Pose};
 use rlsysid_core::EnvKind;
 
@@ -85,8 +90,8 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> BodyDrawn {
         .collect();
     let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width(), HEIGHT), Sense::hover());
     let painter = ui.painter_at(rect);
-    let background = ui.visuals().extreme_bg_color;
-    let ghosts = figures_at(&painter, rect, background, scene.env, scene.truth, true, &figures);
+    let background = frame_view(ui, &painter, rect);
+    let ghosts = figures_at(&painter, rect, scene.env, scene.truth, true, &figures);
     caption(&painter, rect, &scene);
     BodyDrawn {
         rect: Some(rect),
@@ -111,8 +116,8 @@ pub fn draw(
 ) -> BodyDrawn {
     let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width(), HEIGHT), Sense::hover());
     let painter = ui.painter_at(rect);
-    let background = ui.visuals().extreme_bg_color;
-    let n = figures_at(&painter, rect, background, env, truth, truth_shown, ghosts);
+    let background = frame_view(ui, &painter, rect);
+    let n = figures_at(&painter, rect, env, truth, truth_shown, ghosts);
     painter.text(
         rect.left_top() + egui::vec2(6.0, 4.0),
         Align2::LEFT_TOP,
@@ -129,18 +134,24 @@ pub fn draw(
     }
 }
 
+/// The view's frame, a line around `rect` and no fill (the module's doc says why); the
+/// colour under the ghosts, the panel's.
+fn frame_view(ui: &egui::Ui, painter: &egui::Painter, rect: Rect) -> Color32 {
+    let v = ui.visuals();
+    painter.rect_stroke(rect, 4.0, v.widgets.noninteractive.bg_stroke, StrokeKind::Inside);
+    v.panel_fill
+}
+
 /// The ground, the true body (where `truth_shown`; the camera follows its root either way)
 /// and each ghost over it in `rect`; the number of ghosts drawn.
 fn figures_at(
     painter: &egui::Painter,
     rect: Rect,
-    background: Color32,
     env: EnvKind,
     truth: &[f32],
     truth_shown: bool,
     figures: &[Figure<'_>],
 ) -> usize {
-    painter.rect_filled(rect, 4.0, background);
     let body = BodyModel::of(env);
     let mut pose = Pose::default();
     body.pose_into(truth, &mut pose);

@@ -10,15 +10,18 @@
 //! quarter of a second to draw. So each plot's lines and bands are tessellated once, by
 //! egui's own tessellator (the shapes egui_plot would make: `Shape::line`, its dashes, its
 //! band mesh), filled into an image of the plot's pixels by [`crate::raster`], and that
-//! image (a texture, two triangles) is drawn while neither the rollouts nor the plot's view
-//! (zoom, pan, size, scroll) change; its y range and caption likewise. A frame then costs
-//! the image and the cursor, whatever the episode's length. egui_plot still draws the axes,
-//! the grid and the reset lines, and does the zooming and panning.
+//! image is drawn while neither the rollouts nor the plot's view (zoom, pan, size, scroll)
+//! change; its y range and caption likewise. Only the image's tiles that hold a drawn pixel
+//! are put on the screen ([`tile_mesh`]), and the reset lines are flat dashes of whole pixels
+//! ([`reset_dashes`]), kept with the image. A frame then costs those, the plot's frame and
+//! the cursor, whatever the episode's length. egui_plot still draws the axes and the grid,
+//! and does the zooming and panning; the plots have no fill (see [`show`]).
 
 use eframe::egui::{
-    self, epaint, Color32, ColorImage, Mesh, Pos2, Rect, RichText, Shape, Stroke, TextureHandle, TextureOptions,
+    self, epaint, Color32, ColorImage, Mesh, Pos2, Rect, RichText, Shape, Stroke, StrokeKind, TextureHandle,
+    TextureOptions,
 };
-use egui_plot::{LineStyle, Plot, PlotPoint, PlotTransform, VLine};
+use egui_plot::{Plot, PlotPoint, PlotTransform};
 use rlsysid_core::Episode;
 
 use crate::palette::{band_fill, model_colour, HOLD_COLOUR, RESET_COLOUR, TRUE_COLOUR};
@@ -27,6 +30,8 @@ use crate::state::{Panel, Playground};
 
 /// The dashes of hold's line (egui_plot's `LineStyle::dashed_loose`).
 const HOLD_DASH: f32 = 10.0;
+/// The dashes of the reset lines (egui_plot's `LineStyle::dashed_dense`).
+const RESET_DASH: f32 = 5.0;
 
 /// What the plot view drew, for the test signals: the browser test counts the curves' and
 /// bands' pixels inside `rect`, and checks `band_areas` against what should be drawn.
@@ -59,6 +64,8 @@ struct DataKey {
     show_hold: bool,
     show_bands: bool,
     len: usize,
+    /// The resets' spacing (drawn into the image too).
+    horizon: usize,
 }
 
 /// The plot's view: where it is on screen, which part of it is visible (the panel scrolls),
@@ -77,26 +84,77 @@ struct Kept {
     data: DataKey,
     y: (f32, f32),
     caption: String,
-    /// The lines and bands drawn for a view (None: nothing of them in view), and how many
-    /// band areas they hold.
-    drawn: Option<(ViewKey, Option<LinesImage>, usize)>,
+    /// The lines and bands drawn for a view (None: nothing of them in view), how many band
+    /// areas they hold, and the reset lines' dashes.
+    drawn: Option<(ViewKey, Option<LinesImage>, usize, std::sync::Arc<Mesh>)>,
 }
 
-/// A plot's lines and bands as a picture: a texture of the pixels the plot shows, and where
-/// on the screen it goes (pixel-aligned, so each texel is one pixel).
+/// A plot's lines and bands as a picture: a texture of the pixels the plot shows, and the
+/// mesh that puts its non-empty tiles on the screen (pixel-aligned, so each texel is one
+/// pixel).
 #[derive(Clone)]
 struct LinesImage {
     texture: TextureHandle,
-    rect: Rect,
+    tiles: std::sync::Arc<Mesh>,
 }
 
 impl std::fmt::Debug for LinesImage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LinesImage")
             .field("texture", &self.texture.id())
-            .field("rect", &self.rect)
+            .field("tiles", &(self.tiles.indices.len() / 6))
             .finish()
     }
+}
+
+/// The side of the image's tiles, pixels: only tiles with a pixel drawn in them are put on
+/// the screen.
+const TILE: usize = 8;
+
+/// The quads that put the tiles of `pixels` (`size`, row-major) that hold any drawn pixel
+/// on the screen at `origin` (pixels; `ppp` pixels per point): each row of tiles as its
+/// runs of non-empty tiles, one quad a run (the caller sets the mesh's texture).
+///
+/// Why not the whole image: every fragment the page draws costs a browser without a GPU
+/// (SwiftShader) ≈ 50 ms per screen, and most of a plot's pixels are empty (its lines are
+/// thin; the window's colour shows through). The lines of a Walker2d panel's plots cover
+/// about half of their tiles.
+fn tile_mesh(pixels: &[Color32], size: [usize; 2], origin: Pos2, ppp: f32) -> Mesh {
+    let [w, h] = size;
+    let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    let mut drawn = vec![false; tw * th];
+    for y in 0..h {
+        let row = &pixels[y * w..(y + 1) * w];
+        for (x, p) in row.iter().enumerate() {
+            if p.a() != 0 {
+                drawn[(y / TILE) * tw + x / TILE] = true;
+            }
+        }
+    }
+    let mut mesh = Mesh::default();
+    let (fw, fh) = (w as f32, h as f32);
+    for ty in 0..th {
+        let mut tx = 0;
+        while tx < tw {
+            if !drawn[ty * tw + tx] {
+                tx += 1;
+                continue;
+            }
+            let start = tx;
+            while tx < tw && drawn[ty * tw + tx] {
+                tx += 1;
+            }
+            let (x0, x1) = ((start * TILE) as f32, ((tx * TILE).min(w)) as f32);
+            let (y0, y1) = ((ty * TILE) as f32, (((ty + 1) * TILE).min(h)) as f32);
+            let screen = Rect::from_min_max(
+                Pos2::new((origin.x + x0) / ppp, (origin.y + y0) / ppp),
+                Pos2::new((origin.x + x1) / ppp, (origin.y + y1) / ppp),
+            );
+            let uv = Rect::from_min_max(Pos2::new(x0 / fw, y0 / fh), Pos2::new(x1 / fw, y1 / fh));
+            mesh.add_rect_with_uv(screen, uv, Color32::WHITE);
+        }
+    }
+    mesh
 }
 
 /// `mesh` filled into an image of the pixels of `visible` (rounded to whole pixels as the
@@ -121,7 +179,12 @@ fn lines_image(
     let size = [(x1 - x0) as usize, (y1 - y0) as usize];
     let mut canvas = Canvas::new(size, Color32::TRANSPARENT);
     canvas.fill_mesh(mesh, ppp, Pos2::new(x0, y0), [0, 0, size[0], size[1]], None);
-    let image = ColorImage::new(size, canvas.to_color32());
+    let pixels = canvas.to_color32();
+    if pixels.iter().all(|p| p.a() == 0) {
+        return None;
+    }
+    let mut tiles = tile_mesh(&pixels, size, Pos2::new(x0, y0), ppp);
+    let image = ColorImage::new(size, pixels);
     let texture = match reuse {
         Some(mut t) => {
             t.set(image, TextureOptions::NEAREST);
@@ -129,15 +192,53 @@ fn lines_image(
         }
         None => ctx.load_texture("plot lines", image, TextureOptions::NEAREST),
     };
+    tiles.texture_id = texture.id();
     Some(LinesImage {
         texture,
-        rect: Rect::from_min_max(Pos2::new(x0 / ppp, y0 / ppp), Pos2::new(x1 / ppp, y1 / ppp)),
+        tiles: std::sync::Arc::new(tiles),
     })
+}
+
+/// The reset lines of an episode of `len` rows at horizon `h` (every h-th row but the
+/// first) within `visible`: dashed, 1 pixel wide, as egui_plot's `VLine` with
+/// `LineStyle::dashed_dense` looks, but each dash one flat rectangle (two triangles) on
+/// whole pixels. egui_plot's dashes are feathered lines, ≈ 1 600 triangles a plot at h = 50
+/// on a 1 000-step episode, which a browser without a GPU pays for every frame; and in the
+/// lines' image they would put a drawn pixel in every tile they cross ([`tile_mesh`]).
+fn reset_dashes(t: &PlotTransform, visible: Rect, len: usize, h: usize, ppp: f32) -> Mesh {
+    let mut mesh = Mesh::default();
+    let (top, bottom) = (visible.top(), visible.bottom());
+    let (dash, gap) = (RESET_DASH, RESET_DASH * (std::f32::consts::GOLDEN_RATIO - 1.0));
+    let px = 1.0 / ppp;
+    for r in (0..len.saturating_sub(1)).step_by(h.max(1)).skip(1) {
+        let x = t.position_from_point(&PlotPoint::new(r as f64, 0.0)).x;
+        // on a whole pixel, as the feathered 1-point line's core falls
+        let x = (x * ppp).floor() / ppp;
+        if x < visible.left() || x + px > visible.right() {
+            continue;
+        }
+        let mut y = t.frame().bottom();
+        while y > top {
+            let y0 = (y - dash).max(top);
+            if y0 < bottom {
+                mesh.add_colored_rect(
+                    Rect::from_min_max(Pos2::new(x, y0), Pos2::new(x + px, y.min(bottom))),
+                    RESET_COLOUR,
+                );
+            }
+            y = y0 - gap;
+        }
+    }
+    mesh
 }
 
 /// The plots of panel `pi`, filling the height left in `ui`.
 pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
-    let background = ui.visuals().extreme_bg_color;
+    // No fill under the plots, only a frame: the panel's colour, which the window is
+    // cleared to, shows. A fill was ≈ 0.3 screens of fragments a frame, which a browser
+    // without a GPU (SwiftShader) pays ≈ 50 ms per screen for.
+    let background = ui.visuals().panel_fill;
+    let frame_stroke = ui.visuals().widgets.noninteractive.bg_stroke;
     let Some(ep) = state.episode() else {
         return PlotsDrawn {
             rect: None,
@@ -159,8 +260,9 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
         show_hold: plots.show_hold,
         show_bands: plots.show_bands,
         len: ep.len(),
+        horizon: panel.horizon,
     };
-    let (h, frame) = (panel.horizon.max(1), state.frame());
+    let frame = state.frame();
     let vars = state.shown_variables();
     let names = state.variables();
     let label_h = ui.text_style_height(&egui::TextStyle::Small) + ui.spacing().item_spacing.y;
@@ -201,18 +303,8 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
                     .link_axis(link, [true, false])
                     .show_axes([n + 1 == vars.len(), true])
                     .allow_scroll(false)
-                    .show(ui, |p| {
-                        // the resets, under the lines
-                        for r in (0..ep.len().saturating_sub(1)).step_by(h).skip(1) {
-                            p.vline(
-                                VLine::new("reset", r as f64)
-                                    .color(RESET_COLOUR)
-                                    .width(1.0)
-                                    .style(LineStyle::dashed_dense())
-                                    .allow_hover(false),
-                            );
-                        }
-                    });
+                    .show_background(false)
+                    .show(ui, |_| {});
                 let t = resp.transform;
                 let b = t.bounds();
                 let view = ViewKey {
@@ -221,21 +313,24 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
                     bounds: [b.min()[0], b.min()[1], b.max()[0], b.max()[1]],
                     pixels_per_point: ppp,
                 };
-                let (image, bands) = match &kept.drawn {
-                    Some((v, image, bands)) if *v == view => (image.clone(), *bands),
+                let (image, bands, resets) = match &kept.drawn {
+                    Some((v, image, bands, resets)) if *v == view => (image.clone(), *bands, resets.clone()),
                     _ => {
                         let (mesh, bands) = plots.tessellate(ui.ctx(), &t, view.visible, j);
-                        let reuse = kept.drawn.take().and_then(|(_, i, _)| i).map(|i| i.texture);
+                        let reuse = kept.drawn.take().and_then(|(_, i, _, _)| i).map(|i| i.texture);
                         let image = lines_image(ui.ctx(), &mesh, view.visible, ppp, reuse);
-                        kept.drawn = Some((view, image.clone(), bands));
-                        (image, bands)
+                        let resets = std::sync::Arc::new(reset_dashes(&t, view.visible, ep.len(), panel.horizon, ppp));
+                        kept.drawn = Some((view, image.clone(), bands, resets.clone()));
+                        (image, bands, resets)
                     }
                 };
                 band_areas += bands;
                 let painter = ui.painter_at(*t.frame());
+                // the plot's frame (no fill: the window's colour shows, see `background`)
+                painter.rect_stroke(*t.frame(), 0.0, frame_stroke, StrokeKind::Inside);
+                painter.add(Shape::mesh(resets));
                 if let Some(image) = image {
-                    let uv = Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
-                    painter.image(image.texture.id(), image.rect, uv, Color32::WHITE);
+                    painter.add(Shape::mesh(image.tiles.clone()));
                 }
                 // the cursor: the time the body views show
                 let x = t.position_from_point(&PlotPoint::new(frame as f64, 0.0)).x;
@@ -412,5 +507,40 @@ fn min_max(xs: impl Iterator<Item = f32>) -> (f32, f32) {
         (lo, hi)
     } else {
         (0.0, 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An image 20 × 10 pixels (tiles of 8: three columns, two rows) with drawn pixels in
+    /// tiles (0, 0), (1, 0) and (2, 1): one quad for the run of two in the first row, one
+    /// for the last tile (cut at the image's edge), on the screen at the origin at 2 pixels
+    /// a point, each quad's texture coordinates its own pixels'.
+    #[test]
+    fn only_the_tiles_with_a_drawn_pixel_are_put_on_the_screen() {
+        let (w, h) = (20, 10);
+        let mut px = vec![Color32::TRANSPARENT; w * h];
+        for (x, y) in [(3, 2), (9, 7), (19, 9)] {
+            px[y * w + x] = Color32::from_rgba_premultiplied(10, 10, 10, 10);
+        }
+        let mesh = tile_mesh(&px, [w, h], Pos2::new(4.0, 6.0), 2.0);
+        assert_eq!(mesh.indices.len(), 2 * 6, "two quads");
+        let quad = |q: usize| {
+            let v = &mesh.vertices[4 * q..4 * q + 4];
+            let r = Rect::from_points(&v.iter().map(|v| v.pos).collect::<Vec<_>>());
+            let uv = Rect::from_points(&v.iter().map(|v| v.uv).collect::<Vec<_>>());
+            (r, uv)
+        };
+        let (r, uv) = quad(0);
+        assert_eq!(r, Rect::from_min_max(Pos2::new(2.0, 3.0), Pos2::new(10.0, 7.0)));
+        assert_eq!(uv, Rect::from_min_max(Pos2::new(0.0, 0.0), Pos2::new(0.8, 0.8)));
+        let (r, uv) = quad(1);
+        assert_eq!(r, Rect::from_min_max(Pos2::new(10.0, 7.0), Pos2::new(12.0, 8.0)));
+        assert_eq!(uv, Rect::from_min_max(Pos2::new(0.8, 0.8), Pos2::new(1.0, 1.0)));
+        // nothing drawn, nothing put on the screen
+        let empty = tile_mesh(&vec![Color32::TRANSPARENT; w * h], [w, h], Pos2::ZERO, 1.0);
+        assert!(empty.is_empty());
     }
 }

@@ -781,6 +781,32 @@ try {
           if (!row.simulator.run?.recorded) fail(`system ${name}: the simulator's run has no real run beside it`);
           if (!(await clickUntil(vs[0], () => JSON.parse(window.rlsysidStatus).view === 'Forecasts'))) fail(`system ${name}: clicking "Forecasts" did not go back`);
         }
+        // its body views away from row 0 (where every ghost lies on the truth): a click on
+        // the timeline at 60 %, then the true body, the skeleton and each model's ghost
+        const bst = await getStatus();
+        const [tx0, ty0, tx1, ty1] = bst.playback.timeline;
+        const tx = tx0 + 0.6 * (tx1 - tx0);
+        if (!(await clickUntil([tx - 1, ty0, tx + 1, ty1], () => JSON.parse(window.rlsysidStatus).playback.row > 0)))
+          fail(`system ${name}: clicking the timeline did not move the time`);
+        else {
+          await page.waitForTimeout(800);
+          const at = await getStatus();
+          const shot = path.join(outDir, `playground-${name.toLowerCase()}-body.png`);
+          await page.screenshot({ path: shot });
+          const bpng = readPng(shot);
+          row.bodies = at.panels.map((p, i) => {
+            const where = `system ${name}, panel ${i + 1} body view at row ${p.body.row}`;
+            const b = bodyPixels(bpng, p.body, at.true_body_colour, at.true_colour, p.runs.flatMap((r) => r.ghost_on_screen));
+            if (!b) fail(`${where}: not drawn`);
+            else {
+              if (b.true_body < MIN_PIXELS) fail(`${where}: only ${b.true_body} pixels of the true body's colour`);
+              if (b.skeleton < 10) fail(`${where}: only ${b.skeleton} pixels of the skeleton's colour`);
+              if (b.ghosts < MIN_PIXELS) fail(`${where}: only ${b.ghosts} pixels of the ghosts' colours`);
+            }
+            if (p.body.ghosts !== p.runs.length) fail(`${where}: ${p.body.ghosts} ghosts drawn for ${p.runs.length} models`);
+            return { panel: i + 1, row: p.body.row, ghosts_drawn: p.body.ghosts, pixels: b };
+          });
+        }
         systems.push(row);
       }
     } catch (e) {
@@ -886,6 +912,7 @@ try {
       const r = s.simulator.run;
       console.log(`    simulator: ${r.level} in ${r.model}: real ${r.real_return?.toFixed(1)} in ${r.real_len} steps, model ${r.model_return?.toFixed(1)} in ${r.model_len}; leaves at ${r.leaves_at}; ${JSON.stringify(s.simulator.pixels)} px`);
     }
+    for (const b of s.bodies ?? []) console.log(`    panel ${b.panel} body view: row ${b.row}, ${b.ghosts_drawn} ghosts; ${JSON.stringify(b.pixels)} px`);
     for (const p of s.panels) {
       console.log(
         `    panel ${p.panel} (h = ${p.horizon}): ${p.plots} plots, ${p.band_areas} band areas, ${p.band_pixels} px of band colours; ` +

@@ -8,7 +8,8 @@
 //! Chromium, SwiftShader) spends ≈ 0.6 µs per triangle, and 18 plots of 1 000-point
 //! feathered lines are 300 000 triangles: 4 frames a second while only the cursor moves. So
 //! each plot's lines and bands are filled here once, into an image the size of the plot's
-//! pixels, and every frame draws that image (two triangles) instead (`views::plots`).
+//! pixels, and every frame draws that image (its tiles that hold a drawn pixel, a few
+//! quads) instead (`views::plots`).
 //! Compositing is associative, so the image drawn over the plot's background gives the
 //! pixels the triangles drawn one by one over it would have given, within the 8-bit
 //! rounding of the image. `examples/snapshot.rs` fills a whole frame with it.

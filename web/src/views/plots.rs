@@ -17,6 +17,8 @@
 //! the cursor, whatever the episode's length. egui_plot still draws the axes and the grid,
 //! and does the zooming and panning; the plots have no fill (see [`show`]).
 
+use std::sync::Arc;
+
 use eframe::egui::{
     self, epaint, Color32, ColorImage, Mesh, Pos2, Rect, RichText, Shape, Stroke, StrokeKind, TextureHandle,
     TextureOptions,
@@ -64,7 +66,7 @@ struct DataKey {
     show_hold: bool,
     show_bands: bool,
     len: usize,
-    /// The resets' spacing (drawn into the image too).
+    /// The resets' spacing (their dashes are kept with the image).
     horizon: usize,
 }
 
@@ -86,7 +88,7 @@ struct Kept {
     caption: String,
     /// The lines and bands drawn for a view (None: nothing of them in view), how many band
     /// areas they hold, and the reset lines' dashes.
-    drawn: Option<(ViewKey, Option<LinesImage>, usize, std::sync::Arc<Mesh>)>,
+    drawn: Option<(ViewKey, Option<LinesImage>, usize, Arc<Mesh>)>,
 }
 
 /// A plot's lines and bands as a picture: a texture of the pixels the plot shows, and the
@@ -95,7 +97,7 @@ struct Kept {
 #[derive(Clone)]
 struct LinesImage {
     texture: TextureHandle,
-    tiles: std::sync::Arc<Mesh>,
+    tiles: Arc<Mesh>,
 }
 
 impl std::fmt::Debug for LinesImage {
@@ -195,7 +197,7 @@ fn lines_image(
     tiles.texture_id = texture.id();
     Some(LinesImage {
         texture,
-        tiles: std::sync::Arc::new(tiles),
+        tiles: Arc::new(tiles),
     })
 }
 
@@ -319,7 +321,7 @@ pub fn show(ui: &mut egui::Ui, state: &Playground, pi: usize) -> PlotsDrawn {
                         let (mesh, bands) = plots.tessellate(ui.ctx(), &t, view.visible, j);
                         let reuse = kept.drawn.take().and_then(|(_, i, _, _)| i).map(|i| i.texture);
                         let image = lines_image(ui.ctx(), &mesh, view.visible, ppp, reuse);
-                        let resets = std::sync::Arc::new(reset_dashes(&t, view.visible, ep.len(), panel.horizon, ppp));
+                        let resets = Arc::new(reset_dashes(&t, view.visible, ep.len(), panel.horizon, ppp));
                         kept.drawn = Some((view, image.clone(), bands, resets.clone()));
                         (image, bands, resets)
                     }
